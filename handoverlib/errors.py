@@ -1,0 +1,27 @@
+"""Named errors of handoverlib.
+
+Every error the library raises on bad input derives from :class:`HandoverError`, so a caller can
+catch the whole family at once. Per-frame problems during extraction are not raised: they are
+returned as a :class:`handoverlib.extract.Rejection` with a reason, so one bad frame never loses
+the others.
+"""
+
+
+class HandoverError(Exception):
+    """Base class of every error handoverlib raises on bad input."""
+
+
+class UnreadableImageError(HandoverError):
+    """An image file is missing, empty, truncated or not decodable."""
+
+
+class ObjectsDatabaseError(HandoverError):
+    """An ``objects.db`` file (or a reference image/mask it names) is malformed or missing."""
+
+
+class DegenerateHomographyError(HandoverError):
+    """Tag corners that do not define an invertible homography (collinear or repeated points)."""
+
+
+class ProfileError(HandoverError):
+    """A parameter profile with an unknown key, a wrong type or a missing data folder."""

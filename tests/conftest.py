@@ -1,0 +1,62 @@
+"""Shared fixtures: the thesis assets (marked, required in CI), a tag detector, synthetic objects."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from handoverlib.objects import load_objects, write_object_library
+from handoverlib.render import bar_object
+from handoverlib.tags import TagDetector
+from handoverlib.thesis import thesis_data_dir
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def thesis_data_required() -> bool:
+    """CI (``CI=true``) and ``HANDOVER_REQUIRE_THESIS_DATA=1`` turn a missing folder into a failure."""
+    return os.environ.get("HANDOVER_REQUIRE_THESIS_DATA") == "1" or os.environ.get("CI") == "true"
+
+
+@pytest.fixture(scope="session")
+def thesis_data() -> Path:
+    path = thesis_data_dir()
+    if not (path / "objects" / "objects.db").is_file():
+        message = (f"thesis assets not found at {path} (set HANDOVER_THESIS_DATA or place "
+                   "../shared/thesis-data beside the repository)")
+        if thesis_data_required():
+            pytest.fail(message + "; they are required in CI")
+        pytest.skip(message)
+    return path
+
+
+@pytest.fixture(scope="session")
+def detector():
+    with TagDetector() as d:
+        yield d
+
+
+@pytest.fixture(scope="session")
+def thesis_objects(thesis_data):
+    return load_objects(thesis_data / "objects")
+
+
+@pytest.fixture(scope="session")
+def synthetic_objects_dir(tmp_path_factory, detector) -> Path:
+    """Two plain bar objects with real tag36h11 markers (tags 2 and 3), thesis format on disk."""
+    folder = tmp_path_factory.mktemp("objects")
+    write_object_library(folder, {2: bar_object(2, body=(200, 440)), 3: bar_object(3, body=(180, 400), colour=(60, 140, 60),
+                                                                   tag_px=56)}, detector)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def synthetic_objects(synthetic_objects_dir):
+    return load_objects(synthetic_objects_dir)
+
+
+@pytest.fixture()
+def rng():
+    return np.random.default_rng(12345)
