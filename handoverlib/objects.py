@@ -267,6 +267,8 @@ def load_objects(db_path: str | Path, names: Mapping[int, str] | None = None,
     db_path = Path(db_path)
     if db_path.is_dir():
         db_path = db_path / "objects.db"
+    elif not db_path.exists():
+        raise ObjectsDatabaseError(f"{db_path}: no such objects folder or objects.db file")
     names = {**thesis.TRAINING_OBJECTS, **(names or {})}
     objects = {}
     for record in read_objects_db(db_path):

@@ -1,0 +1,52 @@
+# handoverlib: `make figures` and `make test` do all their own set-up on a fresh machine.
+PYTHON  ?= python3.11
+VENV    := .venv
+PY      := $(VENV)/bin/python
+PROFILE ?= default
+STAMP   := $(VENV)/.installed
+
+.PHONY: env test test-fast figures lab bench lock notebooks clean
+
+## env: create .venv from environment.lock (once; again only when the lock's content changes)
+env: $(STAMP)
+
+$(STAMP): environment.lock pyproject.toml
+	@want=$$(sha256sum environment.lock | cut -d' ' -f1); \
+	if [ ! -x $(PY) ] || [ "$$(cat $(VENV)/.lock-sha256 2>/dev/null)" != "$$want" ]; then \
+		echo "creating $(VENV) from environment.lock"; \
+		rm -rf $(VENV) && $(PYTHON) -m venv $(VENV) && \
+		$(PY) -m pip install --disable-pip-version-check -q -r environment.lock && \
+		echo "$$want" > $(VENV)/.lock-sha256; \
+	fi
+	$(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation -e .
+	@touch $@
+
+## test: the whole test suite (real-data tests skip with a reason when ../shared/thesis-data is absent)
+test: env
+	$(PY) -m pytest
+
+## figures: run every notebook headless for PROFILE (default: default) into reports/$(PROFILE)/
+figures: env
+	$(VENV)/bin/handover figures --profile $(PROFILE)
+
+## lab: JupyterLab on the repository with the package's kernel
+lab: env
+	$(VENV)/bin/jupyter lab --notebook-dir=.
+
+## bench: per-frame extraction against the thesis's detection path, as a ratio
+bench: env
+	$(PY) -m handoverlib.bench frame
+
+## notebooks: rewrite notebooks/ from tools/make_notebooks.py (committed without outputs)
+notebooks: env
+	$(PY) tools/make_notebooks.py
+
+## lock: re-pin environment.lock from the current venv (after adding a dependency by hand)
+lock: env
+	$(PY) -m pip freeze --exclude-editable | sed 's/^torch==\(.*\)+cpu$$/torch==\1/' > environment.lock.new
+	@echo "review environment.lock.new, then move it over environment.lock"
+
+## clean: remove reports, generated data and caches (the venv stays; rm -rf .venv for that)
+clean:
+	rm -rf reports data .pytest_cache build *.egg-info
+	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -1,0 +1,156 @@
+"""Benchmarks that print a ratio against a baseline run side by side in the same process.
+
+``python -m handoverlib.bench frame [--frames N]``
+    Per-frame extraction of 1080p JPEG frames (decode included): handoverlib's ROI crop against
+    the thesis code's way (black out everything outside the ROI, detect over the whole frame,
+    crop 500x500 around the tag and detect it again there). The two run interleaved, frame by
+    frame, so machine noise hits both alike.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .extract import (ExtractionSettings, FrameResult, Observation, Rejection, RejectionReason,
+                      extract_frame)
+from .features import handover_features
+from .geometry import crop_around, fit_homography, object_rotation
+from .grasp import find_grasp, object_in_reference_pose
+from .imageio import decode_image
+from .objects import ObjectLibrary, load_objects, write_object_library
+from .render import SKIN_BGR, bar_object, encode_jpeg, paste_warped, similarity_homography
+from .tags import TagDetector, detect_in_roi, detect_masked_full_frame
+from .thesis import thesis_data_dir
+
+log = logging.getLogger(__name__)
+
+
+def extract_frame_thesis_way(frame: np.ndarray, objects: ObjectLibrary, detector: TagDetector,
+                             settings: ExtractionSettings = ExtractionSettings()) -> FrameResult:
+    """The thesis code's detection path, for the baseline: masked full-frame scan, re-detection in
+    the crop. (The thesis also re-detected the tag on the reference image for every frame; that
+    is left out, so the baseline is kinder to the thesis than its code was.)"""
+    tags = detect_masked_full_frame(detector, frame, settings.roi)
+    if len(tags) != 1:
+        return Rejection(RejectionReason.NO_TAG_IN_ROI if not tags else RejectionReason.MULTIPLE_TAGS_IN_ROI)
+    crop, _ = crop_around(frame, tags[0].centre, settings.crop_size)
+    again = [t for t in detector.detect(crop) if t.tag_id == tags[0].tag_id]
+    if not again or tags[0].tag_id not in objects:
+        return Rejection(RejectionReason.UNKNOWN_TAG)
+    obj, tag = objects[tags[0].tag_id], again[0]
+    H = fit_homography(obj.tag_corners, tag.corners)
+    theta = object_rotation(H, obj.tag_centre, tag.centre, settings.convention)
+    image = object_in_reference_pose(crop, H, obj.mask)
+    grasp = find_grasp(image, settings.skin)
+    if grasp is None:
+        return Rejection(RejectionReason.NO_SKIN)
+    return Observation(tag=tags[0], object_name=obj.name, homography=H, rotation=theta, grasp=grasp,
+                       features=handover_features(obj, grasp, theta, settings.convention),
+                       object_image=image)
+
+
+def benchmark_objects(folder: Path, detector: TagDetector) -> ObjectLibrary:
+    """The thesis's reference objects when present, else two synthetic bar objects in ``folder``."""
+    real = thesis_data_dir() / "objects"
+    if (real / "objects.db").is_file():
+        return load_objects(real)
+    write_object_library(folder, {2: bar_object(2), 3: bar_object(3, body=(110, 320))}, detector)
+    return load_objects(folder)
+
+
+def scene_background(rng: np.random.Generator, size: tuple[int, int] = (1920, 1080)) -> np.ndarray:
+    """A plain room-like 1080p background: a lit wall over a darker table, blurred shapes and
+    sensor noise (sigma ~3 grey levels), like a Kinect frame rather than per-pixel white noise."""
+    w, h = size
+    y = np.linspace(0, 1, h, dtype=np.float32)[:, None, None]
+    wall = np.array([150, 160, 170], np.float32) * (1.05 - 0.2 * y)
+    table = np.array([60, 80, 110], np.float32)
+    image = np.where(y > 0.72, table, wall) * np.ones((1, w, 1), np.float32)
+    for _ in range(6):
+        cx, cy, r = rng.integers(0, w), rng.integers(0, h), rng.integers(40, 200)
+        cv2.circle(image, (int(cx), int(cy)), int(r), tuple(float(v) for v in rng.uniform(40, 200, 3)), cv2.FILLED)
+    image = cv2.GaussianBlur(image, (0, 0), 5)
+    image += rng.normal(0, 3, image.shape).astype(np.float32)
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def make_frames(objects: ObjectLibrary, n: int, seed: int = 0) -> list[bytes]:
+    """``n`` mirrored 1080p JPEG frames (quality 90), each with one object and a skin patch."""
+    rng = np.random.default_rng(seed)
+    base = scene_background(rng)
+    ids, frames = list(objects), []
+    for i in range(n):
+        obj = objects[ids[i % len(ids)]]
+        image = obj.image.copy()
+        cx, cy = obj.tag_centre.astype(int)
+        image[cy + 40:cy + 64, cx - 12:cx + 12] = SKIN_BGR
+        H = similarity_homography(rng.uniform(-np.pi, np.pi), rng.uniform(0.5, 0.6), obj.tag_centre,
+                                  (rng.uniform(880, 1040), rng.uniform(540, 740)))
+        frames.append(encode_jpeg(cv2.flip(paste_warped(base, image, obj.mask, H), 1), 90))
+    return frames
+
+
+def bench_frame(n_frames: int = 40, repeats: int = 3) -> dict[str, float]:
+    """Frames/s of handoverlib's extraction and of the thesis-way baseline, and their ratio."""
+    with TagDetector() as detector, tempfile.TemporaryDirectory() as tmp:
+        objects = benchmark_objects(Path(tmp), detector)
+        frames = make_frames(objects, n_frames)
+        paths = {"handoverlib (ROI crop)": extract_frame, "thesis way (masked full frame + crop)": extract_frame_thesis_way}
+        detection = {"handoverlib (ROI crop)": lambda f: detect_in_roi(detector, f),
+                     "thesis way (masked full frame + crop)": lambda f: _thesis_detection(detector, f)}
+        seconds = {name: 0.0 for name in paths}
+        detect_seconds = {name: 0.0 for name in paths}
+        agree = 0
+        for _ in range(repeats):
+            for data in frames:
+                results = {}
+                for name, fn in paths.items():
+                    start = time.perf_counter()
+                    frame = cv2.flip(decode_image(data), 1)
+                    results[name] = fn(frame, objects, detector)
+                    seconds[name] += time.perf_counter() - start
+                    start = time.perf_counter()
+                    detection[name](frame)
+                    detect_seconds[name] += time.perf_counter() - start
+                agree += len({type(r) for r in results.values()}) == 1
+    total = n_frames * repeats
+    print(f"per-frame extraction, {n_frames} frames x {repeats}, 1920x1080 JPEG, one process:")
+    out = {}
+    for label, table in (("whole frame (decode included)", seconds), ("tag detection alone", detect_seconds)):
+        rates = {name: total / s for name, s in table.items()}
+        ours, base = rates.values()
+        print(f" {label}:")
+        for name, rate in rates.items():
+            print(f"  {name:40s} {rate:7.1f} frames/s")
+        print(f"  ratio (handoverlib / thesis way)         {ours / base:7.2f}x")
+        out[label] = {"ours_fps": ours, "baseline_fps": base, "ratio": ours / base}
+    print(f" same outcome on {agree}/{total} frames")
+    return out
+
+
+def _thesis_detection(detector: TagDetector, frame: np.ndarray) -> list:
+    tags = detect_masked_full_frame(detector, frame)
+    return [detector.detect(crop_around(frame, t.centre, 500)[0]) for t in tags]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m handoverlib.bench", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="which", required=True)
+    p = sub.add_parser("frame", help="per-frame extraction vs the thesis's detection path")
+    p.add_argument("--frames", type=int, default=40)
+    p.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    if args.which == "frame":
+        bench_frame(args.frames, args.repeats)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,75 @@
+"""The ``handover`` command line: one subcommand per stage.
+
+``handover figures --profile NAME``
+    Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
+``handover extract-frame FRAME --objects DIR``
+    Prints the observation of one Kinect frame (or its rejection) as JSON; exit status 0 for an
+    observation, 1 for a rejection, 2 for bad arguments or an unreadable objects folder.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from . import __version__
+from .errors import HandoverError
+from .geometry import CONVENTIONS
+
+
+def _extract_frame(args: argparse.Namespace) -> int:
+    from .extract import ExtractionSettings, Observation, extract_frame_file
+    from .objects import load_objects
+    from .tags import TagDetector
+
+    objects = load_objects(args.objects)
+    settings = ExtractionSettings(convention=args.convention)
+    with TagDetector() as detector:
+        result = extract_frame_file(args.frame, objects, detector, settings, mirrored=not args.not_mirrored)
+    out = {"frame": str(args.frame), "convention": args.convention, **result.to_dict()}
+    print(json.dumps(out, indent=2))
+    return 0 if isinstance(result, Observation) else 1
+
+
+def _figures(args: argparse.Namespace) -> int:
+    from .report import run_notebooks
+
+    run_notebooks(args.profile)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="handover", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"handoverlib {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("extract-frame", help="one frame -> handover observation as JSON")
+    p.add_argument("frame", type=Path, help="colour frame (JPEG/PNG), mirrored like the Kinect's")
+    p.add_argument("--objects", type=Path, required=True, help="folder with objects.db, <tag>.jpg, <tag>_mask.jpg")
+    p.add_argument("--convention", choices=CONVENTIONS, default="corrected",
+                   help="feature definitions: the thesis's text (corrected, default) or its code")
+    p.add_argument("--not-mirrored", action="store_true", help="the frame is already unmirrored")
+    p.set_defaults(run=_extract_frame)
+
+    p = sub.add_parser("figures", help="run every notebook headless for a profile -> reports/<profile>/")
+    p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
+    p.set_defaults(run=_figures)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.run(args)
+    except HandoverError as exc:
+        print(f"handover {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

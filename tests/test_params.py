@@ -1,0 +1,31 @@
+import pytest
+
+from handoverlib.errors import ProfileError
+from handoverlib.params import PARAMS_DIR, load_profile, validate
+
+
+def test_every_shipped_profile_is_valid(thesis_data):
+    names = sorted(p.stem for p in PARAMS_DIR.glob("*.yaml"))
+    assert {"default", "ci"} <= set(names)
+    for name in names:
+        assert isinstance(load_profile(name), dict)
+
+
+@pytest.mark.parametrize("params, message", [
+    ({"sede": 1}, "unknown key 'sede'"),
+    ({"seed": "one"}, "seed must be int"),
+    ({"seed": True}, "seed must be int"),
+    ({"convention": "text"}, "convention must be"),
+])
+def test_broken_profiles_name_the_problem(params, message):
+    with pytest.raises(ProfileError, match=message):
+        validate(params)
+
+
+def test_missing_profile_and_missing_objects(tmp_path):
+    with pytest.raises(ProfileError, match="known profiles"):
+        load_profile("no-such-profile")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("objects_dir: does/not/exist\n")
+    with pytest.raises(ProfileError, match="objects_dir"):
+        load_profile(bad)
