@@ -1,0 +1,375 @@
+"""Generate a whole synthetic study on disk, in the package's study layout, with its truth.
+
+``generate_study(config, out)`` (and ``handover synth --profile P --out DIR``) writes::
+
+    study.yaml                       name, seed, camera, tag family, objects, test objects + classes
+    objects/objects.db, <tag>.jpg, <tag>_mask.jpg      mirrored, db made by the tag detector
+    recordings/<session>/rgb/00000.jpg ...             mirrored 1080p JPEG frames
+    recordings/<session>/session.yaml                  giver, receiver, frame rate
+    captures/<object>/registered/<n>.jpg, depth/<n>    training objects, RGB-D (mirrored)
+    test-captures/<object>/...                         the 12 objects never recorded
+    truth/objects.csv participants.csv handovers.csv frames.csv captures.csv
+
+Everything is drawn from ``config.seed`` through per-task seeds, so the same config gives the
+same bytes whatever the number of worker processes.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import logging
+import multiprocessing as mp
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import yaml
+from tqdm.auto import tqdm
+
+from .. import thesis
+from ..errors import ProfileError
+from ..objects import load_objects, write_object_library
+from ..render import encode_jpeg
+from ..tags import Roi, TagDetector
+from .behaviour import BEHAVIOURS, Grasp, Participant, make_participants, sample_handover
+from .captures import render_capture
+from .catalogue import CATALOGUE, TEST, TRAINING, ObjectSpec
+from .drawing import RenderedObject, from_reference, render_object
+from .scene import PHASES, FramePose, SessionScene, hand_polygon, render_frame, session_scene
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """Scale knobs and seed of a synthetic study (the ``study:`` block of a profile).
+
+    Attributes
+    ----------
+    seed : int
+    participants : int
+        Volunteers (the thesis had 11); every one gives ``sessions_per_giver`` sessions.
+    sessions_per_giver : int
+        Sessions each participant gives, each to another receiver.
+    frames_per_phase : dict
+        Frames of each phase of one handover (fetching, approach, moment, exchange, after).
+    handovers_per_object : int
+        Times each object is handed over in a session.
+    captures_per_object, test_captures_per_object : int
+        RGB-D captures of each training / test object.
+    frame_size : list
+        (width, height) of the colour frames, px.
+    tag_px : list
+        Range of the tag's side in frames, px (the real frames show about 33).
+    jpeg_quality : int
+    objects_source : str
+        "modelled" (drawn from primitives) or "real" (the thesis's reference photographs where
+        they exist, modelled otherwise).
+    """
+
+    seed: int = 0
+    participants: int = 11
+    sessions_per_giver: int = 1
+    frames_per_phase: dict = field(default_factory=lambda: {"fetching": 2, "approach": 3, "moment": 4, "exchange": 2, "after": 3})
+    handovers_per_object: int = 1
+    captures_per_object: int = 6
+    test_captures_per_object: int = 6
+    frame_size: list = field(default_factory=lambda: [1920, 1080])
+    tag_px: list = field(default_factory=lambda: [31, 38])
+    jpeg_quality: int = 90
+    objects_source: str = "modelled"
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None, where: str = "study") -> "SynthConfig":
+        """Build from a profile's mapping; unknown keys and wrong types are :class:`ProfileError`."""
+        data = dict(data or {})
+        known = {f.name: f for f in fields(cls)}
+        for key, value in data.items():
+            if key not in known:
+                raise ProfileError(f"{where}: unknown key {key!r} (known: {', '.join(known)})")
+            default = getattr(cls(), key)
+            if type(value) is not type(default):
+                raise ProfileError(f"{where}.{key} must be {type(default).__name__}, not {value!r}")
+        config = cls(**data)
+        if set(config.frames_per_phase) != set(PHASES) or min(config.frames_per_phase.values()) < 1:
+            raise ProfileError(f"{where}.frames_per_phase needs each of {PHASES} at least once")
+        if config.objects_source not in ("modelled", "real"):
+            raise ProfileError(f"{where}.objects_source must be 'modelled' or 'real'")
+        if config.participants < 2:
+            raise ProfileError(f"{where}.participants must be at least 2 (a giver and a receiver)")
+        return config
+
+    def fingerprint(self) -> str:
+        """A short hash of the settings (and the generator's version): a changed setting regenerates."""
+        text = json.dumps({"config": asdict(self), "generator": GENERATOR_VERSION}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+GENERATOR_VERSION = 1
+
+
+# ----------------------------------------------------------------------------- objects
+def reference_objects(config: SynthConfig) -> dict[int, RenderedObject]:
+    """Every object of the catalogue in reference pose (real photographs where asked and present)."""
+    objects = {spec.tag_id: render_object(spec, seed=config.seed) for spec in TRAINING + TEST}
+    if config.objects_source == "real":
+        folder = thesis.thesis_data_dir() / "objects"
+        if not (folder / "objects.db").is_file():
+            raise ProfileError(f"study.objects_source: 'real' needs the thesis objects at {folder}")
+        for tag_id, obj in load_objects(folder).items():
+            if tag_id in CATALOGUE:
+                objects[tag_id] = from_reference(CATALOGUE[tag_id], obj.image, obj.mask, obj.tag_corners)
+    return objects
+
+
+# ----------------------------------------------------------------------------- trajectories
+def phase_poses(rng: np.random.Generator, config: SynthConfig, rotation: float, tag_scale: float,
+                ) -> list[tuple[str, FramePose]]:
+    """The object's path through one handover: (phase, pose) for every frame."""
+    w, h = config.frame_size
+    roi_x0, roi_y0, roi_x1, roi_y1 = Roi().bounds((h, w))
+    target = np.array([rng.uniform(roi_x0 + 110, roi_x1 - 110), rng.uniform(roi_y0 + 110, roi_y1 - 110)])
+    tilt = tuple(rng.uniform(-3e-5, 3e-5, 2))
+    fetch_rotation = rotation + rng.uniform(-60, 60)
+    start = np.array([rng.uniform(0.12, 0.25) * w, rng.uniform(0.62, 0.72) * h])
+    poses: list[tuple[str, FramePose]] = []
+    n = config.frames_per_phase
+
+    def pose(xy, rot, giver, receiver, motion=0.0):
+        return FramePose((float(xy[0]), float(xy[1])), float(rot), tag_scale, tilt, giver, receiver, motion)
+
+    for k in range(n["fetching"]):
+        poses.append(("fetching", pose(start + (k * 8, -k * 4), fetch_rotation, True, False, 3)))
+    approach_end = target - (rng.uniform(60, 110), rng.uniform(-20, 20))
+    for k in range(n["approach"]):
+        f = (k + 1) / n["approach"]
+        xy = start + (approach_end - start) * f
+        poses.append(("approach", pose(xy, fetch_rotation + (rotation - fetch_rotation) * f, True, False, 9 * (1 - f) + 3)))
+    for _ in range(n["moment"]):
+        poses.append(("moment", pose(target + rng.normal(0, 1.0, 2), rotation + rng.normal(0, 0.4), True, False)))
+    for k in range(n["exchange"]):
+        poses.append(("exchange", pose(target + (4 + 3 * k, rng.normal(0, 1)), rotation + rng.normal(0, 0.6), True, True, 1)))
+    for k in range(n["after"]):
+        poses.append(("after", pose(target + (40 + 150 * k, -10 * k), rotation + 8 * k, False, True, 6)))
+    return poses
+
+
+# ----------------------------------------------------------------------------- sessions
+def session_name(index: int, giver: int, receiver: int) -> str:
+    return f"s{index:02d}_p{giver:02d}-p{receiver:02d}"
+
+
+def make_sessions(n_participants: int, sessions_per_giver: int, rng: np.random.Generator) -> list[tuple[int, int]]:
+    """(giver, receiver) pairs: each participant gives ``sessions_per_giver`` times to different
+    receivers, the pairs permuted so everyone also receives from several givers."""
+    shifts = rng.permutation(np.arange(1, n_participants))
+    pairs = [(g, int((g + shifts[r % len(shifts)]) % n_participants))
+             for r in range(sessions_per_giver) for g in range(n_participants)]
+    order = rng.permutation(len(pairs))
+    return [pairs[i] for i in order]
+
+
+@dataclass(frozen=True)
+class SessionTask:
+    index: int
+    giver: int
+    receiver: int
+
+
+class _Context:
+    """What every worker needs: set once per process by the pool initializer."""
+
+    config: SynthConfig
+    objects: dict[int, RenderedObject]
+    participants: list[Participant]
+    out: Path
+
+
+_CTX = _Context()
+
+
+def _init_worker(config, objects, participants, out):
+    cv2.setNumThreads(1)
+    _CTX.config, _CTX.objects, _CTX.participants, _CTX.out = config, objects, participants, out
+
+
+def _grasp_truth(obj: RenderedObject, grasp: Grasp) -> dict[str, float]:
+    """The true grasp in reference pose: the hand clipped to the object.
+
+    ``grasp_polygon``: the hand's outline (x y pairs, reference px); ``grasp_cx/cy``: centroid of
+    the hand pixels on the object; ``grasp_area``: their count; ``grasp_rect_*``: the rotated
+    rectangle OpenCV fits to them, what a perfect skin segmentation would report."""
+    polygon = hand_polygon(obj, grasp)
+    band = np.zeros_like(obj.mask)
+    cv2.fillPoly(band, [np.round(polygon).astype(np.int32)], 255)
+    on_object = ((band > 0) & (obj.mask > 0)).astype(np.uint8)
+    ys, xs = np.nonzero(on_object)
+    out = {"grasp_polygon": " ".join(f"{v:.1f}" for v in polygon.ravel())}
+    if xs.size:
+        (rx, ry), (rw, rh), ra = cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))
+        out.update(grasp_cx=round(float(xs.mean()), 2), grasp_cy=round(float(ys.mean()), 2), grasp_area=int(xs.size),
+                   grasp_rect_cx=round(rx, 2), grasp_rect_cy=round(ry, 2), grasp_rect_area=round(rw * rh, 1))
+    else:
+        out.update(grasp_cx=float("nan"), grasp_cy=float("nan"), grasp_area=0,
+                   grasp_rect_cx=float("nan"), grasp_rect_cy=float("nan"), grasp_rect_area=0.0)
+    return out
+
+
+def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:
+    """Render and write every frame of one session; returns its truth rows (frames, handovers)."""
+    config, objects, people = _CTX.config, _CTX.objects, _CTX.participants
+    rng = np.random.default_rng([config.seed, 1, task.index])
+    giver, receiver = people[task.giver], people[task.receiver]
+    name = session_name(task.index, task.giver, task.receiver)
+    folder = _CTX.out / "recordings" / name
+    (folder / "rgb").mkdir(parents=True, exist_ok=True)
+    scene: SessionScene = session_scene(giver, receiver, tuple(config.frame_size), rng)
+    order = [t for t in rng.permutation([s.tag_id for s in TRAINING]) for _ in range(config.handovers_per_object)]
+    frames, handovers = [], []
+    frame_no = 0
+    roi = Roi()
+    for h_index, tag_id in enumerate(order):
+        obj = objects[int(tag_id)]
+        truth = sample_handover(BEHAVIOURS[obj.spec.behaviour], giver, rng)
+        tag_scale = float(rng.uniform(*config.tag_px)) / obj.tag_side_px
+        handovers.append({"session": name, "handover": h_index, "giver": f"p{task.giver:02d}",
+                          "receiver": f"p{task.receiver:02d}", "tag_id": int(tag_id), "object": obj.spec.name,
+                          "style": truth.style, "rotation_deg": round(truth.rotation, 3),
+                          **{f"giver_{k}": round(v, 4) for k, v in asdict(truth.giver_grasp).items()}})
+        giver_truth = _grasp_truth(obj, truth.giver_grasp)
+        receiver_truth = _grasp_truth(obj, truth.receiver_grasp)
+        for phase, pose in phase_poses(rng, config, truth.rotation, tag_scale):
+            frame, H = render_frame(scene, obj, pose, giver, receiver, truth.giver_grasp, truth.receiver_grasp, rng)
+            file = f"{frame_no:05d}.jpg"
+            (folder / "rgb" / file).write_bytes(encode_jpeg(cv2.flip(frame, 1), config.jpeg_quality))
+            corners = cv2.perspectiveTransform(_tag_corners(obj)[None], H)[0]
+            x0, y0, x1, y1 = roi.bounds(frame.shape)
+            in_roi = bool((corners[:, 0] >= x0).all() and (corners[:, 0] < x1).all()
+                          and (corners[:, 1] >= y0).all() and (corners[:, 1] < y1).all())
+            hands = "both" if pose.giver_holds and pose.receiver_holds else ("giver" if pose.giver_holds else "receiver")
+            grasp = receiver_truth if hands == "receiver" else giver_truth
+            frames.append({"session": name, "frame": file, "handover": h_index, "giver": f"p{task.giver:02d}",
+                           "receiver": f"p{task.receiver:02d}", "tag_id": int(tag_id), "object": obj.spec.name,
+                           "phase": phase, "hands": hands, "grasp_of": "receiver" if hands == "receiver" else "giver",
+                           "rotation_deg": round((pose.rotation + 180) % 360 - 180, 3),
+                           "tag_x": round(pose.tag_xy[0], 2), "tag_y": round(pose.tag_xy[1], 2),
+                           "tag_px": round(tag_scale * obj.tag_side_px, 2), "tag_in_roi": in_roi, **grasp})
+            frame_no += 1
+    (folder / "session.yaml").write_text(yaml.safe_dump(
+        {"session": name, "giver": f"p{task.giver:02d}", "receiver": f"p{task.receiver:02d}",
+         "fps": 30, "frames": frame_no, "mirrored": True, "skin_calibration": None}, sort_keys=False))
+    return frames, handovers
+
+
+def _tag_corners(obj: RenderedObject) -> np.ndarray:
+    cx, cy = obj.tag_centre_px
+    r = obj.tag_side_px / 2
+    return np.array([[cx - r, cy - r], [cx + r, cy - r], [cx + r, cy + r], [cx - r, cy + r]], np.float64)
+
+
+# ----------------------------------------------------------------------------- captures
+def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthConfig) -> list[dict]:
+    rows = []
+    for spec in TRAINING + TEST:
+        split, n = ("captures", config.captures_per_object) if spec.training else ("test-captures", config.test_captures_per_object)
+        folder = out / split / spec.name.replace(" ", "-")
+        (folder / "registered").mkdir(parents=True, exist_ok=True)
+        (folder / "depth").mkdir(parents=True, exist_ok=True)
+        for k in range(n):
+            cap = render_capture(objects[spec.tag_id], np.random.default_rng([config.seed, 2, spec.tag_id, k]))
+            (folder / "registered" / f"{k}.jpg").write_bytes(encode_jpeg(cv2.flip(cap.colour, 1), 95))
+            np.ascontiguousarray(cv2.flip(cap.depth, 1)).astype("<f4").tofile(folder / "depth" / str(k))
+            rows.append({"split": "train" if spec.training else "test", "object": spec.name, "tag_id": spec.tag_id,
+                         "capture": k, "centre_x": round(cap.centre[0], 2), "centre_y": round(cap.centre[1], 2),
+                         "rotation_deg": round(cap.rotation, 3), "class": spec.handover_class})
+    return rows
+
+
+# ----------------------------------------------------------------------------- the study
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else [])
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def study_description(config: SynthConfig, name: str, sessions: list[str]) -> dict:
+    return {
+        "name": name, "kind": "synthetic", "seed": config.seed, "fingerprint": config.fingerprint(),
+        "camera": {"model": "synthetic Kinect v2", "colour": list(config.frame_size), "depth": [512, 424],
+                   "mirrored": True, "fps": 30},
+        "tag_family": thesis.TAG_FAMILY,
+        "objects": {s.tag_id: s.name for s in TRAINING},
+        "test_objects": {s.tag_id: [s.name, s.handover_class] for s in TEST},
+        "sessions": sessions,
+        "generator": asdict(config),
+    }
+
+
+def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthetic",
+                   workers: int | None = None, progress: bool = True) -> Path:
+    """Write a complete synthetic study into ``out`` (replaced if it exists); returns ``out``.
+
+    Sessions are rendered in ``workers`` processes (default: every core); the files do not
+    depend on it. Logs the time and size on disk.
+    """
+    start = time.perf_counter()
+    out = Path(out)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    objects = reference_objects(config)
+    with TagDetector() as detector:
+        write_object_library(out / "objects", {s.tag_id: (objects[s.tag_id].image, objects[s.tag_id].mask)
+                                               for s in TRAINING}, detector)
+    rng = np.random.default_rng([config.seed, 0])
+    participants = make_participants(config.participants, rng)
+    pairs = make_sessions(config.participants, config.sessions_per_giver, rng)
+    tasks = [SessionTask(i, g, r) for i, (g, r) in enumerate(pairs)]
+    workers = workers or os.cpu_count() or 1
+    frames, handovers = [], []
+    args = (config, objects, participants, out)
+    bar = tqdm(total=len(tasks), desc="synth sessions", unit="session", disable=not progress)
+    if workers > 1:
+        # spawn, not fork: a forked child can inherit a locked OpenCV thread pool and hang
+        with mp.get_context("spawn").Pool(min(workers, len(tasks)), _init_worker, args) as pool:
+            results = pool.imap(render_session, tasks)
+            for f, h in results:
+                frames += f
+                handovers += h
+                bar.update()
+    else:
+        _init_worker(*args)
+        for task in tasks:
+            f, h = render_session(task)
+            frames += f
+            handovers += h
+            bar.update()
+    bar.close()
+    capture_rows = write_captures(out, objects, config)
+    _write_csv(out / "truth" / "frames.csv", frames)
+    _write_csv(out / "truth" / "handovers.csv", handovers)
+    _write_csv(out / "truth" / "captures.csv", capture_rows)
+    _write_csv(out / "truth" / "objects.csv", [
+        {"tag_id": s.tag_id, "object": s.name, "class": s.handover_class, "behaviour": s.behaviour,
+         "training": s.training, "glass": any(p.material == "glass" for p in s.parts),
+         "source": "real" if config.objects_source == "real" and s.training else "modelled"} for s in TRAINING + TEST])
+    _write_csv(out / "truth" / "participants.csv", [
+        {"participant": f"p{p.pid:02d}", "skin_y": p.skin_ycrcb[0], "skin_cr": p.skin_ycrcb[1], "skin_cb": p.skin_ycrcb[2],
+         "in_thesis_skin_range": p.in_thesis_skin_range, "hand_scale": round(p.hand_scale, 3),
+         "left_handed": p.left_handed, "rotation_bias_deg": round(p.rotation_bias, 3)} for p in participants])
+    (out / "study.yaml").write_text(yaml.safe_dump(
+        study_description(config, name, [session_name(t.index, t.giver, t.receiver) for t in tasks]), sort_keys=False))
+    size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
+    elapsed = time.perf_counter() - start
+    log.info("synthetic study %s: %d frames, %d sessions, %.1f MB in %.1f s", out, len(frames), len(tasks), size / 1e6, elapsed)
+    print(f"synthetic study {out}: {len(frames)} frames in {len(tasks)} sessions, "
+          f"{len(capture_rows)} RGB-D captures, {size / 1e6:.1f} MB, {elapsed:.1f} s on {workers} process(es)")
+    return out
