@@ -1,5 +1,7 @@
 """The ``handover`` command line: one subcommand per stage.
 
+``handover synth --profile NAME [--out DIR]``
+    Writes the synthetic twin of the study (files and truth) for a profile.
 ``handover figures --profile NAME``
     Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
 ``handover extract-frame FRAME --objects DIR``
@@ -40,6 +42,16 @@ def _figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _synth(args: argparse.Namespace) -> int:
+    from .params import load_profile, resolve_study_dir, synth_config
+    from .synth.study import generate_study
+
+    params = load_profile(args.profile)
+    out = args.out or resolve_study_dir(params, args.profile)
+    generate_study(synth_config(params), out, name=f"synthetic-{args.profile}", workers=args.workers)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handover", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"handoverlib {__version__}")
@@ -53,6 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="feature definitions: the thesis's text (corrected, default) or its code")
     p.add_argument("--not-mirrored", action="store_true", help="the frame is already unmirrored")
     p.set_defaults(run=_extract_frame)
+
+    p = sub.add_parser("synth", help="generate the synthetic twin of the study for a profile")
+    p.add_argument("--profile", default="default", help="a name in params/ or a YAML file (its study: block)")
+    p.add_argument("--out", type=Path, help="study folder (default: the profile's study_dir)")
+    p.add_argument("--workers", type=int, help="processes (default: every core; the files do not depend on it)")
+    p.set_defaults(run=_synth)
 
     p = sub.add_parser("figures", help="run every notebook headless for a profile -> reports/<profile>/")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")

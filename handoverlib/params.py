@@ -20,8 +20,11 @@ PARAMS_DIR = REPO_ROOT / "params"
 #: key -> (allowed types, description). ``None`` in the types admits null.
 SCHEMA: dict[str, tuple[tuple[type, ...], str]] = {
     "description": ((str,), "one line saying what the profile is for"),
-    "seed": ((int,), "seed of every random choice"),
-    "objects_dir": ((str, type(None)), "objects folder (objects.db + images); null: the thesis's published objects"),
+    "seed": ((int,), "seed of every random choice (the twin's too, unless study.seed says otherwise)"),
+    "study": ((dict,), "settings of the synthetic twin (handoverlib.synth.SynthConfig)"),
+    "study_dir": ((str, type(None)), "where the study lives; null: data/synthetic/<profile>, generated when missing"),
+    "objects_dir": ((str, type(None)), "objects folder (objects.db + images); null: the study's; "
+                                       "'thesis-data/...': inside the thesis's published assets"),
     "convention": ((str,), "feature conventions: corrected (the thesis text) or thesis-code"),
 }
 
@@ -50,13 +53,44 @@ def validate(params: dict[str, Any], where: str = "profile") -> dict[str, Any]:
     return params
 
 
-def resolve_objects_dir(params: dict[str, Any]) -> Path:
-    """The objects folder a profile names, checked to hold an ``objects.db``."""
+def resolve_path(value: str) -> Path:
+    """A profile path: ``thesis-data/...`` inside the thesis assets, else relative to the repo."""
+    if value == "thesis-data" or value.startswith("thesis-data/"):
+        return thesis_data_dir() / value[len("thesis-data/"):]
+    return REPO_ROOT / value
+
+
+def resolve_study_dir(params: dict[str, Any], profile: str) -> Path:
+    """The study folder of a profile (it may not exist yet: the twin is generated on demand)."""
+    value = params.get("study_dir")
+    return REPO_ROOT / "data" / "synthetic" / profile if value is None else resolve_path(value)
+
+
+def synth_config(params: dict[str, Any]):
+    """The twin's :class:`~handoverlib.synth.SynthConfig` of a profile (seed defaults to the profile's)."""
+    from .synth import SynthConfig
+
+    study = dict(params.get("study") or {})
+    study.setdefault("seed", params.get("seed", 0))
+    return SynthConfig.from_dict(study, "study")
+
+
+def resolve_objects_dir(params: dict[str, Any], profile: str = "default") -> Path:
+    """The objects folder a profile names (null: the study's ``objects/``)."""
     value = params.get("objects_dir")
-    folder = thesis_data_dir() / "objects" if value is None else (REPO_ROOT / value)
-    if not (folder / "objects.db").is_file():
-        raise ProfileError(f"objects_dir: no objects.db in {folder}")
-    return folder
+    return resolve_study_dir(params, profile) / "objects" if value is None else resolve_path(value)
+
+
+def check_data(params: dict[str, Any], profile: str) -> None:
+    """Data folders a profile names must exist, except a synthetic study that will be generated."""
+    if params.get("objects_dir") is not None:
+        folder = resolve_objects_dir(params, profile)
+        if not (folder / "objects.db").is_file():
+            raise ProfileError(f"objects_dir: no objects.db in {folder}")
+    if params.get("study_dir") is not None and "study" not in params:
+        folder = resolve_study_dir(params, profile)
+        if not (folder / "study.yaml").is_file():
+            raise ProfileError(f"study_dir: no study.yaml in {folder}")
 
 
 def load_profile(name_or_path: str | Path) -> dict[str, Any]:
@@ -70,5 +104,7 @@ def load_profile(name_or_path: str | Path) -> dict[str, Any]:
     except yaml.YAMLError as exc:
         raise ProfileError(f"{path}: not valid YAML: {exc}") from exc
     validate(params, str(path))
-    resolve_objects_dir(params)
+    if "study" in params:
+        synth_config(params)
+    check_data(params, path.stem)
     return params

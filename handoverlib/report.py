@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import HandoverError
-from .params import REPO_ROOT, load_profile
+from .params import REPO_ROOT, load_profile, resolve_study_dir, synth_config
 
 log = logging.getLogger(__name__)
 
@@ -33,8 +33,10 @@ class NotebookRun:
 
 
 def notebook_parameters(profile: str, params: dict, out_dir: Path, notebook: Path) -> dict:
-    """What papermill injects: the profile's keys, its name and the notebook's output folder."""
-    return {**params, "profile": profile, "output_dir": str(out_dir / notebook.stem)}
+    """What papermill injects: the profile's keys, its name, its resolved study folder and the
+    notebook's output folder."""
+    return {**params, "profile": profile, "study_dir": str(resolve_study_dir(params, profile)),
+            "output_dir": str(out_dir / notebook.stem)}
 
 
 def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR,
@@ -51,6 +53,9 @@ def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR,
     import papermill
 
     params = load_profile(profile)
+    if params.get("study_dir") is None and "study" in params:
+        from .synth.study import ensure_study
+        ensure_study(synth_config(params), resolve_study_dir(params, profile), name=f"synthetic-{profile}")
     out_dir = reports_dir / profile
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = []

@@ -1,5 +1,14 @@
-# Tiny profile for the end-to-end test in CI.
+# Tiny profile for the end-to-end test in CI: every notebook, on a twin of 3 people.
 description: smallest run that exercises every notebook
 seed: 0
-objects_dir: null
 convention: corrected
+study_dir: null
+objects_dir: null
+study:
+  participants: 3
+  sessions_per_giver: 1
+  handovers_per_object: 1
+  frames_per_phase: {fetching: 1, approach: 2, moment: 2, exchange: 1, after: 2}
+  captures_per_object: 2
+  test_captures_per_object: 2
+  objects_source: modelled

@@ -259,7 +259,8 @@ def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:
                            "phase": phase, "hands": hands, "grasp_of": "receiver" if hands == "receiver" else "giver",
                            "rotation_deg": round((pose.rotation + 180) % 360 - 180, 3),
                            "tag_x": round(pose.tag_xy[0], 2), "tag_y": round(pose.tag_xy[1], 2),
-                           "tag_px": round(tag_scale * obj.tag_side_px, 2), "tag_in_roi": in_roi, **grasp})
+                           "tag_px": round(tag_scale * obj.tag_side_px, 2), "tag_in_roi": in_roi,
+                           "homography": " ".join(f"{v:.9g}" for v in (H / H[2, 2]).ravel()), **grasp})
             frame_no += 1
     (folder / "session.yaml").write_text(yaml.safe_dump(
         {"session": name, "giver": f"p{task.giver:02d}", "receiver": f"p{task.receiver:02d}",
@@ -373,3 +374,16 @@ def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthet
     print(f"synthetic study {out}: {len(frames)} frames in {len(tasks)} sessions, "
           f"{len(capture_rows)} RGB-D captures, {size / 1e6:.1f} MB, {elapsed:.1f} s on {workers} process(es)")
     return out
+
+
+def ensure_study(config: SynthConfig, out: str | Path, **kwargs) -> Path:
+    """The study at ``out``, generated when it is missing or was made with other settings."""
+    out = Path(out)
+    description = out / "study.yaml"
+    if description.is_file():
+        existing = yaml.safe_load(description.read_text()) or {}
+        if existing.get("fingerprint") == config.fingerprint():
+            log.info("synthetic study %s is up to date", out)
+            return out
+        log.info("synthetic study %s was made with other settings: regenerating", out)
+    return generate_study(config, out, **kwargs)

@@ -1,0 +1,67 @@
+"""Measuring the per-frame extraction against a synthetic study's truth."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from ..extract import ExtractionSettings, ObjectPose, Observation, extract_frame, locate_object
+from ..imageio import read_image
+from ..study import Study
+from ..tags import TagDetector
+
+
+def truth_homography(row: pd.Series) -> np.ndarray:
+    """The true reference -> frame homography of a ``truth/frames.csv`` row."""
+    return np.array([float(v) for v in row["homography"].split()]).reshape(3, 3)
+
+
+def truth_polygon(row: pd.Series) -> np.ndarray:
+    """The true hand outline of a ``truth/frames.csv`` row, reference px, shape (n, 2)."""
+    return np.array([float(v) for v in row["grasp_polygon"].split()]).reshape(-1, 2)
+
+
+def angle_difference(a_deg, b_deg):
+    """Smallest absolute difference of two angles, degrees."""
+    return np.abs((np.asarray(a_deg) - np.asarray(b_deg) + 180) % 360 - 180)
+
+
+def evaluate_frames(study: Study, frames: pd.DataFrame, settings: ExtractionSettings = ExtractionSettings(),
+                    progress: bool = False) -> pd.DataFrame:
+    """Run the per-frame extraction on ``frames`` (rows of ``truth/frames.csv``) and compare.
+
+    Returns one row per frame: whether the tag was located, the rotation error (degrees), the
+    grasp centre error against the rectangle a perfect segmentation would fit (reference px),
+    the ratio of the grasp areas, and the rejection reason when there is one.
+    """
+    rows = []
+    objects = study.objects
+    with TagDetector() as detector:
+        for _, truth in tqdm(frames.iterrows(), total=len(frames), disable=not progress, desc="frames"):
+            frame = read_image(study.root / "recordings" / truth["session"] / "rgb" / truth["frame"], mirrored=True)
+            pose = locate_object(frame, objects, detector, settings)
+            result = extract_frame(frame, objects, detector, settings)
+            row = {"session": truth["session"], "frame": truth["frame"], "object": truth["object"],
+                   "phase": truth["phase"], "giver": truth["giver"],
+                   "located": isinstance(pose, ObjectPose),
+                   "rotation_error_deg": angle_difference(np.degrees(pose.rotation), truth["rotation_deg"])
+                   if isinstance(pose, ObjectPose) else np.nan,
+                   "reason": "" if isinstance(result, Observation) else result.reason.value,
+                   "grasp_centre_error_px": np.nan, "grasp_area_ratio": np.nan}
+            if isinstance(result, Observation) and truth["grasp_area"] > 0:
+                row["grasp_centre_error_px"] = float(np.hypot(result.grasp.centre[0] - truth["grasp_rect_cx"],
+                                                              result.grasp.centre[1] - truth["grasp_rect_cy"]))
+                row["grasp_area_ratio"] = result.grasp.area / truth["grasp_rect_area"]
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summarise(evaluation: pd.DataFrame) -> dict[str, float]:
+    """The headline numbers of :func:`evaluate_frames`."""
+    return {"frames": len(evaluation),
+            "tag_decoded": float(evaluation["located"].mean()),
+            "rotation_error_median_deg": float(evaluation["rotation_error_deg"].median()),
+            "rotation_error_p95_deg": float(evaluation["rotation_error_deg"].quantile(0.95)),
+            "grasp_found": float(evaluation["grasp_centre_error_px"].notna().mean()),
+            "grasp_centre_error_median_px": float(evaluation["grasp_centre_error_px"].median()),
+            "grasp_centre_error_p90_px": float(evaluation["grasp_centre_error_px"].quantile(0.9))}

@@ -1,0 +1,14 @@
+# Thesis scale: about 3,300 handover moments (Fig 4.5 counts ~230 per object); for a big machine.
+description: the twin at the thesis's scale and hyper-parameters
+seed: 0
+convention: corrected
+study_dir: null
+objects_dir: null
+study:
+  participants: 11
+  sessions_per_giver: 2
+  handovers_per_object: 1
+  frames_per_phase: {fetching: 2, approach: 3, moment: 10, exchange: 2, after: 3}
+  captures_per_object: 40
+  test_captures_per_object: 20
+  objects_source: modelled

@@ -1,0 +1,131 @@
+"""The synthetic twin: layout, truth, determinism, and the per-frame extraction measured on it."""
+import hashlib
+
+import numpy as np
+import pytest
+import yaml
+
+from handoverlib.errors import ProfileError
+from handoverlib.imageio import read_image
+from handoverlib.params import load_profile, synth_config
+from handoverlib.study import Study
+from handoverlib.synth import SynthConfig, generate_study
+from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
+from handoverlib.synth.drawing import render_object
+from handoverlib.synth.evaluate import evaluate_frames, summarise
+from handoverlib.thesis import TRAINING_OBJECTS
+
+TINY = dict(participants=2, frames_per_phase={p: 1 for p in ("fetching", "approach", "moment", "exchange", "after")},
+            captures_per_object=1, test_captures_per_object=1)
+
+
+@pytest.fixture(scope="session")
+def ci_study(tmp_path_factory):
+    """The ci profile's twin, generated once for the session."""
+    out = tmp_path_factory.mktemp("study") / "ci"
+    generate_study(synth_config(load_profile("ci")), out, progress=False)
+    return Study.open(out)
+
+
+def digest(folder):
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_catalogue_matches_the_thesis():
+    assert {s.tag_id: s.name for s in TRAINING} == TRAINING_OBJECTS
+    assert len(TEST) == 12 and all(not s.training for s in TEST)
+    assert {s.handover_class for s in TRAINING} == {"A", "B", "C", "D", "E"}
+
+
+@pytest.mark.parametrize("tag_id", sorted(CATALOGUE))
+def test_every_modelled_reference_decodes(tag_id, detector):
+    obj = render_object(CATALOGUE[tag_id])
+    assert [d.tag_id for d in detector.detect(obj.image)] == [tag_id]
+    assert obj.image.shape == (500, 500, 3) and set(np.unique(obj.mask)) == {0, 255}
+
+
+def test_same_seed_same_bytes_whatever_the_workers(tmp_path):
+    a = generate_study(SynthConfig(**TINY), tmp_path / "a", workers=1, progress=False)
+    b = generate_study(SynthConfig(**TINY), tmp_path / "b", workers=2, progress=False)
+    c = generate_study(SynthConfig(seed=1, **TINY), tmp_path / "c", workers=2, progress=False)
+    da, db, dc = digest(a), digest(b), digest(c)
+    assert da == db
+    # another seed: other pairs, other handovers: hardly a frame in common
+    frames_a = {v for k, v in da.items() if "recordings" in k and k.endswith(".jpg")}
+    frames_c = {v for k, v in dc.items() if "recordings" in k and k.endswith(".jpg")}
+    assert da != dc and len(frames_a & frames_c) < 0.1 * len(frames_a)
+
+
+def test_layout_and_truth(ci_study):
+    root = ci_study.root
+    description = yaml.safe_load((root / "study.yaml").read_text())
+    assert description["objects"] == TRAINING_OBJECTS
+    assert len(description["test_objects"]) == 12
+    assert set(ci_study.objects) == set(TRAINING_OBJECTS)
+    frames = ci_study.truth("frames")
+    assert set(frames["phase"]) == {"fetching", "approach", "moment", "exchange", "after"}
+    assert len(ci_study.sessions) == 3 and all(s.giver != s.receiver for s in ci_study.sessions)
+    for session in ci_study.sessions:
+        assert len(session.frames()) == len(frames[frames["session"] == session.name])
+        assert set(frames[frames["session"] == session.name]["tag_id"]) == set(TRAINING_OBJECTS)
+    # fetching frames keep the object out of the ROI; moments keep it in
+    assert not frames[frames["phase"] == "fetching"]["tag_in_roi"].any()
+    assert frames[frames["phase"] == "moment"]["tag_in_roi"].all()
+    frame = read_image(ci_study.sessions[0].frames()[0])
+    assert frame.shape == (1080, 1920, 3)
+    objects = ci_study.truth("objects")
+    classes = objects[objects["training"]].set_index("object")["class"]
+    assert classes["hammer"] == classes["pen"] == "A" and classes["cup"] == classes["bottle"] == "B"
+    assert len({classes["box"], classes["cutters"], classes["tube"], "A", "B"}) == 5
+    people = ci_study.truth("participants")
+    assert len(people) == 3
+
+
+def test_participants_include_skin_outside_the_thesis_range(tmp_path):
+    from handoverlib.synth.behaviour import make_participants
+    people = make_participants(11, np.random.default_rng(0))
+    assert 2 <= sum(not p.in_thesis_skin_range for p in people) <= 4
+
+
+def test_rgbd_captures_look_like_kinect_ones(ci_study):
+    captures = ci_study.captures("train")
+    assert set(captures) == set(TRAINING_OBJECTS.values())
+    colour_path, depth_path = captures["glass"][0]
+    assert read_image(colour_path).shape == (424, 512, 3)
+    depth = np.fromfile(depth_path, "<f4")
+    assert depth.size == 512 * 424
+    depth = depth.reshape(424, 512)
+    valid = depth[depth > 0]
+    assert 500 < np.median(valid) < 1600 and 0.02 < (depth == 0).mean() < 0.5
+    assert len(ci_study.captures("test")) == 12
+
+
+def test_extraction_recovers_the_truth_on_handover_moments(ci_study):
+    frames = ci_study.truth("frames")
+    result = evaluate_frames(ci_study, frames[frames["phase"] == "moment"])
+    summary = summarise(result)
+    print({k: round(v, 3) for k, v in summary.items()})
+    assert summary["tag_decoded"] >= 0.95
+    assert summary["rotation_error_median_deg"] <= 2.0
+    assert summary["grasp_centre_error_median_px"] <= 10.0
+
+
+def test_bad_study_settings_are_named():
+    with pytest.raises(ProfileError, match="unknown key 'people'"):
+        SynthConfig.from_dict({"people": 3})
+    with pytest.raises(ProfileError, match="participants must be int"):
+        SynthConfig.from_dict({"participants": "3"})
+    with pytest.raises(ProfileError, match="frames_per_phase"):
+        SynthConfig.from_dict({"frames_per_phase": {"moment": 2}})
+    with pytest.raises(ProfileError, match="objects_source"):
+        SynthConfig.from_dict({"objects_source": "clay"})
+
+
+@pytest.mark.thesis_data
+def test_real_reference_objects_can_replace_the_modelled_ones(tmp_path):
+    study = Study.open(generate_study(SynthConfig(objects_source="real", **TINY), tmp_path / "real",
+                                      workers=2, progress=False))
+    frames = study.truth("frames")
+    summary = summarise(evaluate_frames(study, frames[frames["phase"] == "moment"]))
+    assert summary["tag_decoded"] >= 0.95 and summary["rotation_error_median_deg"] <= 2.0
