@@ -8,8 +8,8 @@ The thesis's text and its author's code (and data) differ in four places; ``conv
 ============  ==========================================  =========================================
 feature       ``"corrected"`` (default: the text)         ``"thesis-code"``
 ============  ==========================================  =========================================
-rotation_z    fraction of a full turn, ``[0, 1)``:        ``atan2(R10, R00) / pi``, ``(-1, 1]``
-              ``(atan2(R10, R00) / 2pi) mod 1``
+rotation_z    fraction of a full turn, signed,             ``atan2(R10, R00) / pi``, ``(-1, 1]``
+              ``atan2(R10, R00) / 2pi`` in ``(-0.5, 0.5]``
 object_area   contour area of the mask                    bounding box ``w x h`` of that contour
 direction     ``atan2(dx, dy)`` in degrees, (-180, 180]   ``atan(dx / dy)`` in degrees, (-90, 90);
 _angle                                                    ``+-90`` when ``dy == 0``
@@ -20,6 +20,11 @@ centre        image                                       thesis's db has x mirr
 ============  ==========================================  =========================================
 
 With the grasp centre on the object centre the direction is ``(0, 0)`` and its angle 0, never NaN.
+
+The text gives the rotation "between 0.0-1.0 where 1.0 is a full circle"; taken literally that
+puts the jump from 1 back to 0 at the upright pose, the commonest one (every container), and
+k-means would split upright objects into two clusters. The corrected feature keeps the text's
+unit (turns) but is signed, so the jump sits at upside down, as in the author's code.
 """
 from __future__ import annotations
 
@@ -74,7 +79,8 @@ def rotation_feature(theta: float, convention: Convention = "corrected") -> floa
     """The rotation feature from an angle ``theta`` in radians (see the module table)."""
     if check_convention(convention) == "thesis-code":
         return theta / math.pi
-    return (theta / (2 * math.pi)) % 1.0
+    turns = theta / (2 * math.pi)
+    return turns - math.ceil(turns - 0.5)      # wrapped into (-0.5, 0.5]
 
 
 def direction_angle(dx: float, dy: float, convention: Convention = "corrected") -> float:

@@ -18,7 +18,8 @@ def test_feature_orders_match_the_thesis_code():
 
 
 @pytest.mark.parametrize("deg, corrected, code", [(0, 0.0, 0.0), (90, 0.25, 0.5), (180, 0.5, 1.0),
-                                                  (-90, 0.75, -0.5)])
+                                                  (-90, -0.25, -0.5), (-5, -5 / 360, -5 / 180),
+                                                  (270, -0.25, 1.5)])
 def test_rotation_scaling(deg, corrected, code):
     assert rotation_feature(math.radians(deg)) == pytest.approx(corrected)
     assert rotation_feature(math.radians(deg), "thesis-code") == pytest.approx(code)
