@@ -2,6 +2,9 @@
 
 ``handover synth --profile NAME [--out DIR]``
     Writes the synthetic twin of the study (files and truth) for a profile.
+``handover extract STUDY [--out DIR]``
+    Every frame of every session -> ``samples.parquet`` and ``rejections.parquet`` (and
+    ``frames.parquet`` with every frame's cues, ``skin.csv`` with each giver's skin range).
 ``handover figures --profile NAME``
     Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
 ``handover extract-frame FRAME --objects DIR``
@@ -52,6 +55,19 @@ def _synth(args: argparse.Namespace) -> int:
     return 0
 
 
+def _extract(args: argparse.Namespace) -> int:
+    from .extract import ExtractionSettings
+    from .extraction import StudyExtractionSettings, extract_study
+
+    settings = StudyExtractionSettings(frame=ExtractionSettings(convention=args.convention),
+                                       filter=args.filter, calibration=args.calibration)
+    out = args.out or args.study / "extracted"
+    result = extract_study(args.study, out, settings, workers=args.workers)
+    print(f"{len(result.samples)} samples, {len(result.rejections)} rejections -> {out}")
+    print(result.rejections["reason"].value_counts().to_string())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handover", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"handoverlib {__version__}")
@@ -71,6 +87,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="study folder (default: the profile's study_dir)")
     p.add_argument("--workers", type=int, help="processes (default: every core; the files do not depend on it)")
     p.set_defaults(run=_synth)
+
+    p = sub.add_parser("extract", help="every frame of a study -> samples and rejections tables")
+    p.add_argument("study", type=Path, help="study folder (study.yaml, objects/, recordings/)")
+    p.add_argument("--out", type=Path, help="output folder (default: STUDY/extracted)")
+    p.add_argument("--filter", choices=("auto", "thesis"), default="auto",
+                   help="auto: keep handover moments only (default); thesis: every flagged frame")
+    p.add_argument("--calibration", choices=("per-giver", "fixed"), default="per-giver",
+                   help="skin range per giver from their own frames (default) or the thesis's fixed one")
+    p.add_argument("--convention", choices=CONVENTIONS, default="corrected")
+    p.add_argument("--workers", type=int, help="processes (default: every core)")
+    p.set_defaults(run=_extract)
 
     p = sub.add_parser("figures", help="run every notebook headless for a profile -> reports/<profile>/")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")

@@ -103,6 +103,19 @@ def object_in_reference_pose(crop: np.ndarray, H: np.ndarray, mask: np.ndarray) 
     return cv2.bitwise_and(back, back, mask=mask)
 
 
+def skin_regions(object_image: np.ndarray, skin: SkinRange = SkinRange()) -> list[np.ndarray]:
+    """External contours of the skin regions of a masked object, largest first."""
+    contours, _ = cv2.findContours(segment_skin(object_image, skin), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    return sorted(contours, key=cv2.contourArea, reverse=True)
+
+
+def grasp_from_contour(contour: np.ndarray) -> Grasp:
+    """The rotated rectangle (``cv2.minAreaRect``) of a skin contour."""
+    (cx, cy), (w, h), angle = cv2.minAreaRect(contour)
+    return Grasp(centre=np.array([cx, cy]), width=float(w), height=float(h), angle=float(angle),
+                 contour=contour)
+
+
 def find_grasp(object_image: np.ndarray, skin: SkinRange = SkinRange(),
                min_area: float = 0.0) -> Grasp | None:
     """The largest skin region of a masked object as a rotated rectangle, or ``None`` (no skin).
@@ -112,6 +125,4 @@ def find_grasp(object_image: np.ndarray, skin: SkinRange = SkinRange(),
     contour = largest_contour(segment_skin(object_image, skin))
     if contour is None or cv2.contourArea(contour) <= min_area:
         return None
-    (cx, cy), (w, h), angle = cv2.minAreaRect(contour)
-    return Grasp(centre=np.array([cx, cy]), width=float(w), height=float(h), angle=float(angle),
-                 contour=contour)
+    return grasp_from_contour(contour)

@@ -60,3 +60,23 @@ def synthetic_objects(synthetic_objects_dir):
 @pytest.fixture()
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def ci_study(tmp_path_factory):
+    """The ci profile's twin, generated once for the session."""
+    from handoverlib.params import load_profile, synth_config
+    from handoverlib.study import Study
+    from handoverlib.synth import generate_study
+
+    out = tmp_path_factory.mktemp("study") / "ci"
+    generate_study(synth_config(load_profile("ci")), out, progress=False)
+    return Study.open(out)
+
+
+@pytest.fixture(scope="session")
+def ci_extraction(ci_study, tmp_path_factory):
+    """The ci twin extracted with the default settings (filter and calibration on)."""
+    from handoverlib.extraction import extract_study
+
+    return extract_study(ci_study, tmp_path_factory.mktemp("extracted"), workers=2, progress=False)

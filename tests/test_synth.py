@@ -19,14 +19,6 @@ TINY = dict(participants=2, frames_per_phase={p: 1 for p in ("fetching", "approa
             captures_per_object=1, test_captures_per_object=1)
 
 
-@pytest.fixture(scope="session")
-def ci_study(tmp_path_factory):
-    """The ci profile's twin, generated once for the session."""
-    out = tmp_path_factory.mktemp("study") / "ci"
-    generate_study(synth_config(load_profile("ci")), out, progress=False)
-    return Study.open(out)
-
-
 def digest(folder):
     return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(folder.rglob("*")) if p.is_file()}

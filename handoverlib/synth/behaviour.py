@@ -33,6 +33,8 @@ class Behaviour:
 
 #: Thin tools are held out horizontally, handle towards the receiver (right), the giver holding
 #: the head; containers upright, held from the giver's side; the outliers each their own way.
+#: Every style keeps the giver's hand on the giver's (left) half of the presented object, as
+#: people do: the free part faces the receiver.
 BEHAVIOURS: dict[str, Behaviour] = {
     "tool": Behaviour(rotation=-90, rotation_sd=7, u=0.0, t=0.14, cover_u=1.4, cover_t=0.2),
     "container": Behaviour(rotation=0, rotation_sd=6, u=-0.2, t=0.82, cover_u=0.75, cover_t=0.32),
@@ -40,9 +42,9 @@ BEHAVIOURS: dict[str, Behaviour] = {
     "handled": Behaviour(rotation=0, rotation_sd=16, u=-0.2, t=0.82, cover_u=0.75, cover_t=0.32,
                          alternative=Behaviour(rotation=20, rotation_sd=25, u=0.25, t=0.3,
                                                cover_u=0.5, cover_t=0.5), alternative_p=0.4),
-    "box": Behaviour(rotation=90, rotation_sd=7, u=-0.36, t=0.5, cover_u=0.28, cover_t=1.2),
-    "cutters": Behaviour(rotation=150, rotation_sd=7, u=0.0, t=0.2, cover_u=1.3, cover_t=0.3),
-    "tube": Behaviour(rotation=-35, rotation_sd=7, u=0.0, t=0.88, cover_u=1.4, cover_t=0.22),
+    "box": Behaviour(rotation=20, rotation_sd=7, u=-0.36, t=0.5, cover_u=0.28, cover_t=1.2),
+    "cutters": Behaviour(rotation=-150, rotation_sd=7, u=0.0, t=0.2, cover_u=1.3, cover_t=0.3),
+    "tube": Behaviour(rotation=35, rotation_sd=7, u=0.0, t=0.88, cover_u=1.4, cover_t=0.22),
 }
 
 

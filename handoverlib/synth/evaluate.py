@@ -65,3 +65,33 @@ def summarise(evaluation: pd.DataFrame) -> dict[str, float]:
             "grasp_found": float(evaluation["grasp_centre_error_px"].notna().mean()),
             "grasp_centre_error_median_px": float(evaluation["grasp_centre_error_px"].median()),
             "grasp_centre_error_p90_px": float(evaluation["grasp_centre_error_px"].quantile(0.9))}
+
+
+def evaluate_filter(frames: pd.DataFrame, truth: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
+    """Precision and recall of the handover-moment filter against the truth's phases.
+
+    ``frames`` is :attr:`StudyExtraction.frames`; a frame is taken as a handover moment when it
+    is an observation with no ``filter_reason``. Returns the share of each true phase that was
+    taken, and the headline precision and recall (moment frames are the positives).
+    """
+    merged = truth[["session", "frame", "phase"]].merge(frames[["session", "frame", "status", "filter_reason"]],
+                                                         on=["session", "frame"], how="left")
+    taken = (merged["status"] == "observation") & (merged["filter_reason"].fillna("") == "")
+    merged["taken"] = taken
+    per_phase = merged.groupby("phase", sort=False)["taken"].agg(frames="size", taken="sum")
+    per_phase["share_taken"] = per_phase["taken"] / per_phase["frames"]
+    positive = merged["phase"] == "moment"
+    tp = int((taken & positive).sum())
+    precision = tp / max(int(taken.sum()), 1)
+    recall = tp / max(int(positive.sum()), 1)
+    return per_phase, {"precision": precision, "recall": recall, "taken": int(taken.sum()), "moments": int(positive.sum())}
+
+
+def evaluate_samples(samples: pd.DataFrame, truth: pd.DataFrame) -> pd.DataFrame:
+    """Per-sample errors against the truth: rotation (degrees) and grasp centre (reference px)."""
+    merged = samples.merge(truth, on=["session", "frame"], suffixes=("", "_true"))
+    merged["rotation_error_deg"] = angle_difference(merged["rotation_deg"], merged["rotation_deg_true"])
+    merged["grasp_centre_error_px"] = np.hypot(merged["grasp_cx"] - merged["grasp_rect_cx"],
+                                               merged["grasp_cy"] - merged["grasp_rect_cy"])
+    merged["grasp_area_ratio"] = merged["grasp_width"] * merged["grasp_height"] / merged["grasp_rect_area"]
+    return merged

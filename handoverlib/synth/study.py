@@ -111,7 +111,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 
 
 # ----------------------------------------------------------------------------- objects

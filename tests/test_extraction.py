@@ -1,0 +1,149 @@
+"""Extraction at study scale: accuracy and filter against the twin's truth, resuming, bad input."""
+import shutil
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from handoverlib.extraction import StudyExtractionSettings, extract_study
+from handoverlib.grasp import find_grasp
+from handoverlib.imageio import read_image, write_image
+from handoverlib.study import Study
+from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
+from test_extract import background, patch_for, render
+from handoverlib.render import tag_marker
+
+
+def test_accuracy_and_filter_against_the_truth(ci_study, ci_extraction, tmp_path):
+    truth = ci_study.truth("frames")
+    errors = evaluate_samples(ci_extraction.samples, truth)
+    per_phase, filtered = evaluate_filter(ci_extraction.frames, truth)
+    baseline = extract_study(ci_study, tmp_path / "thesis", StudyExtractionSettings(filter="thesis", calibration="fixed"),
+                             workers=2, progress=False)
+    _, unfiltered = evaluate_filter(baseline.frames, truth)
+    print(f"\nfilter: precision {filtered['precision']:.3f} recall {filtered['recall']:.3f}; thesis-style "
+          f"(every flagged frame): precision {unfiltered['precision']:.3f} recall {unfiltered['recall']:.3f}")
+    print(per_phase.to_string())
+    print(f"rotation error median {errors['rotation_error_deg'].median():.3f} deg, grasp centre error median "
+          f"{errors['grasp_centre_error_px'].median():.2f} px over {len(errors)} samples")
+    assert errors["rotation_error_deg"].median() <= 2.0
+    assert errors["grasp_centre_error_px"].median() <= 10.0
+    assert filtered["precision"] >= 0.95 and filtered["recall"] >= 0.9
+    assert unfiltered["precision"] < filtered["precision"]        # the manual step the filter replaces
+
+
+def test_tables_have_the_promised_columns(ci_extraction):
+    samples = ci_extraction.samples
+    for column in ("study", "session", "frame", "giver", "receiver", "tag_id", "object", "rotation_z",
+                   "distance_ratio", "area_ratio", "direction_x", "direction_y", "grasp_cx", "grasp_width",
+                   "grasp_angle", "tag_x0", "tag_y3"):
+        assert column in samples, column
+    assert set(ci_extraction.rejections.columns) >= {"session", "frame", "reason"}
+    assert len(ci_extraction.samples) + len(ci_extraction.rejections) == len(ci_extraction.frames)
+
+
+def test_skin_is_calibrated_per_giver(ci_study, ci_extraction):
+    people = ci_study.truth("participants").set_index("participant")
+    for row in ci_extraction.skin.itertuples():
+        assert row.calibrated
+        tone = people.loc[row.giver, ["skin_y", "skin_cr", "skin_cb"]].to_numpy()
+        assert all(lo <= v <= hi for v, lo, hi in zip(tone[1:], row.ycrcb_min[1:], row.ycrcb_max[1:])), row
+        assert row.ycrcb_max[1] - row.ycrcb_min[1] <= 40        # narrower than the thesis's 40-wide Cr box
+
+
+def test_an_interrupted_run_finishes_with_the_same_tables(ci_study, ci_extraction, tmp_path):
+    out = tmp_path / "resumed"
+    code = (f"from handoverlib.extraction import extract_study\n"
+            f"extract_study({str(ci_study.root)!r}, {str(out)!r}, workers=1, progress=False)\n")
+    process = subprocess.Popen([sys.executable, "-c", code])
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "cache").glob("*.pkl")):
+        time.sleep(0.2)
+    process.kill()
+    process.wait()
+    done = list((out / "cache").glob("*.pkl"))
+    assert 1 <= len(done) < 2 * len(ci_study.sessions), "the run was not interrupted half way"
+    assert not (out / "samples.parquet").exists()
+    resumed = extract_study(ci_study, out, workers=2, progress=False)
+    pd.testing.assert_frame_equal(resumed.samples, ci_extraction.samples)
+    pd.testing.assert_frame_equal(resumed.rejections, ci_extraction.rejections)
+
+
+def _bad_input_study(root, objects_dir, objects, rng):
+    shutil.copytree(objects_dir, root / "objects")
+    (root / "study.yaml").write_text(yaml.safe_dump({"name": "bad-input", "objects": {2: "hammer", 3: "pen"}}))
+    good = root / "recordings" / "s1"
+    (good / "rgb").mkdir(parents=True)
+    (good / "session.yaml").write_text(yaml.safe_dump({"giver": "a", "receiver": "b"}))
+    obj = objects[2]
+    for k in range(3):
+        write_image(good / "rgb" / f"{k:05d}.jpg", render(obj, 10, 0.6, rng, patch_for(obj, (60, 40))), mirrored=True)
+    (good / "rgb" / "00003.jpg").write_bytes((good / "rgb" / "00000.jpg").read_bytes()[:5000])   # corrupt
+    unknown = background(rng)
+    unknown[600:690, 900:990] = 255
+    unknown[610:680, 910:980] = tag_marker(77, 70)[..., None]
+    write_image(good / "rgb" / "00004.jpg", unknown, mirrored=True)
+    two = background(rng)
+    for tag_id, x in ((2, 850), (3, 1000)):
+        two[600:690, x:x + 90] = 255
+        two[610:680, x + 10:x + 80] = tag_marker(tag_id, 70)[..., None]
+    write_image(good / "rgb" / "00005.jpg", two, mirrored=True)
+    (root / "recordings" / "s2-empty" / "rgb").mkdir(parents=True)
+    return root
+
+
+def test_bad_frames_are_rejected_with_their_reason(tmp_path, synthetic_objects_dir, synthetic_objects, rng):
+    study = _bad_input_study(tmp_path / "study", synthetic_objects_dir, synthetic_objects, rng)
+    result = extract_study(study, tmp_path / "out", StudyExtractionSettings(filter="thesis", calibration="fixed"),
+                           workers=1, progress=False)
+    reasons = dict(zip(result.rejections["frame"], result.rejections["reason"]))
+    assert reasons["00003.jpg"] == "unreadable-image"
+    assert reasons["00004.jpg"] == "unknown-tag"
+    assert reasons["00005.jpg"] == "multiple-tags-in-roi"
+    assert ("s2-empty", "empty-recording") in set(zip(result.rejections["session"], result.rejections["reason"]))
+    assert sorted(result.samples["frame"]) == ["00000.jpg", "00001.jpg", "00002.jpg"]   # the rest kept
+
+
+def test_a_video_file_is_read_like_a_frame_folder(tmp_path, ci_study):
+    session = ci_study.sessions[0]
+    frames = session.frames()[:24]
+    root = tmp_path / "video-study"
+    shutil.copytree(ci_study.root / "objects", root / "objects")
+    shutil.copy(ci_study.root / "study.yaml", root / "study.yaml")
+    folder = root / "recordings" / session.name
+    folder.mkdir(parents=True)
+    shutil.copy(session.folder / "session.yaml", folder / "session.yaml")
+    writer = cv2.VideoWriter(str(folder / "colour.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 30, (1920, 1080))
+    assert writer.isOpened()
+    for path in frames:
+        writer.write(read_image(path))
+    writer.release()
+    video = extract_study(root, tmp_path / "out", StudyExtractionSettings(filter="thesis", calibration="fixed"),
+                          workers=1, progress=False)
+    assert len(video.frames) == len(frames)
+    assert list(video.frames["frame"]) == [f"{k:05d}" for k in range(len(frames))]
+    truth = ci_study.truth("frames").set_index(["session", "frame"])
+    expected = [truth.loc[(session.name, p.name), "tag_in_roi"] for p in frames]
+    located = video.frames["tag_id"].notna().to_list()
+    assert sum(a == b for a, b in zip(located, expected)) >= len(frames) - 1
+
+
+@pytest.mark.thesis_data
+def test_skin_segmentation_on_the_thesis_real_hands(thesis_data):
+    """The thesis's figure frames have their tags drawn over, so only the skin segmentation is
+    tested on them: on the masked objects it published (``<n>_obj.jpg``, grasp drawn in red), the
+    largest skin region lies inside the red rectangle the thesis drew."""
+    for n in (3, 4, 5):
+        image = read_image(thesis_data / "figure-frames" / f"{n}_obj.jpg")
+        red = (image[..., 2] > 200) & (image[..., 1] < 60) & (image[..., 0] < 60)
+        ys, xs = np.nonzero(red)
+        clean = image.copy()
+        clean[cv2.dilate(red.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0] = 0   # hide the drawing
+        grasp = find_grasp(clean)
+        assert grasp is not None, n
+        assert xs.min() - 5 <= grasp.centre[0] <= xs.max() + 5 and ys.min() - 5 <= grasp.centre[1] <= ys.max() + 5, n
