@@ -36,6 +36,7 @@ lab: env
 ## bench: per-frame extraction against the thesis's detection path, as a ratio
 bench: env
 	$(PY) -m handoverlib.bench frame
+	$(PY) -m handoverlib.bench extract --profile $(PROFILE)
 
 ## notebooks: rewrite notebooks/ from tools/make_notebooks.py (committed without outputs)
 notebooks: env

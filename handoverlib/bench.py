@@ -1,5 +1,11 @@
 """Benchmarks that print a ratio against a baseline run side by side in the same process.
 
+``python -m handoverlib.bench extract [--profile default] [--sessions N]``
+    The whole study extraction (decode, both passes, filter) on the profile's twin with every
+    core, against the thesis-style baseline run the thesis's way: one new process per frame (its
+    shell loop), masked full-frame detection and a second detection in the crop. The baseline
+    runs on a sample of the frames and is reported per frame. Peak memory of both is printed.
+
 ``python -m handoverlib.bench frame [--frames N]``
     Per-frame extraction of 1080p JPEG frames (decode included): handoverlib's ROI crop against
     the thesis code's way (black out everything outside the ROI, detect over the whole frame,
@@ -139,16 +145,74 @@ def _thesis_detection(detector: TagDetector, frame: np.ndarray) -> list:
     return [detector.detect(crop_around(frame, t.centre, 500)[0]) for t in tags]
 
 
+_BASELINE_SCRIPT = """
+import sys
+from handoverlib.bench import extract_frame_thesis_way
+from handoverlib.imageio import read_image
+from handoverlib.objects import load_objects
+from handoverlib.tags import TagDetector
+objects = load_objects(sys.argv[1])
+with TagDetector() as detector:
+    result = extract_frame_thesis_way(read_image(sys.argv[2], mirrored=True), objects, detector)
+print(type(result).__name__)
+"""
+
+
+def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: int = 12) -> dict[str, float]:
+    """Frames/s of :func:`extract_study` (all cores) against one process per frame the thesis's way."""
+    import resource
+    import subprocess
+    import sys
+
+    from .extraction import extract_study
+    from .params import load_profile, resolve_study_dir, synth_config
+    from .study import Study
+    from .synth.study import ensure_study
+
+    params = load_profile(profile)
+    root = ensure_study(synth_config(params), resolve_study_dir(params, profile))
+    study = Study.open(root)
+    with tempfile.TemporaryDirectory() as tmp:
+        subset = Path(tmp) / "study"
+        (subset / "recordings").mkdir(parents=True)
+        for name in ("objects", "study.yaml"):
+            (subset / name).symlink_to(root / name)
+        for s in study.sessions[:sessions]:
+            (subset / "recordings" / s.name).symlink_to(s.folder)
+        frames = [f for s in study.sessions[:sessions] for f in s.frames()]
+        start = time.perf_counter()
+        extract_study(subset, Path(tmp) / "out", progress=False)
+        ours = len(frames) / (time.perf_counter() - start)
+        ours_peak = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                        resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+    sample = frames[:: max(1, len(frames) // baseline_frames)][:baseline_frames]
+    start = time.perf_counter()
+    for path in sample:
+        subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, str(root / "objects"), str(path)],
+                       check=True, capture_output=True)
+    base = len(sample) / (time.perf_counter() - start)
+    print(f"study extraction, {len(frames)} frames of {sessions} sessions of the {profile} twin, 1920x1080 JPEG:")
+    print(f"  handoverlib (all cores, two passes, filter)   {ours:7.1f} frames/s   (largest process {ours_peak:.0f} MB)")
+    print(f"  thesis way (a process per frame, {len(sample)} frames) {base:7.2f} frames/s")
+    print(f"  ratio                                          {ours / base:7.1f}x")
+    return {"ours_fps": ours, "baseline_fps": base, "ratio": ours / base, "peak_mb": ours_peak}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m handoverlib.bench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="which", required=True)
     p = sub.add_parser("frame", help="per-frame extraction vs the thesis's detection path")
     p.add_argument("--frames", type=int, default=40)
     p.add_argument("--repeats", type=int, default=3)
+    p = sub.add_parser("extract", help="study extraction vs one process per frame the thesis's way")
+    p.add_argument("--profile", default="default")
+    p.add_argument("--sessions", type=int, default=2)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     if args.which == "frame":
         bench_frame(args.frames, args.repeats)
+    else:
+        bench_extract(args.profile, args.sessions)
     return 0
 
 

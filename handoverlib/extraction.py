@@ -166,19 +166,25 @@ def _read_cache(path: Path) -> tuple[pd.DataFrame, np.ndarray] | None:
 
 # ----------------------------------------------------------------------------- passes
 def _pass(sessions: list[Session], skins: dict[str, SkinRange], study: Study, out: Path,
-          settings: StudyExtractionSettings, workers: int, label: str, progress: bool
-          ) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
+          settings: StudyExtractionSettings, workers: int, label: str, progress: bool,
+          only: dict[str, list[str]] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
+    """Analyse the sessions' frames (``only``: just these frames of a session) with each
+    session's skin range; cached per session."""
     objects_key = _digest((study.root / "objects" / "objects.db").read_text())
     results, chunks, keys = {}, [], {}
     for s in sessions:
         source = session_source(s.folder)
         key = _session_key(s, source, skins[s.name], settings, objects_key)
+        if only is not None:
+            key = _digest(key, only.get(s.name, []))
         keys[s.name] = out / "cache" / f"{s.name}.{key}.pkl"
         cached = _read_cache(keys[s.name])
         if cached is not None:
             results[s.name] = cached
             continue
         names = frame_names(source) if source.is_dir() or not source.exists() else None
+        if only is not None and names is not None:
+            names = [n for n in names if n in set(only.get(s.name, []))]
         if names is None:
             chunks.append(Chunk(s.name, str(source), None, skins[s.name], 0))
         else:
@@ -272,7 +278,18 @@ def extract_study(study: Study | str | Path, out: str | Path,
             skin_rows.append({"giver": giver, "calibrated": calibrated, "pixels": len(pixels),
                               "ycrcb_min": list(skin.ycrcb_min), "ycrcb_max": list(skin.ycrcb_max)})
             skins.update({s.name: skin for s in own})
-        second = _pass(sessions, skins, study, out, settings, workers, "frames (calibrated skin)", progress)
+        # only frames whose object was located can change with the skin range
+        located = {s.name: first[s.name][0].loc[first[s.name][0]["tag_id"].notna() & (first[s.name][0]["reason"] != RejectionReason.UNKNOWN_TAG.value), "frame"].tolist()
+                   if len(first[s.name][0]) and "tag_id" in first[s.name][0] else [] for s in sessions}
+        again = _pass(sessions, skins, study, out, settings, workers, "frames (calibrated skin)", progress, only=located)
+        second = {}
+        for s in sessions:
+            table = first[s.name][0]
+            if len(again[s.name][0]):
+                redone = again[s.name][0].set_index("frame")
+                table = pd.concat([table[~table["frame"].isin(redone.index)], redone.reset_index()])
+                table = table.sort_values("frame", kind="stable").reset_index(drop=True)
+            second[s.name] = (table, first[s.name][1])
     else:
         second = first
     tables = [second[s.name][0].assign(giver=s.giver, receiver=s.receiver) for s in sessions if len(second[s.name][0])]
@@ -299,3 +316,19 @@ def extract_study(study: Study | str | Path, out: str | Path,
     skin.to_csv(out / "skin.csv", index=False)
     log.info("%s: %d samples, %d rejections", study.name, len(samples), len(rejections))
     return StudyExtraction(frames, samples, rejections.reset_index(drop=True), skin)
+
+
+def observe_frame(study: Study, session: str, frame: str, skin: SkinRange | None = None,
+                  settings: ExtractionSettings = ExtractionSettings()):
+    """Re-run the per-frame extraction on one frame of a study (for figures): ``(frame, result)``."""
+    from .extract import extract_frame
+    from .imageio import read_image
+
+    image = read_image(study.root / "recordings" / session / "rgb" / frame, mirrored=True)
+    with TagDetector() as detector:
+        return image, extract_frame(image, study.objects, detector, replace(settings, skin=skin or settings.skin))
+
+
+def skin_ranges(skin: pd.DataFrame) -> dict[str, SkinRange]:
+    """Giver -> skin range from :attr:`StudyExtraction.skin`."""
+    return {row.giver: SkinRange(tuple(row.ycrcb_min), tuple(row.ycrcb_max)) for row in skin.itertuples()}

@@ -165,3 +165,57 @@ def plot_true_handovers(handovers, classes: dict[str, str]) -> plt.Figure:
     fig.suptitle("The twin's true handover styles, one point per handover", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def draw_grasp(object_image: np.ndarray, grasp, colour=(0, 0, 255)) -> np.ndarray:
+    """A copy of a masked object (reference pose) with the grasp's rotated rectangle and centre."""
+    out = object_image.copy()
+    cv2.drawContours(out, [np.round(grasp.box_points()).astype(np.int32)], 0, colour, 2)
+    cv2.circle(out, tuple(int(v) for v in grasp.centre), 4, colour, -1)
+    return out
+
+
+def plot_observations(rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]) -> plt.Figure:
+    """Fig 3.5-3.7: per row a title, the frame (BGR), the tag centre (x, y) to zoom on, and the
+    masked object in reference pose with its grasp drawn."""
+    fig, axes = plt.subplots(len(rows), 2, figsize=(8, 3.4 * len(rows)), squeeze=False,
+                             gridspec_kw={"width_ratios": [1.5, 1]})
+    for (title, frame, centre, obj), (a, b) in zip(rows, axes):
+        a.imshow(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+        a.set_xlim(centre[0] - 330, centre[0] + 330)
+        a.set_ylim(centre[1] + 250, centre[1] - 250)
+        b.imshow(cv2.cvtColor(obj, cv2.COLOR_BGR2RGB))
+        ys, xs = np.nonzero(obj.sum(axis=2))
+        if xs.size:
+            b.set_xlim(xs.min() - 20, xs.max() + 20)
+            b.set_ylim(ys.max() + 20, ys.min() - 20)
+        a.set_title(f"{title}: frame", fontsize=8)
+        b.set_title("object masked out, grasp region (red)", fontsize=8)
+        a.set_axis_off()
+        b.set_axis_off()
+    fig.tight_layout()
+    return fig
+
+
+def plot_error_distributions(errors, columns: dict[str, str]) -> plt.Figure:
+    """Histograms of per-sample errors; ``columns`` maps a column to its axis label."""
+    fig, axes = plt.subplots(1, len(columns), figsize=(4 * len(columns), 3))
+    for ax, (column, label) in zip(np.atleast_1d(axes), columns.items()):
+        values = errors[column].dropna()
+        ax.hist(values, bins=40, color="#4c72b0")
+        ax.axvline(values.median(), color="#dd8452", lw=1.5, label=f"median {values.median():.2f}")
+        ax.set(xlabel=label, ylabel="samples")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_counts(counts, title: str, xlabel: str = "frames") -> plt.Figure:
+    """A horizontal bar chart of a Series of counts."""
+    fig, ax = plt.subplots(figsize=(6, 0.35 * len(counts) + 1))
+    counts.sort_values().plot.barh(ax=ax, color="#4c72b0")
+    ax.set(title=title, xlabel=xlabel)
+    for i, v in enumerate(counts.sort_values()):
+        ax.text(v, i, f" {v}", va="center", fontsize=8)
+    fig.tight_layout()
+    return fig

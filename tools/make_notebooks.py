@@ -190,7 +190,106 @@ by_giver = evaluation.groupby("giver").agg(frames=("frame", "size"), grasp_found
 by_giver.join(people[["skin_y", "skin_cr", "skin_cb", "in_thesis_skin_range"]]).round(2)"""),
 ]
 
+EXTRACTION = [
+    ("md", """
+# Extraction at study scale (thesis section 3.3.2, Fig 3.5-3.7)
+
+Every frame of every session becomes a sample or a rejection with its reason. The thesis flagged
+every frame with a tag in the ROI and removed the wrong ones by hand; here a filter does it
+(object still, one hand, not yet handed over) and each giver's skin range is calibrated from their
+own frames. On the twin, every step is measured against the truth."""),
+    parameters("01_extraction"),
+    ("code", """
+from pathlib import Path
+import pandas as pd
+from handoverlib import figures
+from handoverlib.extract import Observation
+from handoverlib.extraction import StudyExtractionSettings, extract_study, observe_frame, skin_ranges
+from handoverlib.extract import ExtractionSettings
+from handoverlib.study import Study, StudyError
+from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
+
+out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
+study = Study.open(study_dir)
+cache = Path("data") / "extracted" / profile
+settings = StudyExtractionSettings(frame=ExtractionSettings(convention=convention))
+result = extract_study(study, cache / "auto", settings)
+baseline = extract_study(study, cache / "thesis", StudyExtractionSettings(frame=settings.frame, filter="thesis", calibration="fixed"))
+result.samples.to_csv(out / "samples.csv", index=False)
+result.rejections.to_csv(out / "rejections.csv", index=False)
+print(f"{len(result.frames)} frames -> {len(result.samples)} samples; thesis-style (every flagged frame): {len(baseline.samples)}")"""),
+    ("md", "## Rejections by reason"),
+    ("code", """
+counts = result.rejections["reason"].value_counts()
+counts.to_frame("frames").to_csv(out / "rejections_by_reason.csv")
+fig = figures.plot_counts(counts, "Why frames were not taken as handover samples")
+figures.save_figure(fig, out, "rejections_by_reason")
+fig"""),
+    ("md", "## Skin range per giver (calibrated from their own frames; the thesis's fixed range is Cr 133-173, Cb 77-127)"),
+    ("code", """
+try:
+    people = study.truth("participants").set_index("participant")[["skin_y", "skin_cr", "skin_cb", "in_thesis_skin_range"]]
+    table = result.skin.set_index("giver").join(people)
+except StudyError:
+    table = result.skin.set_index("giver")
+table.to_csv(out / "skin_ranges.csv")
+table"""),
+    ("md", """
+## Fig 3.5-3.7: handover frames, the object masked out and the grasp region
+
+A bottle and a hammer at the handover moment, and a false positive the thesis removed by hand:
+the receiver's grasp on the hammer after it changed hands (taken by the thesis-style
+extraction, rejected by the filter)."""),
+    ("code", """
+ranges = skin_ranges(result.skin)
+def example(rows, title):
+    row = rows.iloc[len(rows) // 2]
+    frame, obs = observe_frame(study, row["session"], row["frame"], ranges.get(row["giver"]), settings.frame)
+    if not isinstance(obs, Observation):
+        return None
+    return (title, frame, obs.tag.centre, figures.draw_grasp(obs.object_image, obs.grasp))
+
+panels = [example(result.samples[result.samples["object"] == name], f"{name}, handover moment") for name in ("bottle", "hammer")]
+# taken by the thesis-style run, rejected by the filter: the last such frame of a hammer handover
+# comes after the exchange, when the receiver holds it
+kept = set(zip(result.samples["session"], result.samples["frame"]))
+extra = baseline.samples[(baseline.samples["object"] == "hammer")
+                         & [(a, b) not in kept for a, b in zip(baseline.samples["session"], baseline.samples["frame"])]]
+if len(extra):
+    last = extra.sort_values("frame").groupby("session").tail(1).iloc[[0]]
+    panels.append(example(last, "hammer, false positive"))
+fig = figures.plot_observations([p for p in panels if p is not None])
+figures.save_figure(fig, out, "fig3_5_3_7_observations")
+fig"""),
+    ("md", "## The filter against the truth, next to the thesis-style extraction (every flagged frame kept)"),
+    ("code", """
+try:
+    truth = study.truth("frames")
+except StudyError:
+    truth = None
+if truth is not None:
+    rows = {}
+    for label, run in (("filter + calibration", result), ("thesis-style", baseline)):
+        per_phase, headline = evaluate_filter(run.frames, truth)
+        rows[label] = {**headline, **{f"taken: {p}": round(v, 3) for p, v in per_phase["share_taken"].items()}}
+    comparison = pd.DataFrame(rows).T
+    comparison.to_csv(out / "filter_precision_recall.csv")
+    display(comparison.round(3))"""),
+    ("md", "## Per-stage error against the truth (samples of the filtered extraction)"),
+    ("code", """
+if truth is not None:
+    errors = evaluate_samples(result.samples, truth)
+    summary = errors[["rotation_error_deg", "grasp_centre_error_px", "grasp_area_ratio"]].describe(percentiles=[0.5, 0.9]).T
+    summary.to_csv(out / "errors_vs_truth.csv")
+    fig = figures.plot_error_distributions(errors, {"rotation_error_deg": "rotation error (degrees)",
+                                                    "grasp_centre_error_px": "grasp centre error (reference px)",
+                                                    "grasp_area_ratio": "grasp area, found / true"})
+    figures.save_figure(fig, out, "errors_vs_truth")
+    display(summary.round(3))"""),
+]
+
 if __name__ == "__main__":
     ROOT.mkdir(exist_ok=True)
     nbformat.write(notebook(REFERENCE_OBJECTS), ROOT / "00_reference_objects.ipynb")
     nbformat.write(notebook(SYNTHETIC_STUDY), ROOT / "00_synthetic_study.ipynb")
+    nbformat.write(notebook(EXTRACTION), ROOT / "01_extraction.ipynb")
