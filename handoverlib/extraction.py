@@ -332,3 +332,12 @@ def observe_frame(study: Study, session: str, frame: str, skin: SkinRange | None
 def skin_ranges(skin: pd.DataFrame) -> dict[str, SkinRange]:
     """Giver -> skin range from :attr:`StudyExtraction.skin`."""
     return {row.giver: SkinRange(tuple(row.ycrcb_min), tuple(row.ycrcb_max)) for row in skin.itertuples()}
+
+
+def dropped_by_filter(filtered: StudyExtraction, unfiltered: StudyExtraction) -> pd.DataFrame:
+    """Samples of an unfiltered (thesis-style) run that the filter rejected, with its reason."""
+    keys = ["session", "frame"]
+    merged = unfiltered.samples.merge(filtered.samples[keys].assign(_kept=True), on=keys, how="left")
+    dropped = merged[merged["_kept"].isna()].drop(columns="_kept")
+    reasons = filtered.frames[keys + ["filter_reason"]]
+    return dropped.merge(reasons, on=keys, how="left")

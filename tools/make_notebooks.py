@@ -204,7 +204,7 @@ from pathlib import Path
 import pandas as pd
 from handoverlib import figures
 from handoverlib.extract import Observation
-from handoverlib.extraction import StudyExtractionSettings, extract_study, observe_frame, skin_ranges
+from handoverlib.extraction import StudyExtractionSettings, dropped_by_filter, extract_study, observe_frame, skin_ranges
 from handoverlib.extract import ExtractionSettings
 from handoverlib.study import Study, StudyError
 from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
@@ -252,12 +252,10 @@ def example(rows, title):
 panels = [example(result.samples[result.samples["object"] == name], f"{name}, handover moment") for name in ("bottle", "hammer")]
 # taken by the thesis-style run, rejected by the filter: the last such frame of a hammer handover
 # comes after the exchange, when the receiver holds it
-kept = set(zip(result.samples["session"], result.samples["frame"]))
-extra = baseline.samples[(baseline.samples["object"] == "hammer")
-                         & [(a, b) not in kept for a, b in zip(baseline.samples["session"], baseline.samples["frame"])]]
+dropped = dropped_by_filter(result, baseline)
+extra = dropped[dropped["object"] == "hammer"].sort_values("frame").groupby("session").tail(1)
 if len(extra):
-    last = extra.sort_values("frame").groupby("session").tail(1).iloc[[0]]
-    panels.append(example(last, "hammer, false positive"))
+    panels.append(example(extra.iloc[[0]], f"hammer, false positive ({extra['filter_reason'].iloc[0]})"))
 fig = figures.plot_observations([p for p in panels if p is not None])
 figures.save_figure(fig, out, "fig3_5_3_7_observations")
 fig"""),
