@@ -36,7 +36,7 @@ from tqdm.auto import tqdm
 
 from .extract import ExtractionSettings, ObjectPose, RejectionReason, locate_object
 from .features import RAW_FEATURES, handover_features
-from .grasp import SkinRange, grasp_from_contour, object_in_reference_pose, skin_regions
+from .grasp import SkinRange, grasp_from_contour, object_in_reference_pose, segment_skin, skin_regions
 from .objects import ObjectLibrary
 from .skin import calibrate_skin, occluder_pixels
 from .sources import frame_names, read_frames, session_source
@@ -63,8 +63,13 @@ class StudyExtractionSettings:
 
 # ----------------------------------------------------------------------------- one frame
 def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector, settings: ExtractionSettings,
-                  rng: np.random.Generator) -> tuple[dict, np.ndarray]:
-    """The per-frame row (observation or rejection, plus the filter's cues) and occluder colours."""
+                  rng: np.random.Generator, receiver_skin: SkinRange | None = None) -> tuple[dict, np.ndarray]:
+    """The per-frame row (observation or rejection, plus the filter's cues) and occluder colours.
+
+    The grasp is the largest region of the giver's skin (``settings.skin``); the two-hands cue
+    counts regions of the giver's or the receiver's skin (``receiver_skin``), since after
+    calibration one person's range may not see the other's hand.
+    """
     pose = locate_object(frame, objects, detector, settings)
     if not isinstance(pose, ObjectPose):
         row = {"status": "rejected", "reason": pose.reason.value}
@@ -82,6 +87,11 @@ def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector, settings:
         row.update(status="rejected", reason=RejectionReason.NO_SKIN.value)
         return row, pixels
     grasp = grasp_from_contour(regions[0])
+    if receiver_skin is not None and receiver_skin != settings.skin:
+        both = cv2.bitwise_or(segment_skin(image, settings.skin), segment_skin(image, receiver_skin))
+        contours, _ = cv2.findContours(both, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        regions = sorted((c for c in contours if cv2.contourArea(c) > settings.min_grasp_area),
+                         key=cv2.contourArea, reverse=True)
     features = handover_features(obj, grasp, pose.rotation, settings.convention)
     to_frame = lambda p: cv2.perspectiveTransform(np.asarray(p, np.float64).reshape(1, 1, 2), pose.homography)[0, 0]  # noqa: E731
     grasp_frame, centre_frame = to_frame(grasp.centre), to_frame(obj.centre)
@@ -101,6 +111,7 @@ class Chunk:
     names: tuple[str, ...] | None       # None: every frame of a video
     skin: SkinRange
     index: int
+    receiver_skin: SkinRange | None = None
 
 
 class _Worker:
@@ -127,7 +138,7 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray]:
         if isinstance(frame, Exception):
             row, pixels = {"status": "rejected", "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(frame)}, None
         else:
-            row, pixels = analyse_frame(frame, _W.objects, _W.detector, settings, rng)
+            row, pixels = analyse_frame(frame, _W.objects, _W.detector, settings, rng, chunk.receiver_skin)
         rows.append({"session": chunk.session, "frame": name, **row})
         if pixels is not None and len(pixels):
             pools.append(pixels)
@@ -165,7 +176,7 @@ def _read_cache(path: Path) -> tuple[pd.DataFrame, np.ndarray] | None:
 
 
 # ----------------------------------------------------------------------------- passes
-def _pass(sessions: list[Session], skins: dict[str, SkinRange], study: Study, out: Path,
+def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]], study: Study, out: Path,
           settings: StudyExtractionSettings, workers: int, label: str, progress: bool,
           only: dict[str, list[str]] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
     """Analyse the sessions' frames (``only``: just these frames of a session) with each
@@ -174,7 +185,9 @@ def _pass(sessions: list[Session], skins: dict[str, SkinRange], study: Study, ou
     results, chunks, keys = {}, [], {}
     for s in sessions:
         source = session_source(s.folder)
-        key = _session_key(s, source, skins[s.name], settings, objects_key)
+        key = _session_key(s, source, skins[s.name][0], settings, objects_key)
+        if skins[s.name][1] != skins[s.name][0]:
+            key = _digest(key, asdict(skins[s.name][1]))
         if only is not None:
             key = _digest(key, only.get(s.name, []))
         keys[s.name] = out / "cache" / f"{s.name}.{key}.pkl"
@@ -186,10 +199,11 @@ def _pass(sessions: list[Session], skins: dict[str, SkinRange], study: Study, ou
         if only is not None and names is not None:
             names = [n for n in names if n in set(only.get(s.name, []))]
         if names is None:
-            chunks.append(Chunk(s.name, str(source), None, skins[s.name], 0))
+            chunks.append(Chunk(s.name, str(source), None, skins[s.name][0], 0, skins[s.name][1]))
         else:
             for i in range(0, max(len(names), 1), settings.chunk_size):
-                chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]), skins[s.name], i))
+                chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]),
+                                    skins[s.name][0], i, skins[s.name][1]))
     expected = {s.name: sum(c.session == s.name for c in chunks) for s in sessions}
     pending: dict[str, list] = {name: [] for name in expected}
     total = sum(len(c.names) if c.names is not None else 1 for c in chunks)
@@ -267,17 +281,20 @@ def extract_study(study: Study | str | Path, out: str | Path,
     out = Path(out)
     workers = workers or os.cpu_count() or 1
     sessions = study.sessions
-    fixed = {s.name: settings.frame.skin for s in sessions}
-    first = _pass(sessions, fixed, study, out, settings, workers, "frames (fixed skin range)", progress)
-    skins, skin_rows = dict(fixed), []
+    fixed = settings.frame.skin
+    first = _pass(sessions, {s.name: (fixed, fixed) for s in sessions}, study, out, settings, workers,
+                  "frames (fixed skin range)", progress)
+    skin_rows = []
     if settings.calibration == "per-giver":
+        person_skin = {}
         for giver in sorted({s.giver for s in sessions}):
             own = [s for s in sessions if s.giver == giver]
             pixels = np.concatenate([first[s.name][1] for s in own]) if own else np.zeros((0, 3))
-            skin, calibrated = calibrate_skin(pixels, settings.frame.skin)
+            skin, calibrated = calibrate_skin(pixels, fixed)
             skin_rows.append({"giver": giver, "calibrated": calibrated, "pixels": len(pixels),
                               "ycrcb_min": list(skin.ycrcb_min), "ycrcb_max": list(skin.ycrcb_max)})
-            skins.update({s.name: skin for s in own})
+            person_skin[giver] = skin
+        skins = {s.name: (person_skin[s.giver], person_skin.get(s.receiver, fixed)) for s in sessions}
         # only frames whose object was located can change with the skin range
         located = {s.name: first[s.name][0].loc[first[s.name][0]["tag_id"].notna() & (first[s.name][0]["reason"] != RejectionReason.UNKNOWN_TAG.value), "frame"].tolist()
                    if len(first[s.name][0]) and "tag_id" in first[s.name][0] else [] for s in sessions}
