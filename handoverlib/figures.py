@@ -10,13 +10,10 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .objects import ReferenceObject  # noqa: E402
+from .objects import ReferenceObject
 
 
 def save_figure(fig: plt.Figure, folder: str | Path, name: str, formats: Iterable[str] = ("png", "svg")) -> list[Path]:

@@ -13,7 +13,6 @@ import yaml
 from handoverlib.extraction import StudyExtractionSettings, extract_study
 from handoverlib.grasp import find_grasp
 from handoverlib.imageio import read_image, write_image
-from handoverlib.study import Study
 from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
 from test_extract import background, patch_for, render
 from handoverlib.render import tag_marker

@@ -7,7 +7,6 @@ import yaml
 
 from handoverlib.errors import ProfileError
 from handoverlib.imageio import read_image
-from handoverlib.params import load_profile, synth_config
 from handoverlib.study import Study
 from handoverlib.synth import SynthConfig, generate_study
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING

@@ -33,18 +33,18 @@ class Behaviour:
 
 #: Thin tools are held out horizontally, handle towards the receiver (right), the giver holding
 #: the head; containers upright, held from the giver's side; the outliers each their own way.
-#: Every style keeps the giver's hand on the giver's (left) half of the presented object, as
-#: people do: the free part faces the receiver.
+#: The outliers: the box upright, held at its end; the cutters turned over, held by the jaw;
+#: the tube laid across, held at its cap.
 BEHAVIOURS: dict[str, Behaviour] = {
     "tool": Behaviour(rotation=-90, rotation_sd=7, u=0.0, t=0.14, cover_u=1.4, cover_t=0.2),
     "container": Behaviour(rotation=0, rotation_sd=6, u=-0.2, t=0.82, cover_u=0.75, cover_t=0.32),
-    "bottle": Behaviour(rotation=0, rotation_sd=6, u=-0.1, t=0.22, cover_u=0.9, cover_t=0.25),
+    "bottle": Behaviour(rotation=0, rotation_sd=6, u=-0.2, t=0.84, cover_u=0.75, cover_t=0.22),
     "handled": Behaviour(rotation=0, rotation_sd=16, u=-0.2, t=0.82, cover_u=0.75, cover_t=0.32,
                          alternative=Behaviour(rotation=20, rotation_sd=25, u=0.25, t=0.3,
                                                cover_u=0.5, cover_t=0.5), alternative_p=0.4),
     "box": Behaviour(rotation=20, rotation_sd=7, u=-0.36, t=0.5, cover_u=0.28, cover_t=1.2),
-    "cutters": Behaviour(rotation=-150, rotation_sd=7, u=0.0, t=0.2, cover_u=1.3, cover_t=0.3),
-    "tube": Behaviour(rotation=35, rotation_sd=7, u=0.0, t=0.88, cover_u=1.4, cover_t=0.22),
+    "cutters": Behaviour(rotation=155, rotation_sd=6, u=0.0, t=0.2, cover_u=1.3, cover_t=0.3),
+    "tube": Behaviour(rotation=90, rotation_sd=7, u=0.0, t=0.88, cover_u=1.4, cover_t=0.22),
 }
 
 

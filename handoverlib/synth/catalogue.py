@@ -7,7 +7,7 @@ frames and return almost no depth in captures.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 Colour = tuple[int, int, int]
 

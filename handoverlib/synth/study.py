@@ -39,7 +39,7 @@ from ..render import encode_jpeg
 from ..tags import Roi, TagDetector
 from .behaviour import BEHAVIOURS, Grasp, Participant, make_participants, sample_handover
 from .captures import render_capture
-from .catalogue import CATALOGUE, TEST, TRAINING, ObjectSpec
+from .catalogue import CATALOGUE, TEST, TRAINING
 from .drawing import RenderedObject, from_reference, render_object
 from .scene import PHASES, FramePose, SessionScene, hand_polygon, render_frame, session_scene
 
@@ -111,7 +111,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 
 
 # ----------------------------------------------------------------------------- objects

@@ -1,0 +1,83 @@
+"""The clustering estimator on hand-made samples of known structure."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from handoverlib.cluster import (ClusteringError, HandoverClustering, assign_objects, assignment_table,
+                                 cluster_settings, knee_distances)
+from handoverlib.features import CLUSTERED_FEATURES
+
+CENTRES = {  # three handover styles in the 5 clustered features
+    "tool": [-0.25, 0.35, 0.05, 0.0, -1.0],
+    "container": [0.0, 0.15, 0.40, -0.3, 0.95],
+    "box": [0.1, 0.30, 0.25, -1.0, 0.0],
+}
+OBJECTS = {"hammer": "tool", "pen": "tool", "knife": "tool", "can": "container", "glass": "container", "box": "box"}
+
+
+def samples(rng, per_object=40, noise=0.02):
+    rows = []
+    for obj, style in OBJECTS.items():
+        for x in rng.normal(CENTRES[style], noise, (per_object, 5)):
+            rows.append({"object": obj, **dict(zip(CLUSTERED_FEATURES, x))})
+    return pd.DataFrame(rows)
+
+
+def test_three_styles_give_k_3_and_the_right_objects(rng):
+    table = samples(rng)
+    model = HandoverClustering(k_range=(2, 8)).fit(table)
+    assert model.k_ == 3 and model.choice()["elbow_range"][0] <= 3 <= model.choice()["elbow_range"][1]
+    assert model.sweep_.mean_silhouette[model.sweep_.k == 3][0] > 0.8
+    heat = assignment_table(table["object"], model.labels_, model.k_)
+    assignment = assign_objects(heat)
+    assert assignment.loc["hammer", "cluster"] == assignment.loc["pen", "cluster"] == assignment.loc["knife", "cluster"]
+    assert assignment.loc["can", "cluster"] == assignment.loc["glass", "cluster"] != assignment.loc["hammer", "cluster"]
+    assert assignment.loc["box", "cluster_kind"] == "outlier" and assignment.loc["can", "cluster_kind"] == "class"
+    assert not assignment["by_plurality"].any()
+    np.testing.assert_array_equal(model.predict(table), model.labels_)
+    assert model.principal_axes().shape == (3, 6)
+
+
+def test_plurality_majority_and_noise():
+    heat = pd.DataFrame({0: [10, 4, 0], 1: [0, 3, 0], 2: [0, 3, 6], 3: [0, 0, 0]}, index=["a", "b", "c"])
+    plurality = assign_objects(heat)
+    assert plurality.loc["b", "cluster"] == 0 and plurality.loc["b", "by_plurality"]
+    majority = assign_objects(heat, rule="majority")
+    assert majority.loc["b", "cluster"] == -1 and majority.loc["b", "cluster_kind"] == "unassigned"
+    assert plurality.loc["a", "cluster_kind"] == "class" and plurality.loc["c", "cluster_kind"] == "outlier"
+    from handoverlib.cluster import cluster_kinds
+    assert cluster_kinds(heat, plurality)[3] == "noise"
+
+
+def test_knee_of_a_sharp_elbow():
+    k = np.arange(2, 10, dtype=float)
+    inertia = np.array([100, 50, 10, 8, 7, 6, 5, 4], float)
+    assert k[np.argmax(knee_distances(k, inertia))] == 4
+
+
+def test_fixed_k_and_settings(rng):
+    table = samples(rng)
+    model = HandoverClustering(k_range=(2, 6), n_clusters=4).fit(table)
+    assert model.k_ == 4 and len(set(model.labels_)) == 4
+    settings = cluster_settings(table, model.labels_for(3))
+    tool = settings.loc[settings["direction_y"].idxmin()]
+    assert tool["rotation_deg"] == pytest.approx(-90, abs=2)
+
+
+@pytest.mark.parametrize("table, message", [
+    (pd.DataFrame(columns=list(CLUSTERED_FEATURES)), "no samples"),
+    (pd.DataFrame([dict(zip(CLUSTERED_FEATURES, [0, 0, 0, 0, 0]))] * 2), "cannot be split"),
+    (pd.DataFrame([dict(zip(CLUSTERED_FEATURES, [np.nan, 0, 0, 0, 0]))] * 20), "NaN"),
+    (pd.DataFrame({"rotation_z": [0.1] * 20}), "no column"),
+])
+def test_bad_input_is_a_clear_error(table, message):
+    with pytest.raises(ClusteringError, match=message):
+        HandoverClustering().fit(table)
+
+
+def test_one_object_only_still_clusters_its_samples(rng):
+    table = samples(rng)
+    table = table[table["object"] == "hammer"]
+    model = HandoverClustering(k_range=(2, 4)).fit(table)
+    assignment = assign_objects(assignment_table(table["object"], model.labels_, model.k_))
+    assert len(assignment) == 1 and assignment["cluster_kind"].iloc[0] == "outlier"
