@@ -5,6 +5,8 @@
 ``handover extract STUDY [--out DIR]``
     Every frame of every session -> ``samples.parquet`` and ``rejections.parquet`` (and
     ``frames.parquet`` with every frame's cues, ``skin.csv`` with each giver's skin range).
+``handover cluster SAMPLES --out DIR``
+    The k-means sweep, the chosen k, the object -> cluster assignment and the class settings as CSV.
 ``handover figures --profile NAME``
     Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
 ``handover extract-frame FRAME --objects DIR``
@@ -68,6 +70,32 @@ def _extract(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cluster(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from .cluster import HandoverClustering, assign_objects, assignment_table, cluster_settings
+
+    path = args.samples
+    if not path.is_file():
+        raise HandoverError(f"{path}: no such samples table")
+    samples = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    if "object" not in samples:
+        raise HandoverError(f"{path}: the samples table has no 'object' column")
+    model = HandoverClustering(k_range=(args.k_min, args.k_max), n_clusters=args.k).fit(samples)
+    heat = assignment_table(samples["object"], model.labels_, model.k_)
+    assignment = assign_objects(heat, rule=args.rule)
+    args.out.mkdir(parents=True, exist_ok=True)
+    model.sweep_.table().to_csv(args.out / "sweep.csv", index=False)
+    (args.out / "choice.json").write_text(json.dumps(model.choice(), indent=2))
+    model.principal_axes().to_csv(args.out / "principal_axes.csv")
+    heat.to_csv(args.out / "heat_map.csv")
+    assignment.to_csv(args.out / "assignment.csv")
+    cluster_settings(samples, model.labels_, args.convention).to_csv(args.out / "cluster_settings.csv")
+    print(json.dumps(model.choice()))
+    print(assignment[["cluster", "share", "by_plurality", "cluster_kind"]].to_string())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="handover", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"handoverlib {__version__}")
@@ -98,6 +126,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--convention", choices=CONVENTIONS, default="corrected")
     p.add_argument("--workers", type=int, help="processes (default: every core)")
     p.set_defaults(run=_extract)
+
+    p = sub.add_parser("cluster", help="samples table -> k sweep, chosen k, object classes, class settings (CSV)")
+    p.add_argument("samples", type=Path, help="samples.parquet or .csv from `handover extract`")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--k", type=int, help="use this number of clusters instead of choosing one")
+    p.add_argument("--k-min", type=int, default=2)
+    p.add_argument("--k-max", type=int, default=15)
+    p.add_argument("--rule", choices=("plurality", "majority"), default="plurality",
+                   help="objects without a majority: their largest cluster, flagged (thesis), or none")
+    p.add_argument("--convention", choices=CONVENTIONS, default="corrected",
+                   help="the convention the samples were extracted with (rotation units)")
+    p.set_defaults(run=_cluster)
 
     p = sub.add_parser("figures", help="run every notebook headless for a profile -> reports/<profile>/")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")

@@ -81,3 +81,20 @@ def test_one_object_only_still_clusters_its_samples(rng):
     model = HandoverClustering(k_range=(2, 4)).fit(table)
     assignment = assign_objects(assignment_table(table["object"], model.labels_, model.k_))
     assert len(assignment) == 1 and assignment["cluster_kind"].iloc[0] == "outlier"
+
+
+def test_cluster_command_writes_the_tables(tmp_path, rng, capsys):
+    import json
+
+    from handoverlib.cli import main
+
+    samples(rng).to_parquet(tmp_path / "samples.parquet")
+    assert main(["cluster", str(tmp_path / "samples.parquet"), "--out", str(tmp_path / "out"), "--k-max", "8"]) == 0
+    choice = json.loads((tmp_path / "out" / "choice.json").read_text())
+    assert choice["k"] == 3
+    assignment = pd.read_csv(tmp_path / "out" / "assignment.csv", index_col=0)
+    assert assignment.loc["box", "cluster_kind"] == "outlier"
+    for name in ("sweep.csv", "heat_map.csv", "cluster_settings.csv", "principal_axes.csv"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+    assert main(["cluster", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "x")]) == 2
+    assert "no such samples table" in capsys.readouterr().err
