@@ -45,7 +45,7 @@ from .tags import TagDetector
 
 log = logging.getLogger(__name__)
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -93,11 +93,8 @@ def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector, settings:
         regions = sorted((c for c in contours if cv2.contourArea(c) > settings.min_grasp_area),
                          key=cv2.contourArea, reverse=True)
     features = handover_features(obj, grasp, pose.rotation, settings.convention)
-    to_frame = lambda p: cv2.perspectiveTransform(np.asarray(p, np.float64).reshape(1, 1, 2), pose.homography)[0, 0]  # noqa: E731
-    grasp_frame, centre_frame = to_frame(grasp.centre), to_frame(obj.centre)
     areas = [cv2.contourArea(c) for c in regions]
     row.update(status="observation", reason="", grasp_cx=grasp.centre[0], grasp_cy=grasp.centre[1],
-               grasp_frame_dx=float(grasp_frame[0] - centre_frame[0]),
                skin_regions=len(regions), second_region_ratio=float(areas[1] / areas[0]) if len(areas) > 1 else 0.0,
                **{n: getattr(features, n) for n in RAW_FEATURES if n != "tag_id"})
     return row, pixels
@@ -313,7 +310,7 @@ def extract_study(study: Study | str | Path, out: str | Path,
     frames = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(
         columns=["session", "frame", "status", "reason", "giver", "receiver"])
     frames.insert(0, "study", study.name)
-    for column in ("second_region_ratio", "grasp_frame_dx", "tag_id", "tag_cx", "tag_cy"):
+    for column in ("second_region_ratio", "tag_id", "tag_cx", "tag_cy"):
         if column not in frames:
             frames[column] = np.nan
     frames["filter_reason"] = handover_moments(frames, settings)

@@ -88,18 +88,6 @@ def make_participants(n: int, rng: np.random.Generator) -> list[Participant]:
     return out
 
 
-def make_sessions(participants: list[Participant], sessions_per_giver: int,
-                  rng: np.random.Generator) -> list[tuple[int, int]]:
-    """(giver, receiver) pairs: every participant gives ``sessions_per_giver`` times, each time to
-    a different receiver (a permutation, never themselves)."""
-    n = len(participants)
-    pairs = []
-    for round_ in range(sessions_per_giver):
-        shift = 1 + (round_ + int(rng.integers(0, max(1, n - 1)))) % (n - 1) if n > 1 else 0
-        pairs += [(g, (g + shift) % n) for g in range(n)]
-    return pairs
-
-
 @dataclass(frozen=True)
 class Grasp:
     """One hand on the object, normalised object coordinates (see the module docstring)."""

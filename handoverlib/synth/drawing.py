@@ -31,11 +31,6 @@ class RenderedObject:
     tag_centre_px: tuple[float, float]   # centre of the tag in the reference image
     tag_side_px: float                   # side of the tag's black square, px
 
-    def to_px(self, xy_mm) -> np.ndarray:
-        """Object mm coordinates -> reference-image pixels (array of shape (..., 2))."""
-        xy = np.asarray(xy_mm, np.float64)
-        return xy * self.px_per_mm + np.asarray(self.origin_px)
-
 
 def _part_mask(part: Part, to_px, size: int, s: float) -> np.ndarray:
     m = np.zeros((size, size), np.uint8)
