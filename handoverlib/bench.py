@@ -11,6 +11,15 @@
     the thesis code's way (black out everything outside the ROI, detect over the whole frame,
     crop 500x500 around the tag and detect it again there). The two run interleaved, frame by
     frame, so machine noise hits both alike.
+
+``python -m handoverlib.bench train [--images 64] [--batch 32] [--epochs 3] [--all-layers] [--threads N]``
+    Training images/s of the chosen settings (the thesis's trainable layers fc6..head, the
+    cached-feature fast path, bfloat16 autocast where ``autocast="auto"`` picks it) against plain
+    float32 training through the whole network in the same process, the same fast path and plain
+    path under bfloat16, inference images/s (float32 and bfloat16) and the peak memory. Random
+    227x227 RG-D images and a randomly initialised full-size AlexNet: speed does not depend on the
+    weights. ``--all-layers`` adds float32 and bfloat16 training of every layer (what the thesis
+    author's TF code really did).
 """
 from __future__ import annotations
 
@@ -198,6 +207,86 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
     return {"ours_fps": ours, "baseline_fps": base, "ratio": ours / base, "peak_mb": ours_peak}
 
 
+def _train_rate(images: np.ndarray, labels: np.ndarray, **settings) -> tuple[float, "object"]:
+    """Images/s of one :func:`handoverlib.train.train` run (epochs x images / wall time)."""
+    from .alexnet import AlexNet
+    from .train import TrainConfig, train
+
+    config = TrainConfig(**settings)
+    model = AlexNet(2, seed=0)
+    start = time.perf_counter()
+    history = train(model, images, labels, None, None, config, progress=False)
+    return config.epochs * len(images) / (time.perf_counter() - start), history
+
+
+def bench_train(n_images: int = 64, batch: int = 32, epochs: int = 3, all_layers: bool = False,
+                threads: int | None = None) -> dict[str, float]:
+    """Training and inference images/s of AlexNet on this machine, ratios against plain float32."""
+    import resource
+
+    import torch
+
+    from .alexnet import AlexNet
+    from .train import bfloat16_is_faster, cpu_flags, predict_proba
+
+    if threads:
+        torch.set_num_threads(threads)
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 256, (n_images, 227, 227, 3), dtype=np.uint8)
+    labels = rng.integers(0, 2, n_images)
+    common = {"batch_size": batch, "epochs": epochs, "eval_batch_size": batch}
+    cpu = torch.device("cpu")
+    auto = "bfloat16" if bfloat16_is_faster(cpu, full_network=False) else "off"
+    base_name = "plain float32 (conv forward every step)"
+    runs = {
+        base_name: {"cache_features": False, "autocast": "off"},
+        "plain bfloat16": {"cache_features": False, "autocast": "bfloat16"},
+        "cached features float32": {"cache_features": True, "autocast": "off"},
+        "cached features bfloat16": {"cache_features": True, "autocast": "bfloat16"},
+    }
+    if all_layers:
+        runs["all layers trainable float32"] = {"trainable": "all", "autocast": "off"}
+        runs["all layers trainable bfloat16"] = {"trainable": "all", "autocast": "bfloat16"}
+    predict_proba(AlexNet(2, seed=0), images[:batch], batch)                 # warm-up of oneDNN
+    rates, histories = {}, {}
+    for name, settings in runs.items():
+        rates[name], histories[name] = _train_rate(images, labels, **common, **settings)
+    chosen = f"cached features {'bfloat16' if auto == 'bfloat16' else 'float32'}"
+    model = AlexNet(2, seed=0)
+    inference = {"off": [], "bfloat16": []}
+    for _ in range(2):                                                       # interleaved against load noise
+        for mode, times in inference.items():
+            start = time.perf_counter()
+            predict_proba(model, images, batch, autocast=mode)
+            times.append(time.perf_counter() - start)
+    inference = {mode: n_images / min(times) for mode, times in inference.items()}
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    base = rates[base_name]
+    flags = sorted(f for f in cpu_flags() if "bf16" in f or f.startswith("amx") or f in ("avx512f", "avx512_vnni"))
+    print(f"AlexNet training, {n_images} random 227x227 images, batch {batch}, {epochs} epochs, "
+          f"{torch.get_num_threads()} threads, oneDNN {torch.backends.mkldnn.is_available()}")
+    print(f" cpu flags: {' '.join(flags) or '(none relevant)'}; autocast='auto' picks "
+          f"{'bfloat16' if auto == 'bfloat16' else 'float32'} on the fast path")
+    for name, rate in rates.items():
+        mark = "  <- chosen" if name == chosen else ""
+        print(f"  {name:42s} {rate:7.2f} images/s  ratio {rate / base:5.2f}x{mark}")
+    plain_epoch = _per_epoch(histories[base_name].epoch_seconds)
+    cached = histories["cached features float32"]
+    fc_epoch, cache = _per_epoch(cached.epoch_seconds), cached.feature_seconds
+    if plain_epoch and fc_epoch:
+        print(f"  per epoch: plain {plain_epoch:.1f} s, cached {fc_epoch:.1f} s after a one-off conv pass of "
+              f"{cache:.1f} s; the thesis's 20 epochs: {20 * plain_epoch / (cache + 20 * fc_epoch):.1f}x")
+    for mode, rate in inference.items():
+        print(f"  inference {'float32' if mode == 'off' else 'bfloat16':32s} {rate:7.2f} images/s")
+    print(f"  peak memory (maxrss) {peak:.0f} MB")
+    return {"train_rates": rates, "chosen": chosen, "ratio": rates[chosen] / base, "inference": inference,
+            "peak_mb": peak}
+
+
+def _per_epoch(seconds: list[float]) -> float:
+    return float(np.median(seconds)) if seconds else 0.0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m handoverlib.bench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="which", required=True)
@@ -207,10 +296,18 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("extract", help="study extraction vs one process per frame the thesis's way")
     p.add_argument("--profile", default="default")
     p.add_argument("--sessions", type=int, default=2)
+    p = sub.add_parser("train", help="AlexNet training: cached-feature fast path and bfloat16 vs plain float32")
+    p.add_argument("--images", type=int, default=64)
+    p.add_argument("--batch", type=int, default=32)
+    p.add_argument("--epochs", type=int, default=3)
+    p.add_argument("--all-layers", action="store_true", help="also train every layer (slow)")
+    p.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     if args.which == "frame":
         bench_frame(args.frames, args.repeats)
+    elif args.which == "train":
+        bench_train(args.images, args.batch, args.epochs, args.all_layers, args.threads)
     else:
         bench_extract(args.profile, args.sessions)
     return 0

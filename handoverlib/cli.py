@@ -7,6 +7,11 @@
     ``frames.parquet`` with every frame's cues, ``skin.csv`` with each giver's skin range).
 ``handover cluster SAMPLES --out DIR``
     The k-means sweep, the chosen k, the object -> cluster assignment and the class settings as CSV.
+``handover train --profile NAME [--out FILE]``
+    Trains the profile's classifier on every training image and writes the model, its classes and
+    its preprocessing (default ``reports/<profile>/classification/model.pt``).
+``handover predict --model FILE IMAGE...``
+    One line per image: path, predicted class, the training objects of that class, probability.
 ``handover figures --profile NAME``
     Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
 ``handover extract-frame FRAME --objects DIR``
@@ -73,7 +78,7 @@ def _extract(args: argparse.Namespace) -> int:
 def _cluster(args: argparse.Namespace) -> int:
     import pandas as pd
 
-    from .cluster import HandoverClustering, assign_objects, assignment_table, cluster_settings
+    from .cluster import HandoverClustering, assign_objects, assignment_table, cluster_settings, compare_clusterers
 
     path = args.samples
     if not path.is_file():
@@ -91,9 +96,71 @@ def _cluster(args: argparse.Namespace) -> int:
     heat.to_csv(args.out / "heat_map.csv")
     assignment.to_csv(args.out / "assignment.csv")
     cluster_settings(samples, model.labels_, args.convention).to_csv(args.out / "cluster_settings.csv")
+    classes = _truth_classes(args.truth) if args.truth else None
+    comparison = compare_clusterers(model, samples, classes, rule=args.rule)
+    comparison.summary.to_csv(args.out / "clusterers.csv")
+    comparison.assignments.to_csv(args.out / "clusterers_assignment.csv")
     print(json.dumps(model.choice()))
     print(assignment[["cluster", "share", "by_plurality", "cluster_kind"]].to_string())
+    print(comparison.summary.round(3).to_string())
     return 0
+
+
+def _truth_classes(path: Path) -> dict[str, str]:
+    import pandas as pd
+
+    if not path.is_file():
+        raise HandoverError(f"{path}: no such truth table")
+    table = pd.read_csv(path)
+    if not {"object", "class"} <= set(table):
+        raise HandoverError(f"{path}: a truth table needs 'object' and 'class' columns")
+    if "training" in table:
+        table = table[table["training"].astype(bool)]
+    return dict(zip(table["object"], table["class"].astype(str)))
+
+
+def _train(args: argparse.Namespace) -> int:
+    from .classify import ClassificationConfig, feature_bank, prepare_data, save_trained, train_final
+    from .params import load_profile, resolve_study_dir, synth_config
+    from .pipeline import classes_for_profile
+    from .report import REPORTS_DIR
+    from .study import Study
+    from .tags import TagDetector
+
+    params = load_profile(args.profile)
+    name = Path(args.profile).stem
+    study_dir = resolve_study_dir(params, name)
+    if params.get("study_dir") is None and "study" in params:
+        from .synth.study import ensure_study
+        ensure_study(synth_config(params), study_dir, name=f"synthetic-{name}")
+    study = Study.open(study_dir)
+    config = ClassificationConfig.from_params(params)
+    classes = classes_for_profile(study, params, name)
+    with TagDetector() as detector:
+        data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
+                            prepared_test=classes.prepared_test)
+    model, history = train_final(data, config, bank=feature_bank(data, config))
+    out = args.out or REPORTS_DIR / name / "classification" / "model.pt"
+    save_trained(out, model, data, config)
+    print(f"{out}: classes {', '.join(f'{c} ({len(o)} objects)' for c, o in data.class_objects.items())}; "
+          f"{len(data.train.table)} training images, final training accuracy {history.train_acc[-1]:.3f}")
+    return 0
+
+
+def _predict(args: argparse.Namespace) -> int:
+    from .classify import predict_files
+    from .train import load_model
+
+    saved = load_model(args.model)
+    table = predict_files(saved, args.images)
+    failed = 0
+    for row in table.to_dict("records"):
+        if isinstance(row.get("error"), str):
+            failed += 1
+            print(f"{row['path']}\terror: {row['error']}", file=sys.stderr)
+        else:
+            print(f"{row['path']}\t{row['class']}\t{row['objects']}\t{row['probability']:.3f}")
+    return 1 if failed else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -137,7 +204,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="objects without a majority: their largest cluster, flagged (thesis), or none")
     p.add_argument("--convention", choices=CONVENTIONS, default="corrected",
                    help="the convention the samples were extracted with (rotation units)")
+    p.add_argument("--truth", type=Path, help="object -> class CSV (a twin's truth/objects.csv): report the "
+                                              "adjusted Rand index of every clusterer against it")
     p.set_defaults(run=_cluster)
+
+    p = sub.add_parser("train", help="train the profile's classifier on every training image -> model.pt")
+    p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
+    p.add_argument("--out", type=Path, help="model file (default reports/<profile>/classification/model.pt)")
+    p.set_defaults(run=_train)
+
+    p = sub.add_parser("predict", help="predict the handover class of RG-D images or raw captures")
+    p.add_argument("--model", type=Path, required=True, help="a model.pt written by `handover train`")
+    p.add_argument("images", nargs="+", type=Path,
+                   help="prepared 227x227 RG-D images, or registered captures with their depth in ../depth/")
+    p.set_defaults(run=_predict)
 
     p = sub.add_parser("figures", help="run every notebook headless for a profile -> reports/<profile>/")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")

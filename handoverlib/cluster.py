@@ -13,7 +13,9 @@ is chosen the way the thesis did by eye, automatically:
    maximum over the whole range is reported next to it.
 
 :func:`assign_objects` gives every object the cluster most of its samples fall in (the heat map
-of Fig 4.5); :func:`cluster_settings` turns the clusters back into handover settings.
+of Fig 4.5); :func:`cluster_settings` turns the clusters back into handover settings;
+:func:`compare_clusterers` sets a Gaussian mixture (k by BIC) and Ward's agglomerative
+clustering beside k-means, with their agreement (adjusted Rand index) with k-means and the truth.
 """
 from __future__ import annotations
 
@@ -22,9 +24,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, ClusterMixin, TransformerMixin
-from sklearn.cluster import KMeans
+from sklearn.cluster import AgglomerativeClustering, KMeans
 from sklearn.decomposition import PCA
-from sklearn.metrics import silhouette_samples
+from sklearn.metrics import adjusted_rand_score, silhouette_samples
+from sklearn.mixture import GaussianMixture
 from sklearn.preprocessing import StandardScaler
 
 from .errors import HandoverError
@@ -113,6 +116,7 @@ class HandoverClustering(BaseEstimator, ClusterMixin, TransformerMixin):
         self.scaler_ = StandardScaler(with_mean=True, with_std=self.scale).fit(X)
         self.pca_ = PCA(n_components=min(self.n_components, X.shape[1]) if isinstance(self.n_components, int)
                         else self.n_components, random_state=self.random_state).fit(self.scaler_.transform(X))
+        self.variance_ratio_all_ = PCA().fit(self.scaler_.transform(X)).explained_variance_ratio_
         Z = self.transform(X)
         ks, inertia, mean_sil, sils, labels, centres, models = [], [], [], {}, {}, {}, {}
         for k in range(lo, hi + 1):
@@ -227,5 +231,85 @@ def cluster_settings(samples: pd.DataFrame, labels: np.ndarray, convention: str 
                      "distance_ratio": float(g["distance_ratio"].mean()), "area_ratio": float(g["area_ratio"].mean()),
                      "direction_x": float(unit[0]), "direction_y": float(unit[1]),
                      "grasp_offset_x": float(unit[0] * g["distance_ratio"].mean()),
-                     "grasp_offset_y": float(unit[1] * g["distance_ratio"].mean())})
+                     "grasp_offset_y": float(unit[1] * g["distance_ratio"].mean()),
+                     **_grasp_shape(g)})
     return pd.DataFrame(rows).set_index("cluster")
+
+
+def _grasp_shape(g: pd.DataFrame) -> dict[str, float]:
+    """Mean aspect (width / height) and angle (degrees) of a cluster's grasp rectangles, if known."""
+    if not {"grasp_width", "grasp_height", "grasp_angle"} <= set(g):
+        return {}
+    aspect = np.exp(np.log(g["grasp_width"].clip(lower=1e-6) / g["grasp_height"].clip(lower=1e-6)).mean())
+    return {"grasp_aspect": float(aspect), "grasp_angle": float(g["grasp_angle"].mean())}
+
+
+# ----------------------------------------------------------------------------- agreement
+def _object_labels(assignment: pd.DataFrame) -> pd.Series:
+    """Objects' clusters as labels, each unassigned object (-1) a label of its own."""
+    return pd.Series([str(c) if c >= 0 else f"unassigned:{o}" for o, c in assignment["cluster"].items()],
+                     index=assignment.index)
+
+
+def class_agreement(assignment: pd.DataFrame, classes) -> float:
+    """Adjusted Rand index between objects' clusters and known classes (a mapping object -> class).
+
+    Only objects present in both count; each unassigned object counts as a cluster of its own.
+    """
+    classes = pd.Series(dict(classes) if not isinstance(classes, pd.Series) else classes)
+    common = [o for o in assignment.index if o in classes.index]
+    if len(common) < 2:
+        raise ClusteringError("fewer than two objects are both assigned and classified")
+    return float(adjusted_rand_score(classes.loc[common].astype(str), _object_labels(assignment).loc[common]))
+
+
+@dataclass
+class ClustererComparison:
+    """Other clusterers beside k-means: a summary row per method and every object's cluster per method."""
+
+    summary: pd.DataFrame
+    assignments: pd.DataFrame
+    bic: pd.Series
+
+
+def gaussian_mixture_sweep(Z: np.ndarray, ks, random_state: int = 0, n_init: int = 3) -> tuple[pd.Series, dict]:
+    """BIC of a full-covariance Gaussian mixture for every k, and the labels of each."""
+    bic, labels = {}, {}
+    for k in ks:
+        gmm = GaussianMixture(n_components=int(k), covariance_type="full", n_init=n_init,
+                              random_state=random_state, reg_covar=1e-4).fit(Z)
+        bic[int(k)] = float(gmm.bic(Z))
+        labels[int(k)] = gmm.predict(Z)
+    return pd.Series(bic, name="bic").rename_axis("k"), labels
+
+
+def compare_clusterers(model: "HandoverClustering", samples: pd.DataFrame, classes=None,
+                       rule: str = "plurality") -> ClustererComparison:
+    """k-means (the fitted ``model``), a Gaussian mixture (k of lowest BIC) and Ward's
+    agglomerative clustering (k-means's k) on the same scaled PCA features.
+
+    The summary gives, per method, k, how it was chosen, the adjusted Rand index with k-means over
+    samples and over objects' assignments, and, when ``classes`` (object -> true class) is given,
+    over objects against the truth.
+    """
+    Z = model.transform(samples)
+    objects = samples["object"]
+    bic, gmm_labels = gaussian_mixture_sweep(Z, model.sweep_.k, model.random_state)
+    k_gmm = int(bic.idxmin())
+    ward = AgglomerativeClustering(n_clusters=model.k_, linkage="ward").fit_predict(Z)
+    methods = {"k-means": (model.labels_, model.k_, "elbow + silhouette"),
+               "gaussian mixture": (gmm_labels[k_gmm], k_gmm, "lowest BIC"),
+               "agglomerative (ward)": (ward, model.k_, "k of k-means")}
+    assignments, rows = {}, []
+    for name, (labels, k, how) in methods.items():
+        assignments[name] = assign_objects(assignment_table(objects, labels, k), rule)
+    for name, (labels, k, how) in methods.items():
+        row = {"method": name, "k": k, "k_chosen_by": how,
+               "ari_samples_vs_kmeans": float(adjusted_rand_score(model.labels_, labels)),
+               "ari_objects_vs_kmeans": float(adjusted_rand_score(_object_labels(assignments["k-means"]),
+                                                                   _object_labels(assignments[name])))}
+        if classes is not None:
+            row["ari_objects_vs_truth"] = class_agreement(assignments[name], classes)
+        rows.append(row)
+    table = pd.DataFrame({name: a["cluster"] for name, a in assignments.items()})
+    return ClustererComparison(pd.DataFrame(rows).set_index("method"), table, bic)

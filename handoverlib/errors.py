@@ -25,3 +25,15 @@ class DegenerateHomographyError(HandoverError):
 
 class ProfileError(HandoverError):
     """A parameter profile with an unknown key, a wrong type or a missing data folder."""
+
+
+class CaptureError(HandoverError):
+    """An RGB-D capture or prepared image of the wrong size, type or content (e.g. no object found)."""
+
+
+class WeightsError(HandoverError):
+    """A weights or model file that cannot be loaded safely or whose shapes do not fit the network."""
+
+
+class DatasetError(HandoverError):
+    """A training set that cannot be built or split as asked (too few images, classes or photographs)."""

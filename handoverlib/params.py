@@ -26,6 +26,36 @@ SCHEMA: dict[str, tuple[tuple[type, ...], str]] = {
     "objects_dir": ((str, type(None)), "objects folder (objects.db + images); null: the study's; "
                                        "'thesis-data/...': inside the thesis's published assets"),
     "convention": ((str,), "feature conventions: corrected (the thesis text) or thesis-code"),
+    "clustering": ((dict,), "the clustering stage (keys in SECTIONS['clustering'])"),
+}
+
+#: The keys of the profile's sections, checked like the top level (a wrong key names the section).
+SECTIONS: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
+    "clustering": {
+        "n_components": ((int, float), "PCA components, or the share of variance to keep (0-1)"),
+        "k_range": ((list,), "[smallest, largest] k of the k-means sweep"),
+        "n_init": ((int,), "k-means restarts per k"),
+        "rule": ((str,), "objects without a majority cluster: plurality (the thesis) or majority (unassigned)"),
+    },
+    "classification": {
+        "copies_per_photo": ((int,), "augmented images made from each RG-D photograph"),
+        "folds": ((int,), "cross-validation folds over the training objects' photographs"),
+        "batch_size": ((int,), "images per optimisation step (thesis: 128)"),
+        "learning_rate": ((float,), "Adam's learning rate (thesis: 1e-4)"),
+        "epochs": ((int,), "passes over the training images per fold (thesis: 20)"),
+        "dropout": ((float,), "dropout of fc6 and fc7 (thesis: 0.5)"),
+        "trainable": ((list, str), "layers that train: a list of names (thesis: [fc6, fc7, fc8, head]) or 'all'"),
+        "weights": ((str, type(None)), "pretrained AlexNet weights file (bvlc_alexnet.npy or a torch state dict); "
+                                       "null: from scratch"),
+        "balance": ((str,), "class_and_object (the thesis) or objects (as many objects per class)"),
+        "leakage_free": ((bool,), "folds split by source photograph (true) or the thesis's split (false)"),
+        "device": ((str,), "cpu, cuda or auto"),
+        "autocast": ((str,), "bfloat16, off or auto (bfloat16 where the CPU runs it faster)"),
+        "impact_steps": ((list,), "object-impact study: numbers of object pairs to train on, e.g. [1, 2, 3, 4, 5]"),
+        "classes": ((str,), "where the training labels come from: clustering (ours) or thesis (Table 4.2)"),
+        "prepared_test": ((str, type(None)), "a folder of prepared RG-D test images with labels.csv added to "
+                                             "the test set, e.g. thesis-data/test-images-sample"),
+    },
 }
 
 
@@ -50,7 +80,39 @@ def validate(params: dict[str, Any], where: str = "profile") -> dict[str, Any]:
             raise ProfileError(f"{where}: {key} must be {names}, not {type(value).__name__} {value!r}")
     if params.get("convention", "corrected") not in ("corrected", "thesis-code"):
         raise ProfileError(f"{where}: convention must be 'corrected' or 'thesis-code'")
+    for section, keys in SECTIONS.items():
+        _validate_section(params.get(section) or {}, keys, f"{where}: {section}")
+    clustering = params.get("clustering") or {}
+    k_range = clustering.get("k_range", [2, 15])
+    if len(k_range) != 2 or not all(isinstance(k, int) for k in k_range) or not 2 <= k_range[0] <= k_range[1]:
+        raise ProfileError(f"{where}: clustering.k_range must be [smallest, largest] with 2 <= smallest <= largest")
+    if clustering.get("rule", "plurality") not in ("plurality", "majority"):
+        raise ProfileError(f"{where}: clustering.rule must be 'plurality' or 'majority'")
+    classification = params.get("classification") or {}
+    choices = {"classes": ("clustering", "thesis"), "balance": ("class_and_object", "objects"),
+               "device": ("cpu", "cuda", "auto"), "autocast": ("bfloat16", "off", "auto")}
+    for key, allowed in choices.items():
+        if key in classification and classification[key] not in allowed:
+            raise ProfileError(f"{where}: classification.{key} must be one of {', '.join(allowed)}")
     return params
+
+
+def _validate_section(section: dict[str, Any], keys: dict, where: str) -> None:
+    for key, value in section.items():
+        if key not in keys:
+            raise ProfileError(f"{where}: unknown key {key!r} (known: {', '.join(keys)})")
+        types, _ = keys[key]
+        if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
+            names = " or ".join(t.__name__ for t in types)
+            raise ProfileError(f"{where}.{key} must be {names}, not {type(value).__name__} {value!r}")
+
+
+def clustering_settings(params: dict[str, Any]) -> dict[str, Any]:
+    """The profile's clustering section with defaults: ``HandoverClustering`` keywords plus ``rule``."""
+    section = {"n_components": 3, "k_range": [2, 15], "n_init": 10, "rule": "plurality",
+               **(params.get("clustering") or {})}
+    section["k_range"] = tuple(section["k_range"])
+    return section
 
 
 def resolve_path(value: str) -> Path:
@@ -83,6 +145,13 @@ def resolve_objects_dir(params: dict[str, Any], profile: str = "default") -> Pat
 
 def check_data(params: dict[str, Any], profile: str) -> None:
     """Data folders a profile names must exist, except a synthetic study that will be generated."""
+    classification = params.get("classification") or {}
+    for key, marker in (("prepared_test", "labels.csv"), ("weights", None)):
+        value = classification.get(key)
+        if value:
+            path = resolve_path(value)
+            if not (path / marker if marker else path).exists():
+                raise ProfileError(f"classification.{key}: {path / marker if marker else path} does not exist")
     if params.get("objects_dir") is not None:
         folder = resolve_objects_dir(params, profile)
         if not (folder / "objects.db").is_file():

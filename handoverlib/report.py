@@ -2,7 +2,7 @@
 
 ``handover figures --profile NAME`` (what ``make figures`` calls) executes every notebook in
 name order into ``reports/<profile>/``, each writing its figures and tables under
-``reports/<profile>/<notebook stem>/``, and stops at the first failing notebook, naming it and
+``reports/<profile>/<section>/`` (the notebook's stem without its number), and stops at the first failing notebook, naming it and
 the cell.
 """
 from __future__ import annotations
@@ -36,7 +36,13 @@ def notebook_parameters(profile: str, params: dict, out_dir: Path, notebook: Pat
     """What papermill injects: the profile's keys, its name, its resolved study folder and the
     notebook's output folder."""
     return {**params, "profile": profile, "study_dir": str(resolve_study_dir(params, profile)),
-            "output_dir": str(out_dir / notebook.stem)}
+            "output_dir": str(out_dir / section_name(notebook))}
+
+
+def section_name(notebook: Path) -> str:
+    """A notebook's output folder: its stem without the order prefix (``02_clustering`` -> ``clustering``)."""
+    head, _, rest = notebook.stem.partition("_")
+    return rest if head.isdigit() and rest else notebook.stem
 
 
 def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR,

@@ -42,3 +42,16 @@ def thesis_data_dir() -> Path:
     if env:
         return Path(env)
     return Path(__file__).resolve().parent.parent.parent / "shared" / "thesis-data"
+
+
+def reference_results(folder: Path | None = None) -> dict | None:
+    """The thesis's published numbers (``reference-results.yaml``), or None when the assets are absent.
+
+    Only ever shown next to ours, in comparison tables and figures.
+    """
+    import yaml
+
+    path = (folder or thesis_data_dir()) / "reference-results.yaml"
+    if not path.is_file():
+        return None
+    return yaml.safe_load(path.read_text())

@@ -13,3 +13,8 @@ study:                       # the twin's knobs (handoverlib/synth/study.py, Syn
   captures_per_object: 8
   test_captures_per_object: 8
   objects_source: modelled   # or real: the thesis's reference photographs for the 15 objects
+clustering:                  # handoverlib.params.SECTIONS['clustering']
+  n_components: 3            # the thesis kept 3 principal components
+  k_range: [2, 15]
+  n_init: 10
+  rule: plurality            # the thesis's exception: objects without a majority take their largest cluster

@@ -12,3 +12,8 @@ study:
   captures_per_object: 40
   test_captures_per_object: 20
   objects_source: modelled
+clustering:                  # handoverlib.params.SECTIONS['clustering']
+  n_components: 3            # the thesis kept 3 principal components
+  k_range: [2, 15]
+  n_init: 10
+  rule: plurality            # the thesis's exception: objects without a majority take their largest cluster

@@ -94,7 +94,50 @@ def test_cluster_command_writes_the_tables(tmp_path, rng, capsys):
     assert choice["k"] == 3
     assignment = pd.read_csv(tmp_path / "out" / "assignment.csv", index_col=0)
     assert assignment.loc["box", "cluster_kind"] == "outlier"
-    for name in ("sweep.csv", "heat_map.csv", "cluster_settings.csv", "principal_axes.csv"):
+    for name in ("sweep.csv", "heat_map.csv", "cluster_settings.csv", "principal_axes.csv", "clusterers_assignment.csv"):
         assert (tmp_path / "out" / name).stat().st_size > 0
+    pd.DataFrame({"object": list(OBJECTS), "class": list(OBJECTS.values())}).to_csv(tmp_path / "truth.csv", index=False)
+    assert main(["cluster", str(tmp_path / "samples.parquet"), "--out", str(tmp_path / "out"), "--k-max", "8",
+                 "--truth", str(tmp_path / "truth.csv")]) == 0
+    clusterers = pd.read_csv(tmp_path / "out" / "clusterers.csv", index_col=0)
+    assert clusterers.loc["k-means", "ari_objects_vs_truth"] == 1.0
     assert main(["cluster", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "x")]) == 2
     assert "no such samples table" in capsys.readouterr().err
+
+
+def test_other_clusterers_agree_on_well_separated_styles(rng):
+    from handoverlib.cluster import class_agreement, compare_clusterers
+
+    table = samples(rng)
+    model = HandoverClustering(k_range=(2, 8)).fit(table)
+    comparison = compare_clusterers(model, table, classes=OBJECTS)
+    summary = comparison.summary
+    assert list(summary.index) == ["k-means", "gaussian mixture", "agglomerative (ward)"]
+    assert summary.loc["gaussian mixture", "k"] == 3          # lowest BIC at the true number of styles
+    assert (summary["ari_objects_vs_truth"] == 1.0).all()
+    assert summary.loc["k-means", "ari_samples_vs_kmeans"] == 1.0
+    assert comparison.bic.idxmin() == 3 and comparison.assignments.shape == (6, 3)
+    # a wrong assignment lowers the agreement; unassigned objects count as clusters of their own
+    wrong = assign_objects(assignment_table(table["object"], model.labels_, model.k_))
+    wrong.loc["box", "cluster"] = wrong.loc["can", "cluster"]
+    assert class_agreement(wrong, OBJECTS) == pytest.approx(0.706, abs=1e-3)
+    lonely = wrong.assign(cluster=-1)
+    assert class_agreement(lonely, OBJECTS) == 0.0
+    with pytest.raises(ClusteringError, match="fewer than two"):
+        class_agreement(wrong, {"spoon": "tool"})
+
+
+def test_class_setting_is_drawn_where_the_grasp_is(synthetic_objects):
+    from handoverlib.figures import setting_image
+
+    obj = synthetic_objects[2]
+    setting = pd.Series({"rotation_deg": 90.0, "direction_x": 0.0, "direction_y": -1.0, "distance_ratio": 0.2,
+                         "area_ratio": 0.05, "grasp_aspect": 1.0, "grasp_angle": 0.0})
+    image = setting_image(obj, setting, colour=(0, 0, 255))
+    assert image.shape == obj.image.shape
+    # grasp above the centre, then a quarter turn clockwise on screen: it ends up right of the centre
+    cx, cy = obj.centre
+    offset = 0.2 * obj.shape.diagonal
+    marker = image[int(round(cy)), int(round(cx + offset))]
+    assert tuple(marker) == (255, 255, 255)
+    assert tuple(image[int(round(cy)), int(round(cx - offset))]) != (255, 255, 255)

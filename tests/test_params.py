@@ -16,6 +16,10 @@ def test_every_shipped_profile_is_valid(thesis_data):
     ({"seed": "one"}, "seed must be int"),
     ({"seed": True}, "seed must be int"),
     ({"convention": "text"}, "convention must be"),
+    ({"clustering": {"k": 3}}, "clustering: unknown key 'k'"),
+    ({"clustering": {"n_init": "ten"}}, "clustering.n_init must be int"),
+    ({"clustering": {"k_range": [1, 5]}}, "k_range must be"),
+    ({"clustering": {"rule": "most"}}, "rule must be"),
 ])
 def test_broken_profiles_name_the_problem(params, message):
     with pytest.raises(ProfileError, match=message):

@@ -1,6 +1,7 @@
 """The synthetic twin: layout, truth, determinism, and the per-frame extraction measured on it."""
 import hashlib
 
+import cv2
 import numpy as np
 import pytest
 import yaml
@@ -34,6 +35,9 @@ def test_every_modelled_reference_decodes(tag_id, detector):
     obj = render_object(CATALOGUE[tag_id])
     assert [d.tag_id for d in detector.detect(obj.image)] == [tag_id]
     assert obj.image.shape == (500, 500, 3) and set(np.unique(obj.mask)) == {0, 255}
+    # one piece, as a real object: the pipeline measures the mask's largest contour
+    n_parts, _ = cv2.connectedComponents((obj.mask > 0).astype(np.uint8))
+    assert n_parts - 1 == 1, f"{obj.spec.name}: the mask falls apart in {n_parts - 1} pieces"
 
 
 def test_same_seed_same_bytes_whatever_the_workers(tmp_path):

@@ -32,7 +32,9 @@ objects_dir = None                     # None: the study's objects
 convention = "corrected"
 seed = 0
 description = ""
-study = {}"""
+study = {}
+clustering = {}
+classification = {}"""
 
 
 def parameters(notebook: str) -> tuple[str, str]:
@@ -286,8 +288,333 @@ if truth is not None:
     display(summary.round(3))"""),
 ]
 
+CLUSTERING = [
+    ("md", """
+# Clustering handovers into classes (thesis section 4.1)
+
+The samples of the extraction (5 clustered features per handover) are scaled, reduced by PCA and
+clustered by k-means for every k of the profile's range; k is chosen automatically (elbow range by
+the kneedle method, then the highest mean silhouette inside it) and every object goes to the
+cluster most of its samples fall in. Each result stands next to the thesis's published number.
+On the twin the classes are also compared with the truth (adjusted Rand index)."""),
+    parameters("02_clustering"),
+    ("code", """
+from pathlib import Path
+import json
+import pandas as pd
+from handoverlib import figures
+from handoverlib.cluster import (HandoverClustering, assign_objects, assignment_table, class_agreement,
+                                 cluster_settings, compare_clusterers)
+from handoverlib.extract import ExtractionSettings
+from handoverlib.extraction import StudyExtractionSettings, extract_study
+from handoverlib.objects import load_objects
+from handoverlib.params import clustering_settings, resolve_objects_dir
+from handoverlib.study import Study, StudyError
+from handoverlib.thesis import reference_results
+
+out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
+study = Study.open(study_dir)
+samples = extract_study(study, Path("data") / "extracted" / profile / "auto",
+                        StudyExtractionSettings(frame=ExtractionSettings(convention=convention))).samples
+settings = clustering_settings({"clustering": clustering})
+rule = settings.pop("rule")
+model = HandoverClustering(**settings).fit(samples)
+thesis = (reference_results() or {}).get("clustering_results", {})
+try:
+    truth = study.truth("objects")
+    true_classes = dict(zip(truth.loc[truth["training"], "object"], truth.loc[truth["training"], "class"]))
+except StudyError:
+    true_classes = None
+print(f"{len(samples)} samples of {samples['object'].nunique()} objects")
+print(json.dumps(model.choice()))
+(out / "choice.json").write_text(json.dumps(model.choice(), indent=2))"""),
+    ("md", "## Table 4.1: principal axes (rows: components; columns: the clustered features)"),
+    ("code", """
+axes = model.principal_axes()
+axes.to_csv(out / "table4_1_principal_axes.csv")
+dominant = axes.drop(columns="variance_ratio").abs().idxmax(axis=1).rename("dominant feature")
+display(axes.round(3).join(dominant))
+if thesis.get("pca_principal_axes"):
+    print("thesis (Table 4.1):")
+    display(pd.DataFrame(thesis["pca_principal_axes"], columns=axes.columns[:-1], index=axes.index[:len(thesis["pca_principal_axes"])]).round(3))"""),
+    ("md", "## Fig 4.1: variance kept by each principal component"),
+    ("code", """
+fig = figures.plot_pca_variance(model.variance_ratio_all_, model.pca_.n_components_, thesis.get("pca_variance_kept"))
+figures.save_figure(fig, out, "fig4_1_pca_variance")
+fig"""),
+    ("md", "## Fig 4.2: inertia and mean silhouette against k, the chosen k marked (thesis: elbow 5-8, k = 6)"),
+    ("code", """
+sweep = model.sweep_.table().set_index("k")
+thesis_sil = {int(k): v for k, v in (thesis.get("mean_silhouette_by_k") or {}).items()}
+sweep.join(pd.Series(thesis_sil, name="thesis_mean_silhouette")).to_csv(out / "fig4_2_k_sweep.csv")
+fig = figures.plot_k_sweep(sweep, model.choice(), thesis_sil)
+figures.save_figure(fig, out, "fig4_2_k_sweep")
+choice = pd.DataFrame({"ours": {"k": model.k_, "elbow range": str(model.choice()["elbow_range"]),
+                                "k of highest silhouette overall": model.k_silhouette_max_},
+                       "thesis": {"k": thesis.get("chosen_k"), "elbow range": str(thesis.get("elbow_range")),
+                                  "k of highest silhouette overall": max(thesis_sil, key=thesis_sil.get) if thesis_sil else None}})
+choice.to_csv(out / "k_choice.csv")
+display(choice)
+fig"""),
+    ("md", "## Fig 4.3: per-sample silhouettes for k - 1, k and k + 1"),
+    ("code", """
+fig = figures.plot_silhouettes(model.sweep_.silhouettes, model.sweep_.labels, [model.k_ - 1, model.k_, model.k_ + 1])
+figures.save_figure(fig, out, "fig4_3_silhouettes")
+fig"""),
+    ("md", "## Fig 4.4: samples and centroids in the space of the principal components"),
+    ("code", """
+fig = figures.plot_clusters(model.transform(samples), model.labels_, model.kmeans_.cluster_centers_)
+figures.save_figure(fig, out, "fig4_4_clusters")
+fig"""),
+    ("md", "## Fig 4.5: samples of each object in each cluster (boxed: the object's cluster; dashed: by plurality)"),
+    ("code", """
+heat = assignment_table(samples["object"], model.labels_, model.k_)
+assignment = assign_objects(heat, rule)
+heat.to_csv(out / "fig4_5_heat_map.csv")
+fig = figures.plot_heat_map(heat, assignment)
+figures.save_figure(fig, out, "fig4_5_heat_map")
+if thesis.get("samples_per_cluster_k6"):
+    published = pd.DataFrame(thesis["samples_per_cluster_k6"]).T
+    published.columns = range(1, published.shape[1] + 1)
+    fig_thesis = figures.plot_heat_map(published, title="Thesis (Fig 4.5, k = 6, clusters 1-6)")
+    figures.save_figure(fig_thesis, out, "fig4_5_heat_map_thesis")
+fig"""),
+    ("md", "## Table 4.2: object -> class, next to the thesis's assignment"),
+    ("code", """
+table = assignment.copy()
+thesis_cluster = {obj: name for name, objs in (thesis.get("cluster_assignment") or {}).items() for obj in objs}
+table["thesis_cluster"] = [thesis_cluster.get(o, "") for o in table.index]
+if true_classes:
+    table["true_class"] = [true_classes.get(o, "") for o in table.index]
+table = table.sort_values(["cluster", "share"], ascending=[True, False])
+table.to_csv(out / "table4_2_assignment.csv")
+classes = table.groupby("cluster").apply(lambda g: ", ".join(g.index), include_groups=False).rename("objects").to_frame()
+classes["kind"] = classes.index.map(assignment.drop_duplicates("cluster").set_index("cluster")["cluster_kind"])
+display(table)
+display(classes)"""),
+    ("md", "## Other clusterers on the same features, and agreement with the truth (adjusted Rand index of objects' classes)"),
+    ("code", """
+comparison = compare_clusterers(model, samples, true_classes, rule)
+comparison.summary.to_csv(out / "clusterers.csv")
+comparison.assignments.to_csv(out / "clusterers_assignment.csv")
+if true_classes:
+    print(f"k-means classes vs the twin's true classes: adjusted Rand index {class_agreement(assignment, true_classes):.3f}")
+display(comparison.summary.round(3))
+display(comparison.assignments)"""),
+    ("md", """
+## Fig 4.6: the class settings drawn on every object
+
+Each object turned by the mean presented rotation of its class, with the class's mean grasp
+region (area relative to the object, mean aspect and angle) and centre."""),
+    ("code", """
+settings_table = cluster_settings(samples, model.labels_, convention)
+settings_table.to_csv(out / "cluster_settings.csv")
+objects = {o.name: o for o in load_objects(resolve_objects_dir({"objects_dir": objects_dir, "study_dir": study_dir}, profile)).values()}
+fig = figures.plot_settings_on_objects(objects, assignment, settings_table)
+figures.save_figure(fig, out, "fig4_6_settings_on_objects")
+display(settings_table.round(3))
+fig"""),
+]
+
+CLASSIFICATION_SETUP = """
+from pathlib import Path
+import time
+import numpy as np
+import pandas as pd
+from handoverlib import figures, metrics
+from handoverlib.classify import (ClassificationConfig, cross_validate, feature_bank, leave_one_object_out,
+                                  prepare_data, save_trained, train_final)
+from handoverlib.pipeline import classes_for_profile
+from handoverlib.study import Study
+from handoverlib.tags import TagDetector
+from handoverlib.thesis import reference_results, thesis_data_dir
+
+out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
+params = {"seed": seed, "convention": convention, "clustering": clustering, "classification": classification}
+config = ClassificationConfig.from_params(params)
+study = Study.open(study_dir)
+thesis = (reference_results() or {}).get("classification", {})
+timings = {}
+started = time.perf_counter()
+classes = classes_for_profile(study, params, profile)
+with TagDetector() as detector:
+    data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
+                        prepared_test=classes.prepared_test)
+bank = feature_bank(data, config)
+timings["images and conv features"] = time.perf_counter() - started
+print(f"classes from {classes.source}: " + "; ".join(f"{c}: {', '.join(o)}" for c, o in data.class_objects.items()))
+print(f"{len(data.train.table)} balanced training images, {len(data.test.table)} test images; "
+      f"conv features computed once: {bank is not None}")"""
+
+CLASSIFICATION = [
+    ("md", """
+# Predicting the handover class of new objects (thesis section 4.2)
+
+Every RG-D photograph of a training object becomes augmented 227x227 images (colour with its blue
+channel replaced by depth) labelled with the class the clustering gave the object; AlexNet is
+trained on them (only the layers the profile names learn) and tested on the objects that were
+never handed over. Folds are split by source photograph, so no copy of a validation photograph is
+trained on; the thesis's split (copies shared across folds) is run too, to show what it did to the
+validation accuracy. Every number stands next to the thesis's."""),
+    parameters("03_classification"),
+    ("code", CLASSIFICATION_SETUP),
+    ("md", "## Fig 3.9: colour, depth and the RG-D image the network sees"),
+    ("code", """
+from handoverlib.rgbd import locate_object, read_capture, rgbd_panels
+rows = []
+for split in ("train", "test"):
+    captures = study.captures(split)
+    for name in list(captures)[:2]:
+        capture = read_capture(*captures[name][0])
+        rows.append((name, *rgbd_panels(capture, locate_object(capture).centre)))
+fig = figures.plot_rgbd_panels(rows)
+figures.save_figure(fig, out, "fig3_9_rgbd")
+fig"""),
+    ("md", "## Table 4.3: the objects never handed over and their labels"),
+    ("code", """
+table = (data.test.table.groupby(["object", "class"]).size().rename("images").reset_index()
+         .merge(data.test.table.groupby("object")["photo"].nunique().rename("photographs"), on="object"))
+table.to_csv(out / "table4_3_test_objects.csv", index=False)
+table"""),
+    ("md", "## Training images per class and object (balanced)"),
+    ("code", """
+balance = data.train.table.groupby(["class", "object"]).size().rename("images").reset_index()
+balance.to_csv(out / "training_images.csv", index=False)
+balance.pivot_table(index="object", columns="class", values="images", fill_value=0)"""),
+    ("md", "## Table 4.4: validation and test accuracy over the folds (leakage-free folds, and the thesis's split)"),
+    ("code", """
+started = time.perf_counter()
+cv = cross_validate(data, config, leakage_free=True, bank=bank)
+timings["cross-validation, leakage-free"] = time.perf_counter() - started
+started = time.perf_counter()
+cv_thesis = cross_validate(data, config, leakage_free=False, bank=bank)
+timings["cross-validation, thesis split"] = time.perf_counter() - started
+t44 = cv.table_4_4()
+rows = {("ours, leakage-free", s): t44.loc[s] for s in t44.index}
+rows.update({("ours, thesis split", s): cv_thesis.table_4_4().loc[s] for s in t44.index})
+for s, v in (thesis.get("results", {}).get("table_4_4") or {}).items():
+    rows[("thesis", s)] = pd.Series(v)
+table44 = pd.DataFrame(rows).T.rename_axis(["run", "set"])
+table44.to_csv(out / "table4_4_accuracy.csv")
+print(f"test accuracy on the never-seen objects, mean over folds: {t44.loc['test', 'mean']:.3f} "
+      f"(thesis: {thesis.get('results', {}).get('table_4_4', {}).get('test', {}).get('mean', 'n/a')})")
+print(f"validation accuracy: leakage-free {t44.loc['validation', 'mean']:.3f}, "
+      f"thesis split {cv_thesis.table_4_4().loc['validation', 'mean']:.3f}")
+table44.round(3)"""),
+    ("md", "## Fig 4.7: loss and accuracy per epoch, every fold"),
+    ("code", """
+curves = cv.curves()
+curves.to_csv(out / "fig4_7_curves.csv", index=False)
+fig = figures.plot_training_curves(curves)
+figures.save_figure(fig, out, "fig4_7_curves")
+fig"""),
+    ("md", "## Table 4.5: test accuracy per object over the folds"),
+    ("code", """
+t45 = cv.table_4_5()
+published = thesis.get("results", {}).get("table_4_5_test_accuracy_per_object") or {}
+t45["thesis_mean"] = [published.get(o, [None] * 4)[2] for o in t45.index]
+t45.to_csv(out / "table4_5_per_object.csv")
+t45.round(3)"""),
+    ("md", "## Fig 4.8 and Table 4.6: confusion matrix, precision, recall and F1 of the best fold"),
+    ("code", """
+best = cv.best_fold()
+confusion = cv.confusion(best)
+confusion.to_csv(out / "fig4_8_confusion.csv")
+t46 = cv.table_4_6(best)
+published = thesis.get("results", {}).get("table_4_6_best_fold") or {}
+for m in ("precision", "recall", "f1"):
+    t46[f"thesis_{m}"] = [published.get(c, {}).get(m) for c in t46.index]
+t46.to_csv(out / "table4_6_precision_recall.csv")
+fig = figures.plot_confusion(confusion, f"Test images, best fold ({best.fold})")
+figures.save_figure(fig, out, "fig4_8_confusion")
+display(t46.round(3))
+fig"""),
+    ("md", "## Fig 4.9 and Appendix A: mispredicted test images of the best fold"),
+    ("code", """
+wrong = cv.mispredicted(best)
+wrong.to_csv(out / "appendix_a_mispredicted.csv", index=False)
+shown = wrong.head(36)
+fig = figures.plot_image_grid([data.test.images[r] for r in shown["row"]],
+                              [f"{o}: {t} -> {p} ({pr:.2f})" for o, t, p, pr in
+                               shown[["object", "true", "predicted", "probability"]].itertuples(index=False)])
+figures.save_figure(fig, out, "fig4_9_mispredicted")
+print(f"{len(wrong)} of {len(data.test.table)} test images mispredicted by fold {best.fold}")
+fig"""),
+    ("md", "## Leave one training object out: accuracy on each training object when it was never trained on"),
+    ("code", """
+started = time.perf_counter()
+loo = leave_one_object_out(data, config, bank=bank)
+timings["leave one object out"] = time.perf_counter() - started
+loo.to_csv(out / "leave_one_object_out.csv")
+print(f"mean over objects: {loo['accuracy'].mean():.3f}")
+loo.round(3)"""),
+    ("md", "## The final model (every training image) and the real thesis test images (sim-to-real)"),
+    ("code", """
+from handoverlib.classify import evaluate_prepared
+started = time.perf_counter()
+model, history = train_final(data, config, bank=bank)
+path = save_trained(out / "model.pt", model, data, config)
+timings["final model"] = time.perf_counter() - started
+print(f"model written to {path}")
+real = thesis_data_dir() / "test-images-sample"
+if (real / "labels.csv").is_file():
+    sim_to_real = evaluate_prepared(model, data.classes, real)
+    sim_to_real.to_csv(out / "real_test_images.csv", index=False)
+    print(f"accuracy on the {len(sim_to_real)} real thesis test images: {sim_to_real['correct'].mean():.3f}")
+    display(sim_to_real)"""),
+    ("md", "## Run time of each stage"),
+    ("code", """
+times = pd.Series(timings, name="seconds").round(1)
+times["total"] = times.sum()
+times.to_frame().to_csv(out / "timings.csv")
+times.to_frame()"""),
+]
+
+OBJECT_IMPACT = [
+    ("md", """
+# The impact of the training objects (thesis Tables 4.7-4.9, Fig 4.10-4.11)
+
+Train on growing sets of object pairs (one per class, in the thesis's order of Table 4.7) and see
+how the accuracy on the new objects grows."""),
+    parameters("04_object_impact"),
+    ("code", CLASSIFICATION_SETUP),
+    ("md", "## Table 4.7: the pairs, in the order they are added"),
+    ("code", """
+from handoverlib.classify import THESIS_IMPACT_PAIRS, object_impact
+pairs = pd.DataFrame(THESIS_IMPACT_PAIRS, columns=["first", "second"], index=range(1, len(THESIS_IMPACT_PAIRS) + 1))
+pairs["classes"] = [", ".join(classes.object_class.get(o, "left out") for o in p) for p in THESIS_IMPACT_PAIRS]
+pairs.to_csv(out / "table4_7_pairs.csv")
+pairs"""),
+    ("md", "## Tables 4.8-4.9 and Fig 4.10: validation and test accuracy against the number of objects"),
+    ("code", """
+started = time.perf_counter()
+summary, per_object = object_impact(data, config, bank=bank)
+timings["object impact"] = time.perf_counter() - started
+published = (thesis.get("object_impact") or {}).get("table_4_9") or {}
+summary["thesis_test_mean"] = [published.get(n, {}).get("test", [None] * 4)[2] for n in summary.index]
+summary["thesis_validation_mean"] = [published.get(n, {}).get("validation", [None] * 4)[2] for n in summary.index]
+summary.to_csv(out / "table4_9_impact.csv")
+fig = figures.plot_object_impact(summary, {int(k): v for k, v in published.items()})
+figures.save_figure(fig, out, "fig4_10_object_impact")
+display(summary.round(3))
+fig"""),
+    ("md", "## Fig 4.11: test accuracy of every new object against the number of training objects"),
+    ("code", """
+per_object.to_csv(out / "fig4_11_per_object.csv")
+fig = figures.plot_object_impact_per_object(per_object)
+figures.save_figure(fig, out, "fig4_11_per_object")
+fig"""),
+    ("code", """
+times = pd.Series(timings, name="seconds").round(1)
+times.to_frame().to_csv(out / "timings.csv")
+times.to_frame()"""),
+]
+
 if __name__ == "__main__":
     ROOT.mkdir(exist_ok=True)
     nbformat.write(notebook(REFERENCE_OBJECTS), ROOT / "00_reference_objects.ipynb")
     nbformat.write(notebook(SYNTHETIC_STUDY), ROOT / "00_synthetic_study.ipynb")
     nbformat.write(notebook(EXTRACTION), ROOT / "01_extraction.ipynb")
+    nbformat.write(notebook(CLUSTERING), ROOT / "02_clustering.ipynb")
+    nbformat.write(notebook(CLASSIFICATION), ROOT / "03_classification.ipynb")
+    nbformat.write(notebook(OBJECT_IMPACT), ROOT / "04_object_impact.ipynb")

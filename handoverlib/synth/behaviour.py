@@ -27,24 +27,35 @@ class Behaviour:
     cover_u: float
     cover_t: float
     position_sd: float = 0.04
+    cover_sd: float = 0.06                     # per-handover spread of the coverage (log scale)
+    from_centre: float | None = None           # grasp this far (fraction of the diagonal) from the
+                                               # balance point, towards ``towards``, instead of at u, t
+    towards: tuple[float, float] = (0.0, -1.0)  # direction of that offset, reference px (x right, y down)
+    cover_area: float | None = None            # the fist covers this share of the object's area
+                                               # (replaces ``cover_t``; thin tools)
     alternative: "Behaviour | None" = None   # a second style (cup and pitcher: by the handle)
     alternative_p: float = 0.0
 
 
 #: Thin tools are held out horizontally, handle towards the receiver (right), the giver holding
-#: the head; containers upright, held from the giver's side; the outliers each their own way.
-#: The outliers: the box upright, held at its end; the cutters turned over, held by the jaw;
-#: the tube laid across, held at its cap.
+#: the head end, a third of a diagonal from the balance point, the fist covering 15% of the
+#: object; containers upright, held low on the giver's side, a third of a diagonal from the
+#: balance point. Placing grasps relative to the balance point (not at fixed fractions of the
+#: length) gives objects of one class one handover style whatever their shape, as people adapt
+#: their hold to where an object balances. The outliers each their own way: the box tilted,
+#: held at its end; the cutters turned over, held by the jaw; the tube upside down, by its cap.
+_CONTAINER = dict(rotation=0, rotation_sd=6, u=-0.2, t=0.82, cover_u=0.75, from_centre=0.33, towards=(-0.5, 0.87))
 BEHAVIOURS: dict[str, Behaviour] = {
-    "tool": Behaviour(rotation=-90, rotation_sd=7, u=0.0, t=0.14, cover_u=1.4, cover_t=0.2),
-    "container": Behaviour(rotation=0, rotation_sd=6, u=-0.2, t=0.82, cover_u=0.75, cover_t=0.32),
-    "bottle": Behaviour(rotation=0, rotation_sd=6, u=-0.2, t=0.84, cover_u=0.75, cover_t=0.22),
-    "handled": Behaviour(rotation=0, rotation_sd=16, u=-0.2, t=0.82, cover_u=0.75, cover_t=0.32,
+    "tool": Behaviour(rotation=-90, rotation_sd=7, u=0.0, t=0.14, cover_u=2.5, cover_t=0.2, from_centre=0.32,
+                      cover_area=0.15),
+    "container": Behaviour(**_CONTAINER, cover_t=0.32),
+    "bottle": Behaviour(**_CONTAINER, cover_t=0.22),
+    "handled": Behaviour(**{**_CONTAINER, "rotation_sd": 16}, cover_t=0.32,
                          alternative=Behaviour(rotation=20, rotation_sd=25, u=0.25, t=0.3,
                                                cover_u=0.5, cover_t=0.5), alternative_p=0.4),
-    "box": Behaviour(rotation=20, rotation_sd=7, u=-0.36, t=0.5, cover_u=0.28, cover_t=1.2),
+    "box": Behaviour(rotation=55, rotation_sd=7, u=-0.36, t=0.5, cover_u=0.28, cover_t=1.2),
     "cutters": Behaviour(rotation=155, rotation_sd=6, u=0.0, t=0.2, cover_u=1.3, cover_t=0.3),
-    "tube": Behaviour(rotation=90, rotation_sd=7, u=0.0, t=0.88, cover_u=1.4, cover_t=0.22),
+    "tube": Behaviour(rotation=-135, rotation_sd=7, u=0.0, t=0.88, cover_u=1.4, cover_t=0.22),
 }
 
 
@@ -108,19 +119,60 @@ class Handover:
     style: str               # "main" or "alternative"
 
 
-def sample_handover(behaviour: Behaviour, giver: Participant, rng: np.random.Generator) -> Handover:
-    """Draw one handover of an object with ``behaviour`` by ``giver``."""
+@dataclass(frozen=True)
+class ObjectGeometry:
+    """What a hand adapts to: the balance point along the object (normalised ``t``), the diagonal
+    over the length, and each row's share of the object's area (top to bottom)."""
+
+    balance_u: float
+    balance_t: float
+    width_px: float
+    length_px: float
+    row_share: np.ndarray
+
+    def grasp_position(self, distance: float, towards: tuple[float, float]) -> tuple[float, float]:
+        """(u, t) of the point ``distance`` diagonals from the balance point in direction ``towards``."""
+        direction = np.asarray(towards, np.float64) / np.hypot(*towards)
+        offset = distance * np.hypot(self.width_px, self.length_px) * direction
+        return self.balance_u + offset[0] / self.width_px, self.balance_t + offset[1] / self.length_px
+
+    def band_height(self, t: float, share: float) -> float:
+        """Height (normalised ``t``) of the band centred at ``t`` whose bounding rectangle on the
+        object (band height x widest row in it) is ``share`` of the object's area: the grasp
+        rectangle a skin segmentation reports."""
+        n = len(self.row_share)
+        centre = int(np.clip(round(t * n), 0, n - 1))
+        half = 0
+        while half < n:
+            rows = self.row_share[max(0, centre - half):centre + half + 1]
+            if len(rows) * rows.max() >= share:
+                break
+            half += 1
+        return (2 * half + 1) / n
+
+
+def sample_handover(behaviour: Behaviour, giver: Participant, rng: np.random.Generator,
+                    geometry: ObjectGeometry | None = None) -> Handover:
+    """Draw one handover of an object with ``behaviour`` by ``giver``.
+
+    Behaviours with ``from_centre`` or ``cover_area`` adapt the grasp to the object's ``geometry``.
+    """
     style = "main"
     if behaviour.alternative is not None and rng.random() < behaviour.alternative_p:
         behaviour, style = behaviour.alternative, "alternative"
+    u, t, cover_t = behaviour.u, behaviour.t, behaviour.cover_t
+    if geometry is not None and behaviour.from_centre is not None:
+        u, t = geometry.grasp_position(behaviour.from_centre, behaviour.towards)
+    if geometry is not None and behaviour.cover_area is not None:
+        cover_t = geometry.band_height(t, behaviour.cover_area)
     sd = behaviour.position_sd
     rotation = behaviour.rotation + giver.rotation_bias + rng.normal(0, behaviour.rotation_sd)
     scale = giver.hand_scale
-    giver_grasp = Grasp(u=float(behaviour.u + rng.normal(0, sd)),
-                        t=float(np.clip(behaviour.t + giver.t_bias + rng.normal(0, sd), 0.05, 0.95)),
-                        cover_u=float(behaviour.cover_u * scale), cover_t=float(behaviour.cover_t * scale * rng.uniform(0.9, 1.1)))
+    giver_grasp = Grasp(u=float(u + rng.normal(0, sd)),
+                        t=float(np.clip(t + giver.t_bias + rng.normal(0, sd), 0.05, 0.95)),
+                        cover_u=float(behaviour.cover_u * scale), cover_t=float(cover_t * scale * np.exp(rng.normal(0, behaviour.cover_sd))))
     # the receiver takes the part the giver left free
-    if abs(behaviour.t - 0.5) > 0.2:
+    if abs(t - 0.5) > 0.2:
         receiver = Grasp(u=0.0, t=float(np.clip(1 - giver_grasp.t, 0.1, 0.9)), cover_u=1.3, cover_t=0.22)
     else:
         receiver = Grasp(u=-giver_grasp.u, t=giver_grasp.t, cover_u=giver_grasp.cover_u, cover_t=giver_grasp.cover_t)

@@ -15,6 +15,10 @@ from ..render import paste_warped, similarity_homography
 from .behaviour import Grasp, Participant
 from .drawing import RenderedObject
 
+#: The widest band a hand covers on an object, mm: fractions of a large object (the hammer's
+#: head, the cutters) would otherwise give a hand wider than a palm.
+HAND_SPAN_MM = 100.0
+
 PHASES = ("fetching", "approach", "moment", "exchange", "after")
 
 
@@ -74,7 +78,8 @@ def grasp_rectangle(obj: RenderedObject, grasp: Grasp, tag_margin_px: float = 6)
     x, y, w, h = cv2.boundingRect(obj.mask)
     cx = x + w / 2 + grasp.u * w
     cy = y + grasp.t * h
-    half_w, half_h = grasp.cover_u * w / 2, grasp.cover_t * h / 2
+    span = HAND_SPAN_MM * obj.px_per_mm
+    half_w, half_h = min(grasp.cover_u * w, span) / 2, min(grasp.cover_t * h, span) / 2
     x0, x1, y0, y1 = cx - half_w, cx + half_w, cy - half_h, cy + half_h
     label = obj.tag_side_px * 1.25 / 2 + tag_margin_px
     tx, ty = obj.tag_centre_px

@@ -37,7 +37,7 @@ from ..errors import ProfileError
 from ..objects import load_objects, write_object_library
 from ..render import encode_jpeg
 from ..tags import Roi, TagDetector
-from .behaviour import BEHAVIOURS, Grasp, Participant, make_participants, sample_handover
+from .behaviour import BEHAVIOURS, Grasp, ObjectGeometry, Participant, make_participants, sample_handover
 from .captures import render_capture
 from .catalogue import CATALOGUE, TEST, TRAINING
 from .drawing import RenderedObject, from_reference, render_object
@@ -111,7 +111,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 3
+GENERATOR_VERSION = 4
 
 
 # ----------------------------------------------------------------------------- objects
@@ -199,6 +199,15 @@ def _init_worker(config, objects, participants, out):
     _CTX.config, _CTX.objects, _CTX.participants, _CTX.out = config, objects, participants, out
 
 
+def object_geometry(obj: RenderedObject) -> ObjectGeometry:
+    """Balance point, diagonal over length and area profile of a reference object's mask."""
+    x, y, w, h = cv2.boundingRect(obj.mask)
+    rows = (obj.mask[y:y + h, x:x + w] > 0).sum(axis=1).astype(np.float64)
+    m = cv2.moments(obj.mask, binaryImage=True)
+    return ObjectGeometry((m["m10"] / m["m00"] - x) / w - 0.5, (m["m01"] / m["m00"] - y) / h, float(w), float(h),
+                          rows / rows.sum())
+
+
 def _grasp_truth(obj: RenderedObject, grasp: Grasp) -> dict[str, float]:
     """The true grasp in reference pose: the hand clipped to the object.
 
@@ -234,9 +243,10 @@ def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:
     frames, handovers = [], []
     frame_no = 0
     roi = Roi()
+    geometries = {tag: object_geometry(o) for tag, o in objects.items()}
     for h_index, tag_id in enumerate(order):
         obj = objects[int(tag_id)]
-        truth = sample_handover(BEHAVIOURS[obj.spec.behaviour], giver, rng)
+        truth = sample_handover(BEHAVIOURS[obj.spec.behaviour], giver, rng, geometries[int(tag_id)])
         tag_scale = float(rng.uniform(*config.tag_px)) / obj.tag_side_px
         handovers.append({"session": name, "handover": h_index, "giver": f"p{task.giver:02d}",
                           "receiver": f"p{task.receiver:02d}", "tag_id": int(tag_id), "object": obj.spec.name,
