@@ -81,6 +81,11 @@ _NPY_MAGIC = b"\x93NUMPY"
 _ZIP_MAGIC = b"PK\x03\x04"
 
 
+#: Weight initialisations of :class:`AlexNet` (see :meth:`AlexNet.reset_parameters`).
+INITS = ("krizhevsky", "he")
+PIXEL_SPREAD = 50.0          # typical standard deviation of mean-subtracted 0-255 pixels
+
+
 class AlexNet(nn.Module):
     """The original AlexNet with the thesis's extra fully connected layer.
 
@@ -113,8 +118,11 @@ class AlexNet(nn.Module):
     """
 
     def __init__(self, n_classes: int, dropout: float = 0.5, *, fc_sizes: tuple[int, int, int] = (4096, 4096, 1000),
-                 fc8_activation: str = "relu", seed: int | None = None) -> None:
+                 fc8_activation: str = "relu", seed: int | None = None, init: str = "krizhevsky") -> None:
         super().__init__()
+        if init not in INITS:
+            raise ValueError(f"init must be one of {INITS}, got {init!r}")
+        self.init = init
         if n_classes < 1:
             raise ValueError(f"n_classes must be at least 1, got {n_classes}")
         if fc8_activation not in ("relu", "softmax", "none"):
@@ -147,7 +155,13 @@ class AlexNet(nn.Module):
         self.head = nn.Linear(f8, self.n_classes)
 
     def reset_parameters(self, seed: int | None = None) -> None:
-        """Initialise every layer the way Krizhevsky et al. did (head: Glorot uniform).
+        """Initialise every layer the way Krizhevsky et al. did (head: Glorot uniform), or, with
+        ``init="he"``, He et al.'s N(0, 2 / fan_in) and zero biases.
+
+        Krizhevsky's N(0, 0.01) shrinks the signal layer after layer: untrained, the pool5 features
+        of every image are nearly the same, so frozen random conv layers (training from scratch
+        with the thesis's trainable layers) carry nothing to learn from. He's scaling keeps them
+        informative random features.
 
         Parameters
         ----------
@@ -158,8 +172,15 @@ class AlexNet(nn.Module):
         with torch.no_grad():
             for name in CONV_LAYERS + FC_LAYERS:
                 layer = getattr(self, name)
-                layer.weight.normal_(0.0, 0.01, generator=gen)
-                layer.bias.fill_(1.0 if name in ("conv2", "conv4", "conv5", "fc6", "fc7") else 0.0)
+                if self.init == "he":
+                    # inputs are pixels minus the mean (spread ~50), not unit-variance: conv1 takes that
+                    # out so that every layer's output, the logits included, starts near unit scale
+                    gain = 1.0 / PIXEL_SPREAD if name == "conv1" else 1.0
+                    layer.weight.normal_(0.0, gain * math.sqrt(2.0 / layer.weight[0].numel()), generator=gen)
+                    layer.bias.zero_()
+                else:
+                    layer.weight.normal_(0.0, 0.01, generator=gen)
+                    layer.bias.fill_(1.0 if name in ("conv2", "conv4", "conv5", "fc6", "fc7") else 0.0)
             bound = math.sqrt(6.0 / (self.head.in_features + self.head.out_features))
             self.head.weight.uniform_(-bound, bound, generator=gen)
             self.head.bias.zero_()
@@ -497,3 +518,30 @@ def describe(model: AlexNet) -> str:
 __all__ = ["AlexNet", "BVLC_MEAN_BGR", "CONV_LAYERS", "FC_LAYERS", "FEATURES", "INPUT_SIZE", "LAYERS",
            "THESIS_TRAINABLE", "build_alexnet", "count_parameters", "describe", "features_frozen",
            "images_to_tensor", "load_weights", "read_npy_weights", "set_trainable"]
+
+
+def scale_to_unit_variance(model: AlexNet, images: np.ndarray, mean: tuple[float, float, float] | None = BVLC_MEAN_BGR
+                           ) -> dict[str, float]:
+    """Rescale every layer, first to last, so that its output on ``images`` has unit spread.
+
+    A data-dependent initialisation (Mishkin & Matas 2016, "All you need is a good init"): for a
+    network trained from scratch it puts every layer, the logits included, at unit scale whatever
+    the input's, so training starts from a loss near log(n_classes). Returns each layer's factor.
+    Pretrained layers should not be rescaled: call it only on a network without loaded weights.
+    """
+    x = images_to_tensor(images, mean)
+    factors = {}
+    with torch.no_grad():
+        for name in CONV_LAYERS + FC_LAYERS + ("head",):
+            layer = getattr(model, name)
+            captured = {}
+            hook = layer.register_forward_hook(lambda _m, _i, out: captured.setdefault("out", out))
+            model.eval()
+            model(x)
+            hook.remove()
+            spread = float(captured["out"].std())
+            if spread > 0:
+                layer.weight.div_(spread)
+                layer.bias.div_(spread)
+            factors[name] = spread
+    return factors

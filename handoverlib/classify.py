@@ -23,6 +23,7 @@ fold, left-out object and impact step trains on them.
 """
 from __future__ import annotations
 
+import copy
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -33,12 +34,12 @@ import pandas as pd
 import torch
 
 from . import metrics
-from .alexnet import THESIS_TRAINABLE, build_alexnet, features_frozen
+from .alexnet import THESIS_TRAINABLE, build_alexnet, features_frozen, scale_to_unit_variance
 from .augment import AugmentConfig
 from .dataset import ImageSet, balance, build_image_set, split_folds
 from .errors import DatasetError
 from .rgbd import read_prepared_folder
-from .train import History, TrainConfig, extract_features, predict_proba, train
+from .train import History, TrainConfig, extract_features, predict_proba, resolve_device, train
 
 log = logging.getLogger(__name__)
 
@@ -54,8 +55,9 @@ class ClassificationConfig:
     ``copies_per_photo`` augmented images are made from every capture; ``balance`` is
     ``"class_and_object"`` (the thesis) or ``"objects"``; ``leakage_free`` splits folds by source
     photograph. ``trainable`` names the layers that learn; ``weights`` is a pretrained AlexNet
-    file (none: from scratch, logged). ``impact_steps`` are the numbers of object pairs of the
-    object-impact study.
+    file (none: from scratch, logged); ``init`` the initialisation of what is not loaded
+    (``"he"``, the default, keeps frozen random conv layers informative; ``"krizhevsky"`` is
+    AlexNet's own). ``impact_steps`` are the numbers of object pairs of the object-impact study.
     """
 
     copies_per_photo: int = 10
@@ -71,6 +73,8 @@ class ClassificationConfig:
     device: str = "cpu"
     autocast: str = "auto"
     impact_steps: tuple[int, ...] = (1, 2, 3, 4, 5)
+    init: str = "he"
+    leave_one_object_out: bool = True
     seed: int = 0
 
     @classmethod
@@ -112,18 +116,20 @@ def name_classes(object_cluster: Mapping[str, int], reference: Mapping[str, str]
 
     ``reference`` is what the test labels are written in: the twin's true classes, or the
     thesis's published assignment. Without it, or for a cluster none of whose objects is in it,
-    the name is ``"cluster <c>"``. Two clusters getting one name is an error (the test labels
-    could not tell them apart).
+    the name is ``"cluster <c>"``. When two clusters earn one name, the larger keeps it and the
+    other becomes ``"<name> (cluster <c>)"`` (logged): no test object carries that label, so
+    its predictions count as errors, which is what such a split costs.
     """
-    names = {}
-    for c in sorted(set(object_cluster.values())):
+    sizes = pd.Series(list(object_cluster.values())).value_counts()
+    names: dict[int, str] = {}
+    for c in sorted(set(object_cluster.values()), key=lambda c: (-sizes[c], c)):
         labels = [reference[o] for o, k in object_cluster.items() if k == c and reference and o in reference]
-        names[c] = pd.Series(labels).mode().iloc[0] if labels else f"cluster {c}"
-    clashes = pd.Series(names).value_counts()
-    if (clashes > 1).any():
-        raise DatasetError(f"clusters {sorted(k for k, v in names.items() if clashes[v] > 1)} would share the "
-                           f"class name {clashes.idxmax()!r}")
-    return names
+        name = pd.Series(labels).mode().iloc[0] if labels else f"cluster {c}"
+        if name in names.values():
+            log.warning("clusters share the label %r: cluster %d is named %r", name, c, f"{name} (cluster {c})")
+            name = f"{name} (cluster {c})"
+        names[c] = name
+    return dict(sorted(names.items()))
 
 
 def thesis_classes(reference_results: Mapping) -> dict[str, str]:
@@ -164,7 +170,7 @@ def _prepared_set(folder: Path, classes: Sequence[str]) -> ImageSet:
 
 def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[str, str],
                  config: ClassificationConfig = ClassificationConfig(), *, prepared_test: Path | None = None,
-                 detector=None, progress: bool = True) -> ClassificationData:
+                 detector=None, require_test: bool = True, progress: bool = True) -> ClassificationData:
     """Training and test images of a study.
 
     Parameters
@@ -177,6 +183,9 @@ def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[st
         Test object -> class name (the study's ``test_objects``); objects of other classes are left out.
     prepared_test : path, optional
         A folder of prepared RG-D images with ``labels.csv`` added to the test set.
+    require_test : bool
+        Without test images, raise (default) or return an empty test set (training a final model
+        needs none).
     """
     classes = sorted(set(object_class.values()))
     augment = AugmentConfig(copies=config.copies_per_photo)
@@ -190,8 +199,11 @@ def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[st
                                      progress=progress))
     if prepared_test is not None:
         parts.append(_prepared_set(Path(prepared_test), classes))
-    if not parts:
+    if not parts and require_test:
         raise DatasetError(f"no test objects of the classes {classes}")
+    if not parts:
+        parts.append(ImageSet(pd.DataFrame(columns=train_set.table.columns), train_set.images[:0],
+                              pd.DataFrame(columns=["photo", "reason"])))
     test = parts[0] if len(parts) == 1 else ImageSet(
         pd.concat([p.table for p in parts], ignore_index=True), np.concatenate([p.images for p in parts]),
         pd.concat([p.rejected for p in parts], ignore_index=True))
@@ -202,25 +214,52 @@ def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[st
 # ----------------------------------------------------------------------------- features
 @dataclass
 class FeatureBank:
-    """Conv features of every image of an experiment, computed once (frozen conv layers only)."""
+    """The network every run of an experiment starts from, and, when its conv layers are frozen,
+    the conv features of every training and test image, computed once."""
 
-    train: torch.Tensor
-    test: torch.Tensor
+    network: torch.nn.Module = field(repr=False)
+    train: torch.Tensor | None = None
+    test: torch.Tensor | None = None
     seconds: float = 0.0
 
+    @property
+    def cached(self) -> bool:
+        return self.train is not None
 
-def feature_bank(data: ClassificationData, config: ClassificationConfig, progress: bool = True) -> FeatureBank | None:
-    """The conv features of every image, or None when conv layers train (nothing to share)."""
+    def subset(self, rows: np.ndarray) -> "FeatureBank":
+        return FeatureBank(self.network, None if self.train is None else self.train[rows], self.test, self.seconds)
+
+    def fresh_network(self) -> torch.nn.Module:
+        return copy.deepcopy(self.network)
+
+
+def starting_network(data: ClassificationData, config: ClassificationConfig) -> torch.nn.Module:
+    """AlexNet with the pretrained weights (when given) or, from scratch, He-initialised and
+    rescaled to unit variance on a sample of the training images
+    (:func:`~handoverlib.alexnet.scale_to_unit_variance`)."""
+    network = build_alexnet(len(data.classes), config.weights, trainable=config.trainable, dropout=config.dropout,
+                            seed=config.seed, init=config.init)
+    if config.weights is None:
+        sample = data.train.images[np.random.default_rng(config.seed).permutation(len(data.train.images))[:64]]
+        scale_to_unit_variance(network, sample)
+    return network
+
+
+def feature_bank(data: ClassificationData, config: ClassificationConfig, progress: bool = True) -> FeatureBank:
+    """The starting network and, when its conv layers do not train, every image's conv features."""
     import time
 
-    probe = build_alexnet(len(data.classes), config.weights, trainable=config.trainable, seed=config.seed)
-    if not features_frozen(probe):
-        return None
     started = time.perf_counter()
-    tc = config.train_config()
-    train_f = extract_features(probe, data.train.images, batch_size=tc.eval_batch_size, progress=progress)
-    test_f = extract_features(probe, data.test.images, batch_size=tc.eval_batch_size, progress=progress)
-    return FeatureBank(train_f, test_f, time.perf_counter() - started)
+    network = starting_network(data, config)
+    if not features_frozen(network):
+        return FeatureBank(network)
+    batch = config.train_config().eval_batch_size
+    device = resolve_device(config.device)
+    network.to(device)
+    train_f = extract_features(network, data.train.images, batch_size=batch, device=device, progress=progress)
+    test_f = extract_features(network, data.test.images, batch_size=batch, device=device, progress=progress)
+    network.to("cpu")
+    return FeatureBank(network, train_f, test_f, time.perf_counter() - started)
 
 
 # ----------------------------------------------------------------------------- experiments
@@ -297,14 +336,13 @@ class CrossValidation:
 
 
 def _fit_one(data: ClassificationData, train_rows: np.ndarray, val_rows: np.ndarray, config: ClassificationConfig,
-             bank: FeatureBank | None, seed_offset: int, progress: bool) -> tuple[History, torch.nn.Module]:
-    # every network starts from the same weights: the shared feature bank was computed with them
-    model = build_alexnet(len(data.classes), config.weights, trainable=config.trainable, dropout=config.dropout,
-                          seed=config.seed)
+             bank: FeatureBank, seed_offset: int, progress: bool) -> tuple[History, torch.nn.Module]:
+    # every network starts from the same weights: the shared features were computed with them
+    model = bank.fresh_network()
     y = data.labels(data.train.table)
     y_test = data.labels(data.test.table)
     tc = config.train_config(seed_offset)
-    if bank is not None:
+    if bank.cached:
         history = train(model, None, y[train_rows], None, y[val_rows], tc, features=(
             bank.train[train_rows], bank.train[val_rows], bank.test), test_labels=y_test, progress=progress)
     else:
@@ -313,10 +351,10 @@ def _fit_one(data: ClassificationData, train_rows: np.ndarray, val_rows: np.ndar
     return history, model
 
 
-def _predict(model, data: ClassificationData, rows: np.ndarray | None, bank: FeatureBank | None,
+def _predict(model, data: ClassificationData, rows: np.ndarray | None, bank: FeatureBank,
              config: ClassificationConfig, test: bool) -> np.ndarray:
     tc = config.train_config()
-    if bank is not None:
+    if bank.cached:
         feats = bank.test if test else bank.train[rows]
         return predict_proba(model, None, tc.eval_batch_size, features=feats)
     images = data.test.images if test else data.train.images[rows]
@@ -328,6 +366,7 @@ def cross_validate(data: ClassificationData, config: ClassificationConfig = Clas
                    progress: bool = True) -> CrossValidation:
     """Train one network per fold; measure it on its validation fold and on the test images."""
     leakage_free = config.leakage_free if leakage_free is None else leakage_free
+    bank = bank or feature_bank(data, config, progress)
     splits = split_folds(data.train.table, config.folds, leakage_free=leakage_free, seed=config.seed)
     results = []
     for i, (train_rows, val_rows) in enumerate(splits):
@@ -346,6 +385,7 @@ def leave_one_object_out(data: ClassificationData, config: ClassificationConfig,
     the network never saw, taken from the training objects themselves)."""
     table = data.train.table
     y = data.labels(table)
+    bank = bank or feature_bank(data, config, progress)
     rows = []
     for i, obj in enumerate(sorted(table["object"].unique())):
         held = np.flatnonzero(table["object"].to_numpy() == obj)
@@ -353,11 +393,18 @@ def leave_one_object_out(data: ClassificationData, config: ClassificationConfig,
         if len(set(y[kept])) < len(data.classes):
             log.info("leave-one-object-out: %s is the last of its class, skipped", obj)
             continue
+        kept = _rebalanced(table, kept, config)
         history, model = _fit_one(data, kept, held, config, bank, 100 + i, progress)
         pred = _predict(model, data, held, bank, config, test=False).argmax(axis=1)
         rows.append({"object": obj, "class": data.classes[y[held][0]], "images": len(held),
                      "accuracy": metrics.accuracy(y[held], pred)})
-    return pd.DataFrame(rows).set_index("object")
+    return pd.DataFrame(rows, columns=["object", "class", "images", "accuracy"]).set_index("object")
+
+
+def _rebalanced(table: pd.DataFrame, rows: np.ndarray, config: ClassificationConfig) -> np.ndarray:
+    """``rows`` of the (balanced) training table balanced again: a subset of the objects is no
+    longer balanced by class (the class with fewer objects has more images per object)."""
+    return rows[balance(table.iloc[rows], config.balance, config.seed)]
 
 
 def object_impact(data: ClassificationData, config: ClassificationConfig,
@@ -369,6 +416,7 @@ def object_impact(data: ClassificationData, config: ClassificationConfig,
     accuracy of every test object per step (Fig 4.11), each over ``config.folds`` folds.
     """
     table = data.train.table
+    bank = bank or feature_bank(data, config, progress)
     present = set(table["object"])
     pairs = [p for p in pairs if set(p) <= present]
     summary, per_object = [], []
@@ -379,8 +427,12 @@ def object_impact(data: ClassificationData, config: ClassificationConfig,
             continue
         objects = {o for p in pairs[:steps] for o in p}
         keep = np.flatnonzero(table["object"].isin(objects).to_numpy())
+        if table["class"].iloc[keep].nunique() < 2:
+            log.warning("object impact: the first %d pairs hold one class only, step skipped", steps)
+            continue
+        keep = _rebalanced(table, keep, config)
         subset = ClassificationData(data.train.subset(keep), data.test, data.classes, data.class_objects)
-        sub_bank = None if bank is None else FeatureBank(bank.train[keep], bank.test)
+        sub_bank = bank.subset(keep)
         cv = cross_validate(subset, replace(config, seed=config.seed + 1000 * steps), bank=sub_bank, progress=progress)
         t44 = cv.table_4_4()
         summary.append({"objects": 2 * steps, "added": ", ".join(pairs[steps - 1]),
@@ -408,11 +460,11 @@ def train_final(data: ClassificationData, config: ClassificationConfig, *, bank:
                 progress: bool = True) -> tuple[torch.nn.Module, History]:
     """One network trained on every balanced training image (no validation fold): the model a
     user applies to new objects."""
-    model = build_alexnet(len(data.classes), config.weights, trainable=config.trainable, dropout=config.dropout,
-                          seed=config.seed)
+    bank = bank or feature_bank(data, config, progress)
+    model = bank.fresh_network()
     y = data.labels(data.train.table)
     tc = config.train_config()
-    if bank is not None:
+    if bank.cached:
         history = train(model, None, y, None, None, tc, features=(bank.train, None, None), progress=progress)
     else:
         history = train(model, data.train.images, y, None, None, tc, progress=progress)

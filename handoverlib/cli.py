@@ -138,12 +138,13 @@ def _train(args: argparse.Namespace) -> int:
     classes = classes_for_profile(study, params, name)
     with TagDetector() as detector:
         data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
-                            prepared_test=classes.prepared_test)
+                            prepared_test=classes.prepared_test, require_test=False)
     model, history = train_final(data, config, bank=feature_bank(data, config))
     out = args.out or REPORTS_DIR / name / "classification" / "model.pt"
     save_trained(out, model, data, config)
+    accuracy = f", final training accuracy {history.train_acc[-1]:.3f}" if history.train_acc else ""
     print(f"{out}: classes {', '.join(f'{c} ({len(o)} objects)' for c, o in data.class_objects.items())}; "
-          f"{len(data.train.table)} training images, final training accuracy {history.train_acc[-1]:.3f}")
+          f"{len(data.train.table)} training images{accuracy}")
     return 0
 
 

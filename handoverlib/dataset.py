@@ -37,7 +37,7 @@ from sklearn.model_selection import KFold, StratifiedGroupKFold
 from tqdm.auto import tqdm
 
 from .augment import AugmentConfig, augment_with, sample_params
-from .errors import CaptureError, DatasetError, HandoverError
+from .errors import DatasetError, HandoverError
 from .objects import ReferenceObject
 from .rgbd import PREPARED_SIZE, Capture, locate_object, read_capture, rgd_full
 from .study import Study
@@ -79,12 +79,13 @@ def _captures_of(source, split: str) -> tuple[Mapping[str, Sequence], Mapping[in
     return source, None
 
 
+def _photo_name(obj: str, item) -> str:
+    return (item.name or obj) if isinstance(item, Capture) else f"{obj}/{Path(item[0]).stem}"
+
+
 def _photo(obj: str, item) -> tuple[str, Capture]:
-    if isinstance(item, Capture):
-        return item.name or obj, item
-    colour, depth = item
-    name = f"{obj}/{Path(colour).stem}"
-    return name, read_capture(colour, depth, name=name)
+    name = _photo_name(obj, item)
+    return name, item if isinstance(item, Capture) else read_capture(*item, name=name)
 
 
 def _rows(photo: str, obj: str, cls: str, loc, params) -> list[dict]:
@@ -140,11 +141,13 @@ def build_image_set(source: CaptureSource, classes: Mapping[str, str],
     rows, images, rejected = [], [], []
     for (obj, item), child in tqdm(list(zip(wanted, children)), desc="RG-D images", unit="photo",
                                    disable=not progress):
-        photo, capture = _photo(obj, item)
-        refs = {t: r for t, r in (references or {}).items() if r.name == obj}
+        # the test objects have no reference of their own (a namesake training object's is not theirs)
+        refs = {t: r for t, r in (references or {}).items() if r.name == obj} if split == "train" else {}
         try:
+            photo, capture = _photo(obj, item)
             loc = locate_object(capture, refs, detector)
-        except CaptureError as exc:
+        except HandoverError as exc:           # unreadable, wrong size, no object found: recorded
+            photo = _photo_name(obj, item)
             log.info("%s rejected: %s", photo, exc)
             rejected.append({"photo": photo, "reason": str(exc)})
             continue

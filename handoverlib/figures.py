@@ -248,6 +248,8 @@ def plot_k_sweep(sweep, choice: dict, thesis_silhouette: dict | None = None) -> 
     ``sweep`` is :meth:`Sweep.table`; ``choice`` is :meth:`HandoverClustering.choice`. The elbow
     range is shaded, the knee and the chosen k marked; the thesis's silhouettes are drawn dashed.
     """
+    if "k" in sweep:
+        sweep = sweep.set_index("k")
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
     lo, hi = choice["elbow_range"]
     for ax in (a, b):

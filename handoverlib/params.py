@@ -27,6 +27,7 @@ SCHEMA: dict[str, tuple[tuple[type, ...], str]] = {
                                        "'thesis-data/...': inside the thesis's published assets"),
     "convention": ((str,), "feature conventions: corrected (the thesis text) or thesis-code"),
     "clustering": ((dict,), "the clustering stage (keys in SECTIONS['clustering'])"),
+    "classification": ((dict,), "the classification stage (keys in SECTIONS['classification'])"),
 }
 
 #: The keys of the profile's sections, checked like the top level (a wrong key names the section).
@@ -52,6 +53,8 @@ SECTIONS: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
         "device": ((str,), "cpu, cuda or auto"),
         "autocast": ((str,), "bfloat16, off or auto (bfloat16 where the CPU runs it faster)"),
         "impact_steps": ((list,), "object-impact study: numbers of object pairs to train on, e.g. [1, 2, 3, 4, 5]"),
+        "init": ((str,), "initialisation of layers not loaded from weights: he (default) or krizhevsky"),
+        "leave_one_object_out": ((bool,), "also score each training object with a network trained without it"),
         "classes": ((str,), "where the training labels come from: clustering (ours) or thesis (Table 4.2)"),
         "prepared_test": ((str, type(None)), "a folder of prepared RG-D test images with labels.csv added to "
                                              "the test set, e.g. thesis-data/test-images-sample"),
@@ -90,7 +93,8 @@ def validate(params: dict[str, Any], where: str = "profile") -> dict[str, Any]:
         raise ProfileError(f"{where}: clustering.rule must be 'plurality' or 'majority'")
     classification = params.get("classification") or {}
     choices = {"classes": ("clustering", "thesis"), "balance": ("class_and_object", "objects"),
-               "device": ("cpu", "cuda", "auto"), "autocast": ("bfloat16", "off", "auto")}
+               "device": ("cpu", "cuda", "auto"), "autocast": ("bfloat16", "off", "auto"),
+               "init": ("he", "krizhevsky")}
     for key, allowed in choices.items():
         if key in classification and classification[key] not in allowed:
             raise ProfileError(f"{where}: classification.{key} must be one of {', '.join(allowed)}")

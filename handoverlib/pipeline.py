@@ -62,7 +62,7 @@ def true_classes(study: Study) -> dict[str, str] | None:
     return dict(zip(truth["object"], truth["class"].astype(str)))
 
 
-def test_labels(study: Study) -> dict[str, str]:
+def labels_of_test_objects(study: Study) -> dict[str, str]:
     """Test object -> class label, from the study's ``test_objects`` (id: [name, class])."""
     entries = study.description.get("test_objects") or {}
     try:
@@ -98,7 +98,7 @@ def classes_from_clustering(study: Study, assignment: pd.DataFrame) -> TrainingC
         published = reference_results()
         reference = thesis_classes(published) if published else None
     names = name_classes(object_cluster, reference)
-    return TrainingClasses({o: names[c] for o, c in object_cluster.items()}, test_labels(study), "clustering")
+    return TrainingClasses({o: names[c] for o, c in object_cluster.items()}, labels_of_test_objects(study), "clustering")
 
 
 def classes_from_thesis(study: Study) -> TrainingClasses:
@@ -112,7 +112,7 @@ def classes_from_thesis(study: Study) -> TrainingClasses:
     classes = thesis_classes(published)
     counts = pd.Series(classes).value_counts()
     kept = {o: c for o, c in classes.items() if counts[c] >= 2}
-    return TrainingClasses(kept, test_labels(study), "thesis")
+    return TrainingClasses(kept, labels_of_test_objects(study), "thesis")
 
 
 def classes_for_profile(study: Study, params: dict, profile: str, progress: bool = True) -> TrainingClasses:

@@ -146,7 +146,7 @@ class History:
 
     def to_frame(self) -> pd.DataFrame:
         """One row per epoch (1-based index ``epoch``); test columns only when measured."""
-        columns = {k: v for k, v in asdict(self).items() if isinstance(v, list) and (v or not k.startswith("test"))}
+        columns = {k: v for k, v in asdict(self).items() if isinstance(v, list) and v}
         frame = pd.DataFrame(columns)
         frame.index = pd.RangeIndex(1, len(frame) + 1, name="epoch")
         return frame
@@ -438,7 +438,7 @@ def train(model: AlexNet, train_images: np.ndarray, train_labels: np.ndarray, va
         started = time.perf_counter()
         if features is not None:
             cached = {name: None if f is None else (f.to(device=device, dtype=torch.float32),
-                                                    torch.as_tensor(np.asarray(sets[name][1]), dtype=torch.long))
+                                                    torch.as_tensor(np.array(sets[name][1]), dtype=torch.long))
                       for name, f in zip(("train", "val", "test"), features)}
         else:
             cached = _cache_sets(model, sets, config, device, dtype, progress) if fast else None

@@ -17,3 +17,12 @@ clustering:                  # handoverlib.params.SECTIONS['clustering']
   k_range: [2, 15]
   n_init: 10
   rule: plurality            # the thesis's exception: objects without a majority take their largest cluster
+classification:              # tiny: every code path, not a meaningful accuracy
+  copies_per_photo: 2
+  folds: 2
+  batch_size: 16
+  learning_rate: 0.00003
+  epochs: 2
+  dropout: 0.2
+  trainable: [fc8, head]
+  impact_steps: [1, 2]

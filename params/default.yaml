@@ -18,3 +18,16 @@ clustering:                  # handoverlib.params.SECTIONS['clustering']
   k_range: [2, 15]
   n_init: 10
   rule: plurality            # the thesis's exception: objects without a majority take their largest cluster
+classification:              # handoverlib.params.SECTIONS['classification']; sized for 2 cores (< 8 min)
+  classes: clustering        # the labels the network learns: our clustering (or thesis: Table 4.2)
+  copies_per_photo: 4        # augmented images per photograph (thesis: ~93)
+  folds: 3                   # thesis: 5
+  batch_size: 32             # thesis: 128
+  learning_rate: 0.00003     # thesis: 1e-4 (fine-tuning pretrained weights; here from scratch)
+  epochs: 8                  # thesis: 20
+  dropout: 0.2               # thesis: 0.5, too strong on random conv features
+  trainable: [fc7, fc8, head]  # thesis: fc6 too; from scratch the conv layers are frozen random features
+  weights: null              # a local bvlc_alexnet.npy to fine-tune as the thesis did
+  balance: class_and_object
+  leakage_free: true
+  impact_steps: [1, 3, 5]    # numbers of object pairs (thesis: 1-5)

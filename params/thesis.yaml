@@ -17,3 +17,18 @@ clustering:                  # handoverlib.params.SECTIONS['clustering']
   k_range: [2, 15]
   n_init: 10
   rule: plurality            # the thesis's exception: objects without a majority take their largest cluster
+classification:              # handoverlib.params.SECTIONS['classification']; the thesis's settings
+  classes: clustering        # or thesis: the published assignment (Table 4.2)
+  copies_per_photo: 93       # augmented images per photograph
+  folds: 5
+  batch_size: 128
+  learning_rate: 0.0001
+  epochs: 20
+  dropout: 0.5
+  trainable: [fc6, fc7, fc8, head]
+  weights: null              # a bvlc_alexnet.npy (or torch state dict) to fine-tune, as the thesis did
+  balance: class_and_object
+  leakage_free: true
+  device: auto               # CUDA when present
+  autocast: auto
+  impact_steps: [1, 2, 3, 4, 5]

@@ -303,28 +303,20 @@ from pathlib import Path
 import json
 import pandas as pd
 from handoverlib import figures
-from handoverlib.cluster import (HandoverClustering, assign_objects, assignment_table, class_agreement,
-                                 cluster_settings, compare_clusterers)
-from handoverlib.extract import ExtractionSettings
-from handoverlib.extraction import StudyExtractionSettings, extract_study
+from handoverlib.cluster import class_agreement, cluster_settings, compare_clusterers
 from handoverlib.objects import load_objects
-from handoverlib.params import clustering_settings, resolve_objects_dir
-from handoverlib.study import Study, StudyError
+from handoverlib.params import resolve_objects_dir
+from handoverlib.pipeline import cluster_samples, study_samples, true_classes
+from handoverlib.study import Study
 from handoverlib.thesis import reference_results
 
 out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
 study = Study.open(study_dir)
-samples = extract_study(study, Path("data") / "extracted" / profile / "auto",
-                        StudyExtractionSettings(frame=ExtractionSettings(convention=convention))).samples
-settings = clustering_settings({"clustering": clustering})
-rule = settings.pop("rule")
-model = HandoverClustering(**settings).fit(samples)
+samples = study_samples(study, profile, convention)
+clustered = cluster_samples(samples, {"clustering": clustering})
+model, rule = clustered.model, clustered.rule
 thesis = (reference_results() or {}).get("clustering_results", {})
-try:
-    truth = study.truth("objects")
-    true_classes = dict(zip(truth.loc[truth["training"], "object"], truth.loc[truth["training"], "class"]))
-except StudyError:
-    true_classes = None
+true_classes = true_classes(study)
 print(f"{len(samples)} samples of {samples['object'].nunique()} objects")
 print(json.dumps(model.choice()))
 (out / "choice.json").write_text(json.dumps(model.choice(), indent=2))"""),
@@ -368,8 +360,7 @@ figures.save_figure(fig, out, "fig4_4_clusters")
 fig"""),
     ("md", "## Fig 4.5: samples of each object in each cluster (boxed: the object's cluster; dashed: by plurality)"),
     ("code", """
-heat = assignment_table(samples["object"], model.labels_, model.k_)
-assignment = assign_objects(heat, rule)
+heat, assignment = clustered.heat, clustered.assignment
 heat.to_csv(out / "fig4_5_heat_map.csv")
 fig = figures.plot_heat_map(heat, assignment)
 figures.save_figure(fig, out, "fig4_5_heat_map")
@@ -409,7 +400,8 @@ region (area relative to the object, mean aspect and angle) and centre."""),
     ("code", """
 settings_table = cluster_settings(samples, model.labels_, convention)
 settings_table.to_csv(out / "cluster_settings.csv")
-objects = {o.name: o for o in load_objects(resolve_objects_dir({"objects_dir": objects_dir, "study_dir": study_dir}, profile)).values()}
+library = study.objects if objects_dir is None else load_objects(resolve_objects_dir({"objects_dir": objects_dir}, profile))
+objects = {o.name: o for o in library.values()}
 fig = figures.plot_settings_on_objects(objects, assignment, settings_table)
 figures.save_figure(fig, out, "fig4_6_settings_on_objects")
 display(settings_table.round(3))
@@ -444,7 +436,7 @@ bank = feature_bank(data, config)
 timings["images and conv features"] = time.perf_counter() - started
 print(f"classes from {classes.source}: " + "; ".join(f"{c}: {', '.join(o)}" for c, o in data.class_objects.items()))
 print(f"{len(data.train.table)} balanced training images, {len(data.test.table)} test images; "
-      f"conv features computed once: {bank is not None}")"""
+      f"conv features computed once: {bank.cached}")"""
 
 CLASSIFICATION = [
     ("md", """
@@ -515,7 +507,7 @@ published = thesis.get("results", {}).get("table_4_5_test_accuracy_per_object") 
 t45["thesis_mean"] = [published.get(o, [None] * 4)[2] for o in t45.index]
 t45.to_csv(out / "table4_5_per_object.csv")
 t45.round(3)"""),
-    ("md", "## Fig 4.8 and Table 4.6: confusion matrix, precision, recall and F1 of the best fold"),
+    ("md", "## Fig 4.8 and Table 4.6: confusion matrix, precision, recall and F1 of the best fold (best on the test objects, as the thesis chose it: optimistic)"),
     ("code", """
 best = cv.best_fold()
 confusion = cv.confusion(best)
@@ -542,12 +534,13 @@ print(f"{len(wrong)} of {len(data.test.table)} test images mispredicted by fold 
 fig"""),
     ("md", "## Leave one training object out: accuracy on each training object when it was never trained on"),
     ("code", """
-started = time.perf_counter()
-loo = leave_one_object_out(data, config, bank=bank)
-timings["leave one object out"] = time.perf_counter() - started
-loo.to_csv(out / "leave_one_object_out.csv")
-print(f"mean over objects: {loo['accuracy'].mean():.3f}")
-loo.round(3)"""),
+if config.leave_one_object_out:
+    started = time.perf_counter()
+    loo = leave_one_object_out(data, config, bank=bank)
+    timings["leave one object out"] = time.perf_counter() - started
+    loo.to_csv(out / "leave_one_object_out.csv")
+    print(f"mean over objects: {loo['accuracy'].mean():.3f}")
+    display(loo.round(3))"""),
     ("md", "## The final model (every training image) and the real thesis test images (sim-to-real)"),
     ("code", """
 from handoverlib.classify import evaluate_prepared

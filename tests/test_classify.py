@@ -1,0 +1,137 @@
+"""The classification stage end to end on the ci twin: classes, data, folds, tables, model file, CLI."""
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from handoverlib.classify import (ClassificationConfig, cross_validate, evaluate_prepared, feature_bank,
+                                  leave_one_object_out, name_classes, object_impact, prepare_data, predict_files,
+                                  save_trained, thesis_classes, train_final, training_classes)
+from handoverlib.dataset import leaked_photos, split_folds
+from handoverlib.errors import DatasetError
+from handoverlib.pipeline import labels_of_test_objects, true_classes
+
+TINY = ClassificationConfig(copies_per_photo=2, folds=2, epochs=2, batch_size=16, trainable=("fc8", "head"),
+                            impact_steps=(1, 2), learning_rate=3e-5)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_classes_of_two_or_more_objects_named_by_the_test_labels():
+    assignment = pd.DataFrame({"cluster": [0, 0, 1, 1, 2, -1],
+                               "cluster_kind": ["class", "class", "class", "class", "outlier", "unassigned"]},
+                              index=["pen", "knife", "can", "cup", "box", "tube"])
+    object_cluster = training_classes(assignment)
+    assert object_cluster == {"pen": 0, "knife": 0, "can": 1, "cup": 1}
+    names = name_classes(object_cluster, {"pen": "A", "knife": "A", "can": "B", "cup": "B", "box": "C"})
+    assert names == {0: "A", 1: "B"}
+    assert name_classes(object_cluster, None) == {0: "cluster 0", 1: "cluster 1"}
+    split = name_classes(object_cluster, {"pen": "A", "knife": "A", "can": "A", "cup": "A"})
+    assert split == {0: "A", 1: "A (cluster 1)"}
+    with pytest.raises(DatasetError, match="at least two"):
+        training_classes(assignment.assign(cluster_kind="outlier"))
+
+
+def test_thesis_classes_read_the_published_assignment():
+    published = {"clustering_results": {"cluster_assignment": {"one": ["pen", "hammer"], "two": ["tube"],
+                                                               "three": ["cup", "can"], "six": []}}}
+    assert thesis_classes(published) == {"pen": "A", "hammer": "A", "tube": "two", "cup": "B", "can": "B"}
+
+
+@pytest.fixture(scope="module")
+def ci_data(ci_study):
+    truth = true_classes(ci_study)
+    object_class = {o: c for o, c in truth.items() if c in ("A", "B")}
+    return prepare_data(ci_study, object_class, labels_of_test_objects(ci_study), TINY, progress=False)
+
+
+def test_data_is_balanced_and_folds_do_not_leak(ci_data):
+    table = ci_data.train.table
+    assert ci_data.classes == ["A", "B"]
+    per_class = table["class"].value_counts()
+    assert per_class["A"] == per_class["B"]
+    assert set(ci_data.test.table["class"]) == {"A", "B"} and len(ci_data.test.table) == 12 * 2 * 2
+    for train_rows, val_rows in split_folds(table, TINY.folds, leakage_free=True):
+        assert leaked_photos(table, train_rows, val_rows) == []
+
+
+def test_cross_validation_gives_every_table(ci_data):
+    bank = feature_bank(ci_data, TINY, progress=False)
+    assert bank.cached and bank.train.shape == (len(ci_data.train.table), 9216)
+    cv = cross_validate(ci_data, TINY, bank=bank, progress=False)
+    assert len(cv.folds) == 2
+    t44 = cv.table_4_4()
+    assert list(t44.index) == ["validation", "test"] and ((t44["min"] >= 0) & (t44["max"] <= 1)).all()
+    assert set(cv.table_4_5().index) == set(ci_data.test.table["object"])
+    confusion = cv.confusion()
+    assert confusion.to_numpy().sum() == len(ci_data.test.table)
+    assert list(cv.table_4_6().index)[:2] == ["A", "B"]
+    wrong = cv.mispredicted()
+    best = cv.best_fold()
+    assert len(wrong) == int((best.test_pred != ci_data.labels(ci_data.test.table)).sum())
+    curves = cv.curves()
+    assert {"train_loss", "val_acc", "test_acc", "fold"} <= set(curves) and len(curves) == 2 * TINY.epochs
+    # the same settings give the same predictions
+    again = cross_validate(ci_data, TINY, bank=bank, progress=False)
+    np.testing.assert_array_equal(again.folds[0].test_pred, cv.folds[0].test_pred)
+
+
+def test_leave_one_object_out_and_object_impact(ci_data):
+    config = ClassificationConfig(**{**TINY.__dict__, "epochs": 1})
+    bank = feature_bank(ci_data, config, progress=False)
+    loo = leave_one_object_out(ci_data, config, bank=bank, progress=False)
+    assert set(loo.index) <= set(ci_data.train.table["object"]) and len(loo) >= 8
+    assert loo["accuracy"].between(0, 1).all()
+    summary, per_object = object_impact(ci_data, config, bank=bank, progress=False)
+    assert list(summary.index) == [2, 4] and list(per_object.columns) == [2, 4]
+    assert summary.loc[2, "added"] == "glass, hammer"
+
+
+def test_model_file_round_trip_and_predict_command(ci_data, ci_study, tmp_path, capsys):
+    from handoverlib.cli import main
+    from handoverlib.train import load_model
+
+    model, history = train_final(ci_data, TINY, progress=False)
+    path = save_trained(tmp_path / "model.pt", model, ci_data, TINY)
+    saved = load_model(path)
+    assert saved.classes == ["A", "B"] and "pen" in saved.class_objects["A"]
+    capture = next(iter(ci_study.captures("test").values()))[0][0]
+    table = predict_files(saved, [capture])
+    assert table.loc[0, "class"] in ("A", "B") and 0.5 <= table.loc[0, "probability"] <= 1
+    bad = tmp_path / "bad.jpg"
+    bad.write_bytes(b"not a jpeg")
+    assert main(["predict", "--model", str(path), str(capture), str(bad)]) == 1
+    out, err = capsys.readouterr()
+    line = out.strip().split("\t")
+    assert line[0] == str(capture) and line[1] in ("A", "B") and "," in line[2] and 0.5 <= float(line[3]) <= 1
+    assert "bad.jpg" in err and "error" in err
+
+
+@pytest.mark.thesis_data
+def test_a_twin_model_predicts_the_real_test_images(ci_data, thesis_data, tmp_path):
+    model, _ = train_final(ci_data, TINY, progress=False)
+    result = evaluate_prepared(model, ci_data.classes, thesis_data / "test-images-sample")
+    assert len(result) == 14 and set(result["class"]) == {"A", "B"}
+    assert result["probability"].between(0.5, 1).all()
+
+
+@pytest.mark.slow
+def test_train_command_writes_a_model_predict_reads(tmp_path, capsys, thesis_data):
+    from handoverlib.cli import main
+    from handoverlib.train import load_model
+
+    out = tmp_path / "model.pt"
+    assert main(["train", "--profile", "ci", "--out", str(out)]) == 0
+    saved = load_model(out)
+    assert len(saved.classes) >= 2 and saved.preprocessing["size"] == 227
+    images = sorted((thesis_data / "test-images-sample").glob("*.jpg"))[:2]
+    capsys.readouterr()
+    assert main(["predict", "--model", str(out), *map(str, images)]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 2 and all(line.split("\t")[1] in saved.classes for line in lines)
