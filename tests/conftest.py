@@ -80,3 +80,15 @@ def ci_extraction(ci_study, tmp_path_factory):
     from handoverlib.extraction import extract_study
 
     return extract_study(ci_study, tmp_path_factory.mktemp("extracted"), workers=2, progress=False)
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """One intra-op torch thread for a test module: on a shared 2-core machine two OpenMP threads
+    spin against other work and ran the network tests 3x slower (51 s against 16 s)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

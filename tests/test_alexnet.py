@@ -18,14 +18,7 @@ from handoverlib.errors import HandoverError, WeightsError
 ORIGINAL_PARAMETERS = 60_965_224
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One intra-op thread: on the shared 2-core machine two OpenMP threads spin against other
-    work and ran these tests 3x slower (51 s against 16 s)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

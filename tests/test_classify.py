@@ -2,7 +2,6 @@
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 
 from handoverlib.classify import (ClassificationConfig, cross_validate, evaluate_prepared, feature_bank,
                                   leave_one_object_out, name_classes, object_impact, prepare_data, predict_files,
@@ -15,12 +14,7 @@ TINY = ClassificationConfig(copies_per_photo=2, folds=2, epochs=2, batch_size=16
                             impact_steps=(1, 2), learning_rate=3e-5)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_classes_of_two_or_more_objects_named_by_the_test_labels():

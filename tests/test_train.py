@@ -15,14 +15,7 @@ from handoverlib.train import (History, TrainConfig, bfloat16_is_faster, extract
 FAST = dict(batch_size=2, learning_rate=1e-3, epochs=1, eval_batch_size=2)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One intra-op thread: on the shared 2-core machine two OpenMP threads spin against other
-    work and ran these tests 3x slower (51 s against 16 s)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def cfg(**changes) -> TrainConfig:

@@ -33,6 +33,7 @@ class Behaviour:
     towards: tuple[float, float] = (0.0, -1.0)  # direction of that offset, reference px (x right, y down)
     cover_area: float | None = None            # the fist covers this share of the object's area
                                                # (replaces ``cover_t``; thin tools)
+    receiver_side: bool = False                # the receiver takes the other side (else the far end)
     alternative: "Behaviour | None" = None   # a second style (cup and pitcher: by the handle)
     alternative_p: float = 0.0
 
@@ -53,7 +54,7 @@ BEHAVIOURS: dict[str, Behaviour] = {
     "handled": Behaviour(**{**_CONTAINER, "rotation_sd": 16}, cover_t=0.32,
                          alternative=Behaviour(rotation=20, rotation_sd=25, u=0.25, t=0.3,
                                                cover_u=0.5, cover_t=0.5), alternative_p=0.4),
-    "box": Behaviour(rotation=55, rotation_sd=7, u=-0.36, t=0.5, cover_u=0.28, cover_t=1.2),
+    "box": Behaviour(rotation=55, rotation_sd=7, u=-0.36, t=0.5, cover_u=0.28, cover_t=1.2, receiver_side=True),
     "cutters": Behaviour(rotation=155, rotation_sd=6, u=0.0, t=0.2, cover_u=1.3, cover_t=0.3),
     "tube": Behaviour(rotation=-135, rotation_sd=7, u=0.0, t=0.88, cover_u=1.4, cover_t=0.22),
 }
@@ -171,10 +172,13 @@ def sample_handover(behaviour: Behaviour, giver: Participant, rng: np.random.Gen
     giver_grasp = Grasp(u=float(u + rng.normal(0, sd)),
                         t=float(np.clip(t + giver.t_bias + rng.normal(0, sd), 0.05, 0.95)),
                         cover_u=float(behaviour.cover_u * scale), cover_t=float(cover_t * scale * np.exp(rng.normal(0, behaviour.cover_sd))))
-    # the receiver takes the part the giver left free
-    if abs(t - 0.5) > 0.2:
-        receiver = Grasp(u=0.0, t=float(np.clip(1 - giver_grasp.t, 0.1, 0.9)), cover_u=1.3, cover_t=0.22)
-    else:
+    # the receiver takes the part the giver left free: the other side of an object held at its
+    # side (the box), else the far end of its length, well clear of the giver's hand
+    if behaviour.receiver_side:
         receiver = Grasp(u=-giver_grasp.u, t=giver_grasp.t, cover_u=giver_grasp.cover_u, cover_t=giver_grasp.cover_t)
+    else:
+        far = 1 - giver_grasp.t if abs(1 - 2 * giver_grasp.t) >= 0.4 else (0.88 if giver_grasp.t < 0.5 else 0.12)
+        receiver = Grasp(u=0.0, t=float(np.clip(far, 0.1, 0.9)), cover_u=max(1.3, giver_grasp.cover_u),
+                         cover_t=max(0.22, giver_grasp.cover_t))          # a grip like the giver's
     return Handover(rotation=float((rotation + 180) % 360 - 180), giver_grasp=giver_grasp,
                     receiver_grasp=receiver, style=style)

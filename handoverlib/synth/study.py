@@ -111,7 +111,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 4
+GENERATOR_VERSION = 5
 
 
 # ----------------------------------------------------------------------------- objects
