@@ -108,7 +108,7 @@ def test_bad_frames_are_rejected_with_their_reason(tmp_path, synthetic_objects_d
     assert sorted(result.samples["frame"]) == ["00000.jpg", "00001.jpg", "00002.jpg"]   # the rest kept
 
 
-def test_a_video_file_is_read_like_a_frame_folder(tmp_path, ci_study):
+def test_a_video_file_is_read_like_a_frame_folder(tmp_path, ci_study, ci_extraction):
     session = ci_study.sessions[0]
     frames = session.frames()[:24]
     root = tmp_path / "video-study"
@@ -126,9 +126,11 @@ def test_a_video_file_is_read_like_a_frame_folder(tmp_path, ci_study):
                           workers=1, progress=False)
     assert len(video.frames) == len(frames)
     assert list(video.frames["frame"]) == [f"{k:05d}" for k in range(len(frames))]
-    truth = ci_study.truth("frames").set_index(["session", "frame"])
-    expected = [truth.loc[(session.name, p.name), "tag_in_roi"] for p in frames]
+    # the same tags found as in the JPEG frames (MJPG recompression may flip one borderline frame)
+    from_folder = ci_extraction.frames.set_index(["session", "frame"])
+    expected = [pd.notna(from_folder.loc[(session.name, p.name), "tag_id"]) for p in frames]
     located = video.frames["tag_id"].notna().to_list()
+    assert sum(expected) >= 8
     assert sum(a == b for a, b in zip(located, expected)) >= len(frames) - 1
 
 
