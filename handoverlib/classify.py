@@ -88,6 +88,9 @@ class ClassificationConfig:
             raise DatasetError(f"classification: unknown settings {unknown}")
         if isinstance(section.get("trainable"), list):
             section["trainable"] = tuple(section["trainable"])
+        for key in ("learning_rate", "dropout"):
+            if key in section:
+                section[key] = float(section[key])
         if "impact_steps" in section:
             section["impact_steps"] = tuple(section["impact_steps"])
         if section.get("weights"):

@@ -42,9 +42,9 @@ SECTIONS: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
         "copies_per_photo": ((int,), "augmented images made from each RG-D photograph"),
         "folds": ((int,), "cross-validation folds over the training objects' photographs"),
         "batch_size": ((int,), "images per optimisation step (thesis: 128)"),
-        "learning_rate": ((float,), "Adam's learning rate (thesis: 1e-4)"),
+        "learning_rate": ((float, int), "Adam's learning rate (thesis: 0.0001; YAML reads 1e-4 as text, write 1.0e-4)"),
         "epochs": ((int,), "passes over the training images per fold (thesis: 20)"),
-        "dropout": ((float,), "dropout of fc6 and fc7 (thesis: 0.5)"),
+        "dropout": ((float, int), "dropout of fc6 and fc7 (thesis: 0.5)"),
         "trainable": ((list, str), "layers that train: a list of names (thesis: [fc6, fc7, fc8, head]) or 'all'"),
         "weights": ((str, type(None)), "pretrained AlexNet weights file (bvlc_alexnet.npy or a torch state dict); "
                                        "null: from scratch"),
