@@ -207,13 +207,14 @@ import pandas as pd
 from handoverlib import figures
 from handoverlib.extract import Observation
 from handoverlib.extraction import StudyExtractionSettings, dropped_by_filter, extract_study, observe_frame, skin_ranges
+from handoverlib.pipeline import extraction_dir
 from handoverlib.extract import ExtractionSettings
 from handoverlib.study import Study, StudyError
 from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
 
 out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
 study = Study.open(study_dir)
-cache = Path("data") / "extracted" / profile
+cache = extraction_dir(profile).parent          # data/extracted/<profile>, shared with the later notebooks
 settings = StudyExtractionSettings(frame=ExtractionSettings(convention=convention))
 result = extract_study(study, cache / "auto", settings)
 baseline = extract_study(study, cache / "thesis", StudyExtractionSettings(frame=settings.frame, filter="thesis", calibration="fixed"))
