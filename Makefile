@@ -5,7 +5,7 @@ PY      := $(VENV)/bin/python
 PROFILE ?= default
 STAMP   := $(VENV)/.installed
 
-.PHONY: env test test-fast figures lab bench lock notebooks clean
+.PHONY: env test test-fast figures lab bench lock notebooks clean thesis-assets
 
 ## env: create .venv from environment.lock (once; again only when the lock's content changes)
 env: $(STAMP)
@@ -26,8 +26,13 @@ test: env
 	$(PY) -m pytest
 
 ## figures: run every notebook headless for PROFILE (default: default) into reports/$(PROFILE)/
+##          (notebooks whose inputs are unchanged are skipped; FORCE=1 runs them all)
 figures: env
-	$(VENV)/bin/handover figures --profile $(PROFILE)
+	$(VENV)/bin/handover figures --profile $(PROFILE) $(if $(FORCE),--force,)
+
+## thesis-assets: download the thesis's published assets (checksums verified) into data/thesis-assets/
+thesis-assets: env
+	$(VENV)/bin/handover assets --out data/thesis-assets
 
 ## lab: JupyterLab on the repository with the package's kernel
 lab: env

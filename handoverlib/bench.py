@@ -12,6 +12,11 @@
     crop 500x500 around the tag and detect it again there). The two run interleaved, frame by
     frame, so machine noise hits both alike.
 
+``python -m handoverlib.bench explorer [--samples 3500] [--repeats 5]``
+    The cluster explorer on a study of the thesis's size (the 5 clustered features of 15 objects,
+    three styles, Gaussian noise): a new k from the cached sweep against the same view with the
+    sweep recomputed (what an uncached explorer does on every move of k), interleaved.
+
 ``python -m handoverlib.bench train [--images 64] [--batch 32] [--epochs 3] [--all-layers] [--threads N]``
     Training images/s of the chosen settings (the thesis's trainable layers fc6..head, the
     cached-feature fast path, bfloat16 autocast where ``autocast="auto"`` picks it) against plain
@@ -283,6 +288,46 @@ def bench_train(n_images: int = 64, batch: int = 32, epochs: int = 3, all_layers
             "peak_mb": peak}
 
 
+def explorer_samples(n: int, seed: int = 0):
+    """``n`` samples of 15 objects in 3 handover styles, the thesis's 5 clustered features."""
+    import pandas as pd
+
+    from .features import CLUSTERED_FEATURES
+    from .thesis import TRAINING_OBJECTS
+
+    rng = np.random.default_rng(seed)
+    names = list(TRAINING_OBJECTS.values())
+    objects = rng.choice(len(names), n)
+    centres = rng.normal(0, 1, (3, len(CLUSTERED_FEATURES)))
+    X = centres[objects % 3] + rng.normal(0, 0.35, (n, len(CLUSTERED_FEATURES)))
+    return pd.DataFrame({"object": np.array(names)[objects], **dict(zip(CLUSTERED_FEATURES, X.T))})
+
+
+def bench_explorer(n_samples: int = 3500, repeats: int = 5) -> dict[str, float]:
+    from .explorer import ClusterExplorer, ExplorerSettings
+
+    samples = explorer_samples(n_samples)
+    explorer = ClusterExplorer(samples)
+    start = time.perf_counter()
+    explorer.view(ExplorerSettings())
+    first = time.perf_counter() - start
+    cached, cold = [], []
+    for i in range(repeats):
+        k = 3 + i % 10
+        start = time.perf_counter()
+        explorer.view(ExplorerSettings(k=k))
+        cached.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        ClusterExplorer(samples).view(ExplorerSettings(k=k))
+        cold.append(time.perf_counter() - start)
+    out = {"samples": n_samples, "first_view_s": first, "new_k_cached_s": float(np.median(cached)),
+           "new_k_recomputed_s": float(np.median(cold))}
+    out["ratio"] = out["new_k_recomputed_s"] / out["new_k_cached_s"]
+    print(f"explorer, {n_samples} samples: first view {first:.2f} s; a new k {out['new_k_cached_s']:.3f} s from the "
+          f"cached sweep against {out['new_k_recomputed_s']:.2f} s recomputed ({out['ratio']:.0f}x)")
+    return out
+
+
 def _per_epoch(seconds: list[float]) -> float:
     return float(np.median(seconds)) if seconds else 0.0
 
@@ -296,6 +341,9 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("extract", help="study extraction vs one process per frame the thesis's way")
     p.add_argument("--profile", default="default")
     p.add_argument("--sessions", type=int, default=2)
+    p = sub.add_parser("explorer", help="cluster explorer: a new k from the cached sweep vs recomputed")
+    p.add_argument("--samples", type=int, default=3500)
+    p.add_argument("--repeats", type=int, default=5)
     p = sub.add_parser("train", help="AlexNet training: cached-feature fast path and bfloat16 vs plain float32")
     p.add_argument("--images", type=int, default=64)
     p.add_argument("--batch", type=int, default=32)
@@ -306,6 +354,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING)
     if args.which == "frame":
         bench_frame(args.frames, args.repeats)
+    elif args.which == "explorer":
+        bench_explorer(args.samples, args.repeats)
     elif args.which == "train":
         bench_train(args.images, args.batch, args.epochs, args.all_layers, args.threads)
     else:

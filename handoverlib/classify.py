@@ -195,7 +195,8 @@ def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[st
     images = build_image_set(study, object_class, augment, config.seed, detector=detector, progress=progress)
     rows = balance(images.table, config.balance, config.seed, classes=classes)
     train_set = images.subset(rows)
-    test_classes = {o: c for o, c in test_labels.items() if c in classes}
+    photographed = set(study.captures("test")) if hasattr(study, "captures") else set()
+    test_classes = {o: c for o, c in test_labels.items() if c in classes and o in photographed}
     parts = []
     if test_classes:
         parts.append(build_image_set(study, test_classes, augment, config.seed + 1, detector=detector, split="test",
@@ -434,17 +435,28 @@ def object_impact(data: ClassificationData, config: ClassificationConfig,
             log.warning("object impact: the first %d pairs hold one class only, step skipped", steps)
             continue
         keep = _rebalanced(table, keep, config)
+        # leakage-free folds split photographs: every class needs one in each fold
+        photos = int(table.iloc[keep].groupby("class")["photo"].nunique().min())
+        folds = min(config.folds, photos)
+        if folds < 2:
+            log.warning("object impact: the first %d pairs have %d photograph(s) of a class, too few for 2 "
+                        "folds: step skipped", steps, photos)
+            continue
+        if folds < config.folds:
+            log.warning("object impact: %d pairs: %d folds (a class has %d photographs)", steps, folds, photos)
         subset = ClassificationData(data.train.subset(keep), data.test, data.classes, data.class_objects)
         sub_bank = bank.subset(keep)
-        cv = cross_validate(subset, replace(config, seed=config.seed + 1000 * steps), bank=sub_bank, progress=progress)
+        cv = cross_validate(subset, replace(config, seed=config.seed + 1000 * steps, folds=folds), bank=sub_bank,
+                            progress=progress)
         t44 = cv.table_4_4()
-        summary.append({"objects": 2 * steps, "added": ", ".join(pairs[steps - 1]),
+        summary.append({"objects": 2 * steps, "added": ", ".join(pairs[steps - 1]), "folds": folds,
                         **{f"{s}_{m}": t44.loc[s, m] for s in ("validation", "test") for m in t44.columns}})
         accs = metrics.per_object_fold_summary([
             metrics.per_object_accuracy(y_test, f.test_pred, data.test.table["object"].to_numpy()) for f in cv.folds])
         per_object.append(accs["mean"].rename(2 * steps))
     if not summary:
-        raise DatasetError("object impact: none of the pairs' objects are in the training set")
+        raise DatasetError("object impact: no step could be trained (pairs' objects missing from the training "
+                           "set, or too few photographs of a class for 2 folds)")
     return pd.DataFrame(summary).set_index("objects"), pd.concat(per_object, axis=1)
 
 

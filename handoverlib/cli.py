@@ -14,6 +14,10 @@
     One line per image: path, predicted class, the training objects of that class, probability.
 ``handover figures --profile NAME``
     Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
+``handover assets [--out DIR]``
+    Downloads the thesis's published assets from the author's repository, checksums verified
+    (default ``data/thesis-assets``, which the ``thesis-assets`` profile reads when
+    ``../shared/thesis-data`` is absent).
 ``handover extract-frame FRAME --objects DIR``
     Prints the observation of one Kinect frame (or its rejection) as JSON; exit status 0 for an
     observation, 1 for a rejection, 2 for bad arguments or an unreadable objects folder.
@@ -48,7 +52,16 @@ def _extract_frame(args: argparse.Namespace) -> int:
 def _figures(args: argparse.Namespace) -> int:
     from .report import run_notebooks
 
-    run_notebooks(args.profile)
+    run_notebooks(args.profile, force=args.force)
+    return 0
+
+
+def _assets(args: argparse.Namespace) -> int:
+    from .assets import download_thesis_assets
+    from .params import REPO_ROOT
+
+    out = download_thesis_assets(args.out or REPO_ROOT / "data" / "thesis-assets", url=args.url)
+    print(f"thesis assets in {out}")
     return 0
 
 
@@ -121,7 +134,7 @@ def _truth_classes(path: Path) -> dict[str, str]:
 
 def _train(args: argparse.Namespace) -> int:
     from .classify import ClassificationConfig, feature_bank, prepare_data, save_trained, train_final
-    from .params import load_profile, resolve_study_dir, synth_config
+    from .params import load_profile, prepare_study
     from .pipeline import classes_for_profile
     from .report import REPORTS_DIR
     from .study import Study
@@ -129,11 +142,7 @@ def _train(args: argparse.Namespace) -> int:
 
     params = load_profile(args.profile)
     name = Path(args.profile).stem
-    study_dir = resolve_study_dir(params, name)
-    if params.get("study_dir") is None and "study" in params:
-        from .synth.study import ensure_study
-        ensure_study(synth_config(params), study_dir, name=f"synthetic-{name}")
-    study = Study.open(study_dir)
+    study = Study.open(prepare_study(params, name))
     config = ClassificationConfig.from_params(params)
     classes = classes_for_profile(study, params, name)
     with TagDetector() as detector:
@@ -177,6 +186,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="feature definitions: the thesis's text (corrected, default) or its code")
     p.add_argument("--not-mirrored", action="store_true", help="the frame is already unmirrored")
     p.set_defaults(run=_extract_frame)
+
+    p = sub.add_parser("assets", help="download the thesis's published assets (checksums verified)")
+    p.add_argument("--out", type=Path, help="destination (default: data/thesis-assets)")
+    p.add_argument("--url", help="base URL of the repository's files (default: raw GitHub at the pinned commit)")
+    p.set_defaults(run=_assets)
 
     p = sub.add_parser("synth", help="generate the synthetic twin of the study for a profile")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file (its study: block)")
@@ -222,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("figures", help="run every notebook headless for a profile -> reports/<profile>/")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
+    p.add_argument("--force", action="store_true", help="run every notebook, even those whose inputs are unchanged")
     p.set_defaults(run=_figures)
     return parser
 

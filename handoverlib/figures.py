@@ -198,7 +198,7 @@ def plot_error_distributions(errors, columns: dict[str, str]) -> plt.Figure:
     """Histograms of per-sample errors; ``columns`` maps a column to its axis label."""
     fig, axes = plt.subplots(1, len(columns), figsize=(4 * len(columns), 3))
     for ax, (column, label) in zip(np.atleast_1d(axes), columns.items()):
-        values = errors[column].dropna()
+        values = errors[column].replace([np.inf, -np.inf], np.nan).dropna()
         ax.hist(values, bins=40, color="#4c72b0")
         ax.axvline(values.median(), color="#dd8452", lw=1.5, label=f"median {values.median():.2f}")
         ax.set(xlabel=label, ylabel="samples")

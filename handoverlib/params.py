@@ -23,6 +23,9 @@ SCHEMA: dict[str, tuple[tuple[type, ...], str]] = {
     "seed": ((int,), "seed of every random choice (the twin's too, unless study.seed says otherwise)"),
     "study": ((dict,), "settings of the synthetic twin (handoverlib.synth.SynthConfig)"),
     "study_dir": ((str, type(None)), "where the study lives; null: data/synthetic/<profile>, generated when missing"),
+    "assets_dir": ((str, type(None)), "the thesis's published assets (thesis-data, or data/thesis-assets from "
+                                      "`make thesis-assets`); set: the study is assembled from them, its missing "
+                                      "recordings rendered by the twin of `study` with the real objects"),
     "objects_dir": ((str, type(None)), "objects folder (objects.db + images); null: the study's; "
                                        "'thesis-data/...': inside the thesis's published assets"),
     "convention": ((str,), "feature conventions: corrected (the thesis text) or thesis-code"),
@@ -127,9 +130,34 @@ def resolve_path(value: str) -> Path:
 
 
 def resolve_study_dir(params: dict[str, Any], profile: str) -> Path:
-    """The study folder of a profile (it may not exist yet: the twin is generated on demand)."""
+    """The study folder of a profile (it may not exist yet: the twin is generated on demand).
+
+    With ``assets_dir`` it is ``data/studies/<profile>``, assembled from the assets by
+    :func:`prepare_study`; otherwise ``study_dir`` or the twin's ``data/synthetic/<profile>``.
+    """
+    if params.get("assets_dir"):
+        return REPO_ROOT / "data" / "studies" / profile
     value = params.get("study_dir")
-    return REPO_ROOT / "data" / "synthetic" / profile if value is None else resolve_path(value)
+    return twin_dir(profile) if value is None else resolve_path(value)
+
+
+def twin_dir(profile: str) -> Path:
+    """Where a profile's synthetic twin is generated."""
+    return REPO_ROOT / "data" / "synthetic" / profile
+
+
+def prepare_study(params: dict[str, Any], profile: str, progress: bool = True) -> Path:
+    """Make the profile's study ready: generate its twin when missing or stale, assemble the
+    assets study when ``assets_dir`` is set; returns the study folder."""
+    twin = None
+    if "study" in params and (params.get("study_dir") is None or params.get("assets_dir")):
+        from .synth.study import ensure_study
+        twin = ensure_study(synth_config(params), twin_dir(profile), name=f"synthetic-{profile}", progress=progress)
+    if params.get("assets_dir"):
+        from .assets import assemble_study
+        return assemble_study(resolve_path(params["assets_dir"]), resolve_study_dir(params, profile), twin,
+                              name=profile)
+    return resolve_study_dir(params, profile)
 
 
 def synth_config(params: dict[str, Any]):
@@ -156,6 +184,14 @@ def check_data(params: dict[str, Any], profile: str) -> None:
             path = resolve_path(value)
             if not (path / marker if marker else path).exists():
                 raise ProfileError(f"classification.{key}: {path / marker if marker else path} does not exist")
+    if params.get("assets_dir"):
+        from .assets import is_assets_folder
+        folder = resolve_path(params["assets_dir"])
+        if not is_assets_folder(folder):
+            raise ProfileError(f"assets_dir: {folder} is not the thesis assets (objects/objects.db and "
+                               "captures/registered/); `make thesis-assets` downloads them to data/thesis-assets")
+        if params.get("study_dir") is not None:
+            raise ProfileError("assets_dir and study_dir: set one (assets_dir assembles the study)")
     if params.get("objects_dir") is not None:
         folder = resolve_objects_dir(params, profile)
         if not (folder / "objects.db").is_file():

@@ -24,13 +24,19 @@ def extraction_dir(profile: str) -> Path:
     return REPO_ROOT / "data" / "extracted" / profile / "auto"
 
 
-def study_samples(study: Study, profile: str, convention: str = "corrected", progress: bool = True) -> pd.DataFrame:
-    """The samples table of a study (the filtered, calibrated extraction; cached per session)."""
+def study_extraction(study: Study, profile: str, convention: str = "corrected", progress: bool = True):
+    """The filtered, calibrated extraction of a study (:class:`~handoverlib.extraction.StudyExtraction`,
+    cached per session under :func:`extraction_dir`)."""
     from .extract import ExtractionSettings
     from .extraction import StudyExtractionSettings, extract_study
 
     settings = StudyExtractionSettings(frame=ExtractionSettings(convention=convention))
-    return extract_study(study, extraction_dir(profile), settings, progress=progress).samples
+    return extract_study(study, extraction_dir(profile), settings, progress=progress)
+
+
+def study_samples(study: Study, profile: str, convention: str = "corrected", progress: bool = True) -> pd.DataFrame:
+    """The samples table of a study (the filtered, calibrated extraction; cached per session)."""
+    return study_extraction(study, profile, convention, progress).samples
 
 
 @dataclass

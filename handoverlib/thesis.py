@@ -33,15 +33,19 @@ SKIN_KERNEL = (4, 4)
 
 
 def thesis_data_dir() -> Path:
-    """Where the thesis's published assets are: ``$HANDOVER_THESIS_DATA`` or ``../shared/thesis-data``.
+    """Where the thesis's published assets are: ``$HANDOVER_THESIS_DATA``, else ``../shared/thesis-data``,
+    else ``data/thesis-assets`` (what ``make thesis-assets`` downloads) when only that exists.
 
-    The default is resolved relative to the repository root (the parent of the package folder).
+    The defaults are resolved relative to the repository root (the parent of the package folder).
     The folder may not exist; callers check.
     """
     env = os.environ.get("HANDOVER_THESIS_DATA")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent.parent / "shared" / "thesis-data"
+    repo = Path(__file__).resolve().parent.parent
+    shared = repo.parent / "shared" / "thesis-data"
+    downloaded = repo / "data" / "thesis-assets"
+    return downloaded if not shared.is_dir() and downloaded.is_dir() else shared
 
 
 def reference_results(folder: Path | None = None) -> dict | None:

@@ -10,9 +10,12 @@ import nbformat
 ROOT = Path(__file__).resolve().parent.parent / "notebooks"
 
 
-def notebook(cells: list[tuple[str, str]]) -> nbformat.NotebookNode:
+def notebook(cells: list[tuple[str, str]], requires: tuple[str, ...] = ()) -> nbformat.NotebookNode:
+    """``requires``: parameters that must not be None for the notebook to apply (the runner skips it otherwise)."""
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    if requires:
+        nb.metadata["handover"] = {"requires": list(requires)}
     for kind, source in cells:
         if kind == "md":
             nb.cells.append(nbformat.v4.new_markdown_cell(source.strip()))
@@ -28,7 +31,9 @@ PARAMETERS = """
 profile = "default"
 output_dir = "reports/default/NOTEBOOK"
 study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
+twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
 objects_dir = None                     # None: the study's objects
+assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
 convention = "corrected"
 seed = 0
 description = ""
@@ -108,7 +113,7 @@ from handoverlib.tags import Roi
 from handoverlib.thesis import thesis_data_dir
 
 out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
-twin = Study.open(study_dir)
+twin = Study.open(twin_dir)
 frames = twin.truth("frames")
 size_mb = sum(p.stat().st_size for p in twin.root.rglob("*") if p.is_file()) / 1e6
 moments = int((frames["phase"] == "moment").sum())
@@ -455,11 +460,14 @@ validation accuracy. Every number stands next to the thesis's."""),
     ("code", """
 from handoverlib.rgbd import locate_object, read_capture, rgbd_panels
 rows = []
-for split in ("train", "test"):
-    captures = study.captures(split)
-    for name in list(captures)[:2]:
-        capture = read_capture(*captures[name][0])
-        rows.append((name, *rgbd_panels(capture, locate_object(capture).centre)))
+with TagDetector() as detector:
+    for split in ("train", "test"):
+        captures = study.captures(split)
+        for name in list(captures)[:2]:
+            capture = read_capture(*captures[name][0])
+            # a training object is found by its tag (its reference's mask), a new one by depth
+            references = {t: o for t, o in study.objects.items() if o.name == name} if split == "train" else {}
+            rows.append((name, *rgbd_panels(capture, locate_object(capture, references, detector).centre)))
 fig = figures.plot_rgbd_panels(rows)
 figures.save_figure(fig, out, "fig3_9_rgbd")
 fig"""),
@@ -604,11 +612,53 @@ times.to_frame().to_csv(out / "timings.csv")
 times.to_frame()"""),
 ]
 
+EXPLORER = [
+    ("md", """
+# Cluster explorer
+
+Pick the features, scaling, PCA components, clusterer, k and objects on the left; the curves, the
+heat map, the scatter and the class settings drawn on the objects update together. Click a point
+of the scatter to see its frame and the grasp the extraction found. The k-means sweep of each
+choice of features, scaling, components and objects is computed once, so moving k answers from
+memory. Run it in JupyterLab (`make lab`); under papermill it saves the view at the profile's k."""),
+    parameters("05_explore_clusters"),
+    ("code", """
+from pathlib import Path
+import time
+from handoverlib import figures
+from handoverlib.explorer import ClusterExplorer, ExplorerApp, ExplorerSettings
+from handoverlib.extraction import skin_ranges
+from handoverlib.params import clustering_settings
+from handoverlib.pipeline import study_extraction
+from handoverlib.study import Study
+
+out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
+study = Study.open(study_dir)
+extraction = study_extraction(study, profile, convention)
+chosen = clustering_settings({"clustering": clustering})
+explorer = ClusterExplorer(extraction.samples, k_range=chosen["k_range"], n_init=chosen["n_init"],
+                           rule=chosen["rule"], convention=convention)
+n_components = chosen["n_components"] if isinstance(chosen["n_components"], int) else 3
+app = ExplorerApp(explorer, objects={o.name: o for o in study.objects.values()}, study=study,
+                  skin=skin_ranges(extraction.skin), settings=ExplorerSettings(n_components=n_components))
+app.widget"""),
+    ("md", "## The view at the profile's k, saved for the report; and how fast a new k answers"),
+    ("code", """
+view = app.view
+fig = figures.plot_heat_map(view.heat, view.assignment, title=f"Explorer: k = {view.settings.k}, {view.settings.clusterer}")
+figures.save_figure(fig, out, "explorer")
+started = time.perf_counter()
+explorer.view(ExplorerSettings(n_components=n_components, k=min(view.settings.k + 1, explorer.k_range[1])))
+print(f"{len(explorer.samples)} samples: a new k answered in {time.perf_counter() - started:.3f} s (sweep cached)")
+fig"""),
+]
+
 if __name__ == "__main__":
     ROOT.mkdir(exist_ok=True)
     nbformat.write(notebook(REFERENCE_OBJECTS), ROOT / "00_reference_objects.ipynb")
-    nbformat.write(notebook(SYNTHETIC_STUDY), ROOT / "00_synthetic_study.ipynb")
+    nbformat.write(notebook(SYNTHETIC_STUDY, requires=("twin_dir",)), ROOT / "00_synthetic_study.ipynb")
     nbformat.write(notebook(EXTRACTION), ROOT / "01_extraction.ipynb")
     nbformat.write(notebook(CLUSTERING), ROOT / "02_clustering.ipynb")
     nbformat.write(notebook(CLASSIFICATION), ROOT / "03_classification.ipynb")
     nbformat.write(notebook(OBJECT_IMPACT), ROOT / "04_object_impact.ipynb")
+    nbformat.write(notebook(EXPLORER), ROOT / "05_explore_clusters.ipynb")

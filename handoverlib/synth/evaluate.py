@@ -93,5 +93,7 @@ def evaluate_samples(samples: pd.DataFrame, truth: pd.DataFrame) -> pd.DataFrame
     merged["rotation_error_deg"] = angle_difference(merged["rotation_deg"], merged["rotation_deg_true"])
     merged["grasp_centre_error_px"] = np.hypot(merged["grasp_cx"] - merged["grasp_rect_cx"],
                                                merged["grasp_cy"] - merged["grasp_rect_cy"])
-    merged["grasp_area_ratio"] = merged["grasp_width"] * merged["grasp_height"] / merged["grasp_rect_area"]
+    # a true grasp rectangle of no area (the hand only touching the mask's edge) has no ratio
+    merged["grasp_area_ratio"] = (merged["grasp_width"] * merged["grasp_height"]
+                                  / merged["grasp_rect_area"].where(merged["grasp_rect_area"] > 0))
     return merged

@@ -1,0 +1,91 @@
+"""The cluster explorer: the views of a choice, the cache, and the widgets driven as a user would."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from handoverlib.explorer import ClusterExplorer, ExplorerApp, ExplorerError, ExplorerSettings, heat_map_html
+from handoverlib.features import CLUSTERED_FEATURES
+
+
+@pytest.fixture(scope="module")
+def samples():
+    """Three well-separated handover styles over six objects, 60 samples each."""
+    rng = np.random.default_rng(0)
+    rows = []
+    for style, objects in enumerate((("knife", "pen"), ("cup", "glass"), ("box", "tube"))):
+        for obj in objects:
+            centre = np.eye(len(CLUSTERED_FEATURES))[style] * 3
+            for i, x in enumerate(centre + rng.normal(0, 0.2, (60, len(CLUSTERED_FEATURES)))):
+                rows.append({"object": obj, "session": f"s{style}", "frame": f"{i:04d}.jpg", **dict(zip(CLUSTERED_FEATURES, x)),
+                             "grasp_width": 20.0, "grasp_height": 10.0, "grasp_angle": 0.0})
+    return pd.DataFrame(rows)
+
+
+@pytest.fixture()
+def explorer(samples):
+    return ClusterExplorer(samples, k_range=(2, 8), n_init=3)
+
+
+def test_the_automatic_choice_finds_the_three_styles(explorer):
+    view = explorer.view()
+    assert view.settings.k == 3
+    assert view.assignment.groupby("cluster").size().tolist() == [2, 2, 2]
+    assert view.heat.shape == (6, 3) and view.heat.to_numpy().sum() == 360
+    assert list(view.sweep["k"]) == list(range(2, 9))
+    assert {"pc1", "pc2", "pc3", "cluster", "object", "sample"} <= set(view.points.columns)
+
+
+def test_a_new_k_answers_from_the_cached_sweep(explorer):
+    explorer.view(ExplorerSettings(k=3))
+    model = next(iter(explorer._models.values()))
+    view = explorer.view(ExplorerSettings(k=5))
+    assert len(explorer._models) == 1 and next(iter(explorer._models.values())) is model
+    assert view.heat.shape[1] == 5 and view.points["cluster"].nunique() == 5
+
+
+def test_features_objects_and_clusterers_change_the_views(explorer):
+    two = explorer.view(ExplorerSettings(features=("rotation_z", "distance_ratio"), n_components=3))
+    assert two.settings.n_components == 2 and "pc3" not in two.points
+    some = explorer.view(ExplorerSettings(objects=("knife", "cup"), k=2))
+    assert sorted(some.heat.index) == ["cup", "knife"] and len(some.points) == 120
+    ward = explorer.view(ExplorerSettings(k=3, clusterer="ward"))
+    assert ward.assignment.groupby("cluster").size().tolist() == [2, 2, 2]
+    with pytest.raises(ExplorerError, match="no samples of spoon"):
+        explorer.view(ExplorerSettings(objects=("spoon",)))
+    with pytest.raises(ExplorerError, match="outside the sweep"):
+        explorer.view(ExplorerSettings(k=12))
+
+
+def test_the_heat_map_table_names_its_k_and_boxes_each_objects_cluster(explorer):
+    text = heat_map_html(explorer.view(ExplorerSettings(k=4)))
+    assert "data-k='4'" in text and text.count("<tr>") == 7 and text.count("border:2px") == 6
+
+
+def test_widgets_drive_every_view(explorer):
+    app = ExplorerApp(explorer)
+    assert app.view.settings.k == 3 and app.curves.value[:4] == b"\x89PNG"
+    before = app.curves.value
+    app.controls["k"].value = 5
+    assert app.curves.value != before                       # the chosen k is marked on the curves
+    assert app.view.settings.k == 5 and "data-k='5'" in app.heat.value
+    assert len(app.scatter.data) == 5
+    app.controls["objects"].value = ("knife", "pen", "cup")
+    assert sorted(app.view.heat.index) == ["cup", "knife", "pen"]
+    app.controls["features"].value = ("rotation_z", "distance_ratio")
+    assert app.controls["n_components"].max == 2 and app.view.settings.n_components == 2
+    app.controls["dims"].value = "3-D"            # two components: the scatter stays 2-D
+    assert app.scatter.data[0].type == "scatter"
+    app.controls["features"].value = ()
+    assert "at least one feature" in app.status.value   # the error is shown, the last views stay
+    assert app.view.settings.features == ("rotation_z", "distance_ratio")
+
+
+def test_a_clicked_sample_shows_its_frame(ci_study, ci_extraction):
+    from handoverlib.extraction import skin_ranges
+
+    app = ExplorerApp(ClusterExplorer(ci_extraction.samples, n_init=2), objects={o.name: o for o in ci_study.objects.values()},
+                      study=ci_study, skin=skin_ranges(ci_extraction.skin))
+    assert app.settings_image.value[:4] == b"\x89PNG"          # Fig 4.6 on the objects
+    app.show_sample(0)
+    assert ci_extraction.samples["object"].iloc[0] in app.frame_caption.value
+    assert app.frame_image.value[:4] == b"\x89PNG", app.frame_caption.value
