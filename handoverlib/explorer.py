@@ -178,6 +178,48 @@ class ClusterExplorer:
                             cluster_settings(chosen, labels, self.convention))
 
 
+@dataclass
+class ExplorerSource:
+    """A study the explorer can switch to: its samples table, the study and its skin ranges."""
+
+    name: str
+    samples: pd.DataFrame
+    study: object = None
+    skin: dict | None = None
+
+
+def cached_sources() -> list[str]:
+    """Profiles (``params/*.yaml``) whose extraction is cached, so the explorer can open them at once."""
+    from .params import PARAMS_DIR
+    from .pipeline import extraction_dir
+
+    return sorted(p.stem for p in PARAMS_DIR.glob("*.yaml") if (extraction_dir(p.stem) / "samples.parquet").is_file())
+
+
+def load_source(profile: str) -> ExplorerSource:
+    """A profile's cached extraction (``handover figures`` or notebook 01 writes it) as a source."""
+    import json
+
+    from .extraction import skin_ranges
+    from .params import load_profile, resolve_study_dir
+    from .pipeline import extraction_dir
+    from .study import Study
+
+    folder = extraction_dir(profile)
+    if not (folder / "samples.parquet").is_file():
+        raise ExplorerError(f"no cached extraction for profile {profile!r} in {folder}: run its notebooks first")
+    samples = pd.read_parquet(folder / "samples.parquet")
+    skin = None
+    if (folder / "skin.csv").is_file():
+        table = pd.read_csv(folder / "skin.csv")
+        for column in ("ycrcb_min", "ycrcb_max"):
+            table[column] = table[column].map(json.loads)
+        skin = skin_ranges(table)
+    study_dir = resolve_study_dir(load_profile(profile), profile)
+    study = Study.open(study_dir) if (study_dir / "study.yaml").is_file() else None
+    return ExplorerSource(profile, samples, study, skin)
+
+
 def heat_map_html(view: ExplorerView) -> str:
     """The heat map as an HTML table (cell colour = share of the object's samples; boxed = its cluster).
 
@@ -217,17 +259,26 @@ class ExplorerApp:
         is the one the sample was measured with.
     settings : ExplorerSettings
         Where the controls start.
+    sources : sequence of str, optional
+        Profiles to offer in a "study" control (:func:`cached_sources`); choosing one loads its
+        cached extraction (:func:`load_source`) and resets the other controls.
+    source : str, optional
+        The name of the study shown first (selected in the "study" control).
 
     ``app.widget`` is the box to display; ``app.view`` the current :class:`ExplorerView`.
     """
 
     def __init__(self, explorer: ClusterExplorer, objects=None, study=None, skin=None,
-                 settings: ExplorerSettings = ExplorerSettings()):
+                 settings: ExplorerSettings = ExplorerSettings(), sources: Sequence[str] = (), source: str | None = None):
         import ipywidgets as w
 
         self.explorer, self.objects, self.study, self.skin = explorer, objects, study, skin or {}
         start = explorer.view(settings)
         s = start.settings
+        names = list(dict.fromkeys([*( [source] if source else []), *sources]))
+        self.source = w.Dropdown(options=names or ["(this study)"], value=source or (None if names else "(this study)"),
+                                 description="study", disabled=len(names) < 2)
+        self.source.observe(self._source_changed, names="value")
         self.controls = {
             "features": w.SelectMultiple(options=explorer.features, value=s.features, description="features",
                                          rows=6),
@@ -241,20 +292,21 @@ class ExplorerApp:
             "dims": w.ToggleButtons(options=["2-D", "3-D"], value="2-D", description="scatter"),
         }
         self.status = w.HTML()
-        self.curves = w.Image(format="png", layout=w.Layout(width="560px", height="auto", object_fit="contain"))
+        self.curves = w.Image(format="png")
         self.heat = w.HTML(layout=w.Layout(min_width="300px", margin="0 0 0 12px"))
-        self.settings_image = w.Image(format="png", layout=w.Layout(max_width="1100px", height="auto"))
+        self.settings_image = w.Image(format="png")
         self.settings_html = w.HTML()
         self.frame_caption = w.HTML("<i>click a point of the scatter to see its frame and grasp</i>")
-        self.frame_image = w.Image(format="png", layout=w.Layout(width="460px", height="auto", display="none"))
+        self.frame_image = w.Image(format="png", layout=w.Layout(display="none"))
         self.scatter = self._make_scatter()
         for name, control in self.controls.items():
             control.observe(self._changed, names="value")
-        left = w.VBox([self.controls[n] for n in ("features", "scale", "n_components", "k", "clusterer",
+        left = w.VBox([self.source] + [self.controls[n] for n in ("features", "scale", "n_components", "k", "clusterer",
                                                    "objects", "dims")] + [self.status],
                       layout=w.Layout(width="320px", min_width="320px"))
         frame = w.VBox([self.frame_caption, self.frame_image])
-        views = w.VBox([w.HBox([self.curves, self.heat]), w.HBox([self.scatter, frame]),
+        top = w.Layout(align_items="flex-start")
+        views = w.VBox([w.HBox([self.curves, self.heat], layout=top), w.HBox([self.scatter, frame], layout=top),
                         self.settings_image, self.settings_html])
         self.widget = w.HBox([left, views], layout=w.Layout(align_items="flex-start"))
         self.widget.add_class("handover-explorer")
@@ -270,7 +322,35 @@ class ExplorerApp:
                                 int(c["k"].value), c["clusterer"].value,
                                 None if set(objects) == set(self.explorer.objects) else objects)
 
+    def _source_changed(self, change) -> None:
+        try:
+            loaded = load_source(change["new"])
+        except HandoverError as exc:
+            self.status.value = f"<span style='color:#a33'>{html.escape(str(exc))}</span>"
+            return
+        self.switch(loaded)
+
+    def switch(self, source: ExplorerSource) -> None:
+        """Show another study: a new explorer on its samples, every control reset to it."""
+        old = self.explorer
+        self.explorer = ClusterExplorer(source.samples, old.k_range, old.n_init, old.random_state, old.rule,
+                                        old.convention)
+        self.study, self.skin = source.study, source.skin or {}
+        self.objects = {o.name: o for o in source.study.objects.values()} if source.study is not None else None
+        c = self.controls
+        self._updating = True
+        try:
+            c["objects"].options = self.explorer.objects
+            c["objects"].value = tuple(self.explorer.objects)
+            c["features"].options = self.explorer.features
+            c["features"].value = tuple(f for f in CLUSTERED_FEATURES if f in self.explorer.features)
+        finally:
+            self._updating = False
+        self._changed()
+
     def _changed(self, change=None) -> None:
+        if getattr(self, "_updating", False):
+            return
         c = self.controls
         c["n_components"].max = max(len(c["features"].value), 1)
         try:
@@ -290,11 +370,11 @@ class ExplorerApp:
         self.heat.value = heat_map_html(v)
         fig = figures.plot_k_sweep(v.sweep, {**v.choice, "k": v.settings.k})
         fig.set_size_inches(7, 3)
-        self.curves.value = _png(fig)
+        _show(self.curves, fig, 560)
         self._update_scatter()
         if self.objects:
-            self.settings_image.value = _png(figures.plot_settings_on_objects(self.objects, v.assignment,
-                                                                              v.settings_table, ncols=8))
+            _show(self.settings_image, figures.plot_settings_on_objects(self.objects, v.assignment,
+                                                                        v.settings_table, ncols=8), 1100)
         self.settings_html.value = ("<b>class settings</b>" + v.settings_table.round(3).to_html(border=0))
 
     def _make_scatter(self):
@@ -341,8 +421,7 @@ class ExplorerApp:
         if self.study is None:
             return
         try:
-            self.frame_image.value = _png(sample_figure(self.study, row, self.skin.get(row.get("giver"))))
-            self.frame_image.layout.display = None
+            _show(self.frame_image, sample_figure(self.study, row, self.skin.get(row.get("giver"))), 460)
         except HandoverError as exc:
             self.frame_caption.value = html.escape(f"{caption}: {exc}")
 
@@ -374,6 +453,22 @@ def _png(fig) -> bytes:
     fig.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
     plt.close(fig)
     return buffer.getvalue()
+
+
+def _show(image, fig, width: int) -> None:
+    """Put a figure into an ``ipywidgets.Image`` of ``width`` px, its height from the figure's aspect
+    (an explicit size: a flex box would otherwise stretch or crop it)."""
+    png = _png(fig)
+    h, w = _png_size(png)
+    image.value = png
+    image.layout.width = f"{width}px"
+    image.layout.height = f"{round(width * h / w)}px"
+    image.layout.display = "inline"
+
+
+def _png_size(png: bytes) -> tuple[int, int]:
+    """(height, width) of a PNG from its header."""
+    return int.from_bytes(png[20:24], "big"), int.from_bytes(png[16:20], "big")
 
 
 def _palette(k: int) -> list[str]:

@@ -126,9 +126,13 @@ def _item_html(item: ReportItem, report_dir: Path, thesis_dir: Path | None) -> s
     return f"<figure>{caption}<div class='pair'>{ours}{thesis}</div></figure>"
 
 
+def _title(section: str) -> str:
+    return section.replace("_", " ").capitalize()
+
+
 def write_index(report_dir: str | Path, *, profile: str, description: str, version: str,
                 stages: pd.DataFrame, comparison: pd.DataFrame, thesis_figures: Path | None,
-                items: Sequence[ReportItem] = ITEMS) -> Path:
+                items: Sequence[ReportItem] = ITEMS, profile_text: str = "") -> Path:
     """Write ``index.html`` of a report folder; returns its path.
 
     Parameters
@@ -139,6 +143,8 @@ def write_index(report_dir: str | Path, *, profile: str, description: str, versi
         :func:`~handoverlib.comparison.comparison_table`.
     thesis_figures : path or None
         ``thesis-data/published-figures``, copied next to the page where an item names one.
+    profile_text : str
+        The profile's YAML, shown folded under the title.
     """
     report_dir = Path(report_dir)
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>handoverlib report: {html.escape(profile)}</title>"
@@ -146,21 +152,28 @@ def write_index(report_dir: str | Path, *, profile: str, description: str, versi
              f"<h1>Learning handover settings from observation: the thesis regenerated</h1>",
              f"<p>Profile <b>{html.escape(profile)}</b>: {html.escape(description)}. "
              f"Package: handoverlib {html.escape(version)}.</p>",
+             (f"<details><summary>the profile's parameters</summary><pre>{html.escape(profile_text)}</pre></details>"
+              if profile_text else ""),
+             "<nav id='contents'></nav>",
              "<h2>Run time of each stage</h2>", stages.round(1).to_html(index=False, border=0),
              "<p class='label'>unchanged: inputs and parameters as at its last successful run, not re-executed "
              "(seconds of that run)</p>"]
     current = None
     produced = 0
+    sections: list[str] = []
     for item in items:
         block = _item_html(item, report_dir, thesis_figures)
         if not block:
             continue
         if item.section != current:
             current = item.section
-            parts.append(f"<h2>{html.escape(current.replace('_', ' ').capitalize())}</h2>")
+            sections.append(current)
+            parts.append(f"<h2 id='{current}'>{html.escape(_title(current))}</h2>")
         parts.append(block)
         produced += 1
-    parts.append("<h2>Every number the thesis reports, next to ours</h2>")
+    parts.append("<h2 id='comparison'>Every number the thesis reports, next to ours</h2>")
+    links = [f"<a href='#{s}'>{html.escape(_title(s))}</a>" for s in sections] + ["<a href='#comparison'>comparison</a>"]
+    parts[parts.index("<nav id='contents'></nav>")] = f"<nav id='contents'><p>{' · '.join(links)}</p></nav>"
     if len(comparison):
         parts.append(comparison.round(3).to_html(index=False, na_rep="", border=0))
         parts.append("<p class='label'><a href='comparison.csv'>comparison.csv</a>; difference = ours - thesis</p>")

@@ -198,7 +198,8 @@ def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR, reports_dir
     ran = sum(r.seconds for r in runs if not r.skipped)
     print(f"{'total (notebooks run)':40s} {ran:7.1f} s -> {out_dir}")
     if page:
-        index = write_report_page(out_dir, name, params, runs)
+        from .params import profile_path
+        index = write_report_page(out_dir, name, params, runs, profile_path(profile))
         print(f"report: {index}")
     return runs
 
@@ -219,7 +220,8 @@ def package_version() -> str:
     return f"{__version__} ({commit})" if commit else __version__
 
 
-def write_report_page(out_dir: Path, profile: str, params: dict, runs: list[NotebookRun]) -> Path:
+def write_report_page(out_dir: Path, profile: str, params: dict, runs: list[NotebookRun],
+                      profile_file: Path | None = None) -> Path:
     """``comparison.csv``, ``comparison.html``, ``index.html`` and, with Chromium, ``index.png``."""
     from .browser import find_chromium, screenshot
     from .comparison import comparison_table
@@ -234,7 +236,8 @@ def write_report_page(out_dir: Path, profile: str, params: dict, runs: list[Note
     figures = thesis_data_dir() / "published-figures"
     index = write_index(out_dir, profile=profile, description=params.get("description", ""),
                         version=package_version(), stages=stages, comparison=comparison,
-                        thesis_figures=figures if figures.is_dir() else None)
+                        thesis_figures=figures if figures.is_dir() else None,
+                        profile_text=profile_file.read_text() if profile_file and profile_file.is_file() else "")
     if find_chromium():
         try:
             screenshot(index, out_dir / "index.png")

@@ -89,3 +89,17 @@ def test_a_clicked_sample_shows_its_frame(ci_study, ci_extraction):
     app.show_sample(0)
     assert ci_extraction.samples["object"].iloc[0] in app.frame_caption.value
     assert app.frame_image.value[:4] == b"\x89PNG", app.frame_caption.value
+    assert app.frame_image.layout.display == "inline"
+
+
+def test_switching_the_study_resets_the_controls(explorer, samples):
+    from handoverlib.explorer import ExplorerSource, load_source
+
+    app = ExplorerApp(explorer, sources=["a", "b"], source="a")
+    assert app.source.options == ("a", "b") and app.source.value == "a"
+    fewer = samples[samples["object"].isin(["knife", "cup"])]
+    app.switch(ExplorerSource("b", fewer))
+    assert app.controls["objects"].options == ("cup", "knife") and sorted(app.view.heat.index) == ["cup", "knife"]
+    assert len(app.view.points) == 120
+    with pytest.raises(ExplorerError, match="no cached extraction for profile 'no-such'"):
+        load_source("no-such")

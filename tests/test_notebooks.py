@@ -1,9 +1,13 @@
-"""The notebooks run headless under papermill on the ci profile and write their outputs."""
+"""The notebooks run headless under papermill on the ci profile and write their outputs; the
+report page loads in headless Chromium with every image."""
 import json
+import shutil
 
+import pandas as pd
 import pytest
 
-from handoverlib.report import NOTEBOOKS_DIR, run_notebooks
+from browser import require_browser
+from handoverlib.report import NOTEBOOKS_DIR, REPORTS_DIR, run_notebooks
 
 
 def test_notebooks_are_committed_without_outputs():
@@ -23,7 +27,43 @@ def test_ci_profile_runs_every_notebook(tmp_path, thesis_data):
         "clustering": ("table4_1_principal_axes.csv", "fig4_1_pca_variance.svg", "fig4_2_k_sweep.png",
                        "fig4_3_silhouettes.png", "fig4_4_clusters.png", "fig4_5_heat_map.svg", "table4_2_assignment.csv",
                        "clusterers.csv", "fig4_6_settings_on_objects.png", "fig4_6_settings_on_objects.svg"),
+        "classification": ("fig3_9_rgbd.png", "table4_4_accuracy.csv", "fig4_7_curves.png", "fig4_8_confusion.png",
+                           "table4_6_precision_recall.csv", "fig4_9_mispredicted.png", "model.pt"),
+        "object_impact": ("table4_9_impact.csv", "fig4_10_object_impact.png", "fig4_11_per_object.png"),
+        "explore_clusters": ("explorer.png",),
     }
     for section, names in expected.items():
         for name in names:
             assert (tmp_path / "ci" / section / name).stat().st_size > 0, f"{section}/{name}"
+    report = tmp_path / "ci"
+    comparison = pd.read_csv(report / "comparison.csv").set_index("quantity")
+    row = comparison.loc["test accuracy, mean over folds (Table 4.4)"]
+    assert float(row["thesis"]) == 0.906 and 0 <= float(row["ours"]) <= 1
+    assert float(row["difference"]) == pytest.approx(float(row["ours"]) - 0.906)
+    check_report_page(report / "index.html", min_images=30)
+    # nothing changed: only the page is written again
+    again = run_notebooks("ci", reports_dir=tmp_path)
+    assert all(r.skipped for r in again)
+
+
+def check_report_page(index, min_images):
+    """Open the page in headless Chromium: every image loads; the screenshot is kept next to it."""
+    from handoverlib.browser import webdriver
+
+    require_browser()
+    with webdriver((1400, 1800)) as driver:
+        driver.get(index.resolve().as_uri())
+        images = driver.execute_script(
+            "return Array.from(document.images).map(i => [i.getAttribute('src'), i.complete && i.naturalWidth > 0])")
+        text = driver.find_element("tag name", "body").text
+        driver.save_screenshot(str(index.with_name("index_browser.png")))
+    missing = [src for src, loaded in images if not loaded]
+    assert not missing and len(images) >= min_images, (missing, len(images))
+    for caption in ("Fig 3.3", "Fig 3.4", "Fig 3.5-3.7", "Table 4.1", "Fig 4.1", "Fig 4.2", "Fig 4.3", "Fig 4.4",
+                    "Fig 4.5", "Table 4.2", "Fig 4.6", "Fig 3.9", "Table 4.3", "Table 4.4", "Fig 4.7", "Table 4.5",
+                    "Fig 4.8", "Table 4.6", "Fig 4.9", "Table 4.7", "Tables 4.8-4.9", "Fig 4.10", "Fig 4.11",
+                    "Run time of each stage", "Every number the thesis reports"):
+        assert caption in text, caption
+    kept = REPORTS_DIR / "browser-tests"
+    kept.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(index.with_name("index_browser.png"), kept / "index_ci.png")

@@ -33,3 +33,26 @@ def test_missing_profile_and_missing_objects(tmp_path):
     bad.write_text("objects_dir: does/not/exist\n")
     with pytest.raises(ProfileError, match="objects_dir"):
         load_profile(bad)
+
+
+def test_assets_dir_must_be_the_thesis_assets(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"assets_dir: {tmp_path}\n")
+    with pytest.raises(ProfileError, match="assets_dir: .* is not the thesis assets"):
+        load_profile(bad)
+    with pytest.raises(ProfileError, match="assets_dir must be str or null"):
+        validate({"assets_dir": 3})
+
+
+@pytest.mark.thesis_data
+def test_the_thesis_assets_profile_assembles_its_study(thesis_data, monkeypatch, tmp_path):
+    from handoverlib import params as p
+    from handoverlib.study import Study
+
+    monkeypatch.setattr(p, "REPO_ROOT", tmp_path)       # data/ of this test, not the checkout's
+    profile = load_profile("thesis-assets")
+    profile.pop("study")                                  # no twin: the study without recordings
+    study = Study.open(p.prepare_study(profile, "thesis-assets"))
+    assert study.root == tmp_path / "data" / "studies" / "thesis-assets"
+    assert len(study.captures("train")) == 15 and study.sessions == []
+    assert (study.root / "prepared-test" / "labels.csv").is_file()

@@ -626,7 +626,7 @@ memory. Run it in JupyterLab (`make lab`); under papermill it saves the view at 
 from pathlib import Path
 import time
 from handoverlib import figures
-from handoverlib.explorer import ClusterExplorer, ExplorerApp, ExplorerSettings
+from handoverlib.explorer import ClusterExplorer, ExplorerApp, ExplorerSettings, cached_sources
 from handoverlib.extraction import skin_ranges
 from handoverlib.params import clustering_settings
 from handoverlib.pipeline import study_extraction
@@ -640,7 +640,8 @@ explorer = ClusterExplorer(extraction.samples, k_range=chosen["k_range"], n_init
                            rule=chosen["rule"], convention=convention)
 n_components = chosen["n_components"] if isinstance(chosen["n_components"], int) else 3
 app = ExplorerApp(explorer, objects={o.name: o for o in study.objects.values()}, study=study,
-                  skin=skin_ranges(extraction.skin), settings=ExplorerSettings(n_components=n_components))
+                  skin=skin_ranges(extraction.skin), settings=ExplorerSettings(n_components=n_components),
+                  sources=cached_sources(), source=profile)   # "study": the other profiles already extracted
 app.widget"""),
     ("md", "## The view at the profile's k, saved for the report; and how fast a new k answers"),
     ("code", """

@@ -1,0 +1,70 @@
+"""The explorer in a real JupyterLab: headless Chromium opens notebook 05, runs it, moves k with
+the slider and clicks a point of the scatter; the heat map and the frame view must follow."""
+import shutil
+import time
+
+import pytest
+
+from browser import require_browser
+from handoverlib.report import NOTEBOOKS_DIR, REPORTS_DIR
+
+pytestmark = pytest.mark.slow
+
+FIND_NOTEBOOK = ("const w = Array.from(window.jupyterapp ? window.jupyterapp.shell.widgets('main') : [])"
+                 ".find(w => w.sessionContext);")
+KERNEL_IDLE = FIND_NOTEBOOK + ("return !!(w && w.sessionContext.session && w.sessionContext.session.kernel"
+                               " && w.sessionContext.session.kernel.status === 'idle');")
+RUN_ALL = FIND_NOTEBOOK + ("window.jupyterapp.shell.activateById(w.id);"
+                           "window.jupyterapp.commands.execute('notebook:run-all-cells');")
+
+
+def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_path):
+    import papermill
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    from handoverlib.browser import jupyter_lab, webdriver
+
+    require_browser()
+    papermill.execute_notebook(str(NOTEBOOKS_DIR / "05_explore_clusters.ipynb"), str(tmp_path / "explore.ipynb"),
+                               prepare_only=True, parameters={"profile": "ci", "study_dir": str(ci_study.root),
+                                                              "output_dir": str(tmp_path / "out"),
+                                                              "clustering": {"n_init": 3}})
+    heat = (By.CSS_SELECTOR, "table.heat-map")
+    with jupyter_lab(tmp_path) as (url, token), webdriver((1600, 1300)) as driver:
+        driver.get(f"{url}/lab/tree/explore.ipynb?token={token}")
+        WebDriverWait(driver, 120).until(lambda d: d.execute_script(KERNEL_IDLE))
+        driver.execute_script(RUN_ALL)
+        WebDriverWait(driver, 300).until(lambda d: d.find_elements(*heat))
+        k = int(driver.find_element(*heat).get_attribute("data-k"))
+        columns = len(driver.find_elements(By.CSS_SELECTOR, "table.heat-map tr:nth-child(2) th"))
+        assert columns == 1 and len(driver.find_elements(By.CSS_SELECTOR, "table.heat-map tr:nth-child(2) td")) == k
+        # dismiss the news prompt, then move k one step with the keyboard on the slider's handle
+        driver.execute_script("Array.from(document.querySelectorAll('button')).filter(b => b.textContent.trim() "
+                              "=== 'No').forEach(b => b.click())")
+        slider = next(s for s in driver.find_elements(By.CSS_SELECTOR, ".widget-slider") if s.text.startswith("k"))
+        handle = slider.find_element(By.CSS_SELECTOR, ".noUi-handle")
+        driver.execute_script("arguments[0].scrollIntoView(); arguments[1].focus();",
+                              driver.find_element(By.CSS_SELECTOR, ".handover-explorer"), handle)
+        handle.send_keys(Keys.ARROW_RIGHT)
+        WebDriverWait(driver, 60).until(lambda d: d.find_element(*heat).get_attribute("data-k") == str(k + 1))
+        assert len(driver.find_elements(By.CSS_SELECTOR, "table.heat-map tr:nth-child(2) td")) == k + 1
+        # a click on a point of the scatter shows that sample's frame
+        driver.execute_script("arguments[0].scrollIntoView({block: 'center'})",
+                              driver.find_element(By.CSS_SELECTOR, ".js-plotly-plot"))
+        time.sleep(1)
+        point = driver.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer path.point")[0]
+        ActionChains(driver).move_to_element(point).click().perform()
+        WebDriverWait(driver, 60).until(lambda d: "sample " in d.find_element(By.CSS_SELECTOR, ".handover-explorer").text)
+        # the curves, Fig 4.6 on the objects and now the clicked sample's frame: three images shown
+        WebDriverWait(driver, 60).until(lambda d: d.execute_script(
+            "return Array.from(document.querySelectorAll('.handover-explorer img'))"
+            ".filter(i => i.offsetParent !== null && i.naturalWidth > 0).length") >= 3)
+        time.sleep(1)                               # let it paint before the screenshot
+        kept = REPORTS_DIR / "browser-tests"
+        kept.mkdir(parents=True, exist_ok=True)
+        driver.save_screenshot(str(kept / "explorer.png"))
+    assert (kept / "explorer.png").stat().st_size > 10_000
+    shutil.rmtree(tmp_path / "out", ignore_errors=True)
