@@ -149,7 +149,7 @@ def write_index(report_dir: str | Path, *, profile: str, description: str, versi
     report_dir = Path(report_dir)
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>handoverlib report: {html.escape(profile)}</title>"
              f"<style>{STYLE}</style></head><body>",
-             f"<h1>Learning handover settings from observation: the thesis regenerated</h1>",
+             "<h1>Learning handover settings from observation: the thesis regenerated</h1>",
              f"<p>Profile <b>{html.escape(profile)}</b>: {html.escape(description)}. "
              f"Package: handoverlib {html.escape(version)}.</p>",
              (f"<details><summary>the profile's parameters</summary><pre>{html.escape(profile_text)}</pre></details>"
