@@ -325,7 +325,25 @@ def bench_explorer(n_samples: int = 3500, repeats: int = 5) -> dict[str, float]:
     out["ratio"] = out["new_k_recomputed_s"] / out["new_k_cached_s"]
     print(f"explorer, {n_samples} samples: first view {first:.2f} s; a new k {out['new_k_cached_s']:.3f} s from the "
           f"cached sweep against {out['new_k_recomputed_s']:.2f} s recomputed ({out['ratio']:.0f}x)")
+    out["app_new_k_s"] = _app_new_k(explorer, repeats)
+    print(f"the widgets' whole update for a new k (curves, heat map, scatter, Fig 4.6 on the objects): "
+          f"{out['app_new_k_s']:.2f} s")
     return out
+
+
+def _app_new_k(explorer, repeats: int) -> float:
+    """Median time of moving the k slider in :class:`~handoverlib.explorer.ExplorerApp`, every view redrawn."""
+    from .explorer import ExplorerApp
+
+    folder = thesis_data_dir() / "objects"
+    objects = {o.name: o for o in load_objects(folder).values()} if (folder / "objects.db").is_file() else None
+    app = ExplorerApp(explorer, objects=objects)
+    seconds = []
+    for i in range(repeats):
+        start = time.perf_counter()
+        app.controls["k"].value = 3 + (i + 1) % 10
+        seconds.append(time.perf_counter() - start)
+    return float(np.median(seconds))
 
 
 def _per_epoch(seconds: list[float]) -> float:

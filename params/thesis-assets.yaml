@@ -2,6 +2,10 @@
 # test images (../shared/thesis-data, or data/thesis-assets after `make thesis-assets`).
 # The handover recordings were never published: the twin renders them with the real reference
 # objects (objects_source: real), and the network learns the thesis's published classes (Table 4.2).
+# Caution when reading its accuracy: the published shots are the ones the reference images were cut
+# from (tools top-down on a dark cutting mat, containers from the side in front of a wall), not the
+# thesis's training photographs (top-down on white paper, like the test images; never published).
+# Trained on them, a network can separate the classes by the setting of the shot alone.
 description: the real published assets, with the thesis's class assignment where the recordings are missing
 seed: 0
 convention: corrected
