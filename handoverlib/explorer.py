@@ -17,6 +17,7 @@ import logging
 from dataclasses import dataclass, replace
 from typing import Sequence
 
+import cv2
 import numpy as np
 import pandas as pd
 
@@ -373,8 +374,8 @@ class ExplorerApp:
         _show(self.curves, fig, 560)
         self._update_scatter()
         if self.objects:
-            _show(self.settings_image, figures.plot_settings_on_objects(self.objects, v.assignment,
-                                                                        v.settings_table, ncols=8), 1100)
+            mosaic = figures.settings_mosaic(self.objects, v.assignment, v.settings_table)
+            _show_png(self.settings_image, cv2.imencode(".png", mosaic)[1].tobytes(), mosaic.shape[1])
         self.settings_html.value = ("<b>class settings</b>" + v.settings_table.round(3).to_html(border=0))
 
     def _make_scatter(self):
@@ -391,8 +392,9 @@ class ExplorerApp:
         points = v.points
         three = self.controls["dims"].value == "3-D" and "pc3" in points
         colours = _palette(v.settings.k)
-        text = [f"{o}<br>{s}/{f}" for o, s, f in zip(points.get("object", ""), points.get("session", ""),
-                                                      points.get("frame", ""))]
+        blank = pd.Series([""] * len(points))
+        text = [f"{o}<br>{s}/{f}" for o, s, f in zip(*(points[c] if c in points else blank
+                                                       for c in ("object", "session", "frame")))]
         with self.scatter.batch_update():
             self.scatter.data = []
             for c in range(v.settings.k):
@@ -450,7 +452,7 @@ def _png(fig) -> bytes:
     import matplotlib.pyplot as plt
 
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
+    fig.savefig(buffer, format="png", dpi=80)         # no tight bbox: it costs half the redraw
     plt.close(fig)
     return buffer.getvalue()
 
@@ -458,7 +460,10 @@ def _png(fig) -> bytes:
 def _show(image, fig, width: int) -> None:
     """Put a figure into an ``ipywidgets.Image`` of ``width`` px, its height from the figure's aspect
     (an explicit size: a flex box would otherwise stretch or crop it)."""
-    png = _png(fig)
+    _show_png(image, _png(fig), width)
+
+
+def _show_png(image, png: bytes, width: int) -> None:
     h, w = _png_size(png)
     image.value = png
     image.layout.width = f"{width}px"

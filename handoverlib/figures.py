@@ -385,6 +385,23 @@ def plot_settings_on_objects(objects: dict, assignment, settings, ncols: int = 5
     return fig
 
 
+def settings_mosaic(objects: dict, assignment, settings, tile: int = 160, ncols: int = 8) -> np.ndarray:
+    """Fig 4.6 as one BGR image (tiles of ``tile`` px, name and cluster written on each): what
+    :func:`plot_settings_on_objects` draws, without matplotlib, for the explorer's fast redraws."""
+    names = [n for n in assignment.index if n in objects]
+    rows = max(1, math.ceil(len(names) / ncols))
+    out = np.full((rows * (tile + 18), ncols * tile, 3), 255, np.uint8)
+    for i, name in enumerate(names):
+        obj, c = objects[name], int(assignment.loc[name, "cluster"])
+        image = setting_image(obj, settings.loc[c]) if c in settings.index else obj.image
+        label = f"{name}: {c}" if c in settings.index else f"{name}: -"
+        r, col = divmod(i, ncols)
+        y, x = r * (tile + 18), col * tile
+        out[y + 18:y + 18 + tile, x:x + tile] = cv2.resize(image, (tile, tile), interpolation=cv2.INTER_AREA)
+        cv2.putText(out, label, (x + 3, y + 13), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (30, 30, 30), 1, cv2.LINE_AA)
+    return out
+
+
 # ----------------------------------------------------------------------------- classification (4.2)
 def rgd_to_rgb(image: np.ndarray) -> np.ndarray:
     """An RG-D image (OpenCV order: depth, green, red) as RGB for display: red, green, depth as blue."""

@@ -159,7 +159,11 @@ def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR, reports_dir
 
     name = Path(profile).stem
     params = load_profile(profile)
+    start = time.perf_counter()
     study_dir = prepare_study(params, name)
+    prepared = NotebookRun(Path("(study: twin generated or checked, assets assembled)"), study_dir,
+                           time.perf_counter() - start)
+    print(f"{'study ready':40s} {prepared.seconds:7.1f} s")
     out_dir = reports_dir / name
     out_dir.mkdir(parents=True, exist_ok=True)
     inputs = {"study": tree_fingerprint(study_dir), "thesis_data": tree_fingerprint(thesis_data_dir()),
@@ -199,7 +203,7 @@ def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR, reports_dir
     print(f"{'total (notebooks run)':40s} {ran:7.1f} s -> {out_dir}")
     if page:
         from .params import profile_path
-        index = write_report_page(out_dir, name, params, runs, profile_path(profile))
+        index = write_report_page(out_dir, name, params, [prepared, *runs], profile_path(profile))
         print(f"report: {index}")
     return runs
 

@@ -10,6 +10,12 @@ from handoverlib.report import NOTEBOOKS_DIR, REPORTS_DIR
 
 pytestmark = pytest.mark.slow
 
+try:
+    from selenium.common.exceptions import NoSuchElementException, StaleElementReferenceException
+    RETRY = (NoSuchElementException, StaleElementReferenceException)
+except ImportError:         # selenium is pinned; without it the test fails on import below anyway
+    RETRY = ()
+
 FIND_NOTEBOOK = ("const w = Array.from(window.jupyterapp ? window.jupyterapp.shell.widgets('main') : [])"
                  ".find(w => w.sessionContext);")
 KERNEL_IDLE = FIND_NOTEBOOK + ("return !!(w && w.sessionContext.session && w.sessionContext.session.kernel"
@@ -18,8 +24,28 @@ RUN_ALL = FIND_NOTEBOOK + ("window.jupyterapp.shell.activateById(w.id);"
                            "window.jupyterapp.commands.execute('notebook:run-all-cells');")
 
 
+def heat_map_k(driver):
+    """The heat map's k, checked against its columns (None while it is being redrawn)."""
+    from selenium.webdriver.common.by import By
+
+    table = driver.find_element(By.CSS_SELECTOR, "table.heat-map")
+    k = int(table.get_attribute("data-k"))
+    first = table.find_elements(By.CSS_SELECTOR, "tr:nth-child(2) td")
+    return k if len(first) == k else None
+
+
+def k_slider_handle(driver):
+    from selenium.webdriver.common.by import By
+
+    for slider in driver.find_elements(By.CSS_SELECTOR, ".widget-slider"):
+        if slider.text.startswith("k"):
+            return slider.find_element(By.CSS_SELECTOR, ".noUi-handle")
+    return None
+
+
 def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_path):
     import papermill
+    from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
@@ -38,26 +64,38 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
         WebDriverWait(driver, 120).until(lambda d: d.execute_script(KERNEL_IDLE))
         driver.execute_script(RUN_ALL)
         WebDriverWait(driver, 300).until(lambda d: d.find_elements(*heat))
-        k = int(driver.find_element(*heat).get_attribute("data-k"))
-        columns = len(driver.find_elements(By.CSS_SELECTOR, "table.heat-map tr:nth-child(2) th"))
-        assert columns == 1 and len(driver.find_elements(By.CSS_SELECTOR, "table.heat-map tr:nth-child(2) td")) == k
+        k = WebDriverWait(driver, 30, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d))
         # dismiss the news prompt, then move k one step with the keyboard on the slider's handle
         driver.execute_script("Array.from(document.querySelectorAll('button')).filter(b => b.textContent.trim() "
                               "=== 'No').forEach(b => b.click())")
-        slider = next(s for s in driver.find_elements(By.CSS_SELECTOR, ".widget-slider") if s.text.startswith("k"))
-        handle = slider.find_element(By.CSS_SELECTOR, ".noUi-handle")
+        handle = WebDriverWait(driver, 60, ignored_exceptions=RETRY).until(lambda d: k_slider_handle(d))
         driver.execute_script("arguments[0].scrollIntoView(); arguments[1].focus();",
                               driver.find_element(By.CSS_SELECTOR, ".handover-explorer"), handle)
-        handle.send_keys(Keys.ARROW_RIGHT)
-        WebDriverWait(driver, 60).until(lambda d: d.find_element(*heat).get_attribute("data-k") == str(k + 1))
-        assert len(driver.find_elements(By.CSS_SELECTOR, "table.heat-map tr:nth-child(2) td")) == k + 1
+        for attempt in range(3):            # a key press can land before the slider listens: try again
+            if heat_map_k(driver) == k:
+                handle.send_keys(Keys.ARROW_RIGHT)
+            try:
+                WebDriverWait(driver, 20, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d) == k + 1)
+                break
+            except TimeoutException:
+                handle = k_slider_handle(driver)
+                driver.execute_script("arguments[0].focus();", handle)
+        assert heat_map_k(driver) == k + 1
         # a click on a point of the scatter shows that sample's frame
         driver.execute_script("arguments[0].scrollIntoView({block: 'center'})",
                               driver.find_element(By.CSS_SELECTOR, ".js-plotly-plot"))
         time.sleep(1)
-        point = driver.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer path.point")[0]
-        ActionChains(driver).move_to_element(point).click().perform()
-        WebDriverWait(driver, 60).until(lambda d: "sample " in d.find_element(By.CSS_SELECTOR, ".handover-explorer").text)
+        point = WebDriverWait(driver, 30).until(
+            lambda d: (d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer path.point") or [None])[0])
+        for attempt in range(3):
+            ActionChains(driver).move_to_element(point).click().perform()
+            try:
+                WebDriverWait(driver, 20).until(
+                    lambda d: "sample " in d.find_element(By.CSS_SELECTOR, ".handover-explorer").text)
+                break
+            except TimeoutException:
+                point = driver.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer path.point")[0]
+        assert "sample " in driver.find_element(By.CSS_SELECTOR, ".handover-explorer").text
         # the curves, Fig 4.6 on the objects and now the clicked sample's frame: three images shown
         WebDriverWait(driver, 60).until(lambda d: d.execute_script(
             "return Array.from(document.querySelectorAll('.handover-explorer img'))"

@@ -67,3 +67,31 @@ def check_report_page(index, min_images):
     kept = REPORTS_DIR / "browser-tests"
     kept.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(index.with_name("index_browser.png"), kept / "index_ci.png")
+
+
+@pytest.mark.slow
+def test_the_thesis_assets_profile_runs_on_the_real_assets(tmp_path, thesis_data):
+    """The thesis-assets profile, made smaller (same keys): Fig 3.3, 3.4, 3.9 and 4.6 on the real
+    objects, the network tested on the real prepared test images."""
+    import yaml
+
+    from handoverlib.params import PARAMS_DIR
+
+    params = yaml.safe_load((PARAMS_DIR / "thesis-assets.yaml").read_text())
+    params["study"].update(participants=3, frames_per_phase={"fetching": 1, "approach": 1, "moment": 2,
+                                                             "exchange": 1, "after": 1})
+    params["classification"].update(copies_per_photo=3, folds=2, epochs=2, impact_steps=[3])
+    profile = tmp_path / "thesis-assets-small.yaml"
+    profile.write_text(yaml.safe_dump(params))
+    run_notebooks(str(profile), reports_dir=tmp_path / "reports")
+    report = tmp_path / "reports" / "thesis-assets-small"
+    for name in ("reference_objects/fig3_3_reference_objects.png", "reference_objects/fig3_4_masks.png",
+                 "classification/fig3_9_rgbd.png", "clustering/fig4_6_settings_on_objects.png", "index.html"):
+        assert (report / name).stat().st_size > 0, name
+    objects = pd.read_csv(report / "reference_objects" / "object_properties.csv")
+    assert len(objects) == 15 and objects["db_centre_x"].notna().all()        # the real objects.db
+    real = pd.read_csv(report / "classification" / "real_test_images.csv")
+    assert len(real) == len(pd.read_csv(thesis_data / "test-images-sample" / "labels.csv"))
+    tested = pd.read_csv(report / "classification" / "table4_3_test_objects.csv")
+    assert tested["images"].sum() == len(real)          # the test set is the real prepared images
+    assert "class assignment where the recordings are missing" in (report / "index.html").read_text()
