@@ -28,7 +28,7 @@ test: env
 ## figures: run every notebook headless for PROFILE (default: default) into reports/$(PROFILE)/
 ##          (notebooks whose inputs are unchanged are skipped; FORCE=1 runs them all)
 figures: env
-	$(VENV)/bin/handover figures --profile $(PROFILE) $(if $(FORCE),--force,)
+	$(VENV)/bin/handover figures --profile $(PROFILE) $(if $(filter 1 yes true,$(FORCE)),--force,)
 
 ## thesis-assets: download the thesis's published assets (checksums verified) into data/thesis-assets/
 thesis-assets: env

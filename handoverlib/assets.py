@@ -181,7 +181,9 @@ def assemble_study(assets: str | Path, out: str | Path, recordings: str | Path |
     if not is_assets_folder(assets):
         raise AssetsError(f"{assets}: not the thesis assets (needs objects/objects.db and captures/registered/); "
                           "run `make thesis-assets` to download them")
-    if out.is_symlink() or out.exists():
+    if out.is_symlink() or out.is_file():
+        out.unlink()
+    elif out.exists():
         shutil.rmtree(out)
     _link(assets / "objects", out / "objects")
     shots = _captures_table(assets / "captures")

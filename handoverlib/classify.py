@@ -195,8 +195,11 @@ def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[st
     images = build_image_set(study, object_class, augment, config.seed, detector=detector, progress=progress)
     rows = balance(images.table, config.balance, config.seed, classes=classes)
     train_set = images.subset(rows)
-    photographed = set(study.captures("test")) if hasattr(study, "captures") else set()
+    photographed = set(study.captures("test"))
     test_classes = {o: c for o, c in test_labels.items() if c in classes and o in photographed}
+    unphotographed = sorted(o for o, c in test_labels.items() if c in classes and o not in photographed)
+    if unphotographed:
+        log.info("test objects without captures (left out of the test set): %s", ", ".join(unphotographed))
     parts = []
     if test_classes:
         parts.append(build_image_set(study, test_classes, augment, config.seed + 1, detector=detector, split="test",
@@ -437,7 +440,7 @@ def object_impact(data: ClassificationData, config: ClassificationConfig,
         keep = _rebalanced(table, keep, config)
         # leakage-free folds split photographs: every class needs one in each fold
         photos = int(table.iloc[keep].groupby("class")["photo"].nunique().min())
-        folds = min(config.folds, photos)
+        folds = min(config.folds, photos) if config.leakage_free else config.folds
         if folds < 2:
             log.warning("object impact: the first %d pairs have %d photograph(s) of a class, too few for 2 "
                         "folds: step skipped", steps, photos)

@@ -1,7 +1,9 @@
 """Every number the thesis reports next to ours: ``reports/<profile>/comparison.csv``.
 
 The thesis's numbers come from ``reference-results.yaml``; ours from the tables the notebooks
-wrote. A number a profile did not produce is left empty, never filled from the thesis.
+wrote. A number a profile did not produce is left empty, never filled from the thesis. Left out:
+the heat map's counts (Fig 4.5) and the principal axes (Table 4.1), whose cluster numbers and
+signs are arbitrary; both are drawn next to the thesis's in the clustering section instead.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from typing import Any, Iterator
 import pandas as pd
 
 COLUMNS = ["section", "quantity", "thesis", "ours", "difference"]
+STATS = ("min", "max", "mean", "std")      # the order of the thesis's [min, max, mean, std] lists
 
 
 def _read(path: Path, **kwargs) -> pd.DataFrame | None:
@@ -59,12 +62,16 @@ def _classification(reference: dict, folder: Path) -> Iterator[dict]:
                 ours = float(hit[stat].iloc[0]) if len(hit) else None
             yield _row("4.2 classification", f"{split} accuracy, {stat} over folds (Table 4.4)", value, ours)
     table45 = _read(folder / "table4_5_per_object.csv", index_col="object")
-    for obj, (_, _, mean, _) in (results.get("table_4_5_test_accuracy_per_object") or {}).items():
-        ours = float(table45.loc[obj, "mean"]) if table45 is not None and obj in table45.index else None
-        yield _row("4.2 classification", f"test accuracy of {obj}, mean (Table 4.5)", mean, ours)
+    for obj, values in (results.get("table_4_5_test_accuracy_per_object") or {}).items():
+        for stat, value in zip(STATS, values):
+            ours = float(table45.loc[obj, stat]) if table45 is not None and obj in table45.index else None
+            yield _row("4.2 classification", f"test accuracy of {obj}, {stat} over folds (Table 4.5)", value, ours)
     table46 = _read(folder / "table4_6_precision_recall.csv", index_col="class")
+    best = json.loads((folder / "best_fold.json").read_text()) if (folder / "best_fold.json").is_file() else {}
     for cls, values in (results.get("table_4_6_best_fold") or {}).items():
         if not isinstance(values, dict):
+            yield _row("4.2 classification", f"{cls.replace('_', ' ')} of the best fold (Table 4.6)", values,
+                       best.get(cls))
             continue
         for metric, value in values.items():
             ours = float(table46.loc[cls, metric]) if table46 is not None and cls in table46.index else None
@@ -75,9 +82,11 @@ def _object_impact(reference: dict, folder: Path) -> Iterator[dict]:
     published = ((reference.get("classification") or {}).get("object_impact") or {}).get("table_4_9") or {}
     table = _read(folder / "table4_9_impact.csv", index_col="objects")
     for n, sets in published.items():
-        for split, (_, _, mean, _) in sets.items():
-            ours = float(table.loc[int(n), f"{split}_mean"]) if table is not None and int(n) in table.index else None
-            yield _row("4.2 object impact", f"{split} accuracy with {n} objects, mean (Table 4.9)", mean, ours)
+        for split, values in sets.items():
+            for stat, value in zip(STATS, values):
+                ours = (float(table.loc[int(n), f"{split}_{stat}"]) if table is not None and int(n) in table.index
+                        else None)
+                yield _row("4.2 object impact", f"{split} accuracy with {n} objects, {stat} (Table 4.9)", value, ours)
 
 
 def comparison_table(report_dir: str | Path, reference: dict | None) -> pd.DataFrame:

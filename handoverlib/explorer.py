@@ -131,6 +131,9 @@ class ClusterExplorer:
         key = (settings.features, settings.scale, min(settings.n_components, len(settings.features)), settings.objects)
         if key not in self._models:
             rows = self._rows(settings.objects)
+            if len(rows) <= max(self.k_range[0], key[2]):
+                raise ExplorerError(f"{len(rows)} samples are too few for k >= {self.k_range[0]} and {key[2]} "
+                                    "components: choose more objects")
             model = HandoverClustering(features=settings.features, n_components=key[2], k_range=self.k_range,
                                        scale=settings.scale, n_init=self.n_init, random_state=self.random_state)
             self._models[key] = model.fit(self.samples.iloc[rows])
@@ -149,6 +152,8 @@ class ClusterExplorer:
         key = (settings.features, settings.scale, settings.n_components, settings.objects, settings.clusterer, k)
         if key not in self._labels:
             Z = model.transform(self.samples.iloc[self._rows(settings.objects)])
+            if not 2 <= k < len(Z):
+                raise ExplorerError(f"{settings.clusterer} needs 2 <= k < {len(Z)} (the samples chosen)")
             if settings.clusterer == "ward":
                 from sklearn.cluster import AgglomerativeClustering
                 self._labels[key] = AgglomerativeClustering(n_clusters=k, linkage="ward").fit_predict(Z)
@@ -324,9 +329,16 @@ class ExplorerApp:
                                 None if set(objects) == set(self.explorer.objects) else objects)
 
     def _source_changed(self, change) -> None:
+        if getattr(self, "_updating", False) or change["new"] is None:
+            return
         try:
             loaded = load_source(change["new"])
-        except HandoverError as exc:
+        except (HandoverError, OSError, ValueError) as exc:     # no cache, unreadable parquet or skin.csv
+            self._updating = True
+            try:
+                self.source.value = change["old"]
+            finally:
+                self._updating = False
             self.status.value = f"<span style='color:#a33'>{html.escape(str(exc))}</span>"
             return
         self.switch(loaded)
@@ -337,6 +349,8 @@ class ExplorerApp:
         self.explorer = ClusterExplorer(source.samples, old.k_range, old.n_init, old.random_state, old.rule,
                                         old.convention)
         self.study, self.skin = source.study, source.skin or {}
+        self.frame_caption.value = "<i>click a point of the scatter to see its frame and grasp</i>"
+        self.frame_image.layout.display = "none"
         self.objects = {o.name: o for o in source.study.objects.values()} if source.study is not None else None
         c = self.controls
         self._updating = True
@@ -356,7 +370,7 @@ class ExplorerApp:
         c["n_components"].max = max(len(c["features"].value), 1)
         try:
             self.view = self.explorer.view(self.settings())
-        except HandoverError as exc:
+        except (HandoverError, ValueError) as exc:     # ValueError: what scikit-learn raises on odd choices
             self.status.value = f"<span style='color:#a33'>{html.escape(str(exc))}</span>"
             return
         self._draw()
@@ -376,6 +390,8 @@ class ExplorerApp:
         if self.objects:
             mosaic = figures.settings_mosaic(self.objects, v.assignment, v.settings_table)
             _show_png(self.settings_image, cv2.imencode(".png", mosaic)[1].tobytes(), mosaic.shape[1])
+        else:
+            self.settings_image.layout.display = "none"
         self.settings_html.value = ("<b>class settings</b>" + v.settings_table.round(3).to_html(border=0))
 
     def _make_scatter(self):

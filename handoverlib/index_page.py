@@ -102,15 +102,17 @@ def _table_html(path: Path, max_rows: int = 40) -> str:
 def _item_html(item: ReportItem, report_dir: Path, thesis_dir: Path | None) -> str:
     folder = report_dir / item.section
     caption = f"<figcaption>{html.escape(item.caption)}</figcaption>"
+    missing = (f"<figure>{caption}<p class='missing'>not produced by this profile "
+               f"({item.section}/{item.stem}.{'csv' if item.kind == 'table' else 'png'} is absent)</p></figure>")
     if item.kind == "table":
         path = folder / f"{item.stem}.csv"
         if not path.is_file():
-            return ""
+            return missing
         return (f"<figure>{caption}{_table_html(path)}"
                 f"<p class='label'><a href='{item.section}/{item.stem}.csv'>{item.stem}.csv</a></p></figure>")
     png = folder / f"{item.stem}.png"
     if not png.is_file():
-        return ""
+        return missing
     ours = (f"<div class='ours'><div class='label'>ours (<a href='{item.section}/{item.stem}.svg'>SVG</a>)</div>"
             f"<img src='{item.section}/{item.stem}.png' alt='{html.escape(item.caption)}'></div>")
     published = []
@@ -159,18 +161,14 @@ def write_index(report_dir: str | Path, *, profile: str, description: str, versi
              "<p class='label'>unchanged: inputs and parameters as at its last successful run, not re-executed "
              "(seconds of that run)</p>"]
     current = None
-    produced = 0
     sections: list[str] = []
     for item in items:
         block = _item_html(item, report_dir, thesis_figures)
-        if not block:
-            continue
         if item.section != current:
             current = item.section
             sections.append(current)
             parts.append(f"<h2 id='{current}'>{html.escape(_title(current))}</h2>")
         parts.append(block)
-        produced += 1
     parts.append("<h2 id='comparison'>Every number the thesis reports, next to ours</h2>")
     links = [f"<a href='#{s}'>{html.escape(_title(s))}</a>" for s in sections] + ["<a href='#comparison'>comparison</a>"]
     parts[parts.index("<nav id='contents'></nav>")] = f"<nav id='contents'><p>{' · '.join(links)}</p></nav>"

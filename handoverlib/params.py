@@ -196,7 +196,7 @@ def check_data(params: dict[str, Any], profile: str) -> None:
         folder = resolve_objects_dir(params, profile)
         if not (folder / "objects.db").is_file():
             raise ProfileError(f"objects_dir: no objects.db in {folder}")
-    if params.get("study_dir") is not None and "study" not in params:
+    if params.get("study_dir") is not None:          # a named study is never generated: it must exist
         folder = resolve_study_dir(params, profile)
         if not (folder / "study.yaml").is_file():
             raise ProfileError(f"study_dir: no study.yaml in {folder}")

@@ -8,8 +8,10 @@
    tables under ``reports/<profile>/<section>/`` (the notebook's stem without its number). A
    notebook whose inputs are unchanged since its last successful run is skipped: its stamp
    (``reports/<profile>/.stamps/<notebook>.json``) holds a hash of the notebook, the profile
-   values it reads, the study's files, the thesis assets and the library's source. The first
-   failing notebook stops the run, naming the notebook and the cell;
+   values it reads, the study's files (links followed), the folders the profile names, the thesis
+   assets and the library's source, and the files the run produced (all must still be there).
+   A notebook that runs starts from an empty section folder. The first failing notebook stops
+   the run, naming the notebook and the cell;
 4. writes ``comparison.csv`` (every number the thesis reports, ours and the difference) and
    ``index.html`` (every figure and table in thesis order), and a screenshot of the page when a
    Chromium is installed.
@@ -19,7 +21,9 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import re
+import shutil
 import subprocess
 import time
 from dataclasses import dataclass
@@ -78,34 +82,54 @@ def parameters_read(notebook: Path, names: set[str]) -> set[str]:
 
 
 def tree_fingerprint(folder: Path, content: tuple[str, ...] = ("study.yaml",)) -> str:
-    """A hash of a folder's files: path, size and modification time (of link targets), and the
-    content of the files named in ``content`` (rewritten on every run, but rarely changed)."""
+    """A hash of a folder's files, symbolic links followed (an assembled study is made of them):
+    path, size and modification time of each file, and the content of the files named in
+    ``content`` (rewritten on every run, but rarely changed). A single file is hashed the same way."""
     digest = hashlib.sha256()
+    folder = Path(folder)
     if not folder.exists():
         return "absent"
-    for path in sorted(p for p in folder.rglob("*")):
-        try:
-            stat = path.stat()
-        except OSError:
-            continue
-        if not path.is_file():
-            continue
-        rel = path.relative_to(folder).as_posix()
-        digest.update(rel.encode())
-        if path.name in content:
-            digest.update(path.read_bytes())
-        else:
-            digest.update(f"{stat.st_size}:{stat.st_mtime_ns}".encode())
+    if folder.is_file():
+        stat = folder.stat()
+        return hashlib.sha256(f"{stat.st_size}:{stat.st_mtime_ns}".encode()).hexdigest()
+    for root, dirs, files in os.walk(folder, followlinks=True):
+        dirs.sort()
+        for name in sorted(files):
+            path = Path(root) / name
+            try:
+                stat = path.stat()
+            except OSError:                  # a dangling link
+                continue
+            digest.update(path.relative_to(folder).as_posix().encode())
+            digest.update(path.read_bytes() if name in content else f"{stat.st_size}:{stat.st_mtime_ns}".encode())
     return digest.hexdigest()
+
+
+#: Modules that draw the report or time things, not what a notebook computes: editing them re-runs nothing.
+NOT_RESULTS = {"report.py", "index_page.py", "comparison.py", "browser.py", "bench.py", "cli.py"}
 
 
 def source_fingerprint() -> str:
-    """A hash of the library's source: a change to the code re-runs every notebook."""
+    """A hash of the library's source (the report's own modules left out): a change to the code
+    re-runs every notebook."""
     digest = hashlib.sha256()
     for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        if path.name in NOT_RESULTS and path.parent == PACKAGE_DIR:
+            continue
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
+
+
+def named_inputs(params: dict) -> dict[str, str]:
+    """Fingerprints of the folders and files a profile names besides the study (objects, prepared
+    test images, weights): their contents, not only their paths, are inputs."""
+    from .params import resolve_path
+
+    section = params.get("classification") or {}
+    named = {"objects_dir": params.get("objects_dir"), "prepared_test": section.get("prepared_test"),
+             "weights": section.get("weights")}
+    return {key: tree_fingerprint(resolve_path(value)) for key, value in named.items() if value}
 
 
 def notebook_key(notebook: Path, parameters: dict[str, Any], inputs: dict[str, str]) -> tuple[str, list[str]]:
@@ -167,7 +191,7 @@ def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR, reports_dir
     out_dir = reports_dir / name
     out_dir.mkdir(parents=True, exist_ok=True)
     inputs = {"study": tree_fingerprint(study_dir), "thesis_data": tree_fingerprint(thesis_data_dir()),
-              "library": source_fingerprint()}
+              "library": source_fingerprint(), **named_inputs(params)}
     runs = []
     for notebook in sorted(notebooks_dir.glob("*.ipynb")):
         output = out_dir / notebook.name
@@ -180,23 +204,34 @@ def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR, reports_dir
         key, read = notebook_key(notebook, parameters, inputs)
         stamp_path = _stamp_path(out_dir, notebook)
         stamp = _read_stamp(stamp_path)
-        if not force and stamp.get("key") == key and output.is_file():
+        section = out_dir / section_name(notebook)
+        produced = all((out_dir / f).is_file() for f in stamp.get("outputs", []))
+        if not force and stamp.get("key") == key and output.is_file() and produced:
             runs.append(NotebookRun(notebook, output, float(stamp.get("seconds", 0.0)), skipped=True))
             print(f"{notebook.name:40s} unchanged (last run {runs[-1].seconds:.1f} s)")
             continue
+        # the stamp goes first and the section's old files with it: an interrupted run leaves no
+        # stamp over half-written outputs, and no file of an earlier setting is left to be shown
+        stamp_path.unlink(missing_ok=True)
+        if section.is_dir():
+            shutil.rmtree(section)
         start = time.perf_counter()
         log.info("running %s (reads %s)", notebook.name, ", ".join(read))
         try:
             papermill.execute_notebook(str(notebook), str(output), kernel_name="python3", progress_bar=False,
                                        parameters=parameters, cwd=str(REPO_ROOT))
         except papermill.PapermillExecutionError as exc:
-            stamp_path.unlink(missing_ok=True)
             raise NotebookFailed(f"{notebook.name}, cell {exc.exec_count}: {exc.ename}: {exc.evalue} "
                                  f"(executed notebook kept at {output})") from exc
+        except Exception as exc:           # a dead kernel, a timeout: still name the notebook
+            raise NotebookFailed(f"{notebook.name}: {type(exc).__name__}: {exc} (executed notebook kept at "
+                                 f"{output})") from exc
         seconds = time.perf_counter() - start
         runs.append(NotebookRun(notebook, output, seconds))
         stamp_path.parent.mkdir(exist_ok=True)
-        stamp_path.write_text(json.dumps({"key": key, "seconds": seconds, "reads": read,
+        outputs = sorted(p.relative_to(out_dir).as_posix() for p in section.rglob("*") if p.is_file()) \
+            if section.is_dir() else []
+        stamp_path.write_text(json.dumps({"key": key, "seconds": seconds, "reads": read, "outputs": outputs,
                                           "finished": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1))
         print(f"{notebook.name:40s} {seconds:7.1f} s")
     ran = sum(r.seconds for r in runs if not r.skipped)
@@ -242,10 +277,11 @@ def write_report_page(out_dir: Path, profile: str, params: dict, runs: list[Note
                         version=package_version(), stages=stages, comparison=comparison,
                         thesis_figures=figures if figures.is_dir() else None,
                         profile_text=profile_file.read_text() if profile_file and profile_file.is_file() else "")
+    (out_dir / "index.png").unlink(missing_ok=True)
     if find_chromium():
         try:
             screenshot(index, out_dir / "index.png")
-        except HandoverError as exc:
+        except (HandoverError, OSError) as exc:
             log.warning("no screenshot of the report: %s", exc)
     else:
         log.info("no Chromium found: index.png not written")

@@ -54,6 +54,8 @@ def test_features_objects_and_clusterers_change_the_views(explorer):
         explorer.view(ExplorerSettings(objects=("spoon",)))
     with pytest.raises(ExplorerError, match="outside the sweep"):
         explorer.view(ExplorerSettings(k=12))
+    with pytest.raises(ExplorerError, match="ward needs 2 <= k < 60"):
+        explorer.view(ExplorerSettings(objects=("knife",), k=60, clusterer="ward"))
 
 
 def test_the_heat_map_table_names_its_k_and_boxes_each_objects_cluster(explorer):
@@ -103,3 +105,19 @@ def test_switching_the_study_resets_the_controls(explorer, samples):
     assert len(app.view.points) == 120
     with pytest.raises(ExplorerError, match="no cached extraction for profile 'no-such'"):
         load_source("no-such")
+
+
+def test_the_study_control_loads_a_cached_extraction_and_reverts_on_failure(explorer, samples, monkeypatch):
+    from handoverlib import explorer as module
+
+    def fake_load(name):
+        if name == "broken":
+            raise OSError("unreadable parquet")
+        return module.ExplorerSource(name, samples[samples["object"] != "box"])
+
+    monkeypatch.setattr(module, "load_source", fake_load)
+    app = ExplorerApp(explorer, sources=["a", "b", "broken"], source="a")
+    app.source.value = "b"
+    assert "box" not in app.view.heat.index and app.settings_image.layout.display == "none"
+    app.source.value = "broken"
+    assert app.source.value == "b" and "unreadable parquet" in app.status.value

@@ -71,16 +71,17 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
         handle = WebDriverWait(driver, 60, ignored_exceptions=RETRY).until(lambda d: k_slider_handle(d))
         driver.execute_script("arguments[0].scrollIntoView(); arguments[1].focus();",
                               driver.find_element(By.CSS_SELECTOR, ".handover-explorer"), handle)
+        key, want = (Keys.ARROW_LEFT, k - 1) if k == 15 else (Keys.ARROW_RIGHT, k + 1)   # ci's k_range: 2-15
         for attempt in range(3):            # a key press can land before the slider listens: try again
-            if heat_map_k(driver) == k:
-                handle.send_keys(Keys.ARROW_RIGHT)
+            if WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d)) == k:
+                handle.send_keys(key)
             try:
-                WebDriverWait(driver, 20, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d) == k + 1)
+                WebDriverWait(driver, 20, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d) == want)
                 break
             except TimeoutException:
-                handle = k_slider_handle(driver)
+                handle = WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: k_slider_handle(d))
                 driver.execute_script("arguments[0].focus();", handle)
-        assert heat_map_k(driver) == k + 1
+        assert WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d)) == want
         # a click on a point of the scatter shows that sample's frame
         driver.execute_script("arguments[0].scrollIntoView({block: 'center'})",
                               driver.find_element(By.CSS_SELECTOR, ".js-plotly-plot"))

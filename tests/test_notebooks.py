@@ -40,10 +40,10 @@ def test_ci_profile_runs_every_notebook(tmp_path, thesis_data):
     row = comparison.loc["test accuracy, mean over folds (Table 4.4)"]
     assert float(row["thesis"]) == 0.906 and 0 <= float(row["ours"]) <= 1
     assert float(row["difference"]) == pytest.approx(float(row["ours"]) - 0.906)
-    check_report_page(report / "index.html", min_images=30)
     # nothing changed: only the page is written again
     again = run_notebooks("ci", reports_dir=tmp_path)
     assert all(r.skipped for r in again)
+    check_report_page(report / "index.html", min_images=30)
 
 
 def check_report_page(index, min_images):
@@ -56,6 +56,9 @@ def check_report_page(index, min_images):
         images = driver.execute_script(
             "return Array.from(document.images).map(i => [i.getAttribute('src'), i.complete && i.naturalWidth > 0])")
         text = driver.find_element("tag name", "body").text
+        missing = driver.execute_script("return Array.from(document.querySelectorAll('figure'))"
+                                        ".filter(f => f.querySelector('.missing'))"
+                                        ".map(f => f.querySelector('figcaption').textContent)")
         driver.save_screenshot(str(index.with_name("index_browser.png")))
     missing = [src for src, loaded in images if not loaded]
     assert not missing and len(images) >= min_images, (missing, len(images))
@@ -64,6 +67,7 @@ def check_report_page(index, min_images):
                     "Fig 4.8", "Table 4.6", "Fig 4.9", "Table 4.7", "Tables 4.8-4.9", "Fig 4.10", "Fig 4.11",
                     "Run time of each stage", "Every number the thesis reports"):
         assert caption in text, caption
+        assert not any(m.startswith(caption) for m in missing), (caption, missing)
     kept = REPORTS_DIR / "browser-tests"
     kept.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(index.with_name("index_browser.png"), kept / "index_ci.png")
@@ -95,3 +99,6 @@ def test_the_thesis_assets_profile_runs_on_the_real_assets(tmp_path, thesis_data
     tested = pd.read_csv(report / "classification" / "table4_3_test_objects.csv")
     assert tested["images"].sum() == len(real)          # the test set is the real prepared images
     assert "class assignment where the recordings are missing" in (report / "index.html").read_text()
+    from handoverlib.params import REPO_ROOT
+    for kind in ("synthetic", "studies", "extracted"):
+        shutil.rmtree(REPO_ROOT / "data" / kind / "thesis-assets-small", ignore_errors=True)

@@ -32,6 +32,10 @@ def project(tmp_path):
     study = tmp_path / "study"
     study.mkdir()
     (study / "study.yaml").write_text("name: tiny\n")
+    elsewhere = tmp_path / "elsewhere"                     # an assembled study links its parts
+    elsewhere.mkdir()
+    (elsewhere / "frame.jpg").write_bytes(b"1")
+    (study / "recordings").symlink_to(elsewhere, target_is_directory=True)
     profile = tmp_path / "tiny.yaml"
 
     def write(seed=0, n_init=10, extra=""):
@@ -59,6 +63,18 @@ def test_unchanged_notebooks_are_skipped_and_a_parameter_reruns_its_readers(proj
         "01_seed.ipynb": "unchanged", "02_k.ipynb": "ran"}
     assert _status(run_notebooks(str(write(seed=1, n_init=3)), notebooks, reports, force=True, page=False)) == {
         "01_seed.ipynb": "ran", "02_k.ipynb": "ran"}
+
+
+def test_a_changed_study_file_behind_a_link_or_a_lost_output_reruns(project, tmp_path):
+    notebooks, reports, write = project
+    run_notebooks(str(write()), notebooks, reports, page=False)
+    (tmp_path / "elsewhere" / "frame.jpg").write_bytes(b"22")
+    assert _status(run_notebooks(str(write()), notebooks, reports, page=False)) == {
+        "01_seed.ipynb": "ran", "02_k.ipynb": "ran"}
+    (reports / "tiny" / "seed" / "seed.txt").unlink()
+    assert _status(run_notebooks(str(write()), notebooks, reports, page=False)) == {
+        "01_seed.ipynb": "ran", "02_k.ipynb": "unchanged"}
+    assert (reports / "tiny" / "seed" / "seed.txt").is_file()
 
 
 def test_a_failing_notebook_names_itself_and_its_cell_and_reruns_next_time(project):
@@ -114,6 +130,7 @@ def test_the_comparison_puts_ours_next_to_the_thesis_and_leaves_missing_numbers_
     assert table.loc["test accuracy, mean over folds (Table 4.4)", "ours"] == pytest.approx(0.7)
     assert pd.isna(table.loc["variance kept by the PCA (Table 4.1, Fig 4.1)", "ours"])       # not produced
     assert pd.isna(table.loc["test accuracy with 2 objects, mean (Table 4.9)", "ours"])
+    assert table.loc["test accuracy with 2 objects, min (Table 4.9)", "thesis"] == 0.8
     assert table.loc["our clusters of the objects of thesis cluster 'one' (Table 4.2)", "ours"] == "knife: 2, pen: 3"
     assert comparison_table(tmp_path, None).empty
 
@@ -135,5 +152,5 @@ def test_the_index_shows_each_produced_item_with_the_thesis_figure(tmp_path):
     page = write_index(tmp_path, profile="p", description="d", version="0", stages=pd.DataFrame({"notebook": ["n"]}),
                        comparison=pd.DataFrame(), thesis_figures=thesis, items=items).read_text()
     assert "Fig 1: ours" in page and "src='a/fig.png'" in page and "src='thesis-figures/pub.jpg'" in page
-    assert "Table 1" in page and "Fig 2" not in page
+    assert "Table 1" in page and "Fig 2: not produced</figcaption><p class='missing'>not produced by this profile" in page
     assert (tmp_path / "thesis-figures" / "pub.jpg").read_bytes() == b"jpeg"

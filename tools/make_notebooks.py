@@ -251,6 +251,8 @@ extraction, rejected by the filter)."""),
     ("code", """
 ranges = skin_ranges(result.skin)
 def example(rows, title):
+    if rows.empty:                      # a small study may have no sample of this object
+        return None
     row = rows.iloc[len(rows) // 2]
     frame, obs = observe_frame(study, row["session"], row["frame"], ranges.get(row["giver"]), settings.frame)
     if not isinstance(obs, Observation):
@@ -264,9 +266,13 @@ dropped = dropped_by_filter(result, baseline)
 extra = dropped[dropped["object"] == "hammer"].sort_values("frame").groupby("session").tail(1)
 if len(extra):
     panels.append(example(extra.iloc[[0]], f"hammer, false positive ({extra['filter_reason'].iloc[0]})"))
-fig = figures.plot_observations([p for p in panels if p is not None])
-figures.save_figure(fig, out, "fig3_5_3_7_observations")
-fig"""),
+panels = [p for p in panels if p is not None]
+if panels:
+    fig = figures.plot_observations(panels)
+    figures.save_figure(fig, out, "fig3_5_3_7_observations")
+    display(fig)
+else:
+    print("no bottle or hammer sample to show")"""),
     ("md", "## The filter against the truth, next to the thesis-style extraction (every flagged frame kept)"),
     ("code", """
 try:
@@ -416,6 +422,7 @@ fig"""),
 
 CLASSIFICATION_SETUP = """
 from pathlib import Path
+import json
 import time
 import numpy as np
 import pandas as pd
@@ -526,6 +533,8 @@ published = thesis.get("results", {}).get("table_4_6_best_fold") or {}
 for m in ("precision", "recall", "f1"):
     t46[f"thesis_{m}"] = [published.get(c, {}).get(m) for c in t46.index]
 t46.to_csv(out / "table4_6_precision_recall.csv")
+(out / "best_fold.json").write_text(json.dumps({"fold": int(best.fold), "validation_accuracy": float(best.val_accuracy),
+                                                "test_accuracy": float(metrics.accuracy(data.labels(data.test.table), best.test_pred))}))
 fig = figures.plot_confusion(confusion, f"Test images, best fold ({best.fold})")
 figures.save_figure(fig, out, "fig4_8_confusion")
 display(t46.round(3))
@@ -649,7 +658,8 @@ view = app.view
 fig = figures.plot_heat_map(view.heat, view.assignment, title=f"Explorer: k = {view.settings.k}, {view.settings.clusterer}")
 figures.save_figure(fig, out, "explorer")
 started = time.perf_counter()
-explorer.view(ExplorerSettings(n_components=n_components, k=min(view.settings.k + 1, explorer.k_range[1])))
+swept = [int(k) for k in view.sweep["k"] if k != view.settings.k]
+explorer.view(ExplorerSettings(n_components=n_components, k=min(swept, key=lambda k: abs(k - view.settings.k))))
 print(f"{len(explorer.samples)} samples: a new k answered in {time.perf_counter() - started:.3f} s (sweep cached)")
 fig"""),
 ]
