@@ -73,6 +73,9 @@ def test_widgets_drive_every_view(explorer):
     assert len(app.scatter.data) == 5
     app.controls["objects"].value = ("knife", "pen", "cup")
     assert sorted(app.view.heat.index) == ["cup", "knife", "pen"]
+    app.controls["dims"].value = "3-D"
+    assert app.scatter.data[0].type == "scatter3d" and len(app.scatter.data) == 5
+    app.controls["dims"].value = "2-D"
     app.controls["features"].value = ("rotation_z", "distance_ratio")
     assert app.controls["n_components"].max == 2 and app.view.settings.n_components == 2
     app.controls["dims"].value = "3-D"            # two components: the scatter stays 2-D
