@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import html
 import logging
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Sequence
 
@@ -279,6 +280,7 @@ class ExplorerApp:
         import ipywidgets as w
 
         self.explorer, self.objects, self.study, self.skin = explorer, objects, study, skin or {}
+        self._updating = False          # set while the app itself moves controls: no redraw then
         start = explorer.view(settings)
         s = start.settings
         names = list(dict.fromkeys([*( [source] if source else []), *sources]))
@@ -329,16 +331,13 @@ class ExplorerApp:
                                 None if set(objects) == set(self.explorer.objects) else objects)
 
     def _source_changed(self, change) -> None:
-        if getattr(self, "_updating", False) or change["new"] is None:
+        if self._updating or change["new"] is None:
             return
         try:
             loaded = load_source(change["new"])
         except (HandoverError, OSError, ValueError) as exc:     # no cache, unreadable parquet or skin.csv
-            self._updating = True
-            try:
+            with self._quietly():
                 self.source.value = change["old"]
-            finally:
-                self._updating = False
             self.status.value = f"<span style='color:#a33'>{html.escape(str(exc))}</span>"
             return
         self.switch(loaded)
@@ -353,18 +352,24 @@ class ExplorerApp:
         self.frame_image.layout.display = "none"
         self.objects = {o.name: o for o in source.study.objects.values()} if source.study is not None else None
         c = self.controls
-        self._updating = True
-        try:
+        with self._quietly():
             c["objects"].options = self.explorer.objects
             c["objects"].value = tuple(self.explorer.objects)
             c["features"].options = self.explorer.features
             c["features"].value = tuple(f for f in CLUSTERED_FEATURES if f in self.explorer.features)
-        finally:
-            self._updating = False
         self._changed()
 
+    @contextmanager
+    def _quietly(self):
+        """Move controls without each move redrawing the views."""
+        self._updating = True
+        try:
+            yield
+        finally:
+            self._updating = False
+
     def _changed(self, change=None) -> None:
-        if getattr(self, "_updating", False):
+        if self._updating:
             return
         c = self.controls
         c["n_components"].max = max(len(c["features"].value), 1)
