@@ -40,8 +40,8 @@ lab: env
 
 ## bench: per-frame extraction against the thesis's detection path, as a ratio
 bench: env
-	$(PY) -m handoverlib.bench frame
-	$(PY) -m handoverlib.bench extract --profile $(PROFILE)
+	$(PY) benchmarks/bench.py frame
+	$(PY) benchmarks/bench.py extract --profile $(PROFILE)
 
 ## notebooks: rewrite notebooks/ from tools/make_notebooks.py (committed without outputs)
 notebooks: env

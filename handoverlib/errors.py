@@ -2,7 +2,7 @@
 
 Every error the library raises on bad input derives from :class:`HandoverError`, so a caller can
 catch the whole family at once. Per-frame problems during extraction are not raised: they are
-returned as a :class:`handoverlib.extract.Rejection` with a reason, so one bad frame never loses
+returned as a :class:`handoverlib.frames.extract.Rejection` with a reason, so one bad frame never loses
 the others.
 """
 

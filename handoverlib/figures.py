@@ -13,7 +13,7 @@ import cv2
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .objects import ReferenceObject
+from handoverlib.frames.objects import ReferenceObject
 
 
 def save_figure(fig: plt.Figure, folder: str | Path, name: str, formats: Iterable[str] = ("png", "svg")) -> list[Path]:
@@ -338,7 +338,7 @@ def setting_image(obj: ReferenceObject, setting, colour=(40, 40, 230)) -> np.nda
     """Fig 4.6 for one object: its reference image turned by the class's presented rotation, with
     the class's grasp region (area ratio, aspect and angle of the class mean) and centre drawn.
 
-    ``setting`` is a row of :func:`handoverlib.cluster.cluster_settings`. The rotation is degrees,
+    ``setting`` is a row of :func:`handoverlib.clustering.estimator.cluster_settings`. The rotation is degrees,
     clockwise on screen positive; the grasp centre is the object centre plus the class's direction
     times its distance ratio times the object's diagonal (reference px).
     """

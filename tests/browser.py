@@ -4,7 +4,7 @@ import shutil
 
 import pytest
 
-from handoverlib.browser import find_chromium
+from handoverlib.workflow.browser import find_chromium
 
 
 def require_browser():

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from handoverlib.objects import load_objects, write_object_library
-from handoverlib.render import bar_object
-from handoverlib.tags import TagDetector
+from handoverlib.frames.objects import load_objects, write_object_library
+from handoverlib.synth.render import bar_object
+from handoverlib.frames.tags import TagDetector
 from handoverlib.thesis import thesis_data_dir
 
 REPO = Path(__file__).resolve().parent.parent
@@ -65,8 +65,8 @@ def rng():
 @pytest.fixture(scope="session")
 def ci_study(tmp_path_factory):
     """The ci profile's twin, generated once for the session."""
-    from handoverlib.params import load_profile, synth_config
-    from handoverlib.study import Study
+    from handoverlib.workflow.profiles import load_profile, synth_config
+    from handoverlib.study.layout import Study
     from handoverlib.synth import generate_study
 
     out = tmp_path_factory.mktemp("study") / "ci"
@@ -77,7 +77,7 @@ def ci_study(tmp_path_factory):
 @pytest.fixture(scope="session")
 def ci_extraction(ci_study, tmp_path_factory):
     """The ci twin extracted with the default settings (filter and calibration on)."""
-    from handoverlib.extraction import extract_study
+    from handoverlib.study.extraction import extract_study
 
     return extract_study(ci_study, tmp_path_factory.mktemp("extracted"), workers=2, progress=False)
 

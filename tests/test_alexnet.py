@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from handoverlib.alexnet import (BVLC_MEAN_BGR, LAYERS, THESIS_TRAINABLE, AlexNet, build_alexnet, count_parameters,
+from handoverlib.classification.alexnet import (BVLC_MEAN_BGR, LAYERS, THESIS_TRAINABLE, AlexNet, build_alexnet, count_parameters,
                                  features_frozen, images_to_tensor, load_weights, read_npy_weights, set_trainable)
 from handoverlib.errors import HandoverError, WeightsError
 

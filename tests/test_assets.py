@@ -6,8 +6,8 @@ import threading
 
 import pytest
 
-from handoverlib.assets import AssetsError, assemble_study, download_thesis_assets, read_manifest
-from handoverlib.study import Study
+from handoverlib.study.assets import AssetsError, assemble_study, download_thesis_assets, read_manifest
+from handoverlib.study.layout import Study
 
 pytestmark = pytest.mark.thesis_data
 

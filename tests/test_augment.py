@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from handoverlib.augment import (
+from handoverlib.classification.augment import (
     AugmentConfig,
     AugmentParams,
     apply,

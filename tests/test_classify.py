@@ -3,12 +3,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.classify import (ClassificationConfig, cross_validate, evaluate_prepared, feature_bank,
+from handoverlib.classification.experiments import (ClassificationConfig, cross_validate, evaluate_prepared, feature_bank,
                                   leave_one_object_out, name_classes, object_impact, prepare_data, predict_files,
                                   save_trained, thesis_classes, train_final, training_classes)
-from handoverlib.dataset import leaked_photos, split_folds
+from handoverlib.classification.dataset import leaked_photos, split_folds
 from handoverlib.errors import DatasetError
-from handoverlib.pipeline import labels_of_test_objects, true_classes
+from handoverlib.workflow.pipeline import labels_of_test_objects, true_classes
 
 TINY = ClassificationConfig(copies_per_photo=2, folds=2, epochs=2, batch_size=16, trainable=("fc8", "head"),
                             impact_steps=(1, 2), learning_rate=3e-5)
@@ -88,8 +88,8 @@ def test_leave_one_object_out_and_object_impact(ci_data):
 
 
 def test_model_file_round_trip_and_predict_command(ci_data, ci_study, tmp_path, capsys):
-    from handoverlib.cli import main
-    from handoverlib.train import load_model
+    from handoverlib.workflow.cli import main
+    from handoverlib.classification.training import load_model
 
     model, history = train_final(ci_data, TINY, progress=False)
     path = save_trained(tmp_path / "model.pt", model, ci_data, TINY)
@@ -117,8 +117,8 @@ def test_a_twin_model_predicts_the_real_test_images(ci_data, thesis_data, tmp_pa
 
 @pytest.mark.slow
 def test_train_command_writes_a_model_predict_reads(tmp_path, capsys, thesis_data):
-    from handoverlib.cli import main
-    from handoverlib.train import load_model
+    from handoverlib.workflow.cli import main
+    from handoverlib.classification.training import load_model
 
     out = tmp_path / "model.pt"
     assert main(["train", "--profile", "ci", "--out", str(out)]) == 0

@@ -2,7 +2,7 @@ import json
 import subprocess
 import sys
 
-from handoverlib.cli import main
+from handoverlib.workflow.cli import main
 from handoverlib.imageio import write_image
 from test_extract import background, patch_for, render
 
@@ -29,5 +29,5 @@ def test_missing_objects_folder_is_a_clear_error(tmp_path, capsys):
 
 
 def test_console_script_is_installed():
-    out = subprocess.run([sys.executable, "-m", "handoverlib.cli", "--version"], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "handoverlib.workflow.cli", "--version"], capture_output=True, text=True)
     assert out.returncode == 0 and "handoverlib" in out.stdout

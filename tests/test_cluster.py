@@ -3,9 +3,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.cluster import (ClusteringError, HandoverClustering, assign_objects, assignment_table,
+from handoverlib.clustering.estimator import (ClusteringError, HandoverClustering, assign_objects, assignment_table,
                                  cluster_settings, knee_distances)
-from handoverlib.features import CLUSTERED_FEATURES
+from handoverlib.frames.features import CLUSTERED_FEATURES
 
 CENTRES = {  # three handover styles in the 5 clustered features
     "tool": [-0.25, 0.35, 0.05, 0.0, -1.0],
@@ -45,7 +45,7 @@ def test_plurality_majority_and_noise():
     majority = assign_objects(heat, rule="majority")
     assert majority.loc["b", "cluster"] == -1 and majority.loc["b", "cluster_kind"] == "unassigned"
     assert plurality.loc["a", "cluster_kind"] == "class" and plurality.loc["c", "cluster_kind"] == "outlier"
-    from handoverlib.cluster import cluster_kinds
+    from handoverlib.clustering.estimator import cluster_kinds
     assert cluster_kinds(heat, plurality)[3] == "noise"
 
 
@@ -86,7 +86,7 @@ def test_one_object_only_still_clusters_its_samples(rng):
 def test_cluster_command_writes_the_tables(tmp_path, rng, capsys):
     import json
 
-    from handoverlib.cli import main
+    from handoverlib.workflow.cli import main
 
     samples(rng).to_parquet(tmp_path / "samples.parquet")
     assert main(["cluster", str(tmp_path / "samples.parquet"), "--out", str(tmp_path / "out"), "--k-max", "8"]) == 0
@@ -106,7 +106,7 @@ def test_cluster_command_writes_the_tables(tmp_path, rng, capsys):
 
 
 def test_other_clusterers_agree_on_well_separated_styles(rng):
-    from handoverlib.cluster import class_agreement, compare_clusterers
+    from handoverlib.clustering.estimator import class_agreement, compare_clusterers
 
     table = samples(rng)
     model = HandoverClustering(k_range=(2, 8)).fit(table)

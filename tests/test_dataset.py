@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.augment import AugmentConfig
-from handoverlib.dataset import (
+from handoverlib.classification.augment import AugmentConfig
+from handoverlib.classification.dataset import (
     COLUMNS,
     balance,
     build_image_set,
@@ -17,7 +17,7 @@ from handoverlib.dataset import (
 )
 from handoverlib.errors import DatasetError
 from handoverlib.imageio import write_image
-from handoverlib.study import Study
+from handoverlib.study.layout import Study
 
 
 def make_table(images_per_object: dict[tuple[str, str], int], copies: int = 1) -> pd.DataFrame:

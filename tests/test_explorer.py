@@ -3,8 +3,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.explorer import ClusterExplorer, ExplorerApp, ExplorerError, ExplorerSettings, heat_map_html
-from handoverlib.features import CLUSTERED_FEATURES
+from handoverlib.clustering.explorer import ClusterExplorer, ExplorerApp, ExplorerError, ExplorerSettings, heat_map_html
+from handoverlib.frames.features import CLUSTERED_FEATURES
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +86,7 @@ def test_widgets_drive_every_view(explorer):
 
 
 def test_a_clicked_sample_shows_its_frame(ci_study, ci_extraction):
-    from handoverlib.extraction import skin_ranges
+    from handoverlib.study.extraction import skin_ranges
 
     app = ExplorerApp(ClusterExplorer(ci_extraction.samples, n_init=2), objects={o.name: o for o in ci_study.objects.values()},
                       study=ci_study, skin=skin_ranges(ci_extraction.skin))
@@ -98,7 +98,7 @@ def test_a_clicked_sample_shows_its_frame(ci_study, ci_extraction):
 
 
 def test_switching_the_study_resets_the_controls(explorer, samples):
-    from handoverlib.explorer import ExplorerSource, load_source
+    from handoverlib.clustering.explorer import ExplorerSource, load_source
 
     app = ExplorerApp(explorer, sources=["a", "b"], source="a")
     assert app.source.options == ("a", "b") and app.source.value == "a"
@@ -111,7 +111,7 @@ def test_switching_the_study_resets_the_controls(explorer, samples):
 
 
 def test_the_study_control_loads_a_cached_extraction_and_reverts_on_failure(explorer, samples, monkeypatch):
-    from handoverlib import explorer as module
+    from handoverlib.clustering import explorer as module
 
     def fake_load(name):
         if name == "broken":

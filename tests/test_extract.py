@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from handoverlib.extract import (ExtractionSettings, Observation, ObjectPose, Rejection,
+from handoverlib.frames.extract import (ExtractionSettings, Observation, ObjectPose, Rejection,
                                  RejectionReason, extract_frame, extract_frame_file, locate_object)
 from handoverlib.imageio import decode_image
-from handoverlib.render import SKIN_BGR, encode_jpeg, paste_warped, similarity_homography, tag_marker
-from handoverlib.tags import TagDetection
+from handoverlib.synth.render import SKIN_BGR, encode_jpeg, paste_warped, similarity_homography, tag_marker
+from handoverlib.frames.tags import TagDetection
 
 ROTATIONS = range(0, 360, 15)
 SCALES = (0.5, 0.85, 1.2)
@@ -128,7 +128,7 @@ def test_skin_patch_recovered_synthetic(synthetic_objects, detector, rng):
 
 @pytest.mark.thesis_data
 def test_skin_patch_recovered_real_objects(thesis_objects, detector, rng):
-    from handoverlib.objects import ObjectLibrary
+    from handoverlib.frames.objects import ObjectLibrary
     # objects whose own colours hold no skin tone (the others have wooden or beige parts)
     bare = ObjectLibrary({t: thesis_objects[t] for t in (15, 19, 23)})
     print({o.name: largest_patch(o) for o in bare.values()})

@@ -10,12 +10,12 @@ import pandas as pd
 import pytest
 import yaml
 
-from handoverlib.extraction import StudyExtractionSettings, extract_study
-from handoverlib.grasp import find_grasp
+from handoverlib.study.extraction import StudyExtractionSettings, extract_study
+from handoverlib.frames.grasp import find_grasp
 from handoverlib.imageio import read_image, write_image
 from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
 from test_extract import background, patch_for, render
-from handoverlib.render import tag_marker
+from handoverlib.synth.render import tag_marker
 
 
 def test_accuracy_and_filter_against_the_truth(ci_study, ci_extraction, tmp_path):
@@ -57,7 +57,7 @@ def test_skin_is_calibrated_per_giver(ci_study, ci_extraction):
 
 def test_an_interrupted_run_finishes_with_the_same_tables(ci_study, ci_extraction, tmp_path):
     out = tmp_path / "resumed"
-    code = (f"from handoverlib.extraction import extract_study\n"
+    code = (f"from handoverlib.study.extraction import extract_study\n"
             f"extract_study({str(ci_study.root)!r}, {str(out)!r}, workers=1, progress=False)\n")
     process = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 120

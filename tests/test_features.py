@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from handoverlib.features import (CLUSTERED_FEATURES, RAW_FEATURES, direction_angle,
+from handoverlib.frames.features import (CLUSTERED_FEATURES, RAW_FEATURES, direction_angle,
                                   handover_features, rotation_feature)
-from handoverlib.grasp import Grasp
+from handoverlib.frames.grasp import Grasp
 
 
 def grasp_at(x, y, w=20.0, h=10.0):

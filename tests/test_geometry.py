@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from handoverlib.errors import DegenerateHomographyError
-from handoverlib.geometry import (centred_homography, crop_around, fit_homography, object_rotation,
+from handoverlib.frames.geometry import (centred_homography, crop_around, fit_homography, object_rotation,
                                   rotation_matrix_from_homography, z_rotation)
-from handoverlib.render import similarity_homography
+from handoverlib.synth.render import similarity_homography
 
 SQUARE = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
 

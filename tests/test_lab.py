@@ -6,7 +6,7 @@ import time
 import pytest
 
 from browser import require_browser
-from handoverlib.report import NOTEBOOKS_DIR, REPORTS_DIR
+from handoverlib.workflow.runner import NOTEBOOKS_DIR, REPORTS_DIR
 
 pytestmark = pytest.mark.slow
 
@@ -51,7 +51,7 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
     from selenium.webdriver.common.keys import Keys
     from selenium.webdriver.support.ui import WebDriverWait
 
-    from handoverlib.browser import jupyter_lab, webdriver
+    from handoverlib.workflow.browser import jupyter_lab, webdriver
 
     require_browser()
     papermill.execute_notebook(str(NOTEBOOKS_DIR / "05_explore_clusters.ipynb"), str(tmp_path / "explore.ipynb"),

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.metrics import (accuracy, classification_table, confusion_matrix, fold_summary, per_object_accuracy,
+from handoverlib.classification.metrics import (accuracy, classification_table, confusion_matrix, fold_summary, per_object_accuracy,
                                  per_object_fold_summary, summarise)
 
 TRUE = [0, 0, 0, 1, 1, 1, 1, 0]

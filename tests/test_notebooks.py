@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from browser import require_browser
-from handoverlib.report import NOTEBOOKS_DIR, REPORTS_DIR, run_notebooks
+from handoverlib.workflow.runner import NOTEBOOKS_DIR, REPORTS_DIR, run_notebooks
 
 
 def test_notebooks_are_committed_without_outputs():
@@ -48,7 +48,7 @@ def test_ci_profile_runs_every_notebook(tmp_path, thesis_data):
 
 def check_report_page(index, min_images):
     """Open the page in headless Chromium: every image loads; the screenshot is kept next to it."""
-    from handoverlib.browser import webdriver
+    from handoverlib.workflow.browser import webdriver
 
     require_browser()
     with webdriver((1400, 1800)) as driver:
@@ -79,7 +79,7 @@ def test_the_thesis_assets_profile_runs_on_the_real_assets(tmp_path, thesis_data
     objects, the network tested on the real prepared test images."""
     import yaml
 
-    from handoverlib.params import PARAMS_DIR
+    from handoverlib.workflow.profiles import PARAMS_DIR
 
     params = yaml.safe_load((PARAMS_DIR / "thesis-assets.yaml").read_text())
     params["study"].update(participants=3, frames_per_phase={"fetching": 1, "approach": 1, "moment": 2,
@@ -99,6 +99,6 @@ def test_the_thesis_assets_profile_runs_on_the_real_assets(tmp_path, thesis_data
     tested = pd.read_csv(report / "classification" / "table4_3_test_objects.csv")
     assert tested["images"].sum() == len(real)          # the test set is the real prepared images
     assert "class assignment where the recordings are missing" in (report / "index.html").read_text()
-    from handoverlib.params import REPO_ROOT
+    from handoverlib.workflow.profiles import REPO_ROOT
     for kind in ("synthetic", "studies", "extracted"):
         shutil.rmtree(REPO_ROOT / "data" / kind / "thesis-assets-small", ignore_errors=True)

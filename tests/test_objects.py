@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from handoverlib.errors import ObjectsDatabaseError
-from handoverlib.objects import (binarize_mask, format_objects_line, load_objects,
+from handoverlib.frames.objects import (binarize_mask, format_objects_line, load_objects,
                                  mask_properties, mirrored_centre, parse_objects_line,
                                  thesis_db_centre, read_objects_db, write_objects_db)
 from handoverlib.imageio import read_image

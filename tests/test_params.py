@@ -1,7 +1,7 @@
 import pytest
 
 from handoverlib.errors import ProfileError
-from handoverlib.params import PARAMS_DIR, load_profile, validate
+from handoverlib.workflow.profiles import PARAMS_DIR, load_profile, validate
 
 
 def test_every_shipped_profile_is_valid(thesis_data):
@@ -46,8 +46,8 @@ def test_assets_dir_must_be_the_thesis_assets(tmp_path):
 
 @pytest.mark.thesis_data
 def test_the_thesis_assets_profile_assembles_its_study(thesis_data, monkeypatch, tmp_path):
-    from handoverlib import params as p
-    from handoverlib.study import Study
+    from handoverlib.workflow import profiles as p
+    from handoverlib.study.layout import Study
 
     monkeypatch.setattr(p, "REPO_ROOT", tmp_path)       # data/ of this test, not the checkout's
     profile = load_profile("thesis-assets")

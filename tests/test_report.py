@@ -6,10 +6,10 @@ import nbformat
 import pandas as pd
 import pytest
 
-from handoverlib.comparison import comparison_table
+from handoverlib.workflow.comparison import comparison_table
 from handoverlib.errors import ProfileError
-from handoverlib.index_page import ReportItem, write_index
-from handoverlib.report import parameters_read, run_notebooks, stage_table
+from handoverlib.workflow.index_page import ReportItem, write_index
+from handoverlib.workflow.runner import parameters_read, run_notebooks, stage_table
 
 
 def _notebook(path, code):
@@ -78,7 +78,7 @@ def test_a_changed_study_file_behind_a_link_or_a_lost_output_reruns(project, tmp
 
 
 def test_a_failing_notebook_names_itself_and_its_cell_and_reruns_next_time(project):
-    from handoverlib.report import NotebookFailed
+    from handoverlib.workflow.runner import NotebookFailed
 
     notebooks, reports, write = project
     with pytest.raises(NotebookFailed, match=r"02_k.ipynb, cell 3: AssertionError"):

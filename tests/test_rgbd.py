@@ -10,8 +10,8 @@ import pytest
 
 from handoverlib.errors import CaptureError
 from handoverlib.imageio import read_image, write_image
-from handoverlib.objects import load_objects, write_object_library
-from handoverlib.rgbd import (
+from handoverlib.frames.objects import load_objects, write_object_library
+from handoverlib.classification.rgbd import (
     Capture,
     detect_tags,
     locate_by_depth,

@@ -8,7 +8,7 @@ import yaml
 
 from handoverlib.errors import ProfileError
 from handoverlib.imageio import read_image
-from handoverlib.study import Study
+from handoverlib.study.layout import Study
 from handoverlib.synth import SynthConfig, generate_study
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
 from handoverlib.synth.drawing import render_object

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from handoverlib.imageio import read_image
-from handoverlib.render import paste_warped, similarity_homography
-from handoverlib.tags import Roi, TagDetection, detect_in_roi, detect_masked_full_frame
+from handoverlib.synth.render import paste_warped, similarity_homography
+from handoverlib.frames.tags import Roi, TagDetection, detect_in_roi, detect_masked_full_frame
 
 
 def frame_with(obj, centre, theta=0.3, scale=0.6):

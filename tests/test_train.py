@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from handoverlib.alexnet import CONV_LAYERS, AlexNet, set_trainable
+from handoverlib.classification.alexnet import CONV_LAYERS, AlexNet, set_trainable
 from handoverlib.errors import DatasetError, WeightsError
-from handoverlib.train import (History, TrainConfig, bfloat16_is_faster, extract_features, load_model, predict,
+from handoverlib.classification.training import (History, TrainConfig, bfloat16_is_faster, extract_features, load_model, predict,
                                predict_proba, resolve_autocast, resolve_device, save_model, train)
 
 FAST = dict(batch_size=2, learning_rate=1e-3, epochs=1, eval_batch_size=2)
@@ -221,12 +221,12 @@ def test_model_files_are_checked(tmp_path):
 
 def test_autocast_rule(monkeypatch):
     cpu = torch.device("cpu")
-    monkeypatch.setattr("handoverlib.train.cpu_flags", lambda: frozenset({"avx512f", "amx_bf16"}))
+    monkeypatch.setattr("handoverlib.classification.training.cpu_flags", lambda: frozenset({"avx512f", "amx_bf16"}))
     monkeypatch.setattr(torch.backends.mkldnn, "is_available", lambda: True)
     assert bfloat16_is_faster(cpu) and resolve_autocast("auto", cpu) is torch.bfloat16
     assert resolve_autocast("auto", cpu, full_network=False) is None
     assert resolve_autocast("off", cpu) is None and resolve_autocast("bfloat16", cpu) is torch.bfloat16
-    monkeypatch.setattr("handoverlib.train.cpu_flags", lambda: frozenset({"avx512f", "avx512_bf16"}))
+    monkeypatch.setattr("handoverlib.classification.training.cpu_flags", lambda: frozenset({"avx512f", "avx512_bf16"}))
     assert not bfloat16_is_faster(cpu)
     assert resolve_device("cpu").type == "cpu"
     assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")

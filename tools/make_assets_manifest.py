@@ -9,7 +9,7 @@ import hashlib
 import sys
 from pathlib import Path
 
-from handoverlib.assets import MANIFEST
+from handoverlib.study.assets import MANIFEST
 from handoverlib.thesis import thesis_data_dir
 
 #: local folder -> folder in the author's repository

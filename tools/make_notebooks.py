@@ -57,8 +57,8 @@ centre of mass the features are measured from. Parameters come from the profile 
 from pathlib import Path
 import pandas as pd
 from handoverlib import figures
-from handoverlib.objects import load_objects
-from handoverlib.params import resolve_objects_dir
+from handoverlib.frames.objects import load_objects
+from handoverlib.workflow.profiles import resolve_objects_dir
 
 out = Path(output_dir)
 folder = resolve_objects_dir({"objects_dir": objects_dir, "study_dir": study_dir}, profile)
@@ -105,11 +105,11 @@ from pathlib import Path
 import cv2, numpy as np, pandas as pd
 from handoverlib import figures
 from handoverlib.imageio import read_image
-from handoverlib.study import Study
+from handoverlib.study.layout import Study
 from handoverlib.synth.catalogue import TEST
 from handoverlib.synth.drawing import render_object
 from handoverlib.synth.evaluate import evaluate_frames, summarise, truth_homography, truth_polygon
-from handoverlib.tags import Roi
+from handoverlib.frames.tags import Roi
 from handoverlib.thesis import thesis_data_dir
 
 out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
@@ -210,11 +210,11 @@ own frames. On the twin, every step is measured against the truth."""),
 from pathlib import Path
 import pandas as pd
 from handoverlib import figures
-from handoverlib.extract import Observation
-from handoverlib.extraction import StudyExtractionSettings, dropped_by_filter, extract_study, observe_frame, skin_ranges
-from handoverlib.pipeline import extraction_dir
-from handoverlib.extract import ExtractionSettings
-from handoverlib.study import Study, StudyError
+from handoverlib.frames.extract import Observation
+from handoverlib.study.extraction import StudyExtractionSettings, dropped_by_filter, extract_study, observe_frame, skin_ranges
+from handoverlib.workflow.pipeline import extraction_dir
+from handoverlib.frames.extract import ExtractionSettings
+from handoverlib.study.layout import Study, StudyError
 from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
 
 out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
@@ -315,11 +315,11 @@ from pathlib import Path
 import json
 import pandas as pd
 from handoverlib import figures
-from handoverlib.cluster import class_agreement, cluster_settings, compare_clusterers
-from handoverlib.objects import load_objects
-from handoverlib.params import resolve_objects_dir
-from handoverlib.pipeline import cluster_samples, study_samples, true_classes
-from handoverlib.study import Study
+from handoverlib.clustering.estimator import class_agreement, cluster_settings, compare_clusterers
+from handoverlib.frames.objects import load_objects
+from handoverlib.workflow.profiles import resolve_objects_dir
+from handoverlib.workflow.pipeline import cluster_samples, study_samples, true_classes
+from handoverlib.study.layout import Study
 from handoverlib.thesis import reference_results
 
 out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
@@ -426,12 +426,13 @@ import json
 import time
 import numpy as np
 import pandas as pd
-from handoverlib import figures, metrics
-from handoverlib.classify import (ClassificationConfig, cross_validate, feature_bank, leave_one_object_out,
+from handoverlib import figures
+from handoverlib.classification import metrics
+from handoverlib.classification.experiments import (ClassificationConfig, cross_validate, feature_bank, leave_one_object_out,
                                   prepare_data, save_trained, train_final)
-from handoverlib.pipeline import classes_for_profile
-from handoverlib.study import Study
-from handoverlib.tags import TagDetector
+from handoverlib.workflow.pipeline import classes_for_profile
+from handoverlib.study.layout import Study
+from handoverlib.frames.tags import TagDetector
 from handoverlib.thesis import reference_results, thesis_data_dir
 
 out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
@@ -465,7 +466,7 @@ validation accuracy. Every number stands next to the thesis's."""),
     ("code", CLASSIFICATION_SETUP),
     ("md", "## Fig 3.9: colour, depth and the RG-D image the network sees"),
     ("code", """
-from handoverlib.rgbd import locate_object, read_capture, rgbd_panels
+from handoverlib.classification.rgbd import locate_object, read_capture, rgbd_panels
 rows = []
 with TagDetector() as detector:
     for split in ("train", "test"):
@@ -561,7 +562,7 @@ if config.leave_one_object_out:
     display(loo.round(3))"""),
     ("md", "## The final model (every training image) and the real thesis test images (sim-to-real)"),
     ("code", """
-from handoverlib.classify import evaluate_prepared
+from handoverlib.classification.experiments import evaluate_prepared
 started = time.perf_counter()
 model, history = train_final(data, config, bank=bank)
 path = save_trained(out / "model.pt", model, data, config)
@@ -591,7 +592,7 @@ how the accuracy on the new objects grows."""),
     ("code", CLASSIFICATION_SETUP),
     ("md", "## Table 4.7: the pairs, in the order they are added"),
     ("code", """
-from handoverlib.classify import THESIS_IMPACT_PAIRS, object_impact
+from handoverlib.classification.experiments import THESIS_IMPACT_PAIRS, object_impact
 pairs = pd.DataFrame(THESIS_IMPACT_PAIRS, columns=["first", "second"], index=range(1, len(THESIS_IMPACT_PAIRS) + 1))
 pairs["classes"] = [", ".join(classes.object_class.get(o, "left out") for o in p) for p in THESIS_IMPACT_PAIRS]
 pairs.to_csv(out / "table4_7_pairs.csv")
@@ -635,11 +636,11 @@ memory. Run it in JupyterLab (`make lab`); under papermill it saves the view at 
 from pathlib import Path
 import time
 from handoverlib import figures
-from handoverlib.explorer import ClusterExplorer, ExplorerApp, ExplorerSettings, cached_sources
-from handoverlib.extraction import skin_ranges
-from handoverlib.params import clustering_settings
-from handoverlib.pipeline import study_extraction
-from handoverlib.study import Study
+from handoverlib.clustering.explorer import ClusterExplorer, ExplorerApp, ExplorerSettings, cached_sources
+from handoverlib.study.extraction import skin_ranges
+from handoverlib.workflow.profiles import clustering_settings
+from handoverlib.workflow.pipeline import study_extraction
+from handoverlib.study.layout import Study
 
 out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
 study = Study.open(study_dir)

@@ -2,6 +2,6 @@
 
 See :func:`handoverlib.synth.study.generate_study` and ``handover synth``.
 """
-from .study import SynthConfig, generate_study
+from handoverlib.synth.study import SynthConfig, generate_study
 
 __all__ = ["SynthConfig", "generate_study"]

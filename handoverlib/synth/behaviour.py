@@ -74,7 +74,7 @@ class Participant:
 
     @property
     def in_thesis_skin_range(self) -> bool:
-        from ..thesis import SKIN_YCRCB_MAX, SKIN_YCRCB_MIN
+        from handoverlib.thesis import SKIN_YCRCB_MAX, SKIN_YCRCB_MIN
         return all(lo + 4 <= v <= hi - 4 for v, lo, hi in zip(self.skin_ycrcb, SKIN_YCRCB_MIN, SKIN_YCRCB_MAX))
 
 

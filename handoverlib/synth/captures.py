@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .drawing import RenderedObject
+from handoverlib.synth.drawing import RenderedObject
 
 WIDTH, HEIGHT = 512, 424
 CAPTURE_PX_PER_MM = 0.5          # the real captures: a 250 mm knife spans ~120 px at ~670 mm

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..render import tag_marker
-from .catalogue import ObjectSpec, Part
+from handoverlib.synth.render import tag_marker
+from handoverlib.synth.catalogue import ObjectSpec, Part
 
 REFERENCE_PX_PER_MM = 1.4
 REFERENCE_SIZE = 500

@@ -5,10 +5,10 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from ..extract import ExtractionSettings, ObjectPose, Observation, extract_frame, locate_object
-from ..imageio import read_image
-from ..study import Study
-from ..tags import TagDetector
+from handoverlib.frames.extract import ExtractionSettings, ObjectPose, Observation, extract_frame, locate_object
+from handoverlib.imageio import read_image
+from handoverlib.study.layout import Study
+from handoverlib.frames.tags import TagDetector
 
 
 def truth_homography(row: pd.Series) -> np.ndarray:

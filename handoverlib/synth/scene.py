@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..render import paste_warped, similarity_homography
-from .behaviour import Grasp, Participant
-from .drawing import RenderedObject
+from handoverlib.synth.render import paste_warped, similarity_homography
+from handoverlib.synth.behaviour import Grasp, Participant
+from handoverlib.synth.drawing import RenderedObject
 
 #: The widest band a hand covers on an object, mm: fractions of a large object (the hammer's
 #: head, the cutters) would otherwise give a hand wider than a palm.

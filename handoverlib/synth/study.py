@@ -32,16 +32,16 @@ import numpy as np
 import yaml
 from tqdm.auto import tqdm
 
-from .. import thesis
-from ..errors import ProfileError
-from ..objects import load_objects, write_object_library
-from ..render import encode_jpeg
-from ..tags import Roi, TagDetector
-from .behaviour import BEHAVIOURS, Grasp, ObjectGeometry, Participant, make_participants, sample_handover
-from .captures import render_capture
-from .catalogue import CATALOGUE, TEST, TRAINING
-from .drawing import RenderedObject, from_reference, render_object
-from .scene import PHASES, FramePose, SessionScene, hand_polygon, render_frame, session_scene
+from handoverlib import thesis
+from handoverlib.errors import ProfileError
+from handoverlib.frames.objects import load_objects, write_object_library
+from handoverlib.synth.render import encode_jpeg
+from handoverlib.frames.tags import Roi, TagDetector
+from handoverlib.synth.behaviour import BEHAVIOURS, Grasp, ObjectGeometry, Participant, make_participants, sample_handover
+from handoverlib.synth.captures import render_capture
+from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
+from handoverlib.synth.drawing import RenderedObject, from_reference, render_object
+from handoverlib.synth.scene import PHASES, FramePose, SessionScene, hand_polygon, render_frame, session_scene
 
 log = logging.getLogger(__name__)
 

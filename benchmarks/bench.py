@@ -1,0 +1,385 @@
+"""Benchmarks that print a ratio against a baseline run side by side in the same process.
+
+``python benchmarks/bench.py extract [--profile default] [--sessions N]``
+    The whole study extraction (decode, both passes, filter) on the profile's twin with every
+    core, against the thesis-style baseline run the thesis's way: one new process per frame (its
+    shell loop), masked full-frame detection and a second detection in the crop. The baseline
+    runs on a sample of the frames and is reported per frame. Peak memory of both is printed.
+
+``python benchmarks/bench.py frame [--frames N]``
+    Per-frame extraction of 1080p JPEG frames (decode included): handoverlib's ROI crop against
+    the thesis code's way (black out everything outside the ROI, detect over the whole frame,
+    crop 500x500 around the tag and detect it again there). The two run interleaved, frame by
+    frame, so machine noise hits both alike.
+
+``python benchmarks/bench.py explorer [--samples 3500] [--repeats 5]``
+    The cluster explorer on a study of the thesis's size (the 5 clustered features of 15 objects,
+    three styles, Gaussian noise): a new k from the cached sweep against the same view with the
+    sweep recomputed (what an uncached explorer does on every move of k), interleaved.
+
+``python benchmarks/bench.py train [--images 64] [--batch 32] [--epochs 3] [--all-layers] [--threads N]``
+    Training images/s of the chosen settings (the thesis's trainable layers fc6..head, the
+    cached-feature fast path, bfloat16 autocast where ``autocast="auto"`` picks it) against plain
+    float32 training through the whole network in the same process, the same fast path and plain
+    path under bfloat16, inference images/s (float32 and bfloat16) and the peak memory. Random
+    227x227 RG-D images and a randomly initialised full-size AlexNet: speed does not depend on the
+    weights. ``--all-layers`` adds float32 and bfloat16 training of every layer (what the thesis
+    author's TF code really did).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from handoverlib.frames.extract import (ExtractionSettings, FrameResult, Observation, Rejection, RejectionReason,
+                      extract_frame)
+from handoverlib.frames.features import handover_features
+from handoverlib.frames.geometry import crop_around, fit_homography, object_rotation
+from handoverlib.frames.grasp import find_grasp, object_in_reference_pose
+from handoverlib.imageio import decode_image
+from handoverlib.frames.objects import ObjectLibrary, load_objects, write_object_library
+from handoverlib.synth.render import SKIN_BGR, bar_object, encode_jpeg, paste_warped, similarity_homography
+from handoverlib.frames.tags import TagDetector, detect_in_roi, detect_masked_full_frame
+from handoverlib.thesis import thesis_data_dir
+
+log = logging.getLogger(__name__)
+
+
+def extract_frame_thesis_way(frame: np.ndarray, objects: ObjectLibrary, detector: TagDetector,
+                             settings: ExtractionSettings = ExtractionSettings()) -> FrameResult:
+    """The thesis code's detection path, for the baseline: masked full-frame scan, re-detection in
+    the crop. (The thesis also re-detected the tag on the reference image for every frame; that
+    is left out, so the baseline is kinder to the thesis than its code was.)"""
+    tags = detect_masked_full_frame(detector, frame, settings.roi)
+    if len(tags) != 1:
+        return Rejection(RejectionReason.NO_TAG_IN_ROI if not tags else RejectionReason.MULTIPLE_TAGS_IN_ROI)
+    crop, _ = crop_around(frame, tags[0].centre, settings.crop_size)
+    again = [t for t in detector.detect(crop) if t.tag_id == tags[0].tag_id]
+    if not again or tags[0].tag_id not in objects:
+        return Rejection(RejectionReason.UNKNOWN_TAG)
+    obj, tag = objects[tags[0].tag_id], again[0]
+    H = fit_homography(obj.tag_corners, tag.corners)
+    theta = object_rotation(H, obj.tag_centre, tag.centre, settings.convention)
+    image = object_in_reference_pose(crop, H, obj.mask)
+    grasp = find_grasp(image, settings.skin)
+    if grasp is None:
+        return Rejection(RejectionReason.NO_SKIN)
+    return Observation(tag=tags[0], object_name=obj.name, homography=H, rotation=theta, grasp=grasp,
+                       features=handover_features(obj, grasp, theta, settings.convention),
+                       object_image=image)
+
+
+def benchmark_objects(folder: Path, detector: TagDetector) -> ObjectLibrary:
+    """The thesis's reference objects when present, else two synthetic bar objects in ``folder``."""
+    real = thesis_data_dir() / "objects"
+    if (real / "objects.db").is_file():
+        return load_objects(real)
+    write_object_library(folder, {2: bar_object(2), 3: bar_object(3, body=(110, 320))}, detector)
+    return load_objects(folder)
+
+
+def scene_background(rng: np.random.Generator, size: tuple[int, int] = (1920, 1080)) -> np.ndarray:
+    """A plain room-like 1080p background: a lit wall over a darker table, blurred shapes and
+    sensor noise (sigma ~3 grey levels), like a Kinect frame rather than per-pixel white noise."""
+    w, h = size
+    y = np.linspace(0, 1, h, dtype=np.float32)[:, None, None]
+    wall = np.array([150, 160, 170], np.float32) * (1.05 - 0.2 * y)
+    table = np.array([60, 80, 110], np.float32)
+    image = np.where(y > 0.72, table, wall) * np.ones((1, w, 1), np.float32)
+    for _ in range(6):
+        cx, cy, r = rng.integers(0, w), rng.integers(0, h), rng.integers(40, 200)
+        cv2.circle(image, (int(cx), int(cy)), int(r), tuple(float(v) for v in rng.uniform(40, 200, 3)), cv2.FILLED)
+    image = cv2.GaussianBlur(image, (0, 0), 5)
+    image += rng.normal(0, 3, image.shape).astype(np.float32)
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def make_frames(objects: ObjectLibrary, n: int, seed: int = 0) -> list[bytes]:
+    """``n`` mirrored 1080p JPEG frames (quality 90), each with one object and a skin patch."""
+    rng = np.random.default_rng(seed)
+    base = scene_background(rng)
+    ids, frames = list(objects), []
+    for i in range(n):
+        obj = objects[ids[i % len(ids)]]
+        image = obj.image.copy()
+        cx, cy = obj.tag_centre.astype(int)
+        image[cy + 40:cy + 64, cx - 12:cx + 12] = SKIN_BGR
+        H = similarity_homography(rng.uniform(-np.pi, np.pi), rng.uniform(0.5, 0.6), obj.tag_centre,
+                                  (rng.uniform(880, 1040), rng.uniform(540, 740)))
+        frames.append(encode_jpeg(cv2.flip(paste_warped(base, image, obj.mask, H), 1), 90))
+    return frames
+
+
+def bench_frame(n_frames: int = 40, repeats: int = 3) -> dict[str, float]:
+    """Frames/s of handoverlib's extraction and of the thesis-way baseline, and their ratio."""
+    with TagDetector() as detector, tempfile.TemporaryDirectory() as tmp:
+        objects = benchmark_objects(Path(tmp), detector)
+        frames = make_frames(objects, n_frames)
+        paths = {"handoverlib (ROI crop)": extract_frame, "thesis way (masked full frame + crop)": extract_frame_thesis_way}
+        detection = {"handoverlib (ROI crop)": lambda f: detect_in_roi(detector, f),
+                     "thesis way (masked full frame + crop)": lambda f: _thesis_detection(detector, f)}
+        seconds = {name: 0.0 for name in paths}
+        detect_seconds = {name: 0.0 for name in paths}
+        agree = 0
+        for _ in range(repeats):
+            for data in frames:
+                results = {}
+                for name, fn in paths.items():
+                    start = time.perf_counter()
+                    frame = cv2.flip(decode_image(data), 1)
+                    results[name] = fn(frame, objects, detector)
+                    seconds[name] += time.perf_counter() - start
+                    start = time.perf_counter()
+                    detection[name](frame)
+                    detect_seconds[name] += time.perf_counter() - start
+                agree += len({type(r) for r in results.values()}) == 1
+    total = n_frames * repeats
+    print(f"per-frame extraction, {n_frames} frames x {repeats}, 1920x1080 JPEG, one process:")
+    out = {}
+    for label, table in (("whole frame (decode included)", seconds), ("tag detection alone", detect_seconds)):
+        rates = {name: total / s for name, s in table.items()}
+        ours, base = rates.values()
+        print(f" {label}:")
+        for name, rate in rates.items():
+            print(f"  {name:40s} {rate:7.1f} frames/s")
+        print(f"  ratio (handoverlib / thesis way)         {ours / base:7.2f}x")
+        out[label] = {"ours_fps": ours, "baseline_fps": base, "ratio": ours / base}
+    print(f" same outcome on {agree}/{total} frames")
+    return out
+
+
+def _thesis_detection(detector: TagDetector, frame: np.ndarray) -> list:
+    tags = detect_masked_full_frame(detector, frame)
+    return [detector.detect(crop_around(frame, t.centre, 500)[0]) for t in tags]
+
+
+_BASELINE_SCRIPT = """
+import sys
+from handoverlib.bench import extract_frame_thesis_way
+from handoverlib.imageio import read_image
+from handoverlib.frames.objects import load_objects
+from handoverlib.frames.tags import TagDetector
+objects = load_objects(sys.argv[1])
+with TagDetector() as detector:
+    result = extract_frame_thesis_way(read_image(sys.argv[2], mirrored=True), objects, detector)
+print(type(result).__name__)
+"""
+
+
+def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: int = 12) -> dict[str, float]:
+    """Frames/s of :func:`extract_study` (all cores) against one process per frame the thesis's way."""
+    import resource
+    import subprocess
+    import sys
+
+    from handoverlib.study.extraction import extract_study
+    from handoverlib.workflow.profiles import load_profile, resolve_study_dir, synth_config
+    from handoverlib.study.layout import Study
+    from handoverlib.synth.study import ensure_study
+
+    params = load_profile(profile)
+    root = ensure_study(synth_config(params), resolve_study_dir(params, profile))
+    study = Study.open(root)
+    with tempfile.TemporaryDirectory() as tmp:
+        subset = Path(tmp) / "study"
+        (subset / "recordings").mkdir(parents=True)
+        for name in ("objects", "study.yaml"):
+            (subset / name).symlink_to(root / name)
+        for s in study.sessions[:sessions]:
+            (subset / "recordings" / s.name).symlink_to(s.folder)
+        frames = [f for s in study.sessions[:sessions] for f in s.frames()]
+        start = time.perf_counter()
+        extract_study(subset, Path(tmp) / "out", progress=False)
+        ours = len(frames) / (time.perf_counter() - start)
+        ours_peak = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                        resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+    sample = frames[:: max(1, len(frames) // baseline_frames)][:baseline_frames]
+    start = time.perf_counter()
+    for path in sample:
+        subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, str(root / "objects"), str(path)],
+                       check=True, capture_output=True)
+    base = len(sample) / (time.perf_counter() - start)
+    print(f"study extraction, {len(frames)} frames of {sessions} sessions of the {profile} twin, 1920x1080 JPEG:")
+    print(f"  handoverlib (all cores, two passes, filter)   {ours:7.1f} frames/s   (largest process {ours_peak:.0f} MB)")
+    print(f"  thesis way (a process per frame, {len(sample)} frames) {base:7.2f} frames/s")
+    print(f"  ratio                                          {ours / base:7.1f}x")
+    return {"ours_fps": ours, "baseline_fps": base, "ratio": ours / base, "peak_mb": ours_peak}
+
+
+def _train_rate(images: np.ndarray, labels: np.ndarray, **settings) -> tuple[float, "object"]:
+    """Images/s of one :func:`handoverlib.classification.training.train` run (epochs x images / wall time)."""
+    from handoverlib.classification.alexnet import AlexNet
+    from handoverlib.classification.training import TrainConfig, train
+
+    config = TrainConfig(**settings)
+    model = AlexNet(2, seed=0)
+    start = time.perf_counter()
+    history = train(model, images, labels, None, None, config, progress=False)
+    return config.epochs * len(images) / (time.perf_counter() - start), history
+
+
+def bench_train(n_images: int = 64, batch: int = 32, epochs: int = 3, all_layers: bool = False,
+                threads: int | None = None) -> dict[str, float]:
+    """Training and inference images/s of AlexNet on this machine, ratios against plain float32."""
+    import resource
+
+    import torch
+
+    from handoverlib.classification.alexnet import AlexNet
+    from handoverlib.classification.training import bfloat16_is_faster, cpu_flags, predict_proba
+
+    if threads:
+        torch.set_num_threads(threads)
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 256, (n_images, 227, 227, 3), dtype=np.uint8)
+    labels = rng.integers(0, 2, n_images)
+    common = {"batch_size": batch, "epochs": epochs, "eval_batch_size": batch}
+    cpu = torch.device("cpu")
+    auto = "bfloat16" if bfloat16_is_faster(cpu, full_network=False) else "off"
+    base_name = "plain float32 (conv forward every step)"
+    runs = {
+        base_name: {"cache_features": False, "autocast": "off"},
+        "plain bfloat16": {"cache_features": False, "autocast": "bfloat16"},
+        "cached features float32": {"cache_features": True, "autocast": "off"},
+        "cached features bfloat16": {"cache_features": True, "autocast": "bfloat16"},
+    }
+    if all_layers:
+        runs["all layers trainable float32"] = {"trainable": "all", "autocast": "off"}
+        runs["all layers trainable bfloat16"] = {"trainable": "all", "autocast": "bfloat16"}
+    predict_proba(AlexNet(2, seed=0), images[:batch], batch)                 # warm-up of oneDNN
+    rates, histories = {}, {}
+    for name, settings in runs.items():
+        rates[name], histories[name] = _train_rate(images, labels, **common, **settings)
+    chosen = f"cached features {'bfloat16' if auto == 'bfloat16' else 'float32'}"
+    model = AlexNet(2, seed=0)
+    inference = {"off": [], "bfloat16": []}
+    for _ in range(2):                                                       # interleaved against load noise
+        for mode, times in inference.items():
+            start = time.perf_counter()
+            predict_proba(model, images, batch, autocast=mode)
+            times.append(time.perf_counter() - start)
+    inference = {mode: n_images / min(times) for mode, times in inference.items()}
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    base = rates[base_name]
+    flags = sorted(f for f in cpu_flags() if "bf16" in f or f.startswith("amx") or f in ("avx512f", "avx512_vnni"))
+    print(f"AlexNet training, {n_images} random 227x227 images, batch {batch}, {epochs} epochs, "
+          f"{torch.get_num_threads()} threads, oneDNN {torch.backends.mkldnn.is_available()}")
+    print(f" cpu flags: {' '.join(flags) or '(none relevant)'}; autocast='auto' picks "
+          f"{'bfloat16' if auto == 'bfloat16' else 'float32'} on the fast path")
+    for name, rate in rates.items():
+        mark = "  <- chosen" if name == chosen else ""
+        print(f"  {name:42s} {rate:7.2f} images/s  ratio {rate / base:5.2f}x{mark}")
+    plain_epoch = _per_epoch(histories[base_name].epoch_seconds)
+    cached = histories["cached features float32"]
+    fc_epoch, cache = _per_epoch(cached.epoch_seconds), cached.feature_seconds
+    if plain_epoch and fc_epoch:
+        print(f"  per epoch: plain {plain_epoch:.1f} s, cached {fc_epoch:.1f} s after a one-off conv pass of "
+              f"{cache:.1f} s; the thesis's 20 epochs: {20 * plain_epoch / (cache + 20 * fc_epoch):.1f}x")
+    for mode, rate in inference.items():
+        print(f"  inference {'float32' if mode == 'off' else 'bfloat16':32s} {rate:7.2f} images/s")
+    print(f"  peak memory (maxrss) {peak:.0f} MB")
+    return {"train_rates": rates, "chosen": chosen, "ratio": rates[chosen] / base, "inference": inference,
+            "peak_mb": peak}
+
+
+def explorer_samples(n: int, seed: int = 0):
+    """``n`` samples of 15 objects in 3 handover styles, the thesis's 5 clustered features."""
+    import pandas as pd
+
+    from handoverlib.frames.features import CLUSTERED_FEATURES
+    from handoverlib.thesis import TRAINING_OBJECTS
+
+    rng = np.random.default_rng(seed)
+    names = list(TRAINING_OBJECTS.values())
+    objects = rng.choice(len(names), n)
+    centres = rng.normal(0, 1, (3, len(CLUSTERED_FEATURES)))
+    X = centres[objects % 3] + rng.normal(0, 0.35, (n, len(CLUSTERED_FEATURES)))
+    return pd.DataFrame({"object": np.array(names)[objects], **dict(zip(CLUSTERED_FEATURES, X.T))})
+
+
+def bench_explorer(n_samples: int = 3500, repeats: int = 5) -> dict[str, float]:
+    from handoverlib.clustering.explorer import ClusterExplorer, ExplorerSettings
+
+    samples = explorer_samples(n_samples)
+    explorer = ClusterExplorer(samples)
+    start = time.perf_counter()
+    explorer.view(ExplorerSettings())
+    first = time.perf_counter() - start
+    cached, cold = [], []
+    for i in range(repeats):
+        k = 3 + i % 10
+        start = time.perf_counter()
+        explorer.view(ExplorerSettings(k=k))
+        cached.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        ClusterExplorer(samples).view(ExplorerSettings(k=k))
+        cold.append(time.perf_counter() - start)
+    out = {"samples": n_samples, "first_view_s": first, "new_k_cached_s": float(np.median(cached)),
+           "new_k_recomputed_s": float(np.median(cold))}
+    out["ratio"] = out["new_k_recomputed_s"] / out["new_k_cached_s"]
+    print(f"explorer, {n_samples} samples: first view {first:.2f} s; a new k {out['new_k_cached_s']:.3f} s from the "
+          f"cached sweep against {out['new_k_recomputed_s']:.2f} s recomputed ({out['ratio']:.0f}x)")
+    out["app_new_k_s"] = _app_new_k(explorer, repeats)
+    print(f"the widgets' whole update for a new k (curves, heat map, scatter, Fig 4.6 on the objects): "
+          f"{out['app_new_k_s']:.2f} s")
+    return out
+
+
+def _app_new_k(explorer, repeats: int) -> float:
+    """Median time of moving the k slider in :class:`~handoverlib.clustering.explorer.ExplorerApp`, every view redrawn."""
+    from handoverlib.clustering.explorer import ExplorerApp
+
+    folder = thesis_data_dir() / "objects"
+    objects = {o.name: o for o in load_objects(folder).values()} if (folder / "objects.db").is_file() else None
+    app = ExplorerApp(explorer, objects=objects)
+    seconds = []
+    for i in range(repeats):
+        start = time.perf_counter()
+        app.controls["k"].value = 3 + (i + 1) % 10
+        seconds.append(time.perf_counter() - start)
+    return float(np.median(seconds))
+
+
+def _per_epoch(seconds: list[float]) -> float:
+    return float(np.median(seconds)) if seconds else 0.0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python benchmarks/bench.py", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="which", required=True)
+    p = sub.add_parser("frame", help="per-frame extraction vs the thesis's detection path")
+    p.add_argument("--frames", type=int, default=40)
+    p.add_argument("--repeats", type=int, default=3)
+    p = sub.add_parser("extract", help="study extraction vs one process per frame the thesis's way")
+    p.add_argument("--profile", default="default")
+    p.add_argument("--sessions", type=int, default=2)
+    p = sub.add_parser("explorer", help="cluster explorer: a new k from the cached sweep vs recomputed")
+    p.add_argument("--samples", type=int, default=3500)
+    p.add_argument("--repeats", type=int, default=5)
+    p = sub.add_parser("train", help="AlexNet training: cached-feature fast path and bfloat16 vs plain float32")
+    p.add_argument("--images", type=int, default=64)
+    p.add_argument("--batch", type=int, default=32)
+    p.add_argument("--epochs", type=int, default=3)
+    p.add_argument("--all-layers", action="store_true", help="also train every layer (slow)")
+    p.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    if args.which == "frame":
+        bench_frame(args.frames, args.repeats)
+    elif args.which == "explorer":
+        bench_explorer(args.samples, args.repeats)
+    elif args.which == "train":
+        bench_train(args.images, args.batch, args.epochs, args.all_layers, args.threads)
+    else:
+        bench_extract(args.profile, args.sessions)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,547 @@
+"""The original AlexNet (Krizhevsky et al. 2012, caffe ``bvlc_alexnet``) plus the thesis's handover head.
+
+The network of the thesis (section 3.4.2, Fig 3.8) is AlexNet run serially on one device with one new
+fully connected layer, ``head``, whose size is the number of handover classes. The layers keep
+the original sizes and the two-group structure of conv2, conv4 and conv5 (``groups=2``), so the
+ImageNet weights of ``bvlc_alexnet`` load unchanged:
+
+=====  ===========================================  ===============
+layer  operation                                    output (227 in)
+=====  ===========================================  ===============
+conv1  96 x 11x11 stride 4, ReLU, LRN, maxpool 3/2  96 x 27 x 27
+conv2  256 x 5x5 pad 2 groups 2, ReLU, LRN, pool    256 x 13 x 13
+conv3  384 x 3x3 pad 1, ReLU                        384 x 13 x 13
+conv4  384 x 3x3 pad 1 groups 2, ReLU               384 x 13 x 13
+conv5  256 x 3x3 pad 1 groups 2, ReLU, maxpool      256 x 6 x 6 = 9216
+fc6    4096, ReLU, dropout                          4096
+fc7    4096, ReLU, dropout                          4096
+fc8    1000, ReLU                                   1000
+head   n_classes (logits; softmax in the loss)      n_classes
+=====  ===========================================  ===============
+
+LRN uses caffe's values (local_size 5, alpha 1e-4, beta 0.75, k 1); PyTorch's
+:class:`~torch.nn.LocalResponseNorm` divides alpha by the size like caffe, which is the TF port's
+``depth_radius=2, alpha=2e-5``.
+
+The thesis text does not name the nonlinearity between fc8 and the head; the thesis author's final
+training script (``src/classification/__main__.py`` of ``ximonsson/robot-human-handovers``) applies
+a ReLU to the 1000 fc8 outputs before the new layer (an earlier version used a softmax there), and
+the text says all layers use ReLU, so :class:`AlexNet` uses a ReLU (``fc8_activation="relu"``;
+``"softmax"`` and ``"none"`` are switches for the other readings).
+
+Two differences of the author's TF code from the original, *not* followed here: conv1 there uses
+``SAME`` padding (57x57 instead of 55x55 after conv1), and its ``train_layers`` list does not
+actually freeze the conv layers (TF1 ``get_variable(..., trainable=...)`` on a reused variable is
+ignored), so all layers were trained although fc6, fc7, fc8 (and the head) were meant to be.
+
+Input: float tensors (N, 3, 227, 227) made by :func:`images_to_tensor` from the uint8 RG-D images
+of the dataset stage (OpenCV channel order: 0 = normalised depth in place of blue, 1 = green,
+2 = red) with the caffe BGR mean subtracted at the same channel positions.
+"""
+from __future__ import annotations
+
+import importlib
+import logging
+import math
+import pickle
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from handoverlib.errors import WeightsError
+
+log = logging.getLogger(__name__)
+
+INPUT_SIZE = 227
+"""Side of the square input image in pixels."""
+
+CONV_LAYERS = ("conv1", "conv2", "conv3", "conv4", "conv5")
+FC_LAYERS = ("fc6", "fc7", "fc8")
+LAYERS = CONV_LAYERS + FC_LAYERS + ("head",)
+"""The addressable layer names, input to output."""
+
+THESIS_TRAINABLE = ("fc6", "fc7", "fc8", "head")
+"""The layers the thesis fine-tuned (reference-results.yaml: "fc6, fc7, fc8 and the new layer trained")."""
+
+BVLC_MEAN_BGR = (104.00698793, 116.66876762, 122.67891434)
+"""Per-channel mean of caffe's ``ilsvrc_2012_mean.binaryproto`` in B, G, R order (0..255).
+
+The ``bvlc_alexnet`` weights expect BGR input in 0..255 minus this mean. The RG-D images keep the
+positions: channel 0 (depth, in place of blue) minus 104.0, channel 1 (green) minus 116.7,
+channel 2 (red) minus 122.7. The thesis author's code subtracted no mean; pass ``mean=None``
+for that."""
+
+FEATURES = 256 * 6 * 6
+"""Length of the flattened pool5 output fed to fc6."""
+
+_NPY_MAGIC = b"\x93NUMPY"
+_ZIP_MAGIC = b"PK\x03\x04"
+
+
+#: Weight initialisations of :class:`AlexNet` (see :meth:`AlexNet.reset_parameters`).
+INITS = ("krizhevsky", "he")
+PIXEL_SPREAD = 50.0          # typical standard deviation of mean-subtracted 0-255 pixels
+
+
+class AlexNet(nn.Module):
+    """The original AlexNet with the thesis's extra fully connected layer.
+
+    Parameters
+    ----------
+    n_classes : int
+        Outputs of the new ``head`` layer (the number of handover classes, 2 in the thesis).
+    dropout : float
+        Drop probability after fc6 and fc7 (0.5 as in AlexNet and the thesis).
+    fc_sizes : tuple of int
+        Widths of fc6, fc7, fc8. The default is the original (4096, 4096, 1000); smaller values
+        only serve fast tests (ImageNet weights then no longer fit).
+    fc8_activation : {"relu", "softmax", "none"}
+        What sits between fc8 and the head (see the module docstring).
+    seed : int, optional
+        Seed of the weight initialisation; ``None`` draws from torch's global generator.
+
+    Attributes
+    ----------
+    pretrained : bool
+        True once :func:`load_weights` loaded weights into the network.
+    weights_source : str or None
+        The file the weights came from.
+
+    Notes
+    -----
+    Initialisation follows Krizhevsky et al.: weights N(0, 0.01), biases 1 in conv2, conv4, conv5,
+    fc6, fc7 and 0 elsewhere; the head gets Glorot-uniform weights and zero biases (TF's default,
+    as in the thesis author's code).
+    """
+
+    def __init__(self, n_classes: int, dropout: float = 0.5, *, fc_sizes: tuple[int, int, int] = (4096, 4096, 1000),
+                 fc8_activation: str = "relu", seed: int | None = None, init: str = "krizhevsky") -> None:
+        super().__init__()
+        if init not in INITS:
+            raise ValueError(f"init must be one of {INITS}, got {init!r}")
+        self.init = init
+        if n_classes < 1:
+            raise ValueError(f"n_classes must be at least 1, got {n_classes}")
+        if fc8_activation not in ("relu", "softmax", "none"):
+            raise ValueError(f"fc8_activation must be 'relu', 'softmax' or 'none', got {fc8_activation!r}")
+        self.n_classes = int(n_classes)
+        self.fc_sizes = tuple(int(s) for s in fc_sizes)
+        self.fc8_activation = fc8_activation
+        # torch's layer constructors draw a default initialisation from the global RNG; with a
+        # seed that draw happens on a forked RNG, so building a seeded network changes no global state
+        with torch.random.fork_rng(devices=[], enabled=seed is not None):
+            self._build_layers(dropout)
+        self.pretrained = False
+        self.weights_source: str | None = None
+        self.reset_parameters(seed)
+
+    def _build_layers(self, dropout: float) -> None:
+        self.conv1 = nn.Conv2d(3, 96, 11, stride=4)
+        self.conv2 = nn.Conv2d(96, 256, 5, padding=2, groups=2)
+        self.conv3 = nn.Conv2d(256, 384, 3, padding=1)
+        self.conv4 = nn.Conv2d(384, 384, 3, padding=1, groups=2)
+        self.conv5 = nn.Conv2d(384, 256, 3, padding=1, groups=2)
+        self.norm = nn.LocalResponseNorm(5, alpha=1e-4, beta=0.75, k=1.0)
+        self.pool = nn.MaxPool2d(3, stride=2)
+        f6, f7, f8 = self.fc_sizes
+        self.fc6 = nn.Linear(FEATURES, f6)
+        self.drop6 = nn.Dropout(dropout)
+        self.fc7 = nn.Linear(f6, f7)
+        self.drop7 = nn.Dropout(dropout)
+        self.fc8 = nn.Linear(f7, f8)
+        self.head = nn.Linear(f8, self.n_classes)
+
+    def reset_parameters(self, seed: int | None = None) -> None:
+        """Initialise every layer the way Krizhevsky et al. did (head: Glorot uniform), or, with
+        ``init="he"``, He et al.'s N(0, 2 / fan_in) and zero biases.
+
+        Krizhevsky's N(0, 0.01) shrinks the signal layer after layer: untrained, the pool5 features
+        of every image are nearly the same, so frozen random conv layers (training from scratch
+        with the thesis's trainable layers) carry nothing to learn from. He's scaling keeps them
+        informative random features.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seed of a private generator; ``None`` uses torch's global generator.
+        """
+        gen = None if seed is None else torch.Generator().manual_seed(int(seed))
+        with torch.no_grad():
+            for name in CONV_LAYERS + FC_LAYERS:
+                layer = getattr(self, name)
+                if self.init == "he":
+                    # inputs are pixels minus the mean (spread ~50), not unit-variance: conv1 takes that
+                    # out so that every layer's output, the logits included, starts near unit scale
+                    gain = 1.0 / PIXEL_SPREAD if name == "conv1" else 1.0
+                    layer.weight.normal_(0.0, gain * math.sqrt(2.0 / layer.weight[0].numel()), generator=gen)
+                    layer.bias.zero_()
+                else:
+                    layer.weight.normal_(0.0, 0.01, generator=gen)
+                    layer.bias.fill_(1.0 if name in ("conv2", "conv4", "conv5", "fc6", "fc7") else 0.0)
+            bound = math.sqrt(6.0 / (self.head.in_features + self.head.out_features))
+            self.head.weight.uniform_(-bound, bound, generator=gen)
+            self.head.bias.zero_()
+        self.pretrained = False
+        self.weights_source = None
+
+    def forward_features(self, x: torch.Tensor) -> torch.Tensor:
+        """The convolutional part: images (N, 3, 227, 227) to flattened pool5 features (N, 9216)."""
+        x = self.pool(self.norm(torch.relu(self.conv1(x))))
+        x = self.pool(self.norm(torch.relu(self.conv2(x))))
+        x = torch.relu(self.conv3(x))
+        x = torch.relu(self.conv4(x))
+        x = self.pool(torch.relu(self.conv5(x)))
+        return torch.flatten(x, 1)
+
+    def forward_head(self, features: torch.Tensor) -> torch.Tensor:
+        """The fully connected part: pool5 features (N, 9216) to class logits (N, n_classes)."""
+        x = self.drop6(torch.relu(self.fc6(features)))
+        x = self.drop7(torch.relu(self.fc7(x)))
+        x = self.fc8(x)
+        if self.fc8_activation == "relu":
+            x = torch.relu(x)
+        elif self.fc8_activation == "softmax":
+            x = torch.softmax(x, dim=1)
+        return self.head(x)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Class logits (N, n_classes) of images (N, 3, 227, 227)."""
+        return self.forward_head(self.forward_features(x))
+
+    def layer(self, name: str) -> nn.Module:
+        """The layer called ``name`` (one of :data:`LAYERS`)."""
+        if name not in LAYERS:
+            raise ValueError(f"unknown layer {name!r}; the layers are {', '.join(LAYERS)}")
+        return getattr(self, name)
+
+
+def images_to_tensor(images: np.ndarray, mean: tuple[float, float, float] | None = BVLC_MEAN_BGR) -> torch.Tensor:
+    """uint8 RG-D images (N, H, W, 3) to the network's float input (N, 3, H, W).
+
+    Parameters
+    ----------
+    images : ndarray
+        (N, H, W, 3) or one (H, W, 3) image, uint8 or float in 0..255, OpenCV channel order
+        (0 = depth in place of blue, 1 = green, 2 = red). The channel order is kept.
+    mean : tuple of 3 floats or None
+        Subtracted per channel position; the default is caffe's BGR ImageNet mean
+        (:data:`BVLC_MEAN_BGR`), ``None`` subtracts nothing (the thesis author's code).
+
+    Returns
+    -------
+    torch.Tensor
+        float32, (N, 3, H, W), contiguous.
+    """
+    array = np.asarray(images)
+    if array.ndim == 3:
+        array = array[None]
+    if array.ndim != 4 or array.shape[-1] != 3:
+        raise ValueError(f"images must be (N, H, W, 3), got shape {array.shape}")
+    tensor = torch.from_numpy(np.ascontiguousarray(array)).permute(0, 3, 1, 2).to(torch.float32)
+    if mean is not None:
+        tensor = tensor - torch.tensor(mean, dtype=torch.float32).view(1, 3, 1, 1)
+    return tensor.contiguous()
+
+
+def set_trainable(model: nn.Module, layers: Iterable[str] | str = THESIS_TRAINABLE) -> list[str]:
+    """Freeze every layer except ``layers``.
+
+    Parameters
+    ----------
+    model : AlexNet
+        The network (changed in place: ``requires_grad`` of each parameter).
+    layers : iterable of str or "all"
+        Layer names out of :data:`LAYERS` to train, or ``"all"``.
+
+    Returns
+    -------
+    list of str
+        Names of the trainable parameters (``"fc6.weight"``, ...).
+    """
+    chosen = set(LAYERS) if layers == "all" else set([layers] if isinstance(layers, str) else layers)
+    unknown = chosen - set(LAYERS)
+    if unknown:
+        raise ValueError(f"unknown layers {sorted(unknown)}; the layers are {', '.join(LAYERS)} (or 'all')")
+    names = []
+    for name, param in model.named_parameters():
+        param.requires_grad_(name.split(".")[0] in chosen)
+        if param.requires_grad:
+            names.append(name)
+    log.info("trainable layers: %s (%d parameters)", ", ".join(sorted(chosen, key=LAYERS.index)),
+             sum(p.numel() for p in model.parameters() if p.requires_grad))
+    return names
+
+
+def features_frozen(model: nn.Module) -> bool:
+    """True when no convolutional parameter of ``model`` requires a gradient."""
+    return all(not p.requires_grad for name in CONV_LAYERS for p in getattr(model, name).parameters())
+
+
+def build_alexnet(n_classes: int, weights: str | Path | None = None, *,
+                  trainable: Iterable[str] | str = THESIS_TRAINABLE,
+                  dropout: float = 0.5, seed: int | None = 0, **kwargs) -> AlexNet:
+    """An :class:`AlexNet` with ImageNet weights loaded (when given) and the chosen layers trainable.
+
+    Parameters
+    ----------
+    n_classes : int
+        Number of handover classes.
+    weights : path, optional
+        A ``bvlc_alexnet.npy`` or a torch state dict (see :func:`load_weights`). Without it the
+        network trains from scratch, which is logged as a warning.
+    trainable : iterable of str or "all"
+        Passed to :func:`set_trainable`.
+    dropout, seed, **kwargs
+        Passed to :class:`AlexNet`.
+    """
+    model = AlexNet(n_classes, dropout, seed=seed, **kwargs)
+    if weights is None:
+        log.warning("no pretrained weights given: AlexNet trains from scratch (the thesis fine-tuned "
+                    "ImageNet weights)")
+    else:
+        load_weights(model, weights)
+    set_trainable(model, trainable)
+    return model
+
+
+# ---------------------------------------------------------------------------------- weight files
+
+class _RestrictedUnpickler(pickle.Unpickler):
+    """Admits only what a dict of numpy arrays needs; any other global is refused unexecuted.
+
+    The allowed globals rebuild arrays and dtypes (``numpy.core.multiarray._reconstruct``,
+    ``numpy.ndarray``, ``numpy.dtype``, ``scalar``) or bytes (``_codecs.encode``); none of them
+    runs code named by the file."""
+
+    ALLOWED = {
+        ("numpy", "ndarray"), ("numpy", "dtype"),
+        ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct"),
+        ("numpy.core.multiarray", "scalar"), ("numpy._core.multiarray", "scalar"),
+        ("builtins", "dict"), ("builtins", "list"), ("__builtin__", "dict"), ("__builtin__", "list"),
+        ("_codecs", "encode"),      # how Python 3 writes bytes (array buffers) in protocol-2 pickles; data only
+    }
+
+    def find_class(self, module: str, name: str):
+        if (module, name) not in self.ALLOWED:
+            raise WeightsError(f"refusing to load global {module}.{name} from a weights file "
+                               "(only numpy arrays, dicts and lists are allowed)")
+        if module == "numpy.core.multiarray" and hasattr(np, "_core"):
+            module = "numpy._core.multiarray"          # numpy 1 pickles under numpy 2, without the shim's warning
+        if module in ("builtins", "__builtin__"):
+            return {"dict": dict, "list": list}[name]
+        if module == "_codecs":
+            import codecs
+            return codecs.encode
+        return getattr(importlib.import_module(module), name)
+
+    def persistent_load(self, pid):
+        raise WeightsError("refusing a persistent id in a weights file")
+
+
+def read_npy_weights(path: str | Path) -> dict[str, list[np.ndarray]]:
+    """The layer dict of a ``bvlc_alexnet.npy`` file, read with a restricted unpickler.
+
+    Parameters
+    ----------
+    path : path
+        An ``.npy`` file holding a 0-d object array with a dict (``np.save(path, dict,
+        allow_pickle=True)``), as the guerzhoy/kratzert TF port of ``bvlc_alexnet`` ships it. Python 2
+        pickles are read with ``encoding="latin1"``; bytes keys are decoded.
+
+    Returns
+    -------
+    dict
+        Layer name to ``[weights, biases]``.
+
+    Raises
+    ------
+    WeightsError
+        Not an ``.npy`` file, not a dict, or a pickle naming any global other than numpy's array
+        reconstruction helpers (nothing in such a file is executed).
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fp:
+            if fp.read(6) != _NPY_MAGIC:
+                raise WeightsError(f"{path}: not a .npy file")
+            fp.seek(0)
+            version = np.lib.format.read_magic(fp)
+            read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                           else np.lib.format.read_array_header_2_0)
+            shape, _, dtype = read_header(fp)
+            if dtype.hasobject:
+                payload = _RestrictedUnpickler(fp, encoding="latin1").load()
+            else:
+                raise WeightsError(f"{path}: a plain {dtype} array of shape {shape}, expected a dict of layers")
+    except WeightsError:
+        raise
+    except (OSError, ValueError, EOFError, pickle.UnpicklingError, TypeError, AttributeError) as exc:
+        raise WeightsError(f"{path}: cannot read weights ({exc})") from exc
+    if isinstance(payload, np.ndarray) and payload.dtype.hasobject and payload.shape == ():
+        payload = payload.item()
+    if not isinstance(payload, dict):
+        raise WeightsError(f"{path}: expected a dict of layers, found {type(payload).__name__}")
+    layers = {}
+    for key, value in payload.items():
+        name = key.decode("latin1") if isinstance(key, bytes) else str(key)
+        if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(isinstance(v, np.ndarray) for v in value):
+            raise WeightsError(f"{path}: layer {name!r} must be [weights, biases] arrays")
+        layers[name] = [value[0], value[1]]
+    return layers
+
+
+def _npy_to_torch(name: str, weights: np.ndarray, layout: str) -> np.ndarray:
+    """One layer's weights from the file's layout to PyTorch's (out, in, kh, kw) / (out, in)."""
+    if layout == "caffe":
+        return weights
+    if name in CONV_LAYERS:                               # TF: (kh, kw, in/groups, out)
+        return weights.transpose(3, 2, 0, 1) if weights.ndim == 4 else weights
+    if weights.ndim != 2:
+        return weights
+    if name == "fc6" and weights.shape[0] == FEATURES:    # TF flattens pool5 as (h, w, c), torch as (c, h, w)
+        return weights.reshape(6, 6, 256, -1).transpose(3, 2, 0, 1).reshape(weights.shape[1], FEATURES)
+    return weights.T
+
+
+def load_weights(model: AlexNet, path: str | Path, *, layout: str = "tf") -> list[str]:
+    """Load pretrained weights from a local file into ``model`` (nothing is downloaded).
+
+    Parameters
+    ----------
+    model : AlexNet
+        Changed in place; ``model.pretrained`` becomes True.
+    path : path
+        Either
+
+        * a ``bvlc_alexnet.npy`` (the guerzhoy/kratzert TF port: a pickled dict
+          ``layer -> [weights, biases]`` saved with ``np.save``), read with a restricted unpickler
+          (:func:`read_npy_weights`). With ``layout="tf"`` (that file) conv weights are
+          (kh, kw, in/groups, out), fc weights (in, out) and fc6's rows follow TF's (h, w, c)
+          flattening of pool5; they are transposed (and fc6 reordered) to PyTorch's layout. With
+          ``layout="caffe"`` the arrays already are (out, in/groups, kh, kw) and (out, in). A
+          ``head`` entry in such a file is ignored: the head is a new layer.
+        * a torch state dict (or a :func:`handoverlib.classification.training.save_model` file), read with
+          ``torch.load(weights_only=True)``; the head is loaded from it when present.
+    layout : {"tf", "caffe"}
+        Array layout of an ``.npy`` file.
+
+    Returns
+    -------
+    list of str
+        The layers that were loaded.
+
+    Raises
+    ------
+    WeightsError
+        An unreadable or unsafe file, an unknown layer name, or an array whose shape does not fit
+        (the message names the layer and both shapes).
+    """
+    if layout not in ("tf", "caffe"):
+        raise ValueError(f"layout must be 'tf' or 'caffe', got {layout!r}")
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"weights file {path} does not exist")
+    with path.open("rb") as fp:
+        magic = fp.read(6)
+    if magic == _NPY_MAGIC:
+        state = _npy_state(model, read_npy_weights(path), layout, path)
+    elif magic[:4] == _ZIP_MAGIC or magic[:1] == b"\x80":
+        state = _torch_state(path)
+    else:
+        raise WeightsError(f"{path}: neither a .npy weights dict nor a torch state dict")
+    loaded = _assign(model, state, path)
+    model.pretrained = True
+    model.weights_source = str(path)
+    log.info("loaded %s from %s", ", ".join(loaded), path)
+    return loaded
+
+
+def _npy_state(model: AlexNet, layers: dict[str, list[np.ndarray]], layout: str, path: Path) -> dict[str, torch.Tensor]:
+    state = {}
+    for name, (weights, biases) in layers.items():
+        if name == "head":
+            log.warning("%s: ignoring the 'head' entry (the head is a new layer, never loaded from .npy)", path)
+            continue
+        if name not in LAYERS:
+            raise WeightsError(f"{path}: unknown layer {name!r}; the network's layers are {', '.join(LAYERS)}")
+        state[f"{name}.weight"] = torch.from_numpy(np.ascontiguousarray(_npy_to_torch(name, weights, layout)))
+        state[f"{name}.bias"] = torch.from_numpy(np.ascontiguousarray(biases))
+    return state
+
+
+def _torch_state(path: Path) -> dict[str, torch.Tensor]:
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - torch raises many types; all mean "not loadable safely"
+        raise WeightsError(f"{path}: cannot load as a torch state dict safely ({exc})") from exc
+    if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
+        state = state["state_dict"]
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise WeightsError(f"{path}: expected a state dict of tensors")
+    return state
+
+
+def _assign(model: AlexNet, state: dict[str, torch.Tensor], path: Path) -> list[str]:
+    own = model.state_dict()
+    for key, value in state.items():
+        if key not in own:
+            raise WeightsError(f"{path}: unknown layer {key.split('.')[0]!r} (parameter {key!r}); "
+                               f"the network's layers are {', '.join(LAYERS)}")
+        if tuple(value.shape) != tuple(own[key].shape):
+            raise WeightsError(f"{path}: layer {key.split('.')[0]!r} parameter {key!r} has shape "
+                               f"{tuple(value.shape)} in the file, the network expects {tuple(own[key].shape)}")
+    with torch.no_grad():
+        for key, value in state.items():
+            own[key].copy_(value.to(own[key].dtype))
+    loaded = sorted({k.split(".")[0] for k in state}, key=LAYERS.index)
+    missing = [name for name in LAYERS if name not in loaded]
+    if missing:
+        log.info("%s: layers not in the file keep their initialisation: %s", path, ", ".join(missing))
+    return loaded
+
+
+def count_parameters(model: nn.Module, trainable_only: bool = False) -> int:
+    """Number of parameters of ``model`` (only those requiring a gradient with ``trainable_only``)."""
+    return sum(p.numel() for p in model.parameters() if p.requires_grad or not trainable_only)
+
+
+def describe(model: AlexNet) -> str:
+    """One line: parameter counts and whether the weights are pretrained."""
+    source = f"pretrained from {model.weights_source}" if model.pretrained else "from scratch"
+    return (f"AlexNet({model.n_classes} classes): {count_parameters(model):,} parameters, "
+            f"{count_parameters(model, True):,} trainable, {source}")
+
+
+__all__ = ["AlexNet", "BVLC_MEAN_BGR", "CONV_LAYERS", "FC_LAYERS", "FEATURES", "INPUT_SIZE", "LAYERS",
+           "THESIS_TRAINABLE", "build_alexnet", "count_parameters", "describe", "features_frozen",
+           "images_to_tensor", "load_weights", "read_npy_weights", "set_trainable"]
+
+
+def scale_to_unit_variance(model: AlexNet, images: np.ndarray, mean: tuple[float, float, float] | None = BVLC_MEAN_BGR
+                           ) -> dict[str, float]:
+    """Rescale every layer, first to last, so that its output on ``images`` has unit spread.
+
+    A data-dependent initialisation (Mishkin & Matas 2016, "All you need is a good init"): for a
+    network trained from scratch it puts every layer, the logits included, at unit scale whatever
+    the input's, so training starts from a loss near log(n_classes). Returns each layer's factor.
+    Pretrained layers should not be rescaled: call it only on a network without loaded weights.
+    """
+    x = images_to_tensor(images, mean)
+    factors = {}
+    with torch.no_grad():
+        for name in CONV_LAYERS + FC_LAYERS + ("head",):
+            layer = getattr(model, name)
+            captured = {}
+            hook = layer.register_forward_hook(lambda _m, _i, out: captured.setdefault("out", out))
+            model.eval()
+            model(x)
+            hook.remove()
+            spread = float(captured["out"].std())
+            if spread > 0:
+                layer.weight.div_(spread)
+                layer.bias.div_(spread)
+            factors[name] = spread
+    return factors

@@ -1,0 +1,551 @@
+"""Predicting the handover class of objects never seen (thesis section 4.2), end to end.
+
+From the clustering's object -> class assignment and a study's RG-D captures to trained networks
+and every number of section 4.2:
+
+1. :func:`training_classes` keeps the classes with two or more objects (the thesis trained on
+   its two large classes; a single-object class cannot generalise to new objects) and
+   :func:`name_classes` names them by the labels the test objects carry (the thesis labelled its
+   12 new objects by hand with the classes it had found).
+2. :func:`prepare_data` turns every capture into augmented RG-D images
+   (:func:`handoverlib.classification.dataset.build_image_set`), balances the training images
+   (:func:`handoverlib.classification.dataset.balance`) and builds the test set from the test objects' captures
+   (plus, optionally, already prepared images such as the thesis's published test images).
+3. :func:`cross_validate` trains one network per fold (:func:`handoverlib.classification.training.train`), the
+   folds split by source photograph (leakage-free, the default) or as the thesis did, and
+   measures validation and test accuracy per fold, per object and per class.
+4. :func:`leave_one_object_out` and :func:`object_impact` retrain on subsets of the training
+   objects (Tables 4.7-4.9).
+
+With the thesis's setting (only fc6, fc7, fc8 and the head train) the convolutional features of
+an image never change, so they are computed once per experiment (:class:`FeatureBank`) and every
+fold, left-out object and impact step trains on them.
+"""
+from __future__ import annotations
+
+import copy
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from handoverlib.classification import metrics
+from handoverlib.classification.alexnet import THESIS_TRAINABLE, build_alexnet, features_frozen, scale_to_unit_variance
+from handoverlib.classification.augment import AugmentConfig
+from handoverlib.classification.dataset import ImageSet, balance, build_image_set, split_folds
+from handoverlib.errors import DatasetError
+from handoverlib.classification.rgbd import read_prepared_folder
+from handoverlib.classification.training import History, TrainConfig, extract_features, predict_proba, resolve_device, train
+
+log = logging.getLogger(__name__)
+
+#: The thesis's order of adding object pairs (Table 4.7; scalpel and pen left out).
+THESIS_IMPACT_PAIRS: tuple[tuple[str, str], ...] = (
+    ("glass", "hammer"), ("bottle", "knife"), ("can", "scissors"), ("pitcher", "brush"), ("cup", "screwdriver"))
+
+
+@dataclass(frozen=True)
+class ClassificationConfig:
+    """Settings of the classification stage; the defaults are the thesis's (section 4.2.2).
+
+    ``copies_per_photo`` augmented images are made from every capture; ``balance`` is
+    ``"class_and_object"`` (the thesis) or ``"objects"``; ``leakage_free`` splits folds by source
+    photograph. ``trainable`` names the layers that learn; ``weights`` is a pretrained AlexNet
+    file (none: from scratch, logged); ``init`` the initialisation of what is not loaded
+    (``"he"``, the default, keeps frozen random conv layers informative; ``"krizhevsky"`` is
+    AlexNet's own). ``impact_steps`` are the numbers of object pairs of the object-impact study.
+    """
+
+    copies_per_photo: int = 10
+    folds: int = 5
+    batch_size: int = 128
+    learning_rate: float = 1e-4
+    epochs: int = 20
+    dropout: float = 0.5
+    trainable: tuple[str, ...] | str = THESIS_TRAINABLE
+    weights: str | None = None
+    balance: str = "class_and_object"
+    leakage_free: bool = True
+    device: str = "cpu"
+    autocast: str = "auto"
+    impact_steps: tuple[int, ...] = (1, 2, 3, 4, 5)
+    init: str = "he"
+    leave_one_object_out: bool = True
+    seed: int = 0
+
+    @classmethod
+    def from_params(cls, params: Mapping) -> "ClassificationConfig":
+        """From a profile: its ``classification`` section and its ``seed``."""
+        section = {k: v for k, v in (params.get("classification") or {}).items()
+                   if k not in ("classes", "prepared_test")}      # read by handoverlib.workflow.pipeline
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(section) - known)
+        if unknown:
+            raise DatasetError(f"classification: unknown settings {unknown}")
+        if isinstance(section.get("trainable"), list):
+            section["trainable"] = tuple(section["trainable"])
+        for key in ("learning_rate", "dropout"):
+            if key in section:
+                section[key] = float(section[key])
+        if "impact_steps" in section:
+            section["impact_steps"] = tuple(section["impact_steps"])
+        if section.get("weights"):
+            from handoverlib.workflow.profiles import resolve_path
+            section["weights"] = str(resolve_path(section["weights"]))
+        return cls(seed=int(params.get("seed", 0)), **section)
+
+    def train_config(self, seed_offset: int = 0) -> TrainConfig:
+        return TrainConfig(batch_size=self.batch_size, learning_rate=self.learning_rate, epochs=self.epochs,
+                           dropout=self.dropout, seed=self.seed + seed_offset, device=self.device,
+                           trainable=self.trainable, autocast=self.autocast)
+
+
+# ----------------------------------------------------------------------------- classes
+def training_classes(assignment: pd.DataFrame) -> dict[str, int]:
+    """Object -> cluster for the clusters holding two or more objects (``cluster_kind == "class"``)."""
+    kept = assignment[(assignment["cluster"] >= 0) & (assignment["cluster_kind"] == "class")]
+    if kept["cluster"].nunique() < 2:
+        raise DatasetError(f"the assignment has {kept['cluster'].nunique()} classes of two or more objects; "
+                           "a classifier needs at least two")
+    return {str(o): int(c) for o, c in kept["cluster"].items()}
+
+
+def name_classes(object_cluster: Mapping[str, int], reference: Mapping[str, str] | None) -> dict[int, str]:
+    """Name every cluster by the label most of its objects carry in ``reference`` (object -> label).
+
+    ``reference`` is what the test labels are written in: the twin's true classes, or the
+    thesis's published assignment. Without it, or for a cluster none of whose objects is in it,
+    the name is ``"cluster <c>"``. When two clusters earn one name, the larger keeps it and the
+    other becomes ``"<name> (cluster <c>)"`` (logged): no test object carries that label, so
+    its predictions count as errors, which is what such a split costs.
+    """
+    sizes = pd.Series(list(object_cluster.values())).value_counts()
+    names: dict[int, str] = {}
+    for c in sorted(set(object_cluster.values()), key=lambda c: (-sizes[c], c)):
+        labels = [reference[o] for o, k in object_cluster.items() if k == c and reference and o in reference]
+        name = pd.Series(labels).mode().iloc[0] if labels else f"cluster {c}"
+        if name in names.values():
+            log.warning("clusters share the label %r: cluster %d is named %r", name, c, f"{name} (cluster {c})")
+            name = f"{name} (cluster {c})"
+        names[c] = name
+    return dict(sorted(names.items()))
+
+
+def thesis_classes(reference_results: Mapping) -> dict[str, str]:
+    """Object -> class letter from the thesis's published assignment (Table 4.2).
+
+    Its cluster "one" is the test labels' class A (thin tools), "three" class B (containers);
+    the single-object clusters keep their number as a name.
+    """
+    letters = {"one": "A", "three": "B"}
+    assignment = reference_results["clustering_results"]["cluster_assignment"]
+    return {obj: letters.get(name, name) for name, objs in assignment.items() for obj in objs}
+
+
+# ----------------------------------------------------------------------------- data
+@dataclass
+class ClassificationData:
+    """Balanced training images, the test images and the class names in output order."""
+
+    train: ImageSet
+    test: ImageSet
+    classes: list[str]
+    class_objects: dict[str, list[str]]
+
+    def labels(self, table: pd.DataFrame) -> np.ndarray:
+        index = {c: i for i, c in enumerate(self.classes)}
+        return table["class"].map(index).to_numpy(np.int64)
+
+
+def _prepared_set(folder: Path, classes: Sequence[str]) -> ImageSet:
+    """Already prepared 227x227 RG-D images (``labels.csv``) as an :class:`ImageSet`."""
+    table, images = read_prepared_folder(folder)
+    keep = table["class"].isin(classes).to_numpy()
+    table = table[keep].reset_index(drop=True)
+    out = pd.DataFrame({"photo": "prepared/" + table["image"], "object": table["object"], "class": table["class"],
+                        "copy": 0, "method": "prepared"})
+    return ImageSet(out, images[keep], pd.DataFrame(columns=["photo", "reason"]))
+
+
+def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[str, str],
+                 config: ClassificationConfig = ClassificationConfig(), *, prepared_test: Path | None = None,
+                 detector=None, require_test: bool = True, progress: bool = True) -> ClassificationData:
+    """Training and test images of a study.
+
+    Parameters
+    ----------
+    study : Study
+        Its ``captures`` (training objects) and ``test-captures`` (objects never recorded).
+    object_class : mapping
+        Training object -> class name (:func:`training_classes` + :func:`name_classes`).
+    test_labels : mapping
+        Test object -> class name (the study's ``test_objects``); objects of other classes are left out.
+    prepared_test : path, optional
+        A folder of prepared RG-D images with ``labels.csv`` added to the test set.
+    require_test : bool
+        Without test images, raise (default) or return an empty test set (training a final model
+        needs none).
+    """
+    classes = sorted(set(object_class.values()))
+    augment = AugmentConfig(copies=config.copies_per_photo)
+    images = build_image_set(study, object_class, augment, config.seed, detector=detector, progress=progress)
+    rows = balance(images.table, config.balance, config.seed, classes=classes)
+    train_set = images.subset(rows)
+    photographed = set(study.captures("test"))
+    test_classes = {o: c for o, c in test_labels.items() if c in classes and o in photographed}
+    unphotographed = sorted(o for o, c in test_labels.items() if c in classes and o not in photographed)
+    if unphotographed:
+        log.info("test objects without captures (left out of the test set): %s", ", ".join(unphotographed))
+    parts = []
+    if test_classes:
+        parts.append(build_image_set(study, test_classes, augment, config.seed + 1, detector=detector, split="test",
+                                     progress=progress))
+    if prepared_test is not None:
+        parts.append(_prepared_set(Path(prepared_test), classes))
+    if not parts and require_test:
+        raise DatasetError(f"no test objects of the classes {classes}")
+    if not parts:
+        parts.append(ImageSet(pd.DataFrame(columns=train_set.table.columns), train_set.images[:0],
+                              pd.DataFrame(columns=["photo", "reason"])))
+    test = parts[0] if len(parts) == 1 else ImageSet(
+        pd.concat([p.table for p in parts], ignore_index=True), np.concatenate([p.images for p in parts]),
+        pd.concat([p.rejected for p in parts], ignore_index=True))
+    class_objects = {c: sorted(o for o, k in object_class.items() if k == c) for c in classes}
+    return ClassificationData(train_set, test, classes, class_objects)
+
+
+# ----------------------------------------------------------------------------- features
+@dataclass
+class FeatureBank:
+    """The network every run of an experiment starts from, and, when its conv layers are frozen,
+    the conv features of every training and test image, computed once."""
+
+    network: torch.nn.Module = field(repr=False)
+    train: torch.Tensor | None = None
+    test: torch.Tensor | None = None
+    seconds: float = 0.0
+
+    @property
+    def cached(self) -> bool:
+        return self.train is not None
+
+    def subset(self, rows: np.ndarray) -> "FeatureBank":
+        return FeatureBank(self.network, None if self.train is None else self.train[rows], self.test, self.seconds)
+
+    def fresh_network(self) -> torch.nn.Module:
+        return copy.deepcopy(self.network)
+
+
+def starting_network(data: ClassificationData, config: ClassificationConfig) -> torch.nn.Module:
+    """AlexNet with the pretrained weights (when given) or, from scratch, He-initialised and
+    rescaled to unit variance on a sample of the training images
+    (:func:`~handoverlib.classification.alexnet.scale_to_unit_variance`)."""
+    network = build_alexnet(len(data.classes), config.weights, trainable=config.trainable, dropout=config.dropout,
+                            seed=config.seed, init=config.init)
+    if config.weights is None:
+        sample = data.train.images[np.random.default_rng(config.seed).permutation(len(data.train.images))[:64]]
+        scale_to_unit_variance(network, sample)
+    return network
+
+
+def feature_bank(data: ClassificationData, config: ClassificationConfig, progress: bool = True) -> FeatureBank:
+    """The starting network and, when its conv layers do not train, every image's conv features."""
+    import time
+
+    started = time.perf_counter()
+    network = starting_network(data, config)
+    if not features_frozen(network):
+        return FeatureBank(network)
+    batch = config.train_config().eval_batch_size
+    device = resolve_device(config.device)
+    network.to(device)
+    train_f = extract_features(network, data.train.images, batch_size=batch, device=device, progress=progress)
+    test_f = extract_features(network, data.test.images, batch_size=batch, device=device, progress=progress)
+    network.to("cpu")
+    return FeatureBank(network, train_f, test_f, time.perf_counter() - started)
+
+
+# ----------------------------------------------------------------------------- experiments
+@dataclass
+class FoldResult:
+    """One trained network: its curves and its predictions on validation and test images."""
+
+    fold: int
+    history: History
+    val_rows: np.ndarray
+    val_pred: np.ndarray
+    test_pred: np.ndarray
+    test_proba: np.ndarray
+    model: torch.nn.Module = field(repr=False)
+
+    @property
+    def val_accuracy(self) -> float:
+        return self.history.val_acc[-1] if self.history.val_acc else float("nan")
+
+
+@dataclass
+class CrossValidation:
+    """Every fold of a cross-validation, and the tables of section 4.2 computed from them."""
+
+    data: ClassificationData
+    folds: list[FoldResult]
+    leakage_free: bool
+
+    def test_accuracies(self) -> list[float]:
+        y = self.data.labels(self.data.test.table)
+        return [metrics.accuracy(y, f.test_pred) for f in self.folds]
+
+    def table_4_4(self) -> pd.DataFrame:
+        """Validation and test accuracy over the folds: min, max, mean, std."""
+        return metrics.fold_summary({"validation": [f.val_accuracy for f in self.folds],
+                                     "test": self.test_accuracies()})
+
+    def table_4_5(self) -> pd.DataFrame:
+        """Test accuracy of every test object over the folds."""
+        y = self.data.labels(self.data.test.table)
+        objects = self.data.test.table["object"].to_numpy()
+        return metrics.per_object_fold_summary([metrics.per_object_accuracy(y, f.test_pred, objects)
+                                                for f in self.folds])
+
+    def best_fold(self) -> FoldResult:
+        accuracies = self.test_accuracies()
+        return self.folds[int(np.argmax(accuracies))]
+
+    def confusion(self, fold: FoldResult | None = None) -> pd.DataFrame:
+        fold = fold or self.best_fold()
+        y = self.data.labels(self.data.test.table)
+        return metrics.confusion_matrix(y, fold.test_pred, list(range(len(self.data.classes))), self.data.classes)
+
+    def table_4_6(self, fold: FoldResult | None = None) -> pd.DataFrame:
+        fold = fold or self.best_fold()
+        y = self.data.labels(self.data.test.table)
+        return metrics.classification_table(y, fold.test_pred, list(range(len(self.data.classes))), self.data.classes)
+
+    def curves(self) -> pd.DataFrame:
+        """Loss and accuracy per epoch of every fold (Fig 4.7), long format."""
+        return pd.concat([f.history.to_frame().assign(fold=f.fold) for f in self.folds]).reset_index()
+
+    def mispredicted(self, fold: FoldResult | None = None) -> pd.DataFrame:
+        """Test images the fold got wrong (Fig 4.9 / Appendix A): row, object, true and predicted class."""
+        fold = fold or self.best_fold()
+        table = self.data.test.table
+        y = self.data.labels(table)
+        wrong = np.flatnonzero(fold.test_pred != y)
+        return pd.DataFrame({"row": wrong, "photo": table["photo"].to_numpy()[wrong],
+                             "object": table["object"].to_numpy()[wrong],
+                             "true": [self.data.classes[i] for i in y[wrong]],
+                             "predicted": [self.data.classes[i] for i in fold.test_pred[wrong]],
+                             "probability": fold.test_proba[wrong].max(axis=1)})
+
+
+def _fit_one(data: ClassificationData, train_rows: np.ndarray, val_rows: np.ndarray, config: ClassificationConfig,
+             bank: FeatureBank, seed_offset: int, progress: bool) -> tuple[History, torch.nn.Module]:
+    # every network starts from the same weights: the shared features were computed with them
+    model = bank.fresh_network()
+    y = data.labels(data.train.table)
+    y_test = data.labels(data.test.table)
+    tc = config.train_config(seed_offset)
+    if bank.cached:
+        history = train(model, None, y[train_rows], None, y[val_rows], tc, features=(
+            bank.train[train_rows], bank.train[val_rows], bank.test), test_labels=y_test, progress=progress)
+    else:
+        history = train(model, data.train.images[train_rows], y[train_rows], data.train.images[val_rows], y[val_rows],
+                        tc, test_images=data.test.images, test_labels=y_test, progress=progress)
+    return history, model
+
+
+def _predict(model, data: ClassificationData, rows: np.ndarray | None, bank: FeatureBank,
+             config: ClassificationConfig, test: bool) -> np.ndarray:
+    tc = config.train_config()
+    if bank.cached:
+        feats = bank.test if test else bank.train[rows]
+        return predict_proba(model, None, tc.eval_batch_size, features=feats)
+    images = data.test.images if test else data.train.images[rows]
+    return predict_proba(model, images, tc.eval_batch_size)
+
+
+def cross_validate(data: ClassificationData, config: ClassificationConfig = ClassificationConfig(), *,
+                   leakage_free: bool | None = None, bank: FeatureBank | None = None,
+                   progress: bool = True) -> CrossValidation:
+    """Train one network per fold; measure it on its validation fold and on the test images."""
+    leakage_free = config.leakage_free if leakage_free is None else leakage_free
+    bank = bank or feature_bank(data, config, progress)
+    splits = split_folds(data.train.table, config.folds, leakage_free=leakage_free, seed=config.seed)
+    results = []
+    for i, (train_rows, val_rows) in enumerate(splits):
+        log.info("fold %d/%d: %d training, %d validation images", i + 1, len(splits), len(train_rows), len(val_rows))
+        history, model = _fit_one(data, np.asarray(train_rows), np.asarray(val_rows), config, bank, i, progress)
+        val_proba = _predict(model, data, np.asarray(val_rows), bank, config, test=False)
+        test_proba = _predict(model, data, None, bank, config, test=True)
+        results.append(FoldResult(i + 1, history, np.asarray(val_rows), val_proba.argmax(axis=1),
+                                  test_proba.argmax(axis=1), test_proba, model))
+    return CrossValidation(data, results, leakage_free)
+
+
+def leave_one_object_out(data: ClassificationData, config: ClassificationConfig, *, bank: FeatureBank | None = None,
+                         progress: bool = True) -> pd.DataFrame:
+    """Train without each training object in turn and predict its images (a score on objects
+    the network never saw, taken from the training objects themselves)."""
+    table = data.train.table
+    y = data.labels(table)
+    bank = bank or feature_bank(data, config, progress)
+    rows = []
+    for i, obj in enumerate(sorted(table["object"].unique())):
+        held = np.flatnonzero(table["object"].to_numpy() == obj)
+        kept = np.flatnonzero(table["object"].to_numpy() != obj)
+        if len(set(y[kept])) < len(data.classes):
+            log.info("leave-one-object-out: %s is the last of its class, skipped", obj)
+            continue
+        kept = _rebalanced(table, kept, config)
+        history, model = _fit_one(data, kept, held, config, bank, 100 + i, progress)
+        pred = _predict(model, data, held, bank, config, test=False).argmax(axis=1)
+        rows.append({"object": obj, "class": data.classes[y[held][0]], "images": len(held),
+                     "accuracy": metrics.accuracy(y[held], pred)})
+    return pd.DataFrame(rows, columns=["object", "class", "images", "accuracy"]).set_index("object")
+
+
+def _rebalanced(table: pd.DataFrame, rows: np.ndarray, config: ClassificationConfig) -> np.ndarray:
+    """``rows`` of the (balanced) training table balanced again: a subset of the objects is no
+    longer balanced by class (the class with fewer objects has more images per object)."""
+    return rows[balance(table.iloc[rows], config.balance, config.seed)]
+
+
+def object_impact(data: ClassificationData, config: ClassificationConfig,
+                  pairs: Sequence[tuple[str, str]] = THESIS_IMPACT_PAIRS, *, bank: FeatureBank | None = None,
+                  progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Tables 4.7-4.9: train on the first n object pairs for each n of ``config.impact_steps``.
+
+    Returns the validation/test accuracy summary per step (Table 4.9, Fig 4.10) and the test
+    accuracy of every test object per step (Fig 4.11), each over ``config.folds`` folds.
+    """
+    table = data.train.table
+    bank = bank or feature_bank(data, config, progress)
+    present = set(table["object"])
+    pairs = [p for p in pairs if set(p) <= present]
+    summary, per_object = [], []
+    y_test = data.labels(data.test.table)
+    for steps in config.impact_steps:
+        if steps > len(pairs):
+            log.info("object impact: only %d pairs present, step %d skipped", len(pairs), steps)
+            continue
+        objects = {o for p in pairs[:steps] for o in p}
+        keep = np.flatnonzero(table["object"].isin(objects).to_numpy())
+        if table["class"].iloc[keep].nunique() < 2:
+            log.warning("object impact: the first %d pairs hold one class only, step skipped", steps)
+            continue
+        keep = _rebalanced(table, keep, config)
+        # leakage-free folds split photographs: every class needs one in each fold
+        photos = int(table.iloc[keep].groupby("class")["photo"].nunique().min())
+        folds = min(config.folds, photos) if config.leakage_free else config.folds
+        if folds < 2:
+            log.warning("object impact: the first %d pairs have %d photograph(s) of a class, too few for 2 "
+                        "folds: step skipped", steps, photos)
+            continue
+        if folds < config.folds:
+            log.warning("object impact: %d pairs: %d folds (a class has %d photographs)", steps, folds, photos)
+        subset = ClassificationData(data.train.subset(keep), data.test, data.classes, data.class_objects)
+        sub_bank = bank.subset(keep)
+        cv = cross_validate(subset, replace(config, seed=config.seed + 1000 * steps, folds=folds), bank=sub_bank,
+                            progress=progress)
+        t44 = cv.table_4_4()
+        summary.append({"objects": 2 * steps, "added": ", ".join(pairs[steps - 1]), "folds": folds,
+                        **{f"{s}_{m}": t44.loc[s, m] for s in ("validation", "test") for m in t44.columns}})
+        accs = metrics.per_object_fold_summary([
+            metrics.per_object_accuracy(y_test, f.test_pred, data.test.table["object"].to_numpy()) for f in cv.folds])
+        per_object.append(accs["mean"].rename(2 * steps))
+    if not summary:
+        raise DatasetError("object impact: no step could be trained (pairs' objects missing from the training "
+                           "set, or too few photographs of a class for 2 folds)")
+    return pd.DataFrame(summary).set_index("objects"), pd.concat(per_object, axis=1)
+
+
+# ----------------------------------------------------------------------------- the final model
+def preprocessing_settings(config: ClassificationConfig) -> dict:
+    """How an input image is made, stored with the model so a user's images get the same."""
+    from handoverlib.classification.alexnet import BVLC_MEAN_BGR
+    from handoverlib.classification.rgbd import PREPARED_SIZE
+
+    return {"size": PREPARED_SIZE, "channels": ["depth", "green", "red"], "channel_order": "OpenCV (B=depth, G, R)",
+            "depth_normalisation": "max", "mean_bgr": list(BVLC_MEAN_BGR), "prepared_images_mirrored": True,
+            "augmentation_copies": config.copies_per_photo}
+
+
+def train_final(data: ClassificationData, config: ClassificationConfig, *, bank: FeatureBank | None = None,
+                progress: bool = True) -> tuple[torch.nn.Module, History]:
+    """One network trained on every balanced training image (no validation fold): the model a
+    user applies to new objects."""
+    bank = bank or feature_bank(data, config, progress)
+    model = bank.fresh_network()
+    y = data.labels(data.train.table)
+    tc = config.train_config()
+    if bank.cached:
+        history = train(model, None, y, None, None, tc, features=(bank.train, None, None), progress=progress)
+    else:
+        history = train(model, data.train.images, y, None, None, tc, progress=progress)
+    return model, history
+
+
+def save_trained(path: str | Path, model: torch.nn.Module, data: ClassificationData,
+                 config: ClassificationConfig) -> Path:
+    """Write the model, its classes with their training objects and its preprocessing."""
+    from handoverlib.classification.training import save_model
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return save_model(path, model, data.classes, data.class_objects, preprocessing_settings(config))
+
+
+def read_input_image(path: str | Path, size: int = 227) -> np.ndarray:
+    """A prepared ``size`` x ``size`` RG-D image, or a raw registered capture (``.../registered/<n>.jpg``
+    with its depth at ``.../depth/<n>``) made into one (object found from depth)."""
+    from handoverlib.errors import CaptureError
+    from handoverlib.imageio import read_image
+    from handoverlib.classification.rgbd import locate_object, read_capture, read_prepared, rgd_image
+
+    path = Path(path)
+    image = read_image(path)
+    if image.shape[:2] == (size, size):
+        return read_prepared(path, size=size)
+    depth = path.parent.parent / "depth" / path.stem
+    if not depth.is_file():
+        raise CaptureError(f"{path}: neither a prepared {size}x{size} RG-D image nor a capture with its depth "
+                           f"at {depth}")
+    capture = read_capture(path, depth)
+    return rgd_image(capture, locate_object(capture).centre, size)
+
+
+def predict_files(saved, paths: Sequence[str | Path], batch_size: int = 32) -> pd.DataFrame:
+    """Predicted class of every image file: path, class, the training objects of that class,
+    probability. Unreadable files get a row with the error instead."""
+    from handoverlib.errors import HandoverError
+
+    rows, images, index = [], [], []
+    for p in paths:
+        try:
+            images.append(read_input_image(p, saved.preprocessing.get("size", 227)))
+            index.append(len(rows))
+            rows.append({"path": str(p)})
+        except HandoverError as exc:
+            rows.append({"path": str(p), "error": str(exc)})
+    if images:
+        proba = predict_proba(saved.model, np.stack(images), batch_size)
+        for i, pr in zip(index, proba):
+            c = saved.classes[int(pr.argmax())]
+            rows[i].update({"class": c, "objects": ",".join(saved.class_objects.get(c, [])),
+                            "probability": float(pr.max())})
+    return pd.DataFrame(rows)
+
+
+def evaluate_prepared(model: torch.nn.Module, classes: Sequence[str], folder: str | Path) -> pd.DataFrame:
+    """Predict every prepared image of ``folder`` (``labels.csv``: image, object, class) with a
+    trained network; images of classes the network does not know are left out."""
+    table, images = read_prepared_folder(folder)
+    keep = table["class"].isin(classes).to_numpy()
+    table = table[keep].reset_index(drop=True)
+    proba = predict_proba(model, images[keep], 32)
+    predicted = [classes[i] for i in proba.argmax(axis=1)]
+    return table.assign(predicted=predicted, probability=proba.max(axis=1),
+                        correct=table["class"].to_numpy() == np.array(predicted))

@@ -1,0 +1,203 @@
+"""One frame of a handover recording -> one observation, or a rejection with its reason.
+
+The stages (tags -> geometry -> grasp -> features) are called in order; anything wrong with the
+frame is returned as a :class:`Rejection`, never raised, so a recording with one bad frame keeps
+all the others.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol, Union
+
+import numpy as np
+
+from handoverlib import thesis
+from handoverlib.errors import DegenerateHomographyError, UnreadableImageError
+from handoverlib.frames.features import HandoverFeatures, handover_features
+from handoverlib.frames.geometry import Convention, check_convention, crop_around, fit_homography, object_rotation
+from handoverlib.frames.grasp import Grasp, SkinRange, find_grasp, object_in_reference_pose
+from handoverlib.imageio import read_image
+from handoverlib.frames.objects import ObjectLibrary
+from handoverlib.frames.tags import Roi, TagDetection, detect_in_roi
+
+
+class RejectionReason(str, enum.Enum):
+    """Why a frame gave no observation."""
+
+    UNREADABLE_IMAGE = "unreadable-image"
+    FRAME_TOO_SMALL = "frame-too-small"
+    NO_TAG_IN_ROI = "no-tag-in-roi"
+    MULTIPLE_TAGS_IN_ROI = "multiple-tags-in-roi"
+    UNKNOWN_TAG = "unknown-tag"
+    DEGENERATE_HOMOGRAPHY = "degenerate-homography"
+    NO_SKIN = "no-skin"
+
+
+@dataclass(frozen=True)
+class ExtractionSettings:
+    """Settings of per-frame extraction (defaults: the thesis's, with the corrected conventions).
+
+    Attributes
+    ----------
+    roi : Roi
+        Handover region of interest (350x400 px, relative to the frame centre).
+    crop_size : int
+        Side of the square crop around the tag the mask is warped into, px.
+    skin : SkinRange
+        Skin colour range in YCrCb.
+    min_grasp_area : float
+        Smallest skin contour (px², reference pose) taken as a grasp; 0 keeps any, like the thesis.
+    convention : {"corrected", "thesis-code"}
+        Rotation method and feature definitions (see :mod:`handoverlib.frames.geometry` and
+        :mod:`handoverlib.frames.features`).
+    """
+
+    roi: Roi = field(default_factory=Roi)
+    crop_size: int = thesis.OBJECT_CROP
+    skin: SkinRange = field(default_factory=SkinRange)
+    min_grasp_area: float = 0.0
+    convention: Convention = "corrected"
+
+    def __post_init__(self):
+        check_convention(self.convention)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What one handover frame says: the tag, the pose, the grasp and the features.
+
+    ``homography`` maps reference-image pixels to frame pixels; ``rotation`` is the in-plane
+    rotation in radians (clockwise on screen is positive, y down).
+    """
+
+    tag: TagDetection
+    object_name: str
+    homography: np.ndarray
+    rotation: float
+    grasp: Grasp
+    features: HandoverFeatures
+    object_image: np.ndarray = field(repr=False)
+
+    @property
+    def rotation_degrees(self) -> float:
+        return float(np.degrees(self.rotation))
+
+    def to_dict(self) -> dict:
+        return {"status": "observation", "object": self.object_name, "tag": self.tag.to_dict(),
+                "homography": self.homography.round(6).tolist(),
+                "rotation_degrees": round(self.rotation_degrees, 4),
+                "grasp": self.grasp.to_dict(), "features": self.features.to_dict()}
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """A frame that gave no observation, with the reason and a readable detail."""
+
+    reason: RejectionReason
+    detail: str = ""
+    tag: TagDetection | None = None
+
+    def to_dict(self) -> dict:
+        out = {"status": "rejected", "reason": self.reason.value, "detail": self.detail}
+        if self.tag is not None:
+            out["tag"] = self.tag.to_dict()
+        return out
+
+
+FrameResult = Union[Observation, Rejection]
+
+
+class Detector(Protocol):
+    def detect(self, image: np.ndarray) -> list[TagDetection]: ...
+
+
+@dataclass(frozen=True)
+class ObjectPose:
+    """Where the object of a frame is: its tag, the crop around it and the reference -> crop pose.
+
+    ``homography_crop`` maps reference-image pixels to crop pixels; ``rotation`` is the object's
+    in-plane rotation in radians by the settings' convention.
+    """
+
+    tag: TagDetection
+    crop: np.ndarray = field(repr=False)
+    crop_origin: tuple[int, int]
+    homography_crop: np.ndarray
+    rotation: float
+
+    @property
+    def homography(self) -> np.ndarray:
+        """Homography from reference-image pixels to frame pixels."""
+        x0, y0 = self.crop_origin
+        H = np.array([[1, 0, x0], [0, 1, y0], [0, 0, 1]], np.float64) @ self.homography_crop
+        return H / H[2, 2]
+
+
+def locate_object(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
+                  settings: ExtractionSettings = ExtractionSettings()) -> ObjectPose | Rejection:
+    """Find the one known tag in the ROI of a flipped frame and the object's pose from it."""
+    try:
+        tags = detect_in_roi(detector, frame, settings.roi)
+    except ValueError as exc:
+        return Rejection(RejectionReason.FRAME_TOO_SMALL, str(exc))
+    if not tags:
+        return Rejection(RejectionReason.NO_TAG_IN_ROI)
+    if len(tags) > 1:
+        ids = ", ".join(str(t.tag_id) for t in tags)
+        return Rejection(RejectionReason.MULTIPLE_TAGS_IN_ROI, f"tags {ids}")
+    tag = tags[0]
+    if tag.tag_id not in objects:
+        return Rejection(RejectionReason.UNKNOWN_TAG, f"tag {tag.tag_id} is not in the objects db", tag)
+    obj = objects[tag.tag_id]
+    crop, origin = crop_around(frame, tag.centre, settings.crop_size)
+    crop_tag = tag.shifted(-origin[0], -origin[1])
+    try:
+        H_crop = fit_homography(obj.tag_corners, crop_tag.corners)
+    except DegenerateHomographyError as exc:
+        return Rejection(RejectionReason.DEGENERATE_HOMOGRAPHY, str(exc), tag)
+    theta = object_rotation(H_crop, obj.tag_centre, crop_tag.centre, settings.convention)
+    return ObjectPose(tag=tag, crop=crop, crop_origin=origin, homography_crop=H_crop, rotation=theta)
+
+
+def extract_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
+                  settings: ExtractionSettings = ExtractionSettings()) -> FrameResult:
+    """Extract the handover observation of one **flipped** BGR frame.
+
+    Parameters
+    ----------
+    frame : ndarray
+        BGR ``uint8`` frame, already flipped (unmirrored).
+    objects : ObjectLibrary
+        Reference objects by tag id.
+    detector : TagDetector
+        Any object with ``detect(image) -> list[TagDetection]``; one per process.
+    settings : ExtractionSettings
+    """
+    pose = locate_object(frame, objects, detector, settings)
+    if isinstance(pose, Rejection):
+        return pose
+    obj = objects[pose.tag.tag_id]
+    object_image = object_in_reference_pose(pose.crop, pose.homography_crop, obj.mask)
+    grasp = find_grasp(object_image, settings.skin, settings.min_grasp_area)
+    if grasp is None:
+        return Rejection(RejectionReason.NO_SKIN, f"no skin region on the {obj.name}", pose.tag)
+    return Observation(tag=pose.tag, object_name=obj.name, homography=pose.homography,
+                       rotation=pose.rotation, grasp=grasp,
+                       features=handover_features(obj, grasp, pose.rotation, settings.convention),
+                       object_image=object_image)
+
+
+def extract_frame_file(path: str | Path, objects: ObjectLibrary, detector: Detector,
+                       settings: ExtractionSettings = ExtractionSettings(), *,
+                       mirrored: bool = True) -> FrameResult:
+    """:func:`extract_frame` on an image file (flipped first when ``mirrored``, as Kinect frames are).
+
+    An unreadable, empty or truncated file is a ``unreadable-image`` rejection.
+    """
+    try:
+        frame = read_image(path, mirrored=mirrored)
+    except UnreadableImageError as exc:
+        return Rejection(RejectionReason.UNREADABLE_IMAGE, str(exc))
+    return extract_frame(frame, objects, detector, settings)

@@ -1,0 +1,357 @@
+"""Extraction at study scale: every frame of every session -> a samples table and a rejections table.
+
+The thesis flagged every frame with a tag in the ROI and then removed the wrong ones by hand.
+Here that is automatic and measurable:
+
+* **Skin calibration per giver** (``calibration="per-giver"``, default): a first pass collects the
+  colours that cover each object (see :mod:`handoverlib.study.skin`), each giver gets their own YCrCb
+  range, and a second pass measures the grasps with it. ``"fixed"`` keeps the thesis's range.
+* **Handover-moment filter** (``filter="auto"``, default): a flagged frame is a handover moment
+  when the object is held still (its tag moved at most ``max_still_px`` to its stiller
+  neighbour frame), one hand is on it (no second skin region of at least ``two_hands_ratio`` of
+  the first), and the object has not yet changed hands (no two-hands frame earlier in the run
+  of frames showing that tag: later ones show the receiver's grasp, Fig 3.7). ``"thesis"``
+  keeps every flagged frame, like the thesis before its manual pass.
+
+Work runs in processes over chunks of frames with a progress bar. Each session's result is cached
+under ``<out>/cache/`` (written atomically, keyed by the settings, the objects and the frames), so
+an interrupted run continues where it stopped and a changed setting recomputes what it affects.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import multiprocessing as mp
+import os
+import zlib
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from handoverlib.frames.extract import ExtractionSettings, ObjectPose, RejectionReason, locate_object
+from handoverlib.frames.features import RAW_FEATURES, handover_features
+from handoverlib.frames.grasp import SkinRange, grasp_from_contour, object_in_reference_pose, segment_skin, skin_regions
+from handoverlib.frames.objects import ObjectLibrary
+from handoverlib.study.skin import calibrate_skin, occluder_pixels
+from handoverlib.study.sources import frame_names, read_frames, session_source
+from handoverlib.study.layout import Session, Study
+from handoverlib.frames.tags import TagDetector
+
+log = logging.getLogger(__name__)
+
+CACHE_VERSION = 2
+
+
+@dataclass(frozen=True)
+class StudyExtractionSettings:
+    """Settings of :func:`extract_study` (per-frame ones in ``frame``)."""
+
+    frame: ExtractionSettings = field(default_factory=ExtractionSettings)
+    filter: Literal["auto", "thesis"] = "auto"
+    calibration: Literal["per-giver", "fixed"] = "per-giver"
+    max_still_px: float = 8.0
+    two_hands_ratio: float = 0.3
+    mirrored: bool = True
+    chunk_size: int = 48
+
+
+# ----------------------------------------------------------------------------- one frame
+def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector, settings: ExtractionSettings,
+                  rng: np.random.Generator, receiver_skin: SkinRange | None = None) -> tuple[dict, np.ndarray]:
+    """The per-frame row (observation or rejection, plus the filter's cues) and occluder colours.
+
+    The grasp is the largest region of the giver's skin (``settings.skin``); the two-hands cue
+    counts regions of the giver's or the receiver's skin (``receiver_skin``), since after
+    calibration one person's range may not see the other's hand.
+    """
+    pose = locate_object(frame, objects, detector, settings)
+    if not isinstance(pose, ObjectPose):
+        row = {"status": "rejected", "reason": pose.reason.value}
+        if pose.tag is not None:
+            row.update(tag_id=pose.tag.tag_id, tag_cx=pose.tag.centre[0], tag_cy=pose.tag.centre[1])
+        return row, np.zeros((0, 3), np.uint8)
+    obj = objects[pose.tag.tag_id]
+    image = object_in_reference_pose(pose.crop, pose.homography_crop, obj.mask)
+    pixels = occluder_pixels(image, obj.image, obj.mask, rng)
+    row = {"tag_id": obj.tag_id, "object": obj.name, "tag_cx": pose.tag.centre[0], "tag_cy": pose.tag.centre[1],
+           "rotation_deg": float(np.degrees(pose.rotation)),
+           **{f"tag_{a}{i}": float(pose.tag.corners[i, j]) for i in range(4) for j, a in enumerate("xy")}}
+    regions = [c for c in skin_regions(image, settings.skin) if cv2.contourArea(c) > settings.min_grasp_area]
+    if not regions:
+        row.update(status="rejected", reason=RejectionReason.NO_SKIN.value)
+        return row, pixels
+    grasp = grasp_from_contour(regions[0])
+    if receiver_skin is not None and receiver_skin != settings.skin:
+        both = cv2.bitwise_or(segment_skin(image, settings.skin), segment_skin(image, receiver_skin))
+        contours, _ = cv2.findContours(both, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        regions = sorted((c for c in contours if cv2.contourArea(c) > settings.min_grasp_area),
+                         key=cv2.contourArea, reverse=True)
+    features = handover_features(obj, grasp, pose.rotation, settings.convention)
+    areas = [cv2.contourArea(c) for c in regions]
+    row.update(status="observation", reason="", grasp_cx=grasp.centre[0], grasp_cy=grasp.centre[1],
+               skin_regions=len(regions), second_region_ratio=float(areas[1] / areas[0]) if len(areas) > 1 else 0.0,
+               **{n: getattr(features, n) for n in RAW_FEATURES if n != "tag_id"})
+    return row, pixels
+
+
+# ----------------------------------------------------------------------------- workers
+@dataclass(frozen=True)
+class Chunk:
+    session: str
+    source: str
+    names: tuple[str, ...] | None       # None: every frame of a video
+    skin: SkinRange
+    index: int
+    receiver_skin: SkinRange | None = None
+
+
+class _Worker:
+    objects: ObjectLibrary
+    detector: TagDetector
+    settings: StudyExtractionSettings
+
+
+_W = _Worker()
+
+
+def _init(objects_dir: str, names: dict, settings: StudyExtractionSettings) -> None:
+    from handoverlib.frames.objects import load_objects
+    cv2.setNumThreads(1)
+    _W.objects, _W.detector, _W.settings = load_objects(objects_dir, names), TagDetector(), settings
+
+
+def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray]:
+    settings = replace(_W.settings.frame, skin=chunk.skin)
+    rng = np.random.default_rng([zlib.crc32(chunk.session.encode()), chunk.index])   # same in every process
+    rows, pools = [], []
+    for name, frame in read_frames(Path(chunk.source), list(chunk.names) if chunk.names is not None else None,
+                                   mirrored=_W.settings.mirrored):
+        if isinstance(frame, Exception):
+            row, pixels = {"status": "rejected", "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(frame)}, None
+        else:
+            row, pixels = analyse_frame(frame, _W.objects, _W.detector, settings, rng, chunk.receiver_skin)
+        rows.append({"session": chunk.session, "frame": name, **row})
+        if pixels is not None and len(pixels):
+            pools.append(pixels)
+    return chunk, rows, np.concatenate(pools) if pools else np.zeros((0, 3), np.uint8)
+
+
+# ----------------------------------------------------------------------------- caching
+def _digest(*parts) -> str:
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _session_key(session: Session, source: Path, skin: SkinRange, settings: StudyExtractionSettings, objects_key: str) -> str:
+    if source.is_dir():
+        listing = [(p.name, p.stat().st_size) for p in sorted(source.iterdir())]
+    else:
+        listing = [source.name, source.stat().st_size] if source.exists() else []
+    frame = asdict(replace(settings.frame, skin=skin))
+    return _digest(CACHE_VERSION, session.name, listing, frame, settings.mirrored, objects_key)
+
+
+def _write_atomically(path: Path, frame: pd.DataFrame, pixels: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp, tmp_pixels = path.with_suffix(".pkl.tmp"), path.with_suffix(".npy.tmp")
+    frame.to_pickle(tmp)
+    with tmp_pixels.open("wb") as f:
+        np.save(f, pixels)
+    os.replace(tmp_pixels, path.with_suffix(".npy"))
+    os.replace(tmp, path)          # the table last: its presence means the pair is complete
+
+
+def _read_cache(path: Path) -> tuple[pd.DataFrame, np.ndarray] | None:
+    if not path.is_file() or not path.with_suffix(".npy").is_file():
+        return None
+    return pd.read_pickle(path), np.load(path.with_suffix(".npy"))
+
+
+# ----------------------------------------------------------------------------- passes
+def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]], study: Study, out: Path,
+          settings: StudyExtractionSettings, workers: int, label: str, progress: bool,
+          only: dict[str, list[str]] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
+    """Analyse the sessions' frames (``only``: just these frames of a session) with each
+    session's skin range; cached per session."""
+    objects_key = _digest((study.root / "objects" / "objects.db").read_text())
+    results, chunks, keys = {}, [], {}
+    for s in sessions:
+        source = session_source(s.folder)
+        key = _session_key(s, source, skins[s.name][0], settings, objects_key)
+        if skins[s.name][1] != skins[s.name][0]:
+            key = _digest(key, asdict(skins[s.name][1]))
+        if only is not None:
+            key = _digest(key, only.get(s.name, []))
+        keys[s.name] = out / "cache" / f"{s.name}.{key}.pkl"
+        cached = _read_cache(keys[s.name])
+        if cached is not None:
+            results[s.name] = cached
+            continue
+        names = frame_names(source) if source.is_dir() or not source.exists() else None
+        if only is not None and names is not None:
+            names = [n for n in names if n in set(only.get(s.name, []))]
+        if names is None:
+            chunks.append(Chunk(s.name, str(source), None, skins[s.name][0], 0, skins[s.name][1]))
+        else:
+            for i in range(0, max(len(names), 1), settings.chunk_size):
+                chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]),
+                                    skins[s.name][0], i, skins[s.name][1]))
+    expected = {s.name: sum(c.session == s.name for c in chunks) for s in sessions}
+    pending: dict[str, list] = {name: [] for name in expected}
+    total = sum(len(c.names) if c.names is not None else 1 for c in chunks)
+    bar = tqdm(total=total, desc=label, unit="frame", disable=not progress or not chunks)
+    args = (str(study.root / "objects"), {o.tag_id: o.name for o in study.objects.values()}, settings)
+
+    def collect(chunk, rows, pixels):
+        pending[chunk.session].append((chunk.index, rows, pixels))
+        bar.update(len(rows) if chunk.names is not None else 1)
+        if len(pending[chunk.session]) == expected[chunk.session]:
+            parts = sorted(pending.pop(chunk.session), key=lambda p: p[0])
+            table = pd.DataFrame([r for _, rows_, _ in parts for r in rows_])
+            pool = np.concatenate([p for _, _, p in parts]) if parts else np.zeros((0, 3), np.uint8)
+            _write_atomically(keys[chunk.session], table, pool)
+            results[chunk.session] = (table, pool)
+
+    if chunks and workers > 1:
+        with mp.get_context("spawn").Pool(min(workers, len(chunks)), _init, args) as pool:
+            for result in pool.imap_unordered(_run_chunk, chunks):
+                collect(*result)
+    elif chunks:
+        _init(*args)
+        for chunk in chunks:
+            collect(*_run_chunk(chunk))
+    bar.close()
+    for s in sessions:            # sessions without frames
+        results.setdefault(s.name, (pd.DataFrame(), np.zeros((0, 3), np.uint8)))
+    return results
+
+
+# ----------------------------------------------------------------------------- the filter
+def handover_moments(frames: pd.DataFrame, settings: StudyExtractionSettings) -> pd.Series:
+    """Why each observation is not a handover moment ("" when it is), by the filter's cues."""
+    reason = pd.Series("", index=frames.index, dtype=object)
+    observed = frames["status"] == "observation"
+    if settings.filter == "thesis" or not observed.any():
+        return reason
+    for _, group in frames.groupby("session", sort=False):
+        g = group.sort_values("frame")
+        same_prev = g["tag_id"].eq(g["tag_id"].shift(1))
+        same_next = g["tag_id"].eq(g["tag_id"].shift(-1))
+        step_prev = np.hypot(g["tag_cx"].diff(), g["tag_cy"].diff()).where(same_prev, np.inf)
+        step_next = np.hypot(g["tag_cx"].diff(-1), g["tag_cy"].diff(-1)).where(same_next, np.inf)
+        still = np.minimum(step_prev.fillna(np.inf), step_next.fillna(np.inf)) <= settings.max_still_px
+        two_hands = (g["second_region_ratio"].fillna(0) >= settings.two_hands_ratio) & observed.loc[g.index]
+        # the object changes hands once per handover: within a run of frames showing the same
+        # tag, every frame after the first two-hands frame shows the receiver's grasp
+        run = (~same_prev).cumsum()
+        receiver = two_hands.groupby(run).cummax() & ~two_hands
+        r = pd.Series("", index=g.index, dtype=object)
+        r[~still] = "object-moving"
+        r[still & two_hands] = "two-hands"
+        r[still & ~two_hands & receiver] = "receiver-grasp"
+        reason.loc[g.index] = r.where(observed.loc[g.index], "")
+    return reason
+
+
+# ----------------------------------------------------------------------------- the study
+@dataclass
+class StudyExtraction:
+    """What :func:`extract_study` produced: every frame's row, the samples, the rejections, the skin ranges."""
+
+    frames: pd.DataFrame
+    samples: pd.DataFrame
+    rejections: pd.DataFrame
+    skin: pd.DataFrame
+
+
+def extract_study(study: Study | str | Path, out: str | Path,
+                  settings: StudyExtractionSettings = StudyExtractionSettings(), *,
+                  workers: int | None = None, progress: bool = True) -> StudyExtraction:
+    """Extract every session of ``study`` into ``out``: ``samples.parquet``, ``rejections.parquet``,
+    ``frames.parquet`` (every frame with the filter's cues) and ``skin.csv`` (each giver's range)."""
+    study = study if isinstance(study, Study) else Study.open(study)
+    out = Path(out)
+    workers = workers or os.cpu_count() or 1
+    sessions = study.sessions
+    fixed = settings.frame.skin
+    first = _pass(sessions, {s.name: (fixed, fixed) for s in sessions}, study, out, settings, workers,
+                  "frames (fixed skin range)", progress)
+    skin_rows = []
+    if settings.calibration == "per-giver":
+        person_skin = {}
+        for giver in sorted({s.giver for s in sessions}):
+            own = [s for s in sessions if s.giver == giver]
+            pixels = np.concatenate([first[s.name][1] for s in own]) if own else np.zeros((0, 3))
+            skin, calibrated = calibrate_skin(pixels, fixed)
+            skin_rows.append({"giver": giver, "calibrated": calibrated, "pixels": len(pixels),
+                              "ycrcb_min": list(skin.ycrcb_min), "ycrcb_max": list(skin.ycrcb_max)})
+            person_skin[giver] = skin
+        skins = {s.name: (person_skin[s.giver], person_skin.get(s.receiver, fixed)) for s in sessions}
+        # only frames whose object was located can change with the skin range
+        located = {s.name: first[s.name][0].loc[first[s.name][0]["tag_id"].notna() & (first[s.name][0]["reason"] != RejectionReason.UNKNOWN_TAG.value), "frame"].tolist()
+                   if len(first[s.name][0]) and "tag_id" in first[s.name][0] else [] for s in sessions}
+        again = _pass(sessions, skins, study, out, settings, workers, "frames (calibrated skin)", progress, only=located)
+        second = {}
+        for s in sessions:
+            table = first[s.name][0]
+            if len(again[s.name][0]):
+                redone = again[s.name][0].set_index("frame")
+                table = pd.concat([table[~table["frame"].isin(redone.index)], redone.reset_index()])
+                table = table.sort_values("frame", kind="stable").reset_index(drop=True)
+            second[s.name] = (table, first[s.name][1])
+    else:
+        second = first
+    tables = [second[s.name][0].assign(giver=s.giver, receiver=s.receiver) for s in sessions if len(second[s.name][0])]
+    frames = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(
+        columns=["session", "frame", "status", "reason", "giver", "receiver"])
+    frames.insert(0, "study", study.name)
+    for column in ("second_region_ratio", "tag_id", "tag_cx", "tag_cy"):
+        if column not in frames:
+            frames[column] = np.nan
+    frames["filter_reason"] = handover_moments(frames, settings)
+    is_sample = (frames["status"] == "observation") & (frames["filter_reason"] == "")
+    samples = frames[is_sample].drop(columns=["status", "reason", "filter_reason"]).reset_index(drop=True)
+    rejections = frames[~is_sample].assign(reason=lambda f: f["reason"].where(f["reason"] != "", f["filter_reason"]))
+    rejections = rejections[["study", "session", "frame", "reason"] + (["detail"] if "detail" in rejections else [])]
+    empty = [s.name for s in sessions if not len(second[s.name][0])]
+    if empty:
+        rejections = pd.concat([rejections, pd.DataFrame({"study": study.name, "session": empty, "frame": "",
+                                                          "reason": "empty-recording"})], ignore_index=True)
+    skin = pd.DataFrame(skin_rows)
+    out.mkdir(parents=True, exist_ok=True)
+    frames.to_parquet(out / "frames.parquet", index=False)
+    samples.to_parquet(out / "samples.parquet", index=False)
+    rejections.reset_index(drop=True).to_parquet(out / "rejections.parquet", index=False)
+    skin.to_csv(out / "skin.csv", index=False)
+    log.info("%s: %d samples, %d rejections", study.name, len(samples), len(rejections))
+    return StudyExtraction(frames, samples, rejections.reset_index(drop=True), skin)
+
+
+def observe_frame(study: Study, session: str, frame: str, skin: SkinRange | None = None,
+                  settings: ExtractionSettings = ExtractionSettings()):
+    """Re-run the per-frame extraction on one frame of a study (for figures): ``(frame, result)``."""
+    from handoverlib.frames.extract import extract_frame
+    from handoverlib.imageio import read_image
+
+    image = read_image(study.root / "recordings" / session / "rgb" / frame, mirrored=True)
+    with TagDetector() as detector:
+        return image, extract_frame(image, study.objects, detector, replace(settings, skin=skin or settings.skin))
+
+
+def skin_ranges(skin: pd.DataFrame) -> dict[str, SkinRange]:
+    """Giver -> skin range from :attr:`StudyExtraction.skin`."""
+    return {row.giver: SkinRange(tuple(row.ycrcb_min), tuple(row.ycrcb_max)) for row in skin.itertuples()}
+
+
+def dropped_by_filter(filtered: StudyExtraction, unfiltered: StudyExtraction) -> pd.DataFrame:
+    """Samples of an unfiltered (thesis-style) run that the filter rejected, with its reason."""
+    keys = ["session", "frame"]
+    merged = unfiltered.samples.merge(filtered.samples[keys].assign(_kept=True), on=keys, how="left")
+    dropped = merged[merged["_kept"].isna()].drop(columns="_kept")
+    reasons = filtered.frames[keys + ["filter_reason"]]
+    return dropped.merge(reasons, on=keys, how="left")

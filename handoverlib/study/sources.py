@@ -1,0 +1,63 @@
+"""Where a session's frames come from: a folder of images or a video file.
+
+Both give ``(frame name, BGR image or a rejection reason)`` in recording order; a frame that
+cannot be read is named with its problem instead of stopping the session.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from handoverlib.errors import HandoverError, UnreadableImageError
+from handoverlib.imageio import read_image
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
+
+
+def session_source(folder: Path) -> Path:
+    """A session's frames: ``rgb/`` when present, else the first video file in the folder."""
+    if (folder / "rgb").is_dir():
+        return folder / "rgb"
+    videos = sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_SUFFIXES) if folder.is_dir() else []
+    if videos:
+        return videos[0]
+    return folder / "rgb"          # an empty session: no frames
+
+
+def frame_names(source: Path) -> list[str]:
+    """The frame names of a folder source, in order (video frames are numbered when read)."""
+    if source.is_dir():
+        return sorted(p.name for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    return []
+
+
+def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool = True
+                ) -> Iterator[tuple[str, np.ndarray | UnreadableImageError]]:
+    """Yield ``(name, flipped BGR frame)``, or ``(name, error)`` for a frame that cannot be read.
+
+    ``names`` selects frames of a folder source; a video yields every frame as ``"%05d"``.
+    """
+    if source.is_dir() or not source.exists():
+        for name in names if names is not None else frame_names(source):
+            try:
+                yield name, read_image(source / name, mirrored=mirrored)
+            except UnreadableImageError as exc:
+                yield name, exc
+        return
+    capture = cv2.VideoCapture(str(source))
+    if not capture.isOpened():
+        raise HandoverError(f"{source}: OpenCV cannot open this video")
+    index = 0
+    try:
+        while True:
+            ok, frame = capture.read()
+            if not ok:
+                break
+            yield f"{index:05d}", cv2.flip(frame, 1) if mirrored else frame
+            index += 1
+    finally:
+        capture.release()

@@ -1,0 +1,152 @@
+# ---
+# jupyter:
+#   handover:
+#     requires:
+#     - twin_dir
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: handover,kernelspec,jupytext,-all
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # The synthetic study: a digital twin of the thesis experiment
+#
+# The thesis's recordings were never published; this notebook shows the twin the package generates
+# in their place (`handover synth`), with the ground truth every later stage is measured against.
+
+# %% tags=["parameters"]
+profile = "default"
+output_dir = "reports/default/00_synthetic_study"
+study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
+twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
+objects_dir = None                     # None: the study's objects
+assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
+convention = "corrected"
+seed = 0
+description = ""
+study = {}
+clustering = {}
+classification = {}
+
+# %%
+from pathlib import Path
+import cv2, numpy as np, pandas as pd
+from handoverlib import figures
+from handoverlib.imageio import read_image
+from handoverlib.study import Study
+from handoverlib.synth.catalogue import TEST
+from handoverlib.synth.drawing import render_object
+from handoverlib.synth.evaluate import evaluate_frames, summarise, truth_homography, truth_polygon
+from handoverlib.tags import Roi
+from handoverlib.thesis import thesis_data_dir
+
+out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
+twin = Study.open(twin_dir)
+frames = twin.truth("frames")
+size_mb = sum(p.stat().st_size for p in twin.root.rglob("*") if p.is_file()) / 1e6
+moments = int((frames["phase"] == "moment").sum())
+print(f"{twin.name}: {len(twin.sessions)} sessions, {len(frames)} frames, "
+      f"{moments} handover-moment frames, {size_mb:.0f} MB on disk")
+
+# %% [markdown]
+# ## The objects: 15 handed over, 12 only photographed (class in brackets is the twin's truth)
+
+# %%
+truth_objects = twin.truth("objects")
+classes = dict(zip(truth_objects["tag_id"], truth_objects["class"]))
+train = list(twin.objects.values())
+test = [render_object(spec, seed=seed) for spec in TEST]
+fig = figures.plot_contact_sheet([o.image for o in train] + [o.image for o in test],
+                                 [f"{o.name} ({classes[o.tag_id]})" for o in train] + [f"new: {o.spec.name} ({o.spec.handover_class})" for o in test],
+                                 masks=[o.mask for o in train] + [o.mask for o in test])
+figures.save_figure(fig, out, "objects_contact_sheet")
+fig
+
+
+# %% [markdown]
+# ## One handover, phase by phase, with the truth drawn on it
+#
+# Yellow: the ROI; orange: the true tag; cyan: the true hand outline. Only the *moment* frames are
+# handover moments; the thesis's ROI test also flags approach, exchange and after frames whose tag
+# is in the ROI (the false positives of Fig 3.7).
+
+# %%
+def show_handover(object_name):
+    rows = frames[(frames["session"] == twin.sessions[0].name) & (frames["object"] == object_name)]
+    rows = rows.groupby("phase", sort=False).head(1)
+    images = [read_image(twin.root / "recordings" / r.session / "rgb" / r.frame, mirrored=True) for r in rows.itertuples()]
+    obj = twin.objects[int(rows["tag_id"].iloc[0])]
+    return figures.plot_frames_with_truth(
+        images, [truth_homography(r) for _, r in rows.iterrows()], [truth_polygon(r) for _, r in rows.iterrows()],
+        obj.tag_corners, [f"{r.phase} ({r.hands}), {r.rotation_deg:.0f} deg" for r in rows.itertuples()],
+        Roi().bounds(images[0].shape))
+
+for name in ("hammer", "cup"):
+    fig = show_handover(name)
+    figures.save_figure(fig, out, f"phases_{name}")
+fig
+
+
+# %% [markdown]
+# ## RGB-D captures: the twin next to the thesis's real Kinect shots (when ../shared/thesis-data is present)
+
+# %%
+def twin_capture(name, k=0):
+    colour, depth = twin.captures("train")[name][k]
+    return (f"twin {name}", read_image(colour, mirrored=True), np.fromfile(depth, "<f4").reshape(424, 512)[:, ::-1])
+
+rows = [twin_capture("knife"), twin_capture("glass")]
+real = thesis_data_dir() / "captures"
+if (real / "captures.csv").is_file():
+    for shot, name in (("0", "knife"), ("glass", "glass")):
+        rows.append((f"real {name}", read_image(real / "registered" / f"{shot}.jpg", mirrored=True),
+                     np.fromfile(real / "depth" / shot, "<f4").reshape(424, 512)[:, ::-1]))
+else:
+    print("thesis assets not found: showing the twin's captures only")
+fig = figures.plot_captures(rows)
+figures.save_figure(fig, out, "rgbd_captures")
+fig
+
+# %% [markdown]
+# ## The truth's class structure
+
+# %%
+handovers = twin.truth("handovers")
+train_classes = dict(zip(truth_objects[truth_objects["training"]]["object"], truth_objects[truth_objects["training"]]["class"]))
+fig = figures.plot_true_handovers(handovers, train_classes)
+figures.save_figure(fig, out, "true_handover_styles")
+table = truth_objects[["tag_id", "object", "class", "behaviour", "training", "glass"]]
+table.to_csv(out / "true_classes.csv", index=False)
+fig
+
+# %%
+table.groupby(['training', 'class'])['object'].apply(', '.join).to_frame()
+
+# %% [markdown]
+# ## The per-frame extraction on the handover moments, against the truth
+#
+# Tags decoded, rotation error and grasp-centre error (reference pose, against the rectangle a
+# perfect skin segmentation would fit), by participant: the givers whose skin lies outside the
+# thesis's fixed YCrCb range are where the grasp goes missing.
+
+# %%
+evaluation = evaluate_frames(twin, frames[frames["phase"] == "moment"], progress=True)
+summary = pd.Series(summarise(evaluation)).round(3)
+evaluation.to_csv(out / "moment_frames_vs_truth.csv", index=False)
+summary.to_frame("value").to_csv(out / "extraction_vs_truth.csv")
+print(summary.to_string())
+
+# %%
+people = twin.truth("participants").set_index("participant")
+by_giver = evaluation.groupby("giver").agg(frames=("frame", "size"), grasp_found=("grasp_centre_error_px", lambda s: s.notna().mean()),
+                                           centre_error_px=("grasp_centre_error_px", "median"))
+by_giver.join(people[["skin_y", "skin_cr", "skin_cb", "in_thesis_skin_range"]]).round(2)

@@ -1,0 +1,219 @@
+# ---
+# jupyter:
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: handover,kernelspec,jupytext,-all
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Predicting the handover class of new objects (thesis section 4.2)
+#
+# Every RG-D photograph of a training object becomes augmented 227x227 images (colour with its blue
+# channel replaced by depth) labelled with the class the clustering gave the object; AlexNet is
+# trained on them (only the layers the profile names learn) and tested on the objects that were
+# never handed over. Folds are split by source photograph, so no copy of a validation photograph is
+# trained on; the thesis's split (copies shared across folds) is run too, to show what it did to the
+# validation accuracy. Every number stands next to the thesis's.
+
+# %% tags=["parameters"]
+profile = "default"
+output_dir = "reports/default/03_classification"
+study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
+twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
+objects_dir = None                     # None: the study's objects
+assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
+convention = "corrected"
+seed = 0
+description = ""
+study = {}
+clustering = {}
+classification = {}
+
+# %%
+from pathlib import Path
+import json
+import time
+import numpy as np
+import pandas as pd
+from handoverlib import figures, metrics
+from handoverlib.classify import (ClassificationConfig, cross_validate, feature_bank, leave_one_object_out,
+                                  prepare_data, save_trained, train_final)
+from handoverlib.pipeline import classes_for_profile
+from handoverlib.study import Study
+from handoverlib.tags import TagDetector
+from handoverlib.thesis import reference_results, thesis_data_dir
+
+out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
+params = {"seed": seed, "convention": convention, "clustering": clustering, "classification": classification}
+config = ClassificationConfig.from_params(params)
+study = Study.open(study_dir)
+thesis = (reference_results() or {}).get("classification", {})
+timings = {}
+started = time.perf_counter()
+classes = classes_for_profile(study, params, profile)
+with TagDetector() as detector:
+    data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
+                        prepared_test=classes.prepared_test)
+bank = feature_bank(data, config)
+timings["images and conv features"] = time.perf_counter() - started
+print(f"classes from {classes.source}: " + "; ".join(f"{c}: {', '.join(o)}" for c, o in data.class_objects.items()))
+print(f"{len(data.train.table)} balanced training images, {len(data.test.table)} test images; "
+      f"conv features computed once: {bank.cached}")
+
+# %% [markdown]
+# ## Fig 3.9: colour, depth and the RG-D image the network sees
+
+# %%
+from handoverlib.rgbd import locate_object, read_capture, rgbd_panels
+rows = []
+with TagDetector() as detector:
+    for split in ("train", "test"):
+        captures = study.captures(split)
+        for name in list(captures)[:2]:
+            capture = read_capture(*captures[name][0])
+            # a training object is found by its tag (its reference's mask), a new one by depth
+            references = {t: o for t, o in study.objects.items() if o.name == name} if split == "train" else {}
+            rows.append((name, *rgbd_panels(capture, locate_object(capture, references, detector).centre)))
+fig = figures.plot_rgbd_panels(rows)
+figures.save_figure(fig, out, "fig3_9_rgbd")
+fig
+
+# %% [markdown]
+# ## Table 4.3: the objects never handed over and their labels
+
+# %%
+table = (data.test.table.groupby(["object", "class"]).size().rename("images").reset_index()
+         .merge(data.test.table.groupby("object")["photo"].nunique().rename("photographs"), on="object"))
+table.to_csv(out / "table4_3_test_objects.csv", index=False)
+table
+
+# %% [markdown]
+# ## Training images per class and object (balanced)
+
+# %%
+balance = data.train.table.groupby(["class", "object"]).size().rename("images").reset_index()
+balance.to_csv(out / "training_images.csv", index=False)
+balance.pivot_table(index="object", columns="class", values="images", fill_value=0)
+
+# %% [markdown]
+# ## Table 4.4: validation and test accuracy over the folds (leakage-free folds, and the thesis's split)
+
+# %%
+started = time.perf_counter()
+cv = cross_validate(data, config, leakage_free=True, bank=bank)
+timings["cross-validation, leakage-free"] = time.perf_counter() - started
+started = time.perf_counter()
+cv_thesis = cross_validate(data, config, leakage_free=False, bank=bank)
+timings["cross-validation, thesis split"] = time.perf_counter() - started
+t44 = cv.table_4_4()
+rows = {("ours, leakage-free", s): t44.loc[s] for s in t44.index}
+rows.update({("ours, thesis split", s): cv_thesis.table_4_4().loc[s] for s in t44.index})
+for s, v in (thesis.get("results", {}).get("table_4_4") or {}).items():
+    rows[("thesis", s)] = pd.Series(v)
+table44 = pd.DataFrame(rows).T.rename_axis(["run", "set"])
+table44.to_csv(out / "table4_4_accuracy.csv")
+print(f"test accuracy on the never-seen objects, mean over folds: {t44.loc['test', 'mean']:.3f} "
+      f"(thesis: {thesis.get('results', {}).get('table_4_4', {}).get('test', {}).get('mean', 'n/a')})")
+print(f"validation accuracy: leakage-free {t44.loc['validation', 'mean']:.3f}, "
+      f"thesis split {cv_thesis.table_4_4().loc['validation', 'mean']:.3f}")
+table44.round(3)
+
+# %% [markdown]
+# ## Fig 4.7: loss and accuracy per epoch, every fold
+
+# %%
+curves = cv.curves()
+curves.to_csv(out / "fig4_7_curves.csv", index=False)
+fig = figures.plot_training_curves(curves)
+figures.save_figure(fig, out, "fig4_7_curves")
+fig
+
+# %% [markdown]
+# ## Table 4.5: test accuracy per object over the folds
+
+# %%
+t45 = cv.table_4_5()
+published = thesis.get("results", {}).get("table_4_5_test_accuracy_per_object") or {}
+t45["thesis_mean"] = [published.get(o, [None] * 4)[2] for o in t45.index]
+t45.to_csv(out / "table4_5_per_object.csv")
+t45.round(3)
+
+# %% [markdown]
+# ## Fig 4.8 and Table 4.6: confusion matrix, precision, recall and F1 of the best fold (best on the test objects, as the thesis chose it: optimistic)
+
+# %%
+best = cv.best_fold()
+confusion = cv.confusion(best)
+confusion.to_csv(out / "fig4_8_confusion.csv")
+t46 = cv.table_4_6(best)
+published = thesis.get("results", {}).get("table_4_6_best_fold") or {}
+for m in ("precision", "recall", "f1"):
+    t46[f"thesis_{m}"] = [published.get(c, {}).get(m) for c in t46.index]
+t46.to_csv(out / "table4_6_precision_recall.csv")
+(out / "best_fold.json").write_text(json.dumps({"fold": int(best.fold), "validation_accuracy": float(best.val_accuracy),
+                                                "test_accuracy": float(metrics.accuracy(data.labels(data.test.table), best.test_pred))}))
+fig = figures.plot_confusion(confusion, f"Test images, best fold ({best.fold})")
+figures.save_figure(fig, out, "fig4_8_confusion")
+display(t46.round(3))
+fig
+
+# %% [markdown]
+# ## Fig 4.9 and Appendix A: mispredicted test images of the best fold
+
+# %%
+wrong = cv.mispredicted(best)
+wrong.to_csv(out / "appendix_a_mispredicted.csv", index=False)
+shown = wrong.head(36)
+fig = figures.plot_image_grid([data.test.images[r] for r in shown["row"]],
+                              [f"{o}: {t} -> {p} ({pr:.2f})" for o, t, p, pr in
+                               shown[["object", "true", "predicted", "probability"]].itertuples(index=False)])
+figures.save_figure(fig, out, "fig4_9_mispredicted")
+print(f"{len(wrong)} of {len(data.test.table)} test images mispredicted by fold {best.fold}")
+fig
+
+# %% [markdown]
+# ## Leave one training object out: accuracy on each training object when it was never trained on
+
+# %%
+if config.leave_one_object_out:
+    started = time.perf_counter()
+    loo = leave_one_object_out(data, config, bank=bank)
+    timings["leave one object out"] = time.perf_counter() - started
+    loo.to_csv(out / "leave_one_object_out.csv")
+    print(f"mean over objects: {loo['accuracy'].mean():.3f}")
+    display(loo.round(3))
+
+# %% [markdown]
+# ## The final model (every training image) and the real thesis test images (sim-to-real)
+
+# %%
+from handoverlib.classify import evaluate_prepared
+started = time.perf_counter()
+model, history = train_final(data, config, bank=bank)
+path = save_trained(out / "model.pt", model, data, config)
+timings["final model"] = time.perf_counter() - started
+print(f"model written to {path}")
+real = thesis_data_dir() / "test-images-sample"
+if (real / "labels.csv").is_file():
+    sim_to_real = evaluate_prepared(model, data.classes, real)
+    sim_to_real.to_csv(out / "real_test_images.csv", index=False)
+    print(f"accuracy on the {len(sim_to_real)} real thesis test images: {sim_to_real['correct'].mean():.3f}")
+    display(sim_to_real)
+
+# %% [markdown]
+# ## Run time of each stage
+
+# %%
+times = pd.Series(timings, name="seconds").round(1)
+times["total"] = times.sum()
+times.to_frame().to_csv(out / "timings.csv")
+times.to_frame()
