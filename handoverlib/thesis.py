@@ -5,7 +5,6 @@ These are the experiment's constants (what the thesis used), never its results; 
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 #: AprilTag id -> name of the 15 objects handed over in the recordings.
@@ -32,30 +31,14 @@ SKIN_YCRCB_MAX = (255, 173, 127)
 SKIN_KERNEL = (4, 4)
 
 
-def thesis_data_dir() -> Path:
-    """Where the thesis's published assets are: ``$HANDOVER_THESIS_DATA``, else ``../shared/thesis-data``,
-    else ``data/thesis-assets`` (what ``make thesis-assets`` downloads) when only that exists.
-
-    The defaults are resolved relative to the repository root (the parent of the package folder).
-    The folder may not exist; callers check.
-    """
-    env = os.environ.get("HANDOVER_THESIS_DATA")
-    if env:
-        return Path(env)
-    repo = Path(__file__).resolve().parent.parent
-    shared = repo.parent / "shared" / "thesis-data"
-    downloaded = repo / "data" / "thesis-assets"
-    return downloaded if not shared.is_dir() and downloaded.is_dir() else shared
-
-
-def reference_results(folder: Path | None = None) -> dict | None:
+def reference_results(folder: Path) -> dict | None:
     """The thesis's published numbers (``reference-results.yaml``), or None when the assets are absent.
 
     Only ever shown next to ours, in comparison tables and figures.
     """
     import yaml
 
-    path = (folder or thesis_data_dir()) / "reference-results.yaml"
+    path = Path(folder) / "reference-results.yaml"
     if not path.is_file():
         return None
     return yaml.safe_load(path.read_text())

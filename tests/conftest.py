@@ -10,9 +10,10 @@ import pytest
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import bar_object
 from handoverlib.frames.tags import TagDetector
-from handoverlib.thesis import thesis_data_dir
+from handoverlib.workflow.workspace import Workspace
 
 REPO = Path(__file__).resolve().parent.parent
+WORKSPACE = Workspace.at(REPO)
 
 
 def thesis_data_required() -> bool:
@@ -22,7 +23,7 @@ def thesis_data_required() -> bool:
 
 @pytest.fixture(scope="session")
 def thesis_data() -> Path:
-    path = thesis_data_dir()
+    path = WORKSPACE.thesis_data
     if not (path / "objects" / "objects.db").is_file():
         message = (f"thesis assets not found at {path} (set HANDOVER_THESIS_DATA or place "
                    "../shared/thesis-data beside the repository)")
@@ -65,12 +66,12 @@ def rng():
 @pytest.fixture(scope="session")
 def ci_study(tmp_path_factory):
     """The ci profile's twin, generated once for the session."""
-    from handoverlib.workflow.profiles import load_profile, synth_config
-    from handoverlib.study.layout import Study
+    from handoverlib.study import Study
     from handoverlib.synth import generate_study
+    from handoverlib.workflow.profiles import load_profile
 
     out = tmp_path_factory.mktemp("study") / "ci"
-    generate_study(synth_config(load_profile("ci")), out, progress=False)
+    generate_study(load_profile("ci", WORKSPACE).settings.study, out, progress=False)
     return Study.open(out)
 
 

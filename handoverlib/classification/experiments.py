@@ -26,8 +26,9 @@ from __future__ import annotations
 import copy
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pandas as pd
@@ -60,43 +61,31 @@ class ClassificationConfig:
     AlexNet's own). ``impact_steps`` are the numbers of object pairs of the object-impact study.
     """
 
-    copies_per_photo: int = 10
-    folds: int = 5
-    batch_size: int = 128
-    learning_rate: float = 1e-4
-    epochs: int = 20
-    dropout: float = 0.5
-    trainable: tuple[str, ...] | str = THESIS_TRAINABLE
-    weights: str | None = None
-    balance: str = "class_and_object"
-    leakage_free: bool = True
-    device: str = "cpu"
-    autocast: str = "auto"
-    impact_steps: tuple[int, ...] = (1, 2, 3, 4, 5)
-    init: str = "he"
-    leave_one_object_out: bool = True
-    seed: int = 0
-
-    @classmethod
-    def from_params(cls, params: Mapping) -> "ClassificationConfig":
-        """From a profile: its ``classification`` section and its ``seed``."""
-        section = {k: v for k, v in (params.get("classification") or {}).items()
-                   if k not in ("classes", "prepared_test")}      # read by handoverlib.workflow.pipeline
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(section) - known)
-        if unknown:
-            raise DatasetError(f"classification: unknown settings {unknown}")
-        if isinstance(section.get("trainable"), list):
-            section["trainable"] = tuple(section["trainable"])
-        for key in ("learning_rate", "dropout"):
-            if key in section:
-                section[key] = float(section[key])
-        if "impact_steps" in section:
-            section["impact_steps"] = tuple(section["impact_steps"])
-        if section.get("weights"):
-            from handoverlib.workflow.profiles import resolve_path
-            section["weights"] = str(resolve_path(section["weights"]))
-        return cls(seed=int(params.get("seed", 0)), **section)
+    copies_per_photo: int = field(default=10, metadata={"doc": "augmented images made from each RG-D photograph"})
+    folds: int = field(default=5, metadata={"doc": "cross-validation folds over the training objects' photographs"})
+    batch_size: int = field(default=128, metadata={"doc": "images per optimisation step (thesis: 128)"})
+    learning_rate: float = field(default=1e-4, metadata={
+        "doc": "Adam's learning rate (thesis: 0.0001; YAML reads 1e-4 as text, write 1.0e-4)"})
+    epochs: int = field(default=20, metadata={"doc": "passes over the training images per fold (thesis: 20)"})
+    dropout: float = field(default=0.5, metadata={"doc": "dropout of fc6 and fc7 (thesis: 0.5)"})
+    trainable: tuple[str, ...] | Literal["all"] = field(default=THESIS_TRAINABLE, metadata={
+        "doc": "layers that train: a list of names (thesis: [fc6, fc7, fc8, head]) or 'all'"})
+    weights: str | None = field(default=None, metadata={
+        "doc": "pretrained AlexNet weights file (bvlc_alexnet.npy or a torch state dict); null: from scratch"})
+    balance: Literal["class_and_object", "objects"] = field(default="class_and_object", metadata={
+        "doc": "class_and_object (the thesis) or objects (as many objects per class)"})
+    leakage_free: bool = field(default=True, metadata={
+        "doc": "folds split by source photograph (true) or the thesis's split (false)"})
+    device: Literal["cpu", "cuda", "auto"] = field(default="cpu", metadata={"doc": "cpu, cuda or auto"})
+    autocast: Literal["bfloat16", "off", "auto"] = field(default="auto", metadata={
+        "doc": "bfloat16, off or auto (bfloat16 where the CPU runs it faster)"})
+    impact_steps: tuple[int, ...] = field(default=(1, 2, 3, 4, 5), metadata={
+        "doc": "object-impact study: numbers of object pairs to train on, e.g. [1, 2, 3, 4, 5]"})
+    init: Literal["he", "krizhevsky"] = field(default="he", metadata={
+        "doc": "initialisation of layers not loaded from weights: he (default) or krizhevsky"})
+    leave_one_object_out: bool = field(default=True, metadata={
+        "doc": "also score each training object with a network trained without it"})
+    seed: int = field(default=0, metadata={"doc": "seed of the folds, augmentation and training (default: the profile's)"})
 
     def train_config(self, seed_offset: int = 0) -> TrainConfig:
         return TrainConfig(batch_size=self.batch_size, learning_rate=self.learning_rate, epochs=self.epochs,

@@ -23,9 +23,9 @@ import multiprocessing as mp
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -33,6 +33,7 @@ import yaml
 from tqdm.auto import tqdm
 
 from handoverlib import thesis
+from handoverlib.config import from_mapping
 from handoverlib.errors import ProfileError
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import encode_jpeg
@@ -76,34 +77,28 @@ class SynthConfig:
     seed: int = 0
     participants: int = 11
     sessions_per_giver: int = 1
-    frames_per_phase: dict = field(default_factory=lambda: {"fetching": 2, "approach": 3, "moment": 4, "exchange": 2, "after": 3})
+    frames_per_phase: dict[str, int] = field(
+        default_factory=lambda: {"fetching": 2, "approach": 3, "moment": 4, "exchange": 2, "after": 3})
     handovers_per_object: int = 1
     captures_per_object: int = 6
     test_captures_per_object: int = 6
-    frame_size: list = field(default_factory=lambda: [1920, 1080])
-    tag_px: list = field(default_factory=lambda: [31, 38])
+    frame_size: list[int] = field(default_factory=lambda: [1920, 1080])
+    tag_px: list[int] = field(default_factory=lambda: [31, 38])
     jpeg_quality: int = 90
-    objects_source: str = "modelled"
+    objects_source: Literal["modelled", "real"] = "modelled"
+
+    def __post_init__(self):
+        if set(self.frames_per_phase) != set(PHASES) or min(self.frames_per_phase.values()) < 1:
+            raise ProfileError(f"study.frames_per_phase needs each of {PHASES} at least once")
+        if self.participants < 2:
+            raise ProfileError("study.participants must be at least 2 (a giver and a receiver)")
+        if len(self.frame_size) != 2 or len(self.tag_px) != 2:
+            raise ProfileError("study.frame_size and study.tag_px are [width, height] and [smallest, largest]")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None, where: str = "study") -> "SynthConfig":
         """Build from a profile's mapping; unknown keys and wrong types are :class:`ProfileError`."""
-        data = dict(data or {})
-        known = {f.name: f for f in fields(cls)}
-        for key, value in data.items():
-            if key not in known:
-                raise ProfileError(f"{where}: unknown key {key!r} (known: {', '.join(known)})")
-            default = getattr(cls(), key)
-            if type(value) is not type(default):
-                raise ProfileError(f"{where}.{key} must be {type(default).__name__}, not {value!r}")
-        config = cls(**data)
-        if set(config.frames_per_phase) != set(PHASES) or min(config.frames_per_phase.values()) < 1:
-            raise ProfileError(f"{where}.frames_per_phase needs each of {PHASES} at least once")
-        if config.objects_source not in ("modelled", "real"):
-            raise ProfileError(f"{where}.objects_source must be 'modelled' or 'real'")
-        if config.participants < 2:
-            raise ProfileError(f"{where}.participants must be at least 2 (a giver and a receiver)")
-        return config
+        return from_mapping(cls, data, where)
 
     def fingerprint(self) -> str:
         """A short hash of the settings (and the generator's version): a changed setting regenerates."""
@@ -115,13 +110,17 @@ GENERATOR_VERSION = 5
 
 
 # ----------------------------------------------------------------------------- objects
-def reference_objects(config: SynthConfig) -> dict[int, RenderedObject]:
-    """Every object of the catalogue in reference pose (real photographs where asked and present)."""
+def reference_objects(config: SynthConfig, real_objects: Path | None = None) -> dict[int, RenderedObject]:
+    """Every object of the catalogue in reference pose.
+
+    With ``config.objects_source == "real"``, the 15 training objects are the thesis's reference
+    photographs read from ``real_objects`` (an objects folder: ``objects.db`` and its images).
+    """
     objects = {spec.tag_id: render_object(spec, seed=config.seed) for spec in TRAINING + TEST}
     if config.objects_source == "real":
-        folder = thesis.thesis_data_dir() / "objects"
-        if not (folder / "objects.db").is_file():
-            raise ProfileError(f"study.objects_source: 'real' needs the thesis objects at {folder}")
+        folder = Path(real_objects) if real_objects is not None else None
+        if folder is None or not (folder / "objects.db").is_file():
+            raise ProfileError(f"study.objects_source: 'real' needs the thesis's objects folder (got {folder})")
         for tag_id, obj in load_objects(folder).items():
             if tag_id in CATALOGUE:
                 objects[tag_id] = from_reference(CATALOGUE[tag_id], obj.image, obj.mask, obj.tag_corners)
@@ -325,18 +324,19 @@ def study_description(config: SynthConfig, name: str, sessions: list[str]) -> di
 
 
 def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthetic",
-                   workers: int | None = None, progress: bool = True) -> Path:
+                   workers: int | None = None, progress: bool = True, real_objects: Path | None = None) -> Path:
     """Write a complete synthetic study into ``out`` (replaced if it exists); returns ``out``.
 
     Sessions are rendered in ``workers`` processes (default: every core); the files do not
-    depend on it. Logs the time and size on disk.
+    depend on it. ``real_objects`` is the objects folder ``objects_source: real`` reads. Logs the
+    time and size on disk.
     """
     start = time.perf_counter()
     out = Path(out)
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
-    objects = reference_objects(config)
+    objects = reference_objects(config, real_objects)
     with TagDetector() as detector:
         write_object_library(out / "objects", {s.tag_id: (objects[s.tag_id].image, objects[s.tag_id].mask)
                                                for s in TRAINING}, detector)
@@ -380,9 +380,8 @@ def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthet
         study_description(config, name, [session_name(t.index, t.giver, t.receiver) for t in tasks]), sort_keys=False))
     size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
     elapsed = time.perf_counter() - start
-    log.info("synthetic study %s: %d frames, %d sessions, %.1f MB in %.1f s", out, len(frames), len(tasks), size / 1e6, elapsed)
-    print(f"synthetic study {out}: {len(frames)} frames in {len(tasks)} sessions, "
-          f"{len(capture_rows)} RGB-D captures, {size / 1e6:.1f} MB, {elapsed:.1f} s on {workers} process(es)")
+    log.info("synthetic study %s: %d frames in %d sessions, %d RGB-D captures, %.1f MB, %.1f s on %d process(es)",
+             out, len(frames), len(tasks), len(capture_rows), size / 1e6, elapsed, workers)
     return out
 
 

@@ -12,31 +12,21 @@ from pathlib import Path
 import pandas as pd
 
 from handoverlib.clustering.estimator import HandoverClustering, assign_objects, assignment_table
+from handoverlib.clustering.settings import ClusteringSettings
 from handoverlib.errors import HandoverError
-from handoverlib.workflow.profiles import REPO_ROOT, clustering_settings
 from handoverlib.study.layout import Study, StudyError
 
 log = logging.getLogger(__name__)
 
 
-def extraction_dir(profile: str) -> Path:
-    """Where a profile's extraction is cached (``data/extracted/<profile>/auto``)."""
-    return REPO_ROOT / "data" / "extracted" / profile / "auto"
-
-
-def study_extraction(study: Study, profile: str, convention: str = "corrected", progress: bool = True):
-    """The filtered, calibrated extraction of a study (:class:`~handoverlib.study.extraction.StudyExtraction`,
-    cached per session under :func:`extraction_dir`)."""
+def study_extraction(study: Study, cache_dir: Path, convention: str = "corrected", progress: bool = True):
+    """The filtered, calibrated extraction of a study (:class:`~handoverlib.study.extraction.StudyExtraction`),
+    cached per session in ``cache_dir`` (a profile's :meth:`~handoverlib.workflow.profiles.Profile.extraction_dir`)."""
     from handoverlib.frames.extract import ExtractionSettings
     from handoverlib.study.extraction import StudyExtractionSettings, extract_study
 
     settings = StudyExtractionSettings(frame=ExtractionSettings(convention=convention))
-    return extract_study(study, extraction_dir(profile), settings, progress=progress)
-
-
-def study_samples(study: Study, profile: str, convention: str = "corrected", progress: bool = True) -> pd.DataFrame:
-    """The samples table of a study (the filtered, calibrated extraction; cached per session)."""
-    return study_extraction(study, profile, convention, progress).samples
+    return extract_study(study, cache_dir, settings, progress=progress)
 
 
 @dataclass
@@ -49,13 +39,11 @@ class Clustering:
     rule: str
 
 
-def cluster_samples(samples: pd.DataFrame, params: dict) -> Clustering:
-    """The profile's clustering (its ``clustering`` section) of a samples table."""
-    settings = clustering_settings(params)
-    rule = settings.pop("rule")
-    model = HandoverClustering(**settings).fit(samples)
+def cluster_samples(samples: pd.DataFrame, settings: ClusteringSettings) -> Clustering:
+    """The clustering of a samples table with a profile's ``clustering`` settings."""
+    model = HandoverClustering(**settings.estimator_params()).fit(samples)
     heat = assignment_table(samples["object"], model.labels_, model.k_)
-    return Clustering(model, heat, assign_objects(heat, rule), rule)
+    return Clustering(model, heat, assign_objects(heat, settings.rule), settings.rule)
 
 
 def true_classes(study: Study) -> dict[str, str] | None:
@@ -88,7 +76,7 @@ class TrainingClasses:
     prepared_test: Path | None = None
 
 
-def classes_from_clustering(study: Study, assignment: pd.DataFrame) -> TrainingClasses:
+def classes_from_clustering(study: Study, assignment: pd.DataFrame, reference: dict | None) -> TrainingClasses:
     """The clustering's classes of two or more objects, named by the labels of the test objects.
 
     Clusters are named through their objects' true classes (the twin) or, for a recorded study of
@@ -96,42 +84,39 @@ def classes_from_clustering(study: Study, assignment: pd.DataFrame) -> TrainingC
     carry were written in those names.
     """
     from handoverlib.classification.experiments import name_classes, thesis_classes, training_classes
-    from handoverlib.thesis import reference_results
 
     object_cluster = training_classes(assignment)
-    reference = true_classes(study)
-    if reference is None:
-        published = reference_results()
-        reference = thesis_classes(published) if published else None
-    names = name_classes(object_cluster, reference)
+    labels = true_classes(study)
+    if labels is None:
+        labels = thesis_classes(reference) if reference else None
+    names = name_classes(object_cluster, labels)
     return TrainingClasses({o: names[c] for o, c in object_cluster.items()}, labels_of_test_objects(study), "clustering")
 
 
-def classes_from_thesis(study: Study) -> TrainingClasses:
+def classes_from_thesis(study: Study, reference: dict | None) -> TrainingClasses:
     """The thesis's published class assignment (Table 4.2), classes of two or more objects only."""
     from handoverlib.classification.experiments import thesis_classes
-    from handoverlib.thesis import reference_results
 
-    published = reference_results()
-    if published is None:
+    if reference is None:
         raise HandoverError("the thesis's reference-results.yaml is not available (../shared/thesis-data)")
-    classes = thesis_classes(published)
+    classes = thesis_classes(reference)
     counts = pd.Series(classes).value_counts()
     kept = {o: c for o, c in classes.items() if counts[c] >= 2}
     return TrainingClasses(kept, labels_of_test_objects(study), "thesis")
 
 
-def classes_for_profile(study: Study, params: dict, profile: str, progress: bool = True) -> TrainingClasses:
-    """The classes a profile trains on: from its clustering (extraction cached) or the thesis's."""
+def classes_for_profile(study: Study, profile, progress: bool = True) -> TrainingClasses:
+    """The classes a :class:`~handoverlib.workflow.profiles.Profile` trains on: from its clustering
+    (extraction cached) or the thesis's."""
     from dataclasses import replace
 
-    from handoverlib.workflow.profiles import resolve_path
+    from handoverlib.thesis import reference_results
 
-    section = params.get("classification") or {}
-    if section.get("classes", "clustering") == "thesis":
-        classes = classes_from_thesis(study)
+    reference = reference_results(profile.workspace.thesis_data)
+    settings = profile.settings
+    if settings.classification.classes == "thesis":
+        classes = classes_from_thesis(study, reference)
     else:
-        samples = study_samples(study, profile, params.get("convention", "corrected"), progress)
-        classes = classes_from_clustering(study, cluster_samples(samples, params).assignment)
-    prepared = section.get("prepared_test")
-    return replace(classes, prepared_test=resolve_path(prepared) if prepared else None)
+        samples = study_extraction(study, profile.extraction_dir(), settings.convention, progress).samples
+        classes = classes_from_clustering(study, cluster_samples(samples, settings.clustering).assignment, reference)
+    return replace(classes, prepared_test=profile.prepared_test)

@@ -1,219 +1,283 @@
-"""Parameter profiles (``params/<name>.yaml``): loaded, validated, handed to the notebooks.
+"""Parameter profiles (``params/<name>.yaml``): one schema, loaded, validated, made ready to run.
 
-A profile is data: every notebook cell that does work reads its numbers from the injected
-parameters. Unknown keys, wrong types and missing data folders are :class:`ProfileError` s naming
-the key, raised before any notebook runs.
+The schema is :class:`ProfileSettings`: a dataclass per section (:class:`~handoverlib.synth.SynthConfig`
+for ``study``, :class:`~handoverlib.clustering.ClusteringSettings`, :class:`ClassificationSection`),
+types from the annotations and choices from ``Literal``. Whatever the entry point (the command
+line, the runner, a notebook), an unknown key, a wrong type or a missing data folder is a
+:class:`~handoverlib.errors.ProfileError` naming the key, raised before any work.
+
+A profile may say ``extends: <profile>`` and list only what differs; sections are merged key by
+key (``extends: default`` with ``classification: {epochs: 2}`` keeps every other key of default).
 """
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 
+from handoverlib.classification.experiments import ClassificationConfig
+from handoverlib.clustering.settings import ClusteringSettings
+from handoverlib.config import field_docs, from_mapping, to_mapping
 from handoverlib.errors import ProfileError
-from handoverlib.thesis import thesis_data_dir
-
-REPO_ROOT = Path(__file__).resolve().parent.parent
-PARAMS_DIR = REPO_ROOT / "params"
-
-#: key -> (allowed types, description). ``None`` in the types admits null.
-SCHEMA: dict[str, tuple[tuple[type, ...], str]] = {
-    "description": ((str,), "one line saying what the profile is for"),
-    "seed": ((int,), "seed of every random choice (the twin's too, unless study.seed says otherwise)"),
-    "study": ((dict,), "settings of the synthetic twin (handoverlib.synth.SynthConfig)"),
-    "study_dir": ((str, type(None)), "where the study lives; null: data/synthetic/<profile>, generated when missing"),
-    "assets_dir": ((str, type(None)), "the thesis's published assets (thesis-data, or data/thesis-assets from "
-                                      "`make thesis-assets`); set: the study is assembled from them, its missing "
-                                      "recordings rendered by the twin of `study` with the real objects"),
-    "objects_dir": ((str, type(None)), "objects folder (objects.db + images); null: the study's; "
-                                       "'thesis-data/...': inside the thesis's published assets"),
-    "convention": ((str,), "feature conventions: corrected (the thesis text) or thesis-code"),
-    "clustering": ((dict,), "the clustering stage (keys in SECTIONS['clustering'])"),
-    "classification": ((dict,), "the classification stage (keys in SECTIONS['classification'])"),
-}
-
-#: The keys of the profile's sections, checked like the top level (a wrong key names the section).
-SECTIONS: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
-    "clustering": {
-        "n_components": ((int, float), "PCA components, or the share of variance to keep (0-1)"),
-        "k_range": ((list,), "[smallest, largest] k of the k-means sweep"),
-        "n_init": ((int,), "k-means restarts per k"),
-        "rule": ((str,), "objects without a majority cluster: plurality (the thesis) or majority (unassigned)"),
-    },
-    "classification": {
-        "copies_per_photo": ((int,), "augmented images made from each RG-D photograph"),
-        "folds": ((int,), "cross-validation folds over the training objects' photographs"),
-        "batch_size": ((int,), "images per optimisation step (thesis: 128)"),
-        "learning_rate": ((float, int), "Adam's learning rate (thesis: 0.0001; YAML reads 1e-4 as text, write 1.0e-4)"),
-        "epochs": ((int,), "passes over the training images per fold (thesis: 20)"),
-        "dropout": ((float, int), "dropout of fc6 and fc7 (thesis: 0.5)"),
-        "trainable": ((list, str), "layers that train: a list of names (thesis: [fc6, fc7, fc8, head]) or 'all'"),
-        "weights": ((str, type(None)), "pretrained AlexNet weights file (bvlc_alexnet.npy or a torch state dict); "
-                                       "null: from scratch"),
-        "balance": ((str,), "class_and_object (the thesis) or objects (as many objects per class)"),
-        "leakage_free": ((bool,), "folds split by source photograph (true) or the thesis's split (false)"),
-        "device": ((str,), "cpu, cuda or auto"),
-        "autocast": ((str,), "bfloat16, off or auto (bfloat16 where the CPU runs it faster)"),
-        "impact_steps": ((list,), "object-impact study: numbers of object pairs to train on, e.g. [1, 2, 3, 4, 5]"),
-        "init": ((str,), "initialisation of layers not loaded from weights: he (default) or krizhevsky"),
-        "leave_one_object_out": ((bool,), "also score each training object with a network trained without it"),
-        "classes": ((str,), "where the training labels come from: clustering (ours) or thesis (Table 4.2)"),
-        "prepared_test": ((str, type(None)), "a folder of prepared RG-D test images with labels.csv added to "
-                                             "the test set, e.g. thesis-data/test-images-sample"),
-    },
-}
+from handoverlib.synth.study import SynthConfig
+from handoverlib.workflow.workspace import Workspace
 
 
-def profile_path(name_or_path: str | Path) -> Path:
-    """``params/<name>.yaml`` for a profile name, or the path itself when it is a file."""
-    path = Path(name_or_path)
-    if path.suffix in (".yaml", ".yml"):
-        return path
-    return PARAMS_DIR / f"{name_or_path}.yaml"
+@dataclass(frozen=True)
+class ClassificationSection(ClassificationConfig):
+    """The profile's ``classification:`` section: the stage's settings plus where its labels and
+    extra test images come from (read by :mod:`handoverlib.workflow.pipeline`)."""
+
+    classes: Literal["clustering", "thesis"] = field(default="clustering", metadata={
+        "doc": "where the training labels come from: clustering (ours) or thesis (Table 4.2)"})
+    prepared_test: str | None = field(default=None, metadata={
+        "doc": "a folder of prepared RG-D test images with labels.csv added to the test set, "
+               "e.g. thesis-data/test-images-sample"})
+
+    def stage_config(self, weights: Path | None = None) -> ClassificationConfig:
+        """The library's :class:`ClassificationConfig` (``weights`` resolved to a path)."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(ClassificationConfig)}
+        if weights is not None:
+            values["weights"] = str(weights)
+        return ClassificationConfig(**values)
 
 
-def validate(params: dict[str, Any], where: str = "profile") -> dict[str, Any]:
-    """Check every key and type against :data:`SCHEMA`; return ``params``."""
-    if not isinstance(params, dict):
-        raise ProfileError(f"{where}: a profile is a mapping of keys to values")
-    for key, value in params.items():
-        if key not in SCHEMA:
-            raise ProfileError(f"{where}: unknown key {key!r} (known: {', '.join(SCHEMA)})")
-        types, _ = SCHEMA[key]
-        if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
-            names = " or ".join("null" if t is type(None) else t.__name__ for t in types)
-            raise ProfileError(f"{where}: {key} must be {names}, not {type(value).__name__} {value!r}")
-    if params.get("convention", "corrected") not in ("corrected", "thesis-code"):
-        raise ProfileError(f"{where}: convention must be 'corrected' or 'thesis-code'")
-    for section, keys in SECTIONS.items():
-        _validate_section(params.get(section) or {}, keys, f"{where}: {section}")
-    clustering = params.get("clustering") or {}
-    k_range = clustering.get("k_range", [2, 15])
-    if len(k_range) != 2 or not all(isinstance(k, int) for k in k_range) or not 2 <= k_range[0] <= k_range[1]:
-        raise ProfileError(f"{where}: clustering.k_range must be [smallest, largest] with 2 <= smallest <= largest")
-    if clustering.get("rule", "plurality") not in ("plurality", "majority"):
-        raise ProfileError(f"{where}: clustering.rule must be 'plurality' or 'majority'")
-    classification = params.get("classification") or {}
-    choices = {"classes": ("clustering", "thesis"), "balance": ("class_and_object", "objects"),
-               "device": ("cpu", "cuda", "auto"), "autocast": ("bfloat16", "off", "auto"),
-               "init": ("he", "krizhevsky")}
-    for key, allowed in choices.items():
-        if key in classification and classification[key] not in allowed:
-            raise ProfileError(f"{where}: classification.{key} must be one of {', '.join(allowed)}")
-    return params
+@dataclass(frozen=True)
+class ProfileSettings:
+    """Every key of a profile; see ``params/README.md`` (generated from these fields)."""
 
+    description: str = field(default="", metadata={"doc": "one line saying what the profile is for"})
+    seed: int = field(default=0, metadata={
+        "doc": "seed of every random choice (the twin's and the classifier's too, unless their section sets one)"})
+    convention: Literal["corrected", "thesis-code"] = field(default="corrected", metadata={
+        "doc": "feature definitions: corrected (the thesis's text) or thesis-code (its author's code)"})
+    study_dir: str | None = field(default=None, metadata={
+        "doc": "the study to run on; null: data/synthetic/<profile>, generated from `study` when missing"})
+    assets_dir: str | None = field(default=None, metadata={
+        "doc": "the thesis's published assets (thesis-data, or data/thesis-assets after `make thesis-assets`); "
+               "set: the study is assembled from them, its missing recordings rendered by the twin of `study` "
+               "with the real objects"})
+    objects_dir: str | None = field(default=None, metadata={
+        "doc": "reference objects (objects.db + images); null: the study's; 'thesis-data/objects': the published ones"})
+    study: SynthConfig | None = field(default=None, metadata={
+        "doc": "the synthetic twin's knobs (null: the profile has no twin)"})
+    clustering: ClusteringSettings = field(default_factory=ClusteringSettings, metadata={
+        "doc": "the clustering stage"})
+    classification: ClassificationSection = field(default_factory=ClassificationSection, metadata={
+        "doc": "the classification stage"})
 
-def _validate_section(section: dict[str, Any], keys: dict, where: str) -> None:
-    for key, value in section.items():
-        if key not in keys:
-            raise ProfileError(f"{where}: unknown key {key!r} (known: {', '.join(keys)})")
-        types, _ = keys[key]
-        if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
-            names = " or ".join(t.__name__ for t in types)
-            raise ProfileError(f"{where}.{key} must be {names}, not {type(value).__name__} {value!r}")
-
-
-def clustering_settings(params: dict[str, Any]) -> dict[str, Any]:
-    """The profile's clustering section with defaults: ``HandoverClustering`` keywords plus ``rule``."""
-    section = {"n_components": 3, "k_range": [2, 15], "n_init": 10, "rule": "plurality",
-               **(params.get("clustering") or {})}
-    section["k_range"] = tuple(section["k_range"])
-    return section
-
-
-def resolve_path(value: str) -> Path:
-    """A profile path: ``thesis-data/...`` inside the thesis assets, else relative to the repo."""
-    if value == "thesis-data" or value.startswith("thesis-data/"):
-        return thesis_data_dir() / value[len("thesis-data/"):]
-    return REPO_ROOT / value
-
-
-def resolve_study_dir(params: dict[str, Any], profile: str) -> Path:
-    """The study folder of a profile (it may not exist yet: the twin is generated on demand).
-
-    With ``assets_dir`` it is ``data/studies/<profile>``, assembled from the assets by
-    :func:`prepare_study`; otherwise ``study_dir`` or the twin's ``data/synthetic/<profile>``.
-    """
-    if params.get("assets_dir"):
-        return REPO_ROOT / "data" / "studies" / profile
-    value = params.get("study_dir")
-    return twin_dir(profile) if value is None else resolve_path(value)
-
-
-def twin_dir(profile: str) -> Path:
-    """Where a profile's synthetic twin is generated."""
-    return REPO_ROOT / "data" / "synthetic" / profile
-
-
-def prepare_study(params: dict[str, Any], profile: str, progress: bool = True) -> Path:
-    """Make the profile's study ready: generate its twin when missing or stale, assemble the
-    assets study when ``assets_dir`` is set; returns the study folder."""
-    twin = None
-    if "study" in params and (params.get("study_dir") is None or params.get("assets_dir")):
-        from handoverlib.synth.study import ensure_study
-        twin = ensure_study(synth_config(params), twin_dir(profile), name=f"synthetic-{profile}", progress=progress)
-    if params.get("assets_dir"):
-        from handoverlib.study.assets import assemble_study
-        return assemble_study(resolve_path(params["assets_dir"]), resolve_study_dir(params, profile), twin,
-                              name=profile)
-    return resolve_study_dir(params, profile)
-
-
-def synth_config(params: dict[str, Any]):
-    """The twin's :class:`~handoverlib.synth.SynthConfig` of a profile (seed defaults to the profile's)."""
-    from handoverlib.synth import SynthConfig
-
-    study = dict(params.get("study") or {})
-    study.setdefault("seed", params.get("seed", 0))
-    return SynthConfig.from_dict(study, "study")
-
-
-def resolve_objects_dir(params: dict[str, Any], profile: str = "default") -> Path:
-    """The objects folder a profile names (null: the study's ``objects/``)."""
-    value = params.get("objects_dir")
-    return resolve_study_dir(params, profile) / "objects" if value is None else resolve_path(value)
-
-
-def check_data(params: dict[str, Any], profile: str) -> None:
-    """Data folders a profile names must exist, except a synthetic study that will be generated."""
-    classification = params.get("classification") or {}
-    for key, marker in (("prepared_test", "labels.csv"), ("weights", None)):
-        value = classification.get(key)
-        if value:
-            path = resolve_path(value)
-            if not (path / marker if marker else path).exists():
-                raise ProfileError(f"classification.{key}: {path / marker if marker else path} does not exist")
-    if params.get("assets_dir"):
-        from handoverlib.study.assets import is_assets_folder
-        folder = resolve_path(params["assets_dir"])
-        if not is_assets_folder(folder):
-            raise ProfileError(f"assets_dir: {folder} is not the thesis assets (objects/objects.db and "
-                               "captures/registered/); `make thesis-assets` downloads them to data/thesis-assets")
-        if params.get("study_dir") is not None:
+    def __post_init__(self):
+        if self.assets_dir is not None and self.study_dir is not None:
             raise ProfileError("assets_dir and study_dir: set one (assets_dir assembles the study)")
-    if params.get("objects_dir") is not None:
-        folder = resolve_objects_dir(params, profile)
-        if not (folder / "objects.db").is_file():
-            raise ProfileError(f"objects_dir: no objects.db in {folder}")
-    if params.get("study_dir") is not None:          # a named study is never generated: it must exist
-        folder = resolve_study_dir(params, profile)
-        if not (folder / "study.yaml").is_file():
-            raise ProfileError(f"study_dir: no study.yaml in {folder}")
 
 
-def load_profile(name_or_path: str | Path) -> dict[str, Any]:
-    """Read and validate a profile; the data folders it names must exist."""
-    path = profile_path(name_or_path)
+#: The schema's sections, for the generated documentation.
+SECTIONS = {"study": SynthConfig, "clustering": ClusteringSettings, "classification": ClassificationSection}
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A validated profile, placed in its workspace.
+
+    Attributes
+    ----------
+    name : str
+        The file's stem: names the profile's twin, extraction cache and report folders.
+    path : Path
+        The YAML file.
+    settings : ProfileSettings
+    values : dict
+        The merged mapping (``extends`` resolved), as the profile page shows it.
+    workspace : Workspace
+    """
+
+    name: str
+    path: Path
+    settings: ProfileSettings
+    values: dict
+    workspace: Workspace
+
+    # ------------------------------------------------------------------ where its data is
+    @property
+    def twin_dir(self) -> Path | None:
+        """The profile's synthetic twin (None when it has none)."""
+        twin = self.settings.study is not None and (self.settings.study_dir is None or self.settings.assets_dir)
+        return self.workspace.twin_dir(self.name) if twin else None
+
+    @property
+    def study_dir(self) -> Path:
+        """The study folder (it may not exist yet: see :func:`prepare_study`)."""
+        s = self.settings
+        if s.assets_dir:
+            return self.workspace.assembled_study_dir(self.name)
+        return self.workspace.twin_dir(self.name) if s.study_dir is None else self.workspace.resolve(s.study_dir)
+
+    @property
+    def objects_dir(self) -> Path:
+        """The reference objects: ``objects_dir``, else the study's ``objects/``."""
+        value = self.settings.objects_dir
+        return self.study_dir / "objects" if value is None else self.workspace.resolve(value)
+
+    @property
+    def assets_dir(self) -> Path | None:
+        return self.workspace.resolve(self.settings.assets_dir) if self.settings.assets_dir else None
+
+    @property
+    def prepared_test(self) -> Path | None:
+        value = self.settings.classification.prepared_test
+        return self.workspace.resolve(value) if value else None
+
+    @property
+    def weights(self) -> Path | None:
+        value = self.settings.classification.weights
+        return self.workspace.resolve(value) if value else None
+
+    def extraction_dir(self, variant: str = "auto") -> Path:
+        return self.workspace.extraction_dir(self.name, variant)
+
+    @property
+    def report_dir(self) -> Path:
+        return self.workspace.report_dir(self.name)
+
+    def classification_config(self) -> ClassificationConfig:
+        """The classification stage's settings, weights resolved in the workspace."""
+        return self.settings.classification.stage_config(self.weights)
+
+    def named_paths(self) -> dict[str, Path]:
+        """The folders and files the profile names besides the study (their contents are inputs)."""
+        named = {"objects_dir": self.settings.objects_dir and self.objects_dir,
+                 "prepared_test": self.prepared_test, "weights": self.weights}
+        return {k: v for k, v in named.items() if v}
+
+
+# ----------------------------------------------------------------------------- loading
+def read_profile_values(path: Path, workspace: Workspace, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The profile's mapping with ``extends`` resolved (parents first, sections merged key by key)."""
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in PARAMS_DIR.glob("*.yaml")))
-        raise ProfileError(f"no profile {name_or_path!r} ({path}); known profiles: {known}")
+        known = ", ".join(workspace.profile_names())
+        raise ProfileError(f"no profile {path.stem!r} ({path}); known profiles: {known}")
+    if path.resolve() in _seen:
+        raise ProfileError(f"{path}: extends itself ({' -> '.join(p.stem for p in _seen)})")
     try:
-        params = yaml.safe_load(path.read_text()) or {}
+        values = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:
         raise ProfileError(f"{path}: not valid YAML: {exc}") from exc
-    validate(params, str(path))
-    if "study" in params:
-        synth_config(params)
-    check_data(params, path.stem)
-    return params
+    if not isinstance(values, dict):
+        raise ProfileError(f"{path}: a profile is a mapping of keys to values")
+    parent = values.pop("extends", None)
+    if parent is None:
+        return values
+    if not isinstance(parent, str):
+        raise ProfileError(f"{path}: extends must name a profile, not {parent!r}")
+    base_file = workspace.profile_file(parent) if "/" not in parent else path.parent / parent
+    base = read_profile_values(base_file, workspace, (*_seen, path.resolve()))
+    return merge(base, values)
+
+
+def merge(base: dict, override: dict) -> dict:
+    """``override`` over ``base``, mappings merged key by key (a null section removes it)."""
+    merged = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def settings_from_values(values: dict[str, Any], where: str = "") -> ProfileSettings:
+    """Validate a profile's mapping into :class:`ProfileSettings`; the sections' seeds default to the profile's."""
+    values = dict(values)
+    seed = values.get("seed", 0)
+    for section in ("study", "classification"):
+        if isinstance(values.get(section), dict) and "seed" not in values[section]:
+            values[section] = {**values[section], "seed": seed}
+    try:
+        return from_mapping(ProfileSettings, values)
+    except ProfileError as exc:
+        raise ProfileError(f"{where}: {exc}" if where else str(exc)) from None
+
+
+def load_profile(name_or_path: str | Path, workspace: Workspace | None = None, *,
+                 overrides: dict[str, Any] | None = None, check: bool = True) -> Profile:
+    """Read, merge and validate a profile; with ``check``, the data folders it names must exist.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A name in ``params/`` or a YAML file.
+    workspace : Workspace, optional
+        Default: :meth:`Workspace.find` from the working directory.
+    overrides : dict, optional
+        Values merged over the file's (sections key by key), e.g. ``{"classification": {"epochs": 1}}``.
+    """
+    workspace = workspace or Workspace.find()
+    path = workspace.profile_file(name_or_path)
+    values = merge(read_profile_values(path, workspace), overrides or {})
+    profile = Profile(path.stem, path, settings_from_values(values, str(path)), values, workspace)
+    if check:
+        check_data(profile)
+    return profile
+
+
+def check_data(profile: Profile) -> None:
+    """Data folders a profile names must exist, except a synthetic study that will be generated."""
+    s = profile.settings
+    if profile.prepared_test and not (profile.prepared_test / "labels.csv").is_file():
+        raise ProfileError(f"classification.prepared_test: {profile.prepared_test / 'labels.csv'} does not exist")
+    if profile.weights and not profile.weights.exists():
+        raise ProfileError(f"classification.weights: {profile.weights} does not exist")
+    if s.assets_dir:
+        from handoverlib.study.assets import is_assets_folder
+        if not is_assets_folder(profile.assets_dir):
+            raise ProfileError(f"assets_dir: {profile.assets_dir} is not the thesis assets (objects/objects.db and "
+                               "captures/registered/); `make thesis-assets` downloads them to data/thesis-assets")
+    if s.objects_dir is not None and not (profile.objects_dir / "objects.db").is_file():
+        raise ProfileError(f"objects_dir: no objects.db in {profile.objects_dir}")
+    if s.study_dir is not None and not (profile.study_dir / "study.yaml").is_file():
+        raise ProfileError(f"study_dir: no study.yaml in {profile.study_dir}")
+    if s.study is not None and s.study.objects_source == "real" and profile.twin_dir is not None:
+        if not (profile.workspace.thesis_data / "objects" / "objects.db").is_file():
+            raise ProfileError(f"study.objects_source: 'real' needs the thesis objects at "
+                               f"{profile.workspace.thesis_data / 'objects'}")
+
+
+def prepare_study(profile: Profile, progress: bool = True) -> Path:
+    """Make the profile's study ready: generate its twin when missing or stale, assemble the
+    assets study when ``assets_dir`` is set; returns the study folder."""
+    from handoverlib.synth.study import ensure_study
+
+    twin = None
+    if profile.twin_dir is not None:
+        twin = ensure_study(profile.settings.study, profile.twin_dir, name=f"synthetic-{profile.name}",
+                            progress=progress, real_objects=profile.workspace.thesis_data / "objects")
+    if profile.assets_dir is not None:
+        from handoverlib.study.assets import assemble_study
+        return assemble_study(profile.assets_dir, profile.study_dir, twin, name=profile.name)
+    return profile.study_dir
+
+
+# ----------------------------------------------------------------------------- documentation
+def schema_markdown() -> str:
+    """The key tables of ``params/README.md``, from the schema's fields."""
+    from handoverlib.config import describe
+
+    def table(cls, prefix=""):
+        docs = field_docs(cls)
+        rows = ["| key | type | default | meaning |", "|---|---|---|---|"]
+        defaults = to_mapping(cls())
+        hints = __import__("typing").get_type_hints(cls)
+        for name, doc in docs.items():
+            kind = describe(hints[name]).replace("|", "\\|")
+            default = defaults.get(name)
+            shown = "section" if dataclasses.is_dataclass(hints[name]) or name in SECTIONS else f"`{default!r}`"
+            rows.append(f"| `{prefix}{name}` | {kind} | {shown} | {doc} |")
+        return "\n".join(rows)
+
+    parts = ["## Top level", "", table(ProfileSettings)]
+    for name, cls in SECTIONS.items():
+        parts += ["", f"## `{name}:`", "", (cls.__doc__ or "").strip().splitlines()[0], "", table(cls, f"{name}.")]
+    return "\n".join(parts) + "\n"

@@ -1,0 +1,35 @@
+"""The clustering stage's settings (a profile's ``clustering:`` section)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from handoverlib.errors import ProfileError
+
+
+@dataclass(frozen=True)
+class ClusteringSettings:
+    """How samples become handover classes; the defaults are the thesis's (section 3.3.3).
+
+    ``n_components``, ``k_range`` and ``n_init`` are :class:`HandoverClustering`'s keywords
+    (:meth:`estimator_params`); ``rule`` is :func:`assign_objects`'s.
+    """
+
+    n_components: int | float = field(default=3, metadata={
+        "doc": "PCA components (int), or the share of variance to keep (a float in (0, 1))"})
+    k_range: tuple[int, int] = field(default=(2, 15), metadata={"doc": "[smallest, largest] k of the k-means sweep"})
+    n_init: int = field(default=10, metadata={"doc": "k-means restarts per k"})
+    rule: Literal["plurality", "majority"] = field(default="plurality", metadata={
+        "doc": "objects without a majority cluster: plurality (the thesis's exception) or majority (unassigned)"})
+
+    def __post_init__(self):
+        if not 2 <= self.k_range[0] <= self.k_range[1]:
+            raise ProfileError("clustering.k_range must be [smallest, largest] with 2 <= smallest <= largest")
+        if isinstance(self.n_components, float) and not 0 < self.n_components < 1:
+            raise ProfileError("clustering.n_components: a float is a share of variance in (0, 1)")
+        if self.n_init < 1:
+            raise ProfileError("clustering.n_init must be at least 1")
+
+    def estimator_params(self) -> dict:
+        """The keywords of :class:`~handoverlib.clustering.HandoverClustering`."""
+        return {"n_components": self.n_components, "k_range": tuple(self.k_range), "n_init": self.n_init}

@@ -1,0 +1,128 @@
+"""Settings dataclasses built from plain mappings (a profile's sections), checked against their annotations.
+
+Every stage's settings are a frozen dataclass: its fields are the schema. :func:`from_mapping`
+turns a mapping (what YAML gives) into one, naming the key of any unknown key, wrong type or value
+outside a ``Literal``'s choices in a :class:`~handoverlib.errors.ProfileError`. Nested dataclasses
+are sections; ``tuple`` fields accept YAML lists; ``float`` fields accept integers (YAML reads
+``1e-4`` as text: write ``1.0e-4``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from typing import Any, Literal, Mapping, TypeVar, Union
+
+from handoverlib.errors import ProfileError
+
+T = TypeVar("T")
+
+
+def from_mapping(cls: type[T], data: Mapping[str, Any] | None, where: str = "") -> T:
+    """Build dataclass ``cls`` from ``data``; missing keys take the field's default.
+
+    Parameters
+    ----------
+    cls : dataclass type
+    data : mapping or None
+        Keys are field names; None is an empty mapping.
+    where : str
+        The section's name, put before every key in an error (``"clustering"`` ->
+        ``"clustering.k_range"``).
+
+    Raises
+    ------
+    ProfileError
+        An unknown key, a value of the wrong type, or a value outside a ``Literal``'s choices;
+        the message names the key.
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ProfileError(f"{where or 'settings'}: a section is a mapping of keys to values, not {data!r}")
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    values = {}
+    for key, value in data.items():
+        name = f"{where}.{key}" if where else str(key)
+        if key not in known:
+            raise ProfileError(f"{name}: unknown key (known: {', '.join(known)})")
+        values[key] = convert(value, hints[key], name)
+    return cls(**values)
+
+
+def convert(value: Any, hint: Any, name: str) -> Any:
+    """``value`` checked against type ``hint`` (and converted: lists to tuples, ints to floats)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is Any:
+        return value
+    if origin in (Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in (a for a in args if a is not type(None)):
+            try:
+                return convert(value, arg, name)
+            except ProfileError as exc:
+                errors.append(exc)
+        raise ProfileError(f"{name} must be {describe(hint)}, not {type(value).__name__} {value!r}")
+    if origin is Literal:
+        if value not in args:
+            raise ProfileError(f"{name} must be one of {', '.join(map(repr, args))}, not {value!r}")
+        return value
+    if dataclasses.is_dataclass(hint):
+        return value if isinstance(value, hint) else from_mapping(hint, value, name)
+    if origin is tuple or hint is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ProfileError(f"{name} must be a list, not {type(value).__name__} {value!r}")
+        if args and args[-1] is not Ellipsis and len(args) != len(value):
+            raise ProfileError(f"{name} must be a list of {len(args)} values, not {value!r}")
+        item_types = args[:1] * len(value) if args and args[-1] is Ellipsis else args or (Any,) * len(value)
+        return tuple(convert(v, t, f"{name}[{i}]") for i, (v, t) in enumerate(zip(value, item_types)))
+    if origin is list or hint is list:
+        if not isinstance(value, (list, tuple)):
+            raise ProfileError(f"{name} must be a list, not {type(value).__name__} {value!r}")
+        return [convert(v, args[0], f"{name}[{i}]") for i, v in enumerate(value)] if args else list(value)
+    if origin is dict or hint is dict:
+        if not isinstance(value, Mapping):
+            raise ProfileError(f"{name} must be a mapping, not {type(value).__name__} {value!r}")
+        return dict(value)
+    if hint is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(hint, type) and (not isinstance(value, hint) or (isinstance(value, bool) and hint is not bool)):
+        raise ProfileError(f"{name} must be {describe(hint)}, not {type(value).__name__} {value!r}")
+    return value
+
+
+def describe(hint: Any) -> str:
+    """A type annotation in words (``int or null``, ``one of 'a', 'b'``)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (Union, types.UnionType):
+        return " or ".join(describe(a) for a in args)
+    if origin is Literal:
+        return "one of " + ", ".join(map(repr, args))
+    if hint is type(None):
+        return "null"
+    if origin in (tuple, list) or hint in (tuple, list):
+        return "a list" + (f" of {describe(args[0])}" if args else "")
+    if dataclasses.is_dataclass(hint):
+        return "a section"
+    return getattr(hint, "__name__", str(hint))
+
+
+def to_mapping(settings: Any) -> dict[str, Any]:
+    """A settings dataclass as plain data (tuples as lists), the inverse of :func:`from_mapping`."""
+    def plain(value):
+        if dataclasses.is_dataclass(value):
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items()}
+        return value
+    return plain(settings)
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """Each field's one-line description: ``metadata["doc"]`` of the field."""
+    return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls) if f.init}
