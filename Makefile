@@ -5,12 +5,12 @@ PY      := $(VENV)/bin/python
 PROFILE ?= default
 STAMP   := $(VENV)/.installed
 
-.PHONY: env test test-fast figures lab bench lock notebooks clean thesis-assets
+.PHONY: env test test-fast figures lab explore bench lock params-doc clean thesis-assets
 
 ## env: create .venv from environment.lock (once; again only when the lock's content changes)
 env: $(STAMP)
 
-$(STAMP): environment.lock pyproject.toml
+$(STAMP): environment.lock pyproject.toml tools/lab-overrides.json
 	@want=$$(sha256sum environment.lock | cut -d' ' -f1); \
 	if [ ! -x $(PY) ] || [ "$$(cat $(VENV)/.lock-sha256 2>/dev/null)" != "$$want" ]; then \
 		echo "creating $(VENV) from environment.lock"; \
@@ -19,11 +19,17 @@ $(STAMP): environment.lock pyproject.toml
 		echo "$$want" > $(VENV)/.lock-sha256; \
 	fi
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation -e .
+	@# JupyterLab opens notebooks/*.py (jupytext py:percent) as notebooks, not as text
+	@mkdir -p $(VENV)/share/jupyter/lab/settings && cp tools/lab-overrides.json $(VENV)/share/jupyter/lab/settings/overrides.json
 	@touch $@
 
 ## test: the whole test suite (real-data tests skip with a reason when ../shared/thesis-data is absent)
 test: env
 	$(PY) -m pytest
+
+## test-fast: the suite without the end-to-end tests (notebooks, JupyterLab, Voila, report page)
+test-fast: env
+	$(PY) -m pytest -m "not slow"
 
 ## figures: run every notebook headless for PROFILE (default: default) into reports/$(PROFILE)/
 ##          (notebooks whose inputs are unchanged are skipped; FORCE=1 runs them all)
@@ -34,18 +40,25 @@ figures: env
 thesis-assets: env
 	$(VENV)/bin/handover assets --out data/thesis-assets
 
-## lab: JupyterLab on the repository with the package's kernel
+## lab: JupyterLab on the repository; notebooks/*.py open as notebooks (jupytext), saved without outputs
 lab: env
 	$(VENV)/bin/jupyter lab --notebook-dir=.
+
+## explore: the cluster explorer (notebook 05) for PROFILE as a page of its own, no code shown:
+##          Voila on http://localhost:$(EXPLORE_PORT)/ (EXPLORE_PORT ?= 8866; Ctrl-C stops it).
+##          The page's notebook is written to reports/explore/$(PROFILE)/ with PROFILE injected.
+EXPLORE_PORT ?= 8866
+explore: env
+	$(VENV)/bin/handover explore --profile $(PROFILE) --port $(EXPLORE_PORT)
 
 ## bench: per-frame extraction against the thesis's detection path, as a ratio
 bench: env
 	$(PY) benchmarks/bench.py frame
 	$(PY) benchmarks/bench.py extract --profile $(PROFILE)
 
-## notebooks: rewrite notebooks/ from tools/make_notebooks.py (committed without outputs)
-notebooks: env
-	$(PY) tools/make_notebooks.py
+## params-doc: regenerate the key tables of params/README.md from the profile schema
+params-doc: env
+	$(PY) tools/write_params_readme.py
 
 ## lock: re-pin environment.lock from the current venv (after adding a dependency by hand)
 lock: env

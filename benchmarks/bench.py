@@ -46,7 +46,9 @@ from handoverlib.imageio import decode_image
 from handoverlib.frames.objects import ObjectLibrary, load_objects, write_object_library
 from handoverlib.synth.render import SKIN_BGR, bar_object, encode_jpeg, paste_warped, similarity_homography
 from handoverlib.frames.tags import TagDetector, detect_in_roi, detect_masked_full_frame
-from handoverlib.thesis import thesis_data_dir
+from handoverlib.workflow.workspace import Workspace
+
+WORKSPACE = Workspace.find(Path(__file__).resolve().parent)
 
 log = logging.getLogger(__name__)
 
@@ -77,7 +79,7 @@ def extract_frame_thesis_way(frame: np.ndarray, objects: ObjectLibrary, detector
 
 def benchmark_objects(folder: Path, detector: TagDetector) -> ObjectLibrary:
     """The thesis's reference objects when present, else two synthetic bar objects in ``folder``."""
-    real = thesis_data_dir() / "objects"
+    real = WORKSPACE.thesis_data / "objects"
     if (real / "objects.db").is_file():
         return load_objects(real)
     write_object_library(folder, {2: bar_object(2), 3: bar_object(3, body=(110, 320))}, detector)
@@ -161,7 +163,8 @@ def _thesis_detection(detector: TagDetector, frame: np.ndarray) -> list:
 
 _BASELINE_SCRIPT = """
 import sys
-from handoverlib.bench import extract_frame_thesis_way
+sys.path.insert(0, sys.argv[3])
+from bench import extract_frame_thesis_way
 from handoverlib.imageio import read_image
 from handoverlib.frames.objects import load_objects
 from handoverlib.frames.tags import TagDetector
@@ -179,12 +182,10 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
     import sys
 
     from handoverlib.study.extraction import extract_study
-    from handoverlib.workflow.profiles import load_profile, resolve_study_dir, synth_config
-    from handoverlib.study.layout import Study
-    from handoverlib.synth.study import ensure_study
+    from handoverlib.study import Study
+    from handoverlib.workflow.profiles import load_profile, prepare_study
 
-    params = load_profile(profile)
-    root = ensure_study(synth_config(params), resolve_study_dir(params, profile))
+    root = prepare_study(load_profile(profile, WORKSPACE))
     study = Study.open(root)
     with tempfile.TemporaryDirectory() as tmp:
         subset = Path(tmp) / "study"
@@ -202,7 +203,8 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
     sample = frames[:: max(1, len(frames) // baseline_frames)][:baseline_frames]
     start = time.perf_counter()
     for path in sample:
-        subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, str(root / "objects"), str(path)],
+        subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, str(root / "objects"), str(path),
+                        str(Path(__file__).resolve().parent)],
                        check=True, capture_output=True)
     base = len(sample) / (time.perf_counter() - start)
     print(f"study extraction, {len(frames)} frames of {sessions} sessions of the {profile} twin, 1920x1080 JPEG:")
@@ -214,8 +216,7 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
 
 def _train_rate(images: np.ndarray, labels: np.ndarray, **settings) -> tuple[float, "object"]:
     """Images/s of one :func:`handoverlib.classification.training.train` run (epochs x images / wall time)."""
-    from handoverlib.classification.alexnet import AlexNet
-    from handoverlib.classification.training import TrainConfig, train
+    from handoverlib.classification import AlexNet, TrainConfig, train
 
     config = TrainConfig(**settings)
     model = AlexNet(2, seed=0)
@@ -231,8 +232,8 @@ def bench_train(n_images: int = 64, batch: int = 32, epochs: int = 3, all_layers
 
     import torch
 
-    from handoverlib.classification.alexnet import AlexNet
-    from handoverlib.classification.training import bfloat16_is_faster, cpu_flags, predict_proba
+    from handoverlib.classification import AlexNet, predict_proba
+    from handoverlib.classification.devices import bfloat16_is_faster, cpu_flags
 
     if threads:
         torch.set_num_threads(threads)
@@ -332,10 +333,10 @@ def bench_explorer(n_samples: int = 3500, repeats: int = 5) -> dict[str, float]:
 
 
 def _app_new_k(explorer, repeats: int) -> float:
-    """Median time of moving the k slider in :class:`~handoverlib.clustering.explorer.ExplorerApp`, every view redrawn."""
-    from handoverlib.clustering.explorer import ExplorerApp
+    """Median time of moving the k slider in :class:`~handoverlib.workflow.explorer_app.ExplorerApp`, every view redrawn."""
+    from handoverlib.workflow.explorer_app import ExplorerApp
 
-    folder = thesis_data_dir() / "objects"
+    folder = WORKSPACE.thesis_data / "objects"
     objects = {o.name: o for o in load_objects(folder).values()} if (folder / "objects.db").is_file() else None
     app = ExplorerApp(explorer, objects=objects)
     seconds = []

@@ -59,12 +59,14 @@ def convert(value: Any, hint: Any, name: str) -> Any:
     if origin in (Union, types.UnionType):
         if value is None and type(None) in args:
             return None
-        errors = []
-        for arg in (a for a in args if a is not type(None)):
+        candidates = [a for a in args if a is not type(None)]
+        if len(candidates) == 1:                # Optional[X]: X's own error names the key
+            return convert(value, candidates[0], name)
+        for arg in candidates:
             try:
                 return convert(value, arg, name)
-            except ProfileError as exc:
-                errors.append(exc)
+            except ProfileError:
+                continue
         raise ProfileError(f"{name} must be {describe(hint)}, not {type(value).__name__} {value!r}")
     if origin is Literal:
         if value not in args:

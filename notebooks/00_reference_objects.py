@@ -21,37 +21,27 @@
 # centre of mass the features are measured from. Parameters come from the profile (`params/`).
 
 # %% tags=["parameters"]
-profile = "default"
-output_dir = "reports/default/00_reference_objects"
-study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
-twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
-objects_dir = None                     # None: the study's objects
-assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
-convention = "corrected"
-seed = 0
-description = ""
-study = {}
-clustering = {}
-classification = {}
+profile = "default"    # a profile of params/ (or a YAML file); the runner and papermill inject it
+reports_dir = None     # None: the repository's reports/; outputs go to <reports_dir>/<profile>/<section>/
+overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
-from pathlib import Path
 import pandas as pd
 from handoverlib import figures
-from handoverlib.objects import load_objects
-from handoverlib.params import resolve_objects_dir
+from handoverlib.frames.objects import load_objects
+from handoverlib.workflow.notebook import open_section
 
-out = Path(output_dir)
-folder = resolve_objects_dir({"objects_dir": objects_dir, "study_dir": study_dir}, profile)
-objects = load_objects(folder)
-print(f"{len(objects)} objects from {folder}")
+nb = open_section(profile, "reference_objects", reports_dir=reports_dir, overrides=overrides)
+nb.study                                  # the study is generated or assembled when missing
+objects = load_objects(nb.profile.objects_dir)
+print(f"{len(objects)} objects from {nb.profile.objects_dir}")
 
 # %% [markdown]
 # ## Fig 3.3: reference images with mask outline, tag and centre of mass
 
 # %%
 fig = figures.plot_reference_objects(objects.values(), show_db_centre=True)
-figures.save_figure(fig, out, "fig3_3_reference_objects")
+nb.figure("fig3_3_reference_objects", fig)
 fig
 
 # %% [markdown]
@@ -59,7 +49,7 @@ fig
 
 # %%
 fig = figures.plot_masks(objects.values())
-figures.save_figure(fig, out, "fig3_4_masks")
+nb.figure("fig3_4_masks", fig)
 fig
 
 # %% [markdown]
@@ -77,6 +67,5 @@ table = pd.DataFrame([{
     "centre_x": round(o.centre[0], 1), "centre_y": round(o.centre[1], 1),
     "db_centre_x": o.db_centre[0], "db_centre_y": o.db_centre[1],
 } for o in objects.values()]).sort_values("tag")
-out.mkdir(parents=True, exist_ok=True)
-table.to_csv(out / "object_properties.csv", index=False)
+nb.table("object_properties", table, index=False)
 table

@@ -24,33 +24,22 @@
 # in their place (`handover synth`), with the ground truth every later stage is measured against.
 
 # %% tags=["parameters"]
-profile = "default"
-output_dir = "reports/default/00_synthetic_study"
-study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
-twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
-objects_dir = None                     # None: the study's objects
-assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
-convention = "corrected"
-seed = 0
-description = ""
-study = {}
-clustering = {}
-classification = {}
+profile = "default"    # a profile of params/ (or a YAML file); the runner and papermill inject it
+reports_dir = None     # None: the repository's reports/; outputs go to <reports_dir>/<profile>/<section>/
+overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
-from pathlib import Path
-import cv2, numpy as np, pandas as pd
+import numpy as np, pandas as pd
 from handoverlib import figures
 from handoverlib.imageio import read_image
-from handoverlib.study import Study
 from handoverlib.synth.catalogue import TEST
 from handoverlib.synth.drawing import render_object
 from handoverlib.synth.evaluate import evaluate_frames, summarise, truth_homography, truth_polygon
-from handoverlib.tags import Roi
-from handoverlib.thesis import thesis_data_dir
+from handoverlib.frames.tags import Roi
+from handoverlib.workflow.notebook import open_section
 
-out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
-twin = Study.open(twin_dir)
+nb = open_section(profile, "synthetic_study", reports_dir=reports_dir, overrides=overrides)
+twin = nb.twin                            # the notebook needs a twin (its metadata: handover.requires)
 frames = twin.truth("frames")
 size_mb = sum(p.stat().st_size for p in twin.root.rglob("*") if p.is_file()) / 1e6
 moments = int((frames["phase"] == "moment").sum())
@@ -64,11 +53,11 @@ print(f"{twin.name}: {len(twin.sessions)} sessions, {len(frames)} frames, "
 truth_objects = twin.truth("objects")
 classes = dict(zip(truth_objects["tag_id"], truth_objects["class"]))
 train = list(twin.objects.values())
-test = [render_object(spec, seed=seed) for spec in TEST]
+test = [render_object(spec, seed=nb.settings.study.seed) for spec in TEST]
 fig = figures.plot_contact_sheet([o.image for o in train] + [o.image for o in test],
                                  [f"{o.name} ({classes[o.tag_id]})" for o in train] + [f"new: {o.spec.name} ({o.spec.handover_class})" for o in test],
                                  masks=[o.mask for o in train] + [o.mask for o in test])
-figures.save_figure(fig, out, "objects_contact_sheet")
+nb.figure("objects_contact_sheet", fig)
 fig
 
 
@@ -92,7 +81,7 @@ def show_handover(object_name):
 
 for name in ("hammer", "cup"):
     fig = show_handover(name)
-    figures.save_figure(fig, out, f"phases_{name}")
+    nb.figure(f"phases_{name}", fig)
 fig
 
 
@@ -105,7 +94,7 @@ def twin_capture(name, k=0):
     return (f"twin {name}", read_image(colour, mirrored=True), np.fromfile(depth, "<f4").reshape(424, 512)[:, ::-1])
 
 rows = [twin_capture("knife"), twin_capture("glass")]
-real = thesis_data_dir() / "captures"
+real = nb.workspace.thesis_data / "captures"
 if (real / "captures.csv").is_file():
     for shot, name in (("0", "knife"), ("glass", "glass")):
         rows.append((f"real {name}", read_image(real / "registered" / f"{shot}.jpg", mirrored=True),
@@ -113,7 +102,7 @@ if (real / "captures.csv").is_file():
 else:
     print("thesis assets not found: showing the twin's captures only")
 fig = figures.plot_captures(rows)
-figures.save_figure(fig, out, "rgbd_captures")
+nb.figure("rgbd_captures", fig)
 fig
 
 # %% [markdown]
@@ -123,9 +112,9 @@ fig
 handovers = twin.truth("handovers")
 train_classes = dict(zip(truth_objects[truth_objects["training"]]["object"], truth_objects[truth_objects["training"]]["class"]))
 fig = figures.plot_true_handovers(handovers, train_classes)
-figures.save_figure(fig, out, "true_handover_styles")
+nb.figure("true_handover_styles", fig)
 table = truth_objects[["tag_id", "object", "class", "behaviour", "training", "glass"]]
-table.to_csv(out / "true_classes.csv", index=False)
+table.to_csv(nb.path("true_classes.csv"), index=False)
 fig
 
 # %%
@@ -141,8 +130,8 @@ table.groupby(['training', 'class'])['object'].apply(', '.join).to_frame()
 # %%
 evaluation = evaluate_frames(twin, frames[frames["phase"] == "moment"], progress=True)
 summary = pd.Series(summarise(evaluation)).round(3)
-evaluation.to_csv(out / "moment_frames_vs_truth.csv", index=False)
-summary.to_frame("value").to_csv(out / "extraction_vs_truth.csv")
+evaluation.to_csv(nb.path("moment_frames_vs_truth.csv"), index=False)
+nb.table("extraction_vs_truth", summary.to_frame("value"))
 print(summary.to_string())
 
 # %%

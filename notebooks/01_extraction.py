@@ -23,38 +23,28 @@
 # own frames. On the twin, every step is measured against the truth.
 
 # %% tags=["parameters"]
-profile = "default"
-output_dir = "reports/default/01_extraction"
-study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
-twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
-objects_dir = None                     # None: the study's objects
-assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
-convention = "corrected"
-seed = 0
-description = ""
-study = {}
-clustering = {}
-classification = {}
+profile = "default"    # a profile of params/ (or a YAML file); the runner and papermill inject it
+reports_dir = None     # None: the repository's reports/; outputs go to <reports_dir>/<profile>/<section>/
+overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
-from pathlib import Path
 import pandas as pd
 from handoverlib import figures
-from handoverlib.extract import Observation
-from handoverlib.extraction import StudyExtractionSettings, dropped_by_filter, extract_study, observe_frame, skin_ranges
-from handoverlib.pipeline import extraction_dir
-from handoverlib.extract import ExtractionSettings
-from handoverlib.study import Study, StudyError
+from handoverlib.frames.extract import Observation
+from handoverlib.study.extraction import StudyExtractionSettings, dropped_by_filter, extract_study, observe_frame, skin_ranges
+from handoverlib.frames.extract import ExtractionSettings
+from handoverlib.study import StudyError
 from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
+from handoverlib.workflow.notebook import open_section
 
-out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
-study = Study.open(study_dir)
-cache = extraction_dir(profile).parent          # data/extracted/<profile>, shared with the later notebooks
-settings = StudyExtractionSettings(frame=ExtractionSettings(convention=convention))
-result = extract_study(study, cache / "auto", settings)
-baseline = extract_study(study, cache / "thesis", StudyExtractionSettings(frame=settings.frame, filter="thesis", calibration="fixed"))
-result.samples.to_csv(out / "samples.csv", index=False)
-result.rejections.to_csv(out / "rejections.csv", index=False)
+nb = open_section(profile, "extraction", reports_dir=reports_dir, overrides=overrides)
+study = nb.study
+result = nb.extraction()                  # cached in data/extracted/<profile>/, shared with the later notebooks
+frame_settings = ExtractionSettings(convention=nb.settings.convention)
+baseline = extract_study(study, nb.profile.extraction_dir("thesis"),
+                         StudyExtractionSettings(frame=frame_settings, filter="thesis", calibration="fixed"))
+result.samples.to_csv(nb.path("samples.csv"), index=False)
+result.rejections.to_csv(nb.path("rejections.csv"), index=False)
 print(f"{len(result.frames)} frames -> {len(result.samples)} samples; thesis-style (every flagged frame): {len(baseline.samples)}")
 
 # %% [markdown]
@@ -62,9 +52,8 @@ print(f"{len(result.frames)} frames -> {len(result.samples)} samples; thesis-sty
 
 # %%
 counts = result.rejections["reason"].value_counts()
-counts.to_frame("frames").to_csv(out / "rejections_by_reason.csv")
 fig = figures.plot_counts(counts, "Why frames were not taken as handover samples")
-figures.save_figure(fig, out, "rejections_by_reason")
+nb.figure("rejections_by_reason", fig, data=counts.to_frame("frames"))
 fig
 
 # %% [markdown]
@@ -76,7 +65,7 @@ try:
     table = result.skin.set_index("giver").join(people)
 except StudyError:
     table = result.skin.set_index("giver")
-table.to_csv(out / "skin_ranges.csv")
+nb.table("skin_ranges", table)
 table
 
 # %% [markdown]
@@ -87,12 +76,15 @@ table
 # extraction, rejected by the filter).
 
 # %%
+from handoverlib.frames.tags import TagDetector
+
 ranges = skin_ranges(result.skin)
+detector = TagDetector()                # one for the figures of this notebook
 def example(rows, title):
     if rows.empty:                      # a small study may have no sample of this object
         return None
     row = rows.iloc[len(rows) // 2]
-    frame, obs = observe_frame(study, row["session"], row["frame"], ranges.get(row["giver"]), settings.frame)
+    frame, obs = observe_frame(study, row["session"], row["frame"], detector, ranges.get(row["giver"]), frame_settings)
     if not isinstance(obs, Observation):
         return None
     return (title, frame, obs.tag.centre, figures.draw_grasp(obs.object_image, obs.grasp))
@@ -107,7 +99,7 @@ if len(extra):
 panels = [p for p in panels if p is not None]
 if panels:
     fig = figures.plot_observations(panels)
-    figures.save_figure(fig, out, "fig3_5_3_7_observations")
+    nb.figure("fig3_5_3_7_observations", fig)
     display(fig)
 else:
     print("no bottle or hammer sample to show")
@@ -126,7 +118,7 @@ if truth is not None:
         per_phase, headline = evaluate_filter(run.frames, truth)
         rows[label] = {**headline, **{f"taken: {p}": round(v, 3) for p, v in per_phase["share_taken"].items()}}
     comparison = pd.DataFrame(rows).T
-    comparison.to_csv(out / "filter_precision_recall.csv")
+    nb.table("filter_precision_recall", comparison)
     display(comparison.round(3))
 
 # %% [markdown]
@@ -136,9 +128,8 @@ if truth is not None:
 if truth is not None:
     errors = evaluate_samples(result.samples, truth)
     summary = errors[["rotation_error_deg", "grasp_centre_error_px", "grasp_area_ratio"]].describe(percentiles=[0.5, 0.9]).T
-    summary.to_csv(out / "errors_vs_truth.csv")
     fig = figures.plot_error_distributions(errors, {"rotation_error_deg": "rotation error (degrees)",
                                                     "grasp_centre_error_px": "grasp centre error (reference px)",
                                                     "grasp_area_ratio": "grasp area, found / true"})
-    figures.save_figure(fig, out, "errors_vs_truth")
+    nb.figure("errors_vs_truth", fig, data=summary)
     display(summary.round(3))

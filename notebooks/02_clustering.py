@@ -24,48 +24,42 @@
 # On the twin the classes are also compared with the truth (adjusted Rand index).
 
 # %% tags=["parameters"]
-profile = "default"
-output_dir = "reports/default/02_clustering"
-study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
-twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
-objects_dir = None                     # None: the study's objects
-assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
-convention = "corrected"
-seed = 0
-description = ""
-study = {}
-clustering = {}
-classification = {}
+profile = "default"    # a profile of params/ (or a YAML file); the runner and papermill inject it
+reports_dir = None     # None: the repository's reports/; outputs go to <reports_dir>/<profile>/<section>/
+overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
-from pathlib import Path
 import json
 import pandas as pd
 from handoverlib import figures
-from handoverlib.cluster import class_agreement, cluster_settings, compare_clusterers
-from handoverlib.objects import load_objects
-from handoverlib.params import resolve_objects_dir
-from handoverlib.pipeline import cluster_samples, study_samples, true_classes
-from handoverlib.study import Study
-from handoverlib.thesis import reference_results
+from handoverlib.classification.classes import true_classes
+from handoverlib.clustering.estimator import class_agreement
+from handoverlib.clustering.settings import cluster_samples
+from handoverlib.frames.objects import load_objects
+from handoverlib.workflow.notebook import open_section
 
-out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
-study = Study.open(study_dir)
-samples = study_samples(study, profile, convention)
-clustered = cluster_samples(samples, {"clustering": clustering})
+nb = open_section(profile, "clustering", reports_dir=reports_dir, overrides=overrides)
+study = nb.study
+samples = nb.extraction().samples
+clustered = cluster_samples(samples, nb.settings.clustering)
 model, rule = clustered.model, clustered.rule
-thesis = (reference_results() or {}).get("clustering_results", {})
+thesis = nb.thesis("clustering_results", {})
 true_classes = true_classes(study)
 print(f"{len(samples)} samples of {samples['object'].nunique()} objects")
 print(json.dumps(model.choice()))
-(out / "choice.json").write_text(json.dumps(model.choice(), indent=2))
+nb.record(chosen_k=model.k_, elbow_range=list(model.choice()["elbow_range"]))
 
 # %% [markdown]
 # ## Table 4.1: principal axes (rows: components; columns: the clustered features)
 
 # %%
-axes = model.principal_axes()
-axes.to_csv(out / "table4_1_principal_axes.csv")
+from handoverlib.clustering.tables import write_clustering_tables
+
+# every table of the section, under the names `handover cluster` writes too
+tables = write_clustering_tables(model, samples, clustered.assignment, clustered.heat, nb.output_dir,
+                                 nb.settings.convention, true_classes, rule)
+axes = tables.principal_axes
+nb.record(pca_variance_kept=float(axes["variance_ratio"].sum()))
 dominant = axes.drop(columns="variance_ratio").abs().idxmax(axis=1).rename("dominant feature")
 display(axes.round(3).join(dominant))
 if thesis.get("pca_principal_axes"):
@@ -77,32 +71,26 @@ if thesis.get("pca_principal_axes"):
 
 # %%
 fig = figures.plot_pca_variance(model.variance_ratio_all_, model.pca_.n_components_, thesis.get("pca_variance_kept"))
-figures.save_figure(fig, out, "fig4_1_pca_variance")
+nb.figure("fig4_1_pca_variance", fig)
 fig
 
 # %% [markdown]
 # ## Fig 4.2: inertia and mean silhouette against k, the chosen k marked (thesis: elbow 5-8, k = 6)
 
 # %%
-sweep = model.sweep_.table().set_index("k")
+sweep = tables.k_sweep
 thesis_sil = {int(k): v for k, v in (thesis.get("mean_silhouette_by_k") or {}).items()}
-sweep.join(pd.Series(thesis_sil, name="thesis_mean_silhouette")).to_csv(out / "fig4_2_k_sweep.csv")
-fig = figures.plot_k_sweep(sweep, model.choice(), thesis_sil)
-figures.save_figure(fig, out, "fig4_2_k_sweep")
-choice = pd.DataFrame({"ours": {"k": model.k_, "elbow range": str(model.choice()["elbow_range"]),
-                                "k of highest silhouette overall": model.k_silhouette_max_},
-                       "thesis": {"k": thesis.get("chosen_k"), "elbow range": str(thesis.get("elbow_range")),
-                                  "k of highest silhouette overall": max(thesis_sil, key=thesis_sil.get) if thesis_sil else None}})
-choice.to_csv(out / "k_choice.csv")
-display(choice)
-fig
+nb.record(mean_silhouette_by_k={int(k): float(v) for k, v in sweep["mean_silhouette"].items()},
+          k_of_highest_silhouette=model.k_silhouette_max_)
+fig = figures.plot_k_sweep(sweep, model.choice(), thesis_sil)     # the thesis's silhouettes drawn beside ours
+nb.figure("fig4_2_k_sweep", fig)     # its numbers: fig4_2_k_sweep.csv, written with the tables
 
 # %% [markdown]
 # ## Fig 4.3: per-sample silhouettes for k - 1, k and k + 1
 
 # %%
 fig = figures.plot_silhouettes(model.sweep_.silhouettes, model.sweep_.labels, [model.k_ - 1, model.k_, model.k_ + 1])
-figures.save_figure(fig, out, "fig4_3_silhouettes")
+nb.figure("fig4_3_silhouettes", fig)
 fig
 
 # %% [markdown]
@@ -110,7 +98,7 @@ fig
 
 # %%
 fig = figures.plot_clusters(model.transform(samples), model.labels_, model.kmeans_.cluster_centers_)
-figures.save_figure(fig, out, "fig4_4_clusters")
+nb.figure("fig4_4_clusters", fig)
 fig
 
 # %% [markdown]
@@ -118,27 +106,21 @@ fig
 
 # %%
 heat, assignment = clustered.heat, clustered.assignment
-heat.to_csv(out / "fig4_5_heat_map.csv")
 fig = figures.plot_heat_map(heat, assignment)
-figures.save_figure(fig, out, "fig4_5_heat_map")
+nb.figure("fig4_5_heat_map", fig)    # its numbers: fig4_5_heat_map.csv, written with the tables
 if thesis.get("samples_per_cluster_k6"):
     published = pd.DataFrame(thesis["samples_per_cluster_k6"]).T
     published.columns = range(1, published.shape[1] + 1)
     fig_thesis = figures.plot_heat_map(published, title="Thesis (Fig 4.5, k = 6, clusters 1-6)")
-    figures.save_figure(fig_thesis, out, "fig4_5_heat_map_thesis")
+    nb.figure("fig4_5_heat_map_thesis", fig_thesis)
 fig
 
 # %% [markdown]
-# ## Table 4.2: object -> class, next to the thesis's assignment
+# ## Table 4.2: object -> class (next to the twin's true class; the thesis's assignment is in the comparison at the end)
 
 # %%
-table = assignment.copy()
-thesis_cluster = {obj: name for name, objs in (thesis.get("cluster_assignment") or {}).items() for obj in objs}
-table["thesis_cluster"] = [thesis_cluster.get(o, "") for o in table.index]
-if true_classes:
-    table["true_class"] = [true_classes.get(o, "") for o in table.index]
-table = table.sort_values(["cluster", "share"], ascending=[True, False])
-table.to_csv(out / "table4_2_assignment.csv")
+table = tables.assignment             # table4_2_assignment.csv: sorted by cluster, with the true class when known
+nb.record(object_cluster={o: int(c) for o, c in assignment["cluster"].items()})
 classes = table.groupby("cluster").apply(lambda g: ", ".join(g.index), include_groups=False).rename("objects").to_frame()
 classes["kind"] = classes.index.map(assignment.drop_duplicates("cluster").set_index("cluster")["cluster_kind"])
 display(table)
@@ -148,13 +130,10 @@ display(classes)
 # ## Other clusterers on the same features, and agreement with the truth (adjusted Rand index of objects' classes)
 
 # %%
-comparison = compare_clusterers(model, samples, true_classes, rule)
-comparison.summary.to_csv(out / "clusterers.csv")
-comparison.assignments.to_csv(out / "clusterers_assignment.csv")
 if true_classes:
     print(f"k-means classes vs the twin's true classes: adjusted Rand index {class_agreement(assignment, true_classes):.3f}")
-display(comparison.summary.round(3))
-display(comparison.assignments)
+display(tables.clusterers.round(3))            # clusterers.csv
+display(tables.clusterers_assignment)          # clusterers_assignment.csv
 
 # %% [markdown]
 # ## Fig 4.6: the class settings drawn on every object
@@ -163,11 +142,15 @@ display(comparison.assignments)
 # region (area relative to the object, mean aspect and angle) and centre.
 
 # %%
-settings_table = cluster_settings(samples, model.labels_, convention)
-settings_table.to_csv(out / "cluster_settings.csv")
-library = study.objects if objects_dir is None else load_objects(resolve_objects_dir({"objects_dir": objects_dir}, profile))
-objects = {o.name: o for o in library.values()}
+settings_table = tables.cluster_settings     # cluster_settings.csv
+objects = {o.name: o for o in load_objects(nb.profile.objects_dir).values()}
 fig = figures.plot_settings_on_objects(objects, assignment, settings_table)
-figures.save_figure(fig, out, "fig4_6_settings_on_objects")
+nb.figure("fig4_6_settings_on_objects", fig)
 display(settings_table.round(3))
 fig
+
+# %% [markdown]
+# ## Every number of section 4.1 next to the thesis's
+
+# %%
+nb.table("clustering_vs_thesis", nb.comparison(), index=False)

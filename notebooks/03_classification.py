@@ -25,55 +25,42 @@
 # validation accuracy. Every number stands next to the thesis's.
 
 # %% tags=["parameters"]
-profile = "default"
-output_dir = "reports/default/03_classification"
-study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
-twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
-objects_dir = None                     # None: the study's objects
-assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
-convention = "corrected"
-seed = 0
-description = ""
-study = {}
-clustering = {}
-classification = {}
+profile = "default"    # a profile of params/ (or a YAML file); the runner and papermill inject it
+reports_dir = None     # None: the repository's reports/; outputs go to <reports_dir>/<profile>/<section>/
+overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
-from pathlib import Path
-import json
 import time
 import numpy as np
 import pandas as pd
-from handoverlib import figures, metrics
-from handoverlib.classify import (ClassificationConfig, cross_validate, feature_bank, leave_one_object_out,
+from handoverlib import figures
+from handoverlib.classification import metrics
+from handoverlib.classification.experiments import (cross_validate, experiment_inputs, leave_one_object_out,
                                   prepare_data, save_trained, train_final)
-from handoverlib.pipeline import classes_for_profile
-from handoverlib.study import Study
-from handoverlib.tags import TagDetector
-from handoverlib.thesis import reference_results, thesis_data_dir
+from handoverlib.frames.tags import TagDetector
+from handoverlib.workflow.notebook import open_section
+from handoverlib.workflow.pipeline import classes_for_profile
 
-out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
-params = {"seed": seed, "convention": convention, "clustering": clustering, "classification": classification}
-config = ClassificationConfig.from_params(params)
-study = Study.open(study_dir)
-thesis = (reference_results() or {}).get("classification", {})
+nb = open_section(profile, "classification", reports_dir=reports_dir, overrides=overrides)
+config = nb.profile.classification_config()
+study = nb.study
 timings = {}
 started = time.perf_counter()
-classes = classes_for_profile(study, params, profile)
+classes = classes_for_profile(study, nb.profile)
 with TagDetector() as detector:
     data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
                         prepared_test=classes.prepared_test)
-bank = feature_bank(data, config)
+inputs = experiment_inputs(data, config)
 timings["images and conv features"] = time.perf_counter() - started
 print(f"classes from {classes.source}: " + "; ".join(f"{c}: {', '.join(o)}" for c, o in data.class_objects.items()))
 print(f"{len(data.train.table)} balanced training images, {len(data.test.table)} test images; "
-      f"conv features computed once: {bank.cached}")
+      f"conv features computed once: {inputs.train.is_features}")
 
 # %% [markdown]
 # ## Fig 3.9: colour, depth and the RG-D image the network sees
 
 # %%
-from handoverlib.rgbd import locate_object, read_capture, rgbd_panels
+from handoverlib.classification.rgbd import locate_in_capture, read_capture, rgbd_panels
 rows = []
 with TagDetector() as detector:
     for split in ("train", "test"):
@@ -82,9 +69,9 @@ with TagDetector() as detector:
             capture = read_capture(*captures[name][0])
             # a training object is found by its tag (its reference's mask), a new one by depth
             references = {t: o for t, o in study.objects.items() if o.name == name} if split == "train" else {}
-            rows.append((name, *rgbd_panels(capture, locate_object(capture, references, detector).centre)))
+            rows.append((name, *rgbd_panels(capture, locate_in_capture(capture, references, detector).centre)))
 fig = figures.plot_rgbd_panels(rows)
-figures.save_figure(fig, out, "fig3_9_rgbd")
+nb.figure("fig3_9_rgbd", fig)
 fig
 
 # %% [markdown]
@@ -93,7 +80,7 @@ fig
 # %%
 table = (data.test.table.groupby(["object", "class"]).size().rename("images").reset_index()
          .merge(data.test.table.groupby("object")["photo"].nunique().rename("photographs"), on="object"))
-table.to_csv(out / "table4_3_test_objects.csv", index=False)
+nb.table("table4_3_test_objects", table, index=False)
 table
 
 # %% [markdown]
@@ -101,7 +88,7 @@ table
 
 # %%
 balance = data.train.table.groupby(["class", "object"]).size().rename("images").reset_index()
-balance.to_csv(out / "training_images.csv", index=False)
+balance.to_csv(nb.path("training_images.csv"), index=False)
 balance.pivot_table(index="object", columns="class", values="images", fill_value=0)
 
 # %% [markdown]
@@ -109,20 +96,18 @@ balance.pivot_table(index="object", columns="class", values="images", fill_value
 
 # %%
 started = time.perf_counter()
-cv = cross_validate(data, config, leakage_free=True, bank=bank)
+cv = cross_validate(data, config, leakage_free=True, inputs=inputs)
 timings["cross-validation, leakage-free"] = time.perf_counter() - started
 started = time.perf_counter()
-cv_thesis = cross_validate(data, config, leakage_free=False, bank=bank)
+cv_thesis = cross_validate(data, config, leakage_free=False, inputs=inputs)
 timings["cross-validation, thesis split"] = time.perf_counter() - started
 t44 = cv.table_4_4()
 rows = {("ours, leakage-free", s): t44.loc[s] for s in t44.index}
 rows.update({("ours, thesis split", s): cv_thesis.table_4_4().loc[s] for s in t44.index})
-for s, v in (thesis.get("results", {}).get("table_4_4") or {}).items():
-    rows[("thesis", s)] = pd.Series(v)
 table44 = pd.DataFrame(rows).T.rename_axis(["run", "set"])
-table44.to_csv(out / "table4_4_accuracy.csv")
-print(f"test accuracy on the never-seen objects, mean over folds: {t44.loc['test', 'mean']:.3f} "
-      f"(thesis: {thesis.get('results', {}).get('table_4_4', {}).get('test', {}).get('mean', 'n/a')})")
+nb.table("table4_4_accuracy", table44)
+nb.record(table_4_4=t44.to_dict(orient="index"), table_4_4_thesis_split=cv_thesis.table_4_4().to_dict(orient="index"))
+print(f"test accuracy on the never-seen objects, mean over folds: {t44.loc['test', 'mean']:.3f}")
 print(f"validation accuracy: leakage-free {t44.loc['validation', 'mean']:.3f}, "
       f"thesis split {cv_thesis.table_4_4().loc['validation', 'mean']:.3f}")
 table44.round(3)
@@ -132,9 +117,8 @@ table44.round(3)
 
 # %%
 curves = cv.curves()
-curves.to_csv(out / "fig4_7_curves.csv", index=False)
 fig = figures.plot_training_curves(curves)
-figures.save_figure(fig, out, "fig4_7_curves")
+nb.figure("fig4_7_curves", fig, data=curves, index=False)
 fig
 
 # %% [markdown]
@@ -142,9 +126,8 @@ fig
 
 # %%
 t45 = cv.table_4_5()
-published = thesis.get("results", {}).get("table_4_5_test_accuracy_per_object") or {}
-t45["thesis_mean"] = [published.get(o, [None] * 4)[2] for o in t45.index]
-t45.to_csv(out / "table4_5_per_object.csv")
+nb.table("table4_5_per_object", t45)
+nb.record(table_4_5=t45.to_dict(orient="index"))
 t45.round(3)
 
 # %% [markdown]
@@ -153,16 +136,13 @@ t45.round(3)
 # %%
 best = cv.best_fold()
 confusion = cv.confusion(best)
-confusion.to_csv(out / "fig4_8_confusion.csv")
 t46 = cv.table_4_6(best)
-published = thesis.get("results", {}).get("table_4_6_best_fold") or {}
-for m in ("precision", "recall", "f1"):
-    t46[f"thesis_{m}"] = [published.get(c, {}).get(m) for c in t46.index]
-t46.to_csv(out / "table4_6_precision_recall.csv")
-(out / "best_fold.json").write_text(json.dumps({"fold": int(best.fold), "validation_accuracy": float(best.val_accuracy),
-                                                "test_accuracy": float(metrics.accuracy(data.labels(data.test.table), best.test_pred))}))
+nb.table("table4_6_precision_recall", t46)
+nb.record(best_fold=int(best.fold), table_4_6={
+    **t46[["precision", "recall", "f1"]].to_dict(orient="index"), "validation_accuracy": float(best.val_accuracy),
+    "test_accuracy": float(metrics.accuracy(data.labels(data.test.table), best.test_pred))})
 fig = figures.plot_confusion(confusion, f"Test images, best fold ({best.fold})")
-figures.save_figure(fig, out, "fig4_8_confusion")
+nb.figure("fig4_8_confusion", fig, data=confusion)
 display(t46.round(3))
 fig
 
@@ -171,12 +151,12 @@ fig
 
 # %%
 wrong = cv.mispredicted(best)
-wrong.to_csv(out / "appendix_a_mispredicted.csv", index=False)
+wrong.to_csv(nb.path("appendix_a_mispredicted.csv"), index=False)
 shown = wrong.head(36)
 fig = figures.plot_image_grid([data.test.images[r] for r in shown["row"]],
                               [f"{o}: {t} -> {p} ({pr:.2f})" for o, t, p, pr in
                                shown[["object", "true", "predicted", "probability"]].itertuples(index=False)])
-figures.save_figure(fig, out, "fig4_9_mispredicted")
+nb.figure("fig4_9_mispredicted", fig)
 print(f"{len(wrong)} of {len(data.test.table)} test images mispredicted by fold {best.fold}")
 fig
 
@@ -186,9 +166,9 @@ fig
 # %%
 if config.leave_one_object_out:
     started = time.perf_counter()
-    loo = leave_one_object_out(data, config, bank=bank)
+    loo = leave_one_object_out(data, config, inputs=inputs)
     timings["leave one object out"] = time.perf_counter() - started
-    loo.to_csv(out / "leave_one_object_out.csv")
+    nb.table("leave_one_object_out", loo)
     print(f"mean over objects: {loo['accuracy'].mean():.3f}")
     display(loo.round(3))
 
@@ -196,16 +176,17 @@ if config.leave_one_object_out:
 # ## The final model (every training image) and the real thesis test images (sim-to-real)
 
 # %%
-from handoverlib.classify import evaluate_prepared
+from handoverlib.classification.experiments import evaluate_prepared
 started = time.perf_counter()
-model, history = train_final(data, config, bank=bank)
-path = save_trained(out / "model.pt", model, data, config)
+model, history = train_final(data, config, inputs=inputs)
+path = save_trained(nb.path("model.pt"), model, data, config)
 timings["final model"] = time.perf_counter() - started
 print(f"model written to {path}")
-real = thesis_data_dir() / "test-images-sample"
+real = nb.workspace.thesis_data / "test-images-sample"
 if (real / "labels.csv").is_file():
     sim_to_real = evaluate_prepared(model, data.classes, real)
-    sim_to_real.to_csv(out / "real_test_images.csv", index=False)
+    nb.table("real_test_images", sim_to_real, index=False)
+    nb.record(real_test_images_accuracy=float(sim_to_real["correct"].mean()), real_test_images=len(sim_to_real))
     print(f"accuracy on the {len(sim_to_real)} real thesis test images: {sim_to_real['correct'].mean():.3f}")
     display(sim_to_real)
 
@@ -215,5 +196,11 @@ if (real / "labels.csv").is_file():
 # %%
 times = pd.Series(timings, name="seconds").round(1)
 times["total"] = times.sum()
-times.to_frame().to_csv(out / "timings.csv")
+times.to_frame().to_csv(nb.path("timings.csv"))
 times.to_frame()
+
+# %% [markdown]
+# ## Every number of section 4.2 next to the thesis's
+
+# %%
+nb.table("classification_vs_thesis", nb.comparison(), index=False)

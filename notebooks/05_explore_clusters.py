@@ -24,39 +24,28 @@
 # memory. Run it in JupyterLab (`make lab`); under papermill it saves the view at the profile's k.
 
 # %% tags=["parameters"]
-profile = "default"
-output_dir = "reports/default/05_explore_clusters"
-study_dir = "data/synthetic/default"   # the runner injects the profile's resolved study folder
-twin_dir = "data/synthetic/default"    # the profile's synthetic twin (None: the profile has none)
-objects_dir = None                     # None: the study's objects
-assets_dir = None                      # the thesis assets the study was assembled from (thesis-assets profile)
-convention = "corrected"
-seed = 0
-description = ""
-study = {}
-clustering = {}
-classification = {}
+profile = "default"    # a profile of params/ (or a YAML file); the runner and papermill inject it
+reports_dir = None     # None: the repository's reports/; outputs go to <reports_dir>/<profile>/<section>/
+overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
-from pathlib import Path
 import time
 from handoverlib import figures
-from handoverlib.explorer import ClusterExplorer, ExplorerApp, ExplorerSettings, cached_sources
-from handoverlib.extraction import skin_ranges
-from handoverlib.params import clustering_settings
-from handoverlib.pipeline import study_extraction
-from handoverlib.study import Study
+from handoverlib.clustering.explorer import ClusterExplorer, ExplorerSettings
+from handoverlib.study.extraction import skin_ranges
+from handoverlib.workflow.explorer_app import ExplorerApp
+from handoverlib.workflow.notebook import open_section
 
-out = Path(output_dir); out.mkdir(parents=True, exist_ok=True)
-study = Study.open(study_dir)
-extraction = study_extraction(study, profile, convention)
-chosen = clustering_settings({"clustering": clustering})
-explorer = ClusterExplorer(extraction.samples, k_range=chosen["k_range"], n_init=chosen["n_init"],
-                           rule=chosen["rule"], convention=convention)
-n_components = chosen["n_components"] if isinstance(chosen["n_components"], int) else 3
+nb = open_section(profile, "explore_clusters", reports_dir=reports_dir, overrides=overrides)
+study = nb.study
+extraction = nb.extraction()
+chosen = nb.settings.clustering
+explorer = ClusterExplorer(extraction.samples, k_range=chosen.k_range, n_init=chosen.n_init,
+                           rule=chosen.rule, convention=nb.settings.convention)
+n_components = chosen.n_components if isinstance(chosen.n_components, int) else 3
 app = ExplorerApp(explorer, objects={o.name: o for o in study.objects.values()}, study=study,
                   skin=skin_ranges(extraction.skin), settings=ExplorerSettings(n_components=n_components),
-                  sources=cached_sources(), source=profile)   # "study": the other profiles already extracted
+                  workspace=nb.workspace, source=nb.profile.name)   # "study": the other profiles already extracted
 app.widget
 
 # %% [markdown]
@@ -65,7 +54,7 @@ app.widget
 # %%
 view = app.view
 fig = figures.plot_heat_map(view.heat, view.assignment, title=f"Explorer: k = {view.settings.k}, {view.settings.clusterer}")
-figures.save_figure(fig, out, "explorer")
+nb.figure("explorer", fig)
 started = time.perf_counter()
 swept = [int(k) for k in view.sweep["k"] if k != view.settings.k]
 explorer.view(ExplorerSettings(n_components=n_components, k=min(swept, key=lambda k: abs(k - view.settings.k))))

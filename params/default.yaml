@@ -1,11 +1,12 @@
 # The default profile: what `make figures` regenerates on a 2-core laptop, on the synthetic twin.
-# Keys are documented in handoverlib/params.py (SCHEMA); unknown keys are an error.
+# Every key is documented in params/README.md (generated from the schema); unknown keys are an error.
+# Other profiles say `extends: default` and list only what differs.
 description: the digital twin of the thesis study, laptop-sized
 seed: 0
 convention: corrected        # corrected (the thesis's text) or thesis-code (its author's code)
 study_dir: null              # null: data/synthetic/default, generated when missing or when `study` changes
 objects_dir: null            # null: the study's objects
-study:                       # the twin's knobs (handoverlib/synth/study.py, SynthConfig)
+study:                       # the twin's knobs (SynthConfig in handoverlib/synth/study.py)
   participants: 11
   sessions_per_giver: 1
   handovers_per_object: 1
@@ -13,12 +14,12 @@ study:                       # the twin's knobs (handoverlib/synth/study.py, Syn
   captures_per_object: 8
   test_captures_per_object: 8
   objects_source: modelled   # or real: the thesis's reference photographs for the 15 objects
-clustering:                  # handoverlib.params.SECTIONS['clustering']
+clustering:                  # ClusteringSettings in handoverlib/clustering/settings.py
   n_components: 3            # the thesis kept 3 principal components
   k_range: [2, 15]
   n_init: 10
   rule: plurality            # the thesis's exception: objects without a majority take their largest cluster
-classification:              # handoverlib.params.SECTIONS['classification']; sized for 2 cores (< 8 min)
+classification:              # ClassificationConfig (+ classes, prepared_test); sized for 2 cores (< 8 min)
   classes: clustering        # the labels the network learns: our clustering (or thesis: Table 4.2)
   copies_per_photo: 4        # augmented images per photograph (thesis: ~93)
   folds: 3                   # thesis: 5

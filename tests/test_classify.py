@@ -3,12 +3,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.classification.experiments import (ClassificationConfig, cross_validate, evaluate_prepared, feature_bank,
-                                  leave_one_object_out, name_classes, object_impact, prepare_data, predict_files,
-                                  save_trained, thesis_classes, train_final, training_classes)
+from handoverlib.classification.classes import labels_of_test_objects, true_classes
 from handoverlib.classification.dataset import leaked_photos, split_folds
+from handoverlib.classification.experiments import (ClassificationConfig, cross_validate, evaluate_prepared,
+                                                    experiment_inputs, leave_one_object_out, name_classes,
+                                                    object_impact, prepare_data, predict_files, save_trained,
+                                                    thesis_classes, train_final, training_classes)
+from handoverlib.classification.model_files import load_model
 from handoverlib.errors import DatasetError
-from handoverlib.workflow.pipeline import labels_of_test_objects, true_classes
 
 TINY = ClassificationConfig(copies_per_photo=2, folds=2, epochs=2, batch_size=16, trainable=("fc8", "head"),
                             impact_steps=(1, 2), learning_rate=3e-5)
@@ -56,9 +58,10 @@ def test_data_is_balanced_and_folds_do_not_leak(ci_data):
 
 
 def test_cross_validation_gives_every_table(ci_data):
-    bank = feature_bank(ci_data, TINY, progress=False)
-    assert bank.cached and bank.train.shape == (len(ci_data.train.table), 9216)
-    cv = cross_validate(ci_data, TINY, bank=bank, progress=False)
+    inputs = experiment_inputs(ci_data, TINY, progress=False)
+    assert inputs.train.is_features and inputs.train.data.shape == (len(ci_data.train.table), 9216)
+    assert inputs.test.is_features and len(inputs.test) == len(ci_data.test.table)
+    cv = cross_validate(ci_data, TINY, inputs=inputs, progress=False)
     assert len(cv.folds) == 2
     t44 = cv.table_4_4()
     assert list(t44.index) == ["validation", "test"] and ((t44["min"] >= 0) & (t44["max"] <= 1)).all()
@@ -72,24 +75,23 @@ def test_cross_validation_gives_every_table(ci_data):
     curves = cv.curves()
     assert {"train_loss", "val_acc", "test_acc", "fold"} <= set(curves) and len(curves) == 2 * TINY.epochs
     # the same settings give the same predictions
-    again = cross_validate(ci_data, TINY, bank=bank, progress=False)
+    again = cross_validate(ci_data, TINY, inputs=inputs, progress=False)
     np.testing.assert_array_equal(again.folds[0].test_pred, cv.folds[0].test_pred)
 
 
 def test_leave_one_object_out_and_object_impact(ci_data):
     config = ClassificationConfig(**{**TINY.__dict__, "epochs": 1})
-    bank = feature_bank(ci_data, config, progress=False)
-    loo = leave_one_object_out(ci_data, config, bank=bank, progress=False)
+    inputs = experiment_inputs(ci_data, config, progress=False)
+    loo = leave_one_object_out(ci_data, config, inputs=inputs, progress=False)
     assert set(loo.index) <= set(ci_data.train.table["object"]) and len(loo) >= 8
     assert loo["accuracy"].between(0, 1).all()
-    summary, per_object = object_impact(ci_data, config, bank=bank, progress=False)
+    summary, per_object = object_impact(ci_data, config, inputs=inputs, progress=False)
     assert list(summary.index) == [2, 4] and list(per_object.columns) == [2, 4]
     assert summary.loc[2, "added"] == "glass, hammer"
 
 
 def test_model_file_round_trip_and_predict_command(ci_data, ci_study, tmp_path, capsys):
     from handoverlib.workflow.cli import main
-    from handoverlib.classification.training import load_model
 
     model, history = train_final(ci_data, TINY, progress=False)
     path = save_trained(tmp_path / "model.pt", model, ci_data, TINY)
@@ -118,7 +120,6 @@ def test_a_twin_model_predicts_the_real_test_images(ci_data, thesis_data, tmp_pa
 @pytest.mark.slow
 def test_train_command_writes_a_model_predict_reads(tmp_path, capsys, thesis_data):
     from handoverlib.workflow.cli import main
-    from handoverlib.classification.training import load_model
 
     out = tmp_path / "model.pt"
     assert main(["train", "--profile", "ci", "--out", str(out)]) == 0

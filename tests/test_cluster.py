@@ -3,8 +3,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.clustering.estimator import (ClusteringError, HandoverClustering, assign_objects, assignment_table,
-                                 cluster_settings, knee_distances)
+from handoverlib.clustering.estimator import (CHECK_ESTIMATOR_EXPECTED_FAILURES, CLUSTERERS, ClusteringError,
+                                              HandoverClustering, assign_objects, assignment_table, cluster_settings,
+                                              knee_distances, make_clusterer)
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
 CENTRES = {  # three handover styles in the 5 clustered features
@@ -92,15 +93,18 @@ def test_cluster_command_writes_the_tables(tmp_path, rng, capsys):
     assert main(["cluster", str(tmp_path / "samples.parquet"), "--out", str(tmp_path / "out"), "--k-max", "8"]) == 0
     choice = json.loads((tmp_path / "out" / "choice.json").read_text())
     assert choice["k"] == 3
-    assignment = pd.read_csv(tmp_path / "out" / "assignment.csv", index_col=0)
+    assignment = pd.read_csv(tmp_path / "out" / "table4_2_assignment.csv", index_col=0)
     assert assignment.loc["box", "cluster_kind"] == "outlier"
-    for name in ("sweep.csv", "heat_map.csv", "cluster_settings.csv", "principal_axes.csv", "clusterers_assignment.csv"):
+    for name in ("fig4_2_k_sweep.csv", "fig4_5_heat_map.csv", "cluster_settings.csv", "table4_1_principal_axes.csv",
+                 "clusterers_assignment.csv"):
         assert (tmp_path / "out" / name).stat().st_size > 0
     pd.DataFrame({"object": list(OBJECTS), "class": list(OBJECTS.values())}).to_csv(tmp_path / "truth.csv", index=False)
     assert main(["cluster", str(tmp_path / "samples.parquet"), "--out", str(tmp_path / "out"), "--k-max", "8",
                  "--truth", str(tmp_path / "truth.csv")]) == 0
     clusterers = pd.read_csv(tmp_path / "out" / "clusterers.csv", index_col=0)
     assert clusterers.loc["k-means", "ari_objects_vs_truth"] == 1.0
+    assignment = pd.read_csv(tmp_path / "out" / "table4_2_assignment.csv", index_col=0)
+    assert (assignment["true_class"] == assignment.index.map(OBJECTS)).all()
     assert main(["cluster", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "x")]) == 2
     assert "no such samples table" in capsys.readouterr().err
 
@@ -141,3 +145,43 @@ def test_class_setting_is_drawn_where_the_grasp_is(synthetic_objects):
     marker = image[int(round(cy)), int(round(cx + offset))]
     assert tuple(marker) == (255, 255, 255)
     assert tuple(image[int(round(cy)), int(round(cx - offset))]) != (255, 255, 255)
+
+
+def test_handover_clustering_passes_check_estimator():
+    from sklearn.utils.estimator_checks import check_estimator
+
+    results = check_estimator(HandoverClustering(), expected_failed_checks=CHECK_ESTIMATOR_EXPECTED_FAILURES,
+                              on_skip=None)
+    failed = {r["check_name"] for r in results if r["status"] == "xfail"}
+    assert failed == set(CHECK_ESTIMATOR_EXPECTED_FAILURES)       # the list of known failures is not stale
+
+
+def test_arrays_unfitted_and_a_small_sweep(rng):
+    from sklearn.exceptions import NotFittedError
+
+    table = samples(rng, per_object=2)                            # 12 samples: k_range (2, 15) stops at 11
+    with pytest.raises(NotFittedError):
+        HandoverClustering().predict(table)
+    frame = HandoverClustering().fit(table)
+    assert frame.sweep_.k.max() == 11 and frame.n_features_in_ == 5
+    assert list(frame.feature_names_in_) == list(CLUSTERED_FEATURES)
+    array = HandoverClustering().fit(table[list(CLUSTERED_FEATURES)].to_numpy())
+    np.testing.assert_array_equal(array.labels_, frame.labels_)
+    assert not hasattr(array, "feature_names_in_") and list(array.principal_axes().columns[:5]) == list(CLUSTERED_FEATURES)
+    assert HandoverClustering(n_clusters=1).fit(table).labels_.max() == 0     # a fixed k outside the sweep
+    assert issubclass(ClusteringError, ValueError)
+
+
+@pytest.mark.parametrize("method", CLUSTERERS)
+def test_make_clusterer_finds_the_styles(rng, method):
+    table = samples(rng, per_object=10)
+    Z = HandoverClustering(k_range=(2, 5)).fit(table).transform(table)
+    labels = make_clusterer(method, 3).fit_predict(Z)
+    assert assign_objects(assignment_table(table["object"], labels, 3))["cluster"].nunique() == 3
+    with pytest.raises(ValueError, match="unknown clusterer"):
+        make_clusterer("dbscan", 3)
+
+
+def test_the_mixture_is_the_comparisons():
+    gmm = make_clusterer("gaussian mixture", 4, random_state=7)
+    assert (gmm.covariance_type, gmm.n_init, gmm.reg_covar, gmm.random_state) == ("full", 3, 1e-4, 7)

@@ -3,8 +3,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.clustering.explorer import ClusterExplorer, ExplorerApp, ExplorerError, ExplorerSettings, heat_map_html
+from handoverlib.clustering.explorer import ClusterExplorer, ExplorerError, ExplorerSettings, heat_map_html
 from handoverlib.frames.features import CLUSTERED_FEATURES
+from handoverlib.workflow.explorer_app import ExplorerApp, ExplorerSource, cached_profiles, load_source
+from handoverlib.workflow.workspace import Workspace
 
 
 @pytest.fixture(scope="module")
@@ -97,30 +99,55 @@ def test_a_clicked_sample_shows_its_frame(ci_study, ci_extraction):
     assert app.frame_image.layout.display == "inline"
 
 
-def test_switching_the_study_resets_the_controls(explorer, samples):
-    from handoverlib.clustering.explorer import ExplorerSource, load_source
+@pytest.fixture()
+def workspace(tmp_path, samples):
+    """A workspace of three profiles: a and b with a cached extraction, c without."""
+    root = tmp_path / "ws"
+    (root / "notebooks").mkdir(parents=True)
+    (root / "params").mkdir()
+    for name in ("a", "b", "c"):
+        (root / "params" / f"{name}.yaml").write_text(f"description: profile {name}\nstudy_dir: data/{name}\n")
+    ws = Workspace.at(root)
+    for name, objects in (("a", None), ("b", ["knife", "cup"])):
+        folder = ws.extraction_dir(name)
+        folder.mkdir(parents=True)
+        (samples if objects is None else samples[samples["object"].isin(objects)]).to_parquet(folder / "samples.parquet")
+    return ws
 
-    app = ExplorerApp(explorer, sources=["a", "b"], source="a")
-    assert app.source.options == ("a", "b") and app.source.value == "a"
-    fewer = samples[samples["object"].isin(["knife", "cup"])]
-    app.switch(ExplorerSource("b", fewer))
+
+def test_the_study_control_offers_the_profiles_with_a_cached_extraction(explorer, workspace):
+    assert cached_profiles(workspace) == ["a", "b"]
+    app = ExplorerApp(explorer, workspace=workspace, source="a")
+    assert app.source.options == ("a", "b") and app.source.value == "a" and not app.source.disabled
+    alone = ExplorerApp(explorer)
+    assert alone.source.options == ("(this study)",) and alone.source.disabled
+
+
+def test_switching_the_study_resets_the_controls(explorer, samples, workspace):
+    app = ExplorerApp(explorer, workspace=workspace, source="a")
+    app.source.value = "b"                 # loads b's cached samples (no study folder: no frames, no objects)
     assert app.controls["objects"].options == ("cup", "knife") and sorted(app.view.heat.index) == ["cup", "knife"]
-    assert len(app.view.points) == 120
-    with pytest.raises(ExplorerError, match="no cached extraction for profile 'no-such'"):
-        load_source("no-such")
+    assert len(app.view.points) == 120 and app.study is None
+    app.switch(ExplorerSource("a", samples))
+    assert len(app.view.points) == 360
+    with pytest.raises(ExplorerError, match="no cached extraction for profile 'c'"):
+        load_source("c", workspace)
 
 
-def test_the_study_control_loads_a_cached_extraction_and_reverts_on_failure(explorer, samples, monkeypatch):
-    from handoverlib.clustering import explorer as module
+def test_the_study_control_loads_a_cached_extraction_and_reverts_on_failure(explorer, samples, workspace,
+                                                                             monkeypatch):
+    from handoverlib.workflow import explorer_app as module
 
-    def fake_load(name):
-        if name == "broken":
+    def fake_load(name, ws):
+        assert ws is workspace
+        if name == "b":
             raise OSError("unreadable parquet")
         return module.ExplorerSource(name, samples[samples["object"] != "box"])
 
     monkeypatch.setattr(module, "load_source", fake_load)
-    app = ExplorerApp(explorer, sources=["a", "b", "broken"], source="a")
-    app.source.value = "b"
+    app = ExplorerApp(explorer, workspace=workspace, source="x")
+    assert app.source.options == ("x", "a", "b")
+    app.source.value = "a"
     assert "box" not in app.view.heat.index and app.settings_image.layout.display == "none"
-    app.source.value = "broken"
-    assert app.source.value == "b" and "unreadable parquet" in app.status.value
+    app.source.value = "b"
+    assert app.source.value == "a" and "unreadable parquet" in app.status.value

@@ -10,8 +10,13 @@ import pandas as pd
 import pytest
 import yaml
 
-from handoverlib.study.extraction import StudyExtractionSettings, extract_study
-from handoverlib.frames.grasp import find_grasp
+from handoverlib.errors import UnreadableImageError
+from handoverlib.frames.extract import ExtractionSettings, Observation, extract_frame_file
+from handoverlib.frames.features import RAW_FEATURES
+from handoverlib.study.extraction import StudyExtractionSettings, extract_study, observe_frame, skin_ranges
+from handoverlib.study.layout import Study, StudyError
+from handoverlib.study.sources import read_frame, read_frames, session_source
+from handoverlib.frames.grasp import SkinRange, find_grasp
 from handoverlib.imageio import read_image, write_image
 from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
 from test_extract import background, patch_for, render
@@ -108,10 +113,30 @@ def test_bad_frames_are_rejected_with_their_reason(tmp_path, synthetic_objects_d
     assert sorted(result.samples["frame"]) == ["00000.jpg", "00001.jpg", "00002.jpg"]   # the rest kept
 
 
-def test_a_video_file_is_read_like_a_frame_folder(tmp_path, ci_study, ci_extraction):
+def test_the_samples_table_is_the_per_frame_extraction(ci_study, ci_extraction, detector):
+    """A sample's features are what ``extract_frame`` (the ``extract-frame`` command) gives for its
+    frame with the giver's skin range: one per-frame chain behind both."""
+    ranges = skin_ranges(ci_extraction.skin)
+    samples = ci_extraction.samples.groupby("session").head(2)
+    assert len(samples) >= 4
+    for row in samples.itertuples():
+        skin = ranges.get(row.giver, SkinRange())
+        path = ci_study.root / "recordings" / row.session / "rgb" / row.frame
+        result = extract_frame_file(path, ci_study.objects, detector, ExtractionSettings(skin=skin))
+        assert isinstance(result, Observation), (row.session, row.frame, result)
+        np.testing.assert_array_equal(result.features.raw(), [getattr(row, n) for n in RAW_FEATURES])
+        assert result.rotation_degrees == row.rotation_deg
+        assert tuple(result.grasp.centre) == (row.grasp_cx, row.grasp_cy)
+        _, again = observe_frame(ci_study, row.session, row.frame, detector, skin)
+        np.testing.assert_array_equal(again.features.raw(), result.features.raw())
+
+
+@pytest.fixture(scope="module")
+def video_study(tmp_path_factory, ci_study):
+    """The ci twin's first session, its first 24 frames as an MJPG video, extracted thesis-style."""
     session = ci_study.sessions[0]
     frames = session.frames()[:24]
-    root = tmp_path / "video-study"
+    root = tmp_path_factory.mktemp("video") / "video-study"
     shutil.copytree(ci_study.root / "objects", root / "objects")
     shutil.copy(ci_study.root / "study.yaml", root / "study.yaml")
     folder = root / "recordings" / session.name
@@ -122,8 +147,14 @@ def test_a_video_file_is_read_like_a_frame_folder(tmp_path, ci_study, ci_extract
     for path in frames:
         writer.write(read_image(path))
     writer.release()
-    video = extract_study(root, tmp_path / "out", StudyExtractionSettings(filter="thesis", calibration="fixed"),
+    video = extract_study(root, root.parent / "out", StudyExtractionSettings(filter="thesis", calibration="fixed"),
                           workers=1, progress=False)
+    return Study.open(root), frames, video
+
+
+def test_a_video_file_is_read_like_a_frame_folder(video_study, ci_extraction):
+    study, frames, video = video_study
+    session = study.sessions[0]
     assert len(video.frames) == len(frames)
     assert list(video.frames["frame"]) == [f"{k:05d}" for k in range(len(frames))]
     # the same tags found as in the JPEG frames (MJPG recompression may flip one borderline frame)
@@ -132,6 +163,22 @@ def test_a_video_file_is_read_like_a_frame_folder(tmp_path, ci_study, ci_extract
     located = video.frames["tag_id"].notna().to_list()
     assert sum(expected) >= 8
     assert sum(a == b for a, b in zip(located, expected)) >= len(frames) - 1
+
+
+def test_a_video_sample_is_drawn_from_its_video(video_study, detector):
+    study, _, video = video_study
+    source = session_source(study.sessions[0].folder)
+    decoded = dict(read_frames(source))
+    assert len(video.samples) >= 3
+    for row in video.samples.iloc[[0, len(video.samples) // 2, -1]].itertuples():
+        frame, result = observe_frame(study, row.session, row.frame, detector)
+        np.testing.assert_array_equal(frame, decoded[row.frame])        # the seek finds the frame read in order
+        assert isinstance(result, Observation), (row.frame, result)
+        np.testing.assert_array_equal(result.features.raw(), [getattr(row, n) for n in RAW_FEATURES])
+    with pytest.raises(UnreadableImageError):
+        read_frame(source, f"{len(decoded):05d}")
+    with pytest.raises(StudyError):
+        observe_frame(study, "no-such-session", "00000", detector)
 
 
 @pytest.mark.thesis_data

@@ -1,12 +1,13 @@
-"""The explorer in a real JupyterLab: headless Chromium opens notebook 05, runs it, moves k with
-the slider and clicks a point of the scatter; the heat map and the frame view must follow."""
-import shutil
+"""The explorer in a real JupyterLab, as an analyst opens it: headless Chromium opens
+``notebooks/05_explore_clusters.py`` (jupytext) in a workspace, runs all cells from ``notebooks/``,
+moves k with the slider and clicks a point of the scatter; the heat map and the frame view must
+follow. Saving the notebook afterwards leaves its source as it was (no outputs reach the file)."""
 import time
 
 import pytest
 
 from browser import require_browser
-from handoverlib.workflow.runner import NOTEBOOKS_DIR, REPORTS_DIR
+from conftest import REPO, WORKSPACE
 
 pytestmark = pytest.mark.slow
 
@@ -22,6 +23,8 @@ KERNEL_IDLE = FIND_NOTEBOOK + ("return !!(w && w.sessionContext.session && w.ses
                                " && w.sessionContext.session.kernel.status === 'idle');")
 RUN_ALL = FIND_NOTEBOOK + ("window.jupyterapp.shell.activateById(w.id);"
                            "window.jupyterapp.commands.execute('notebook:run-all-cells');")
+SAVE = ("const done = arguments[arguments.length - 1];" + FIND_NOTEBOOK +
+        "w.context.save().then(() => done(true), e => done(String(e)));")
 
 
 def heat_map_k(driver):
@@ -43,8 +46,32 @@ def k_slider_handle(driver):
     return None
 
 
+def analyst_workspace(root, study):
+    """A copy of the repository's profiles and notebooks, the ci twin in its data/ and its
+    extraction cached (as notebook 01 leaves it); notebook 05's parameters cell edited to the ci
+    profile, as an analyst would."""
+    import shutil
+
+    from handoverlib.workflow.pipeline import study_extraction
+    from handoverlib.workflow.workspace import Workspace
+
+    shutil.copytree(REPO / "params", root / "params")
+    shutil.copytree(REPO / "notebooks", root / "notebooks")
+    workspace = Workspace(root.resolve(), WORKSPACE.thesis_data)
+    (workspace.data / "synthetic").mkdir(parents=True)
+    (workspace.data / "synthetic" / "ci").symlink_to(study.root, target_is_directory=True)
+    study_extraction(study, workspace.extraction_dir("ci"), progress=False)
+    notebook = root / "notebooks" / "05_explore_clusters.py"
+    text = notebook.read_text()
+    for old, new in (('profile = "default"', 'profile = "ci"'),
+                     ("overrides = {}", 'overrides = {"clustering": {"n_init": 3}}')):
+        assert old in text
+        text = text.replace(old, new, 1)
+    notebook.write_text(text)
+    return workspace, notebook
+
+
 def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_path):
-    import papermill
     from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
@@ -54,13 +81,11 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
     from handoverlib.workflow.browser import jupyter_lab, webdriver
 
     require_browser()
-    papermill.execute_notebook(str(NOTEBOOKS_DIR / "05_explore_clusters.ipynb"), str(tmp_path / "explore.ipynb"),
-                               prepare_only=True, parameters={"profile": "ci", "study_dir": str(ci_study.root),
-                                                              "output_dir": str(tmp_path / "out"),
-                                                              "clustering": {"n_init": 3}})
+    workspace, notebook = analyst_workspace(tmp_path / "lab", ci_study)
+    source = notebook.read_text()
     heat = (By.CSS_SELECTOR, "table.heat-map")
-    with jupyter_lab(tmp_path) as (url, token), webdriver((1600, 1300)) as driver:
-        driver.get(f"{url}/lab/tree/explore.ipynb?token={token}")
+    with jupyter_lab(workspace.root) as (url, token), webdriver((1600, 1300)) as driver:
+        driver.get(f"{url}/lab/tree/notebooks/05_explore_clusters.py?token={token}")
         WebDriverWait(driver, 120).until(lambda d: d.execute_script(KERNEL_IDLE))
         driver.execute_script(RUN_ALL)
         WebDriverWait(driver, 300).until(lambda d: d.find_elements(*heat))
@@ -102,8 +127,12 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
             "return Array.from(document.querySelectorAll('.handover-explorer img'))"
             ".filter(i => i.offsetParent !== null && i.naturalWidth > 0).length") >= 3)
         time.sleep(1)                               # let it paint before the screenshot
-        kept = REPORTS_DIR / "browser-tests"
+        kept = WORKSPACE.reports / "browser-tests"
         kept.mkdir(parents=True, exist_ok=True)
         driver.save_screenshot(str(kept / "explorer.png"))
+        # saving from JupyterLab writes the source back through jupytext: outputs never reach it
+        assert driver.execute_async_script(SAVE) is True
     assert (kept / "explorer.png").stat().st_size > 10_000
-    shutil.rmtree(tmp_path / "out", ignore_errors=True)
+    assert notebook.read_text() == source
+    assert sorted(p.name for p in notebook.parent.glob("05_*")) == [notebook.name]
+    assert (workspace.reports / "ci" / "explore_clusters" / "explorer.png").is_file()   # anchored at the workspace

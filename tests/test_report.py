@@ -1,34 +1,41 @@
 """The report runner: stamps skip unchanged notebooks, a broken profile stops before any runs,
-the comparison table and the index page."""
+the comparison table (from the registry and the recorded results) and the index page."""
 import json
 
-import nbformat
 import pandas as pd
 import pytest
 
-from handoverlib.workflow.comparison import comparison_table
 from handoverlib.errors import ProfileError
-from handoverlib.workflow.index_page import ReportItem, write_index
-from handoverlib.workflow.runner import parameters_read, run_notebooks, stage_table
+from handoverlib.workflow.comparison import comparison_table
+from handoverlib.workflow.index_page import write_index
+from handoverlib.workflow.registry import ReportItem
+from handoverlib.workflow.runner import parameters_read, read_notebook, run_notebooks, stage_table
+from handoverlib.workflow.workspace import Workspace
+
+HEADER = """# %% tags=["parameters"]
+profile = "tiny"
+reports_dir = None
+overrides = {}
+
+# %%
+from handoverlib.workflow.notebook import open_section
+nb = open_section(profile, "SECTION", reports_dir=reports_dir, overrides=overrides)
+"""
 
 
 def _notebook(path, code):
-    nb = nbformat.v4.new_notebook()
-    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-    cell = nbformat.v4.new_code_cell("seed = 0\nclustering = {}\noutput_dir = ''")
-    cell.metadata["tags"] = ["parameters"]
-    nb.cells = [cell, nbformat.v4.new_code_cell(code)]
-    nbformat.write(nb, path)
+    path.write_text(HEADER.replace("SECTION", path.stem.split("_", 1)[1]) + code + "\n")
 
 
 @pytest.fixture()
 def project(tmp_path):
-    """Two tiny notebooks (one reads `seed`, one reads `clustering`), a study folder and a profile."""
+    """A workspace of two tiny notebooks (one reads `seed`, one reads `clustering`), a study folder
+    and a profile."""
     notebooks = tmp_path / "notebooks"
     notebooks.mkdir()
-    _notebook(notebooks / "01_seed.ipynb", "from pathlib import Path\nPath(output_dir).mkdir(parents=True, exist_ok=True)\n"
-              "(Path(output_dir) / 'seed.txt').write_text(str(seed))")
-    _notebook(notebooks / "02_k.ipynb", "assert clustering.get('n_init', 10) > 0")
+    (tmp_path / "params").mkdir()
+    _notebook(notebooks / "01_seed.py", "nb.path('seed.txt').write_text(str(nb.settings.seed))")
+    _notebook(notebooks / "02_k.py", "assert nb.settings.clustering.n_init > 2")
     study = tmp_path / "study"
     study.mkdir()
     (study / "study.yaml").write_text("name: tiny\n")
@@ -36,13 +43,13 @@ def project(tmp_path):
     elsewhere.mkdir()
     (elsewhere / "frame.jpg").write_bytes(b"1")
     (study / "recordings").symlink_to(elsewhere, target_is_directory=True)
-    profile = tmp_path / "tiny.yaml"
+    profile = tmp_path / "params" / "tiny.yaml"
 
     def write(seed=0, n_init=10, extra=""):
         profile.write_text(f"description: tiny\nseed: {seed}\nstudy_dir: {study}\nclustering: {{n_init: {n_init}}}\n{extra}")
-        return profile
+        return "tiny"
     write()
-    return notebooks, tmp_path / "reports", write
+    return Workspace.at(tmp_path), tmp_path / "reports", write
 
 
 def _status(runs):
@@ -50,60 +57,60 @@ def _status(runs):
 
 
 def test_unchanged_notebooks_are_skipped_and_a_parameter_reruns_its_readers(project):
-    notebooks, reports, write = project
-    first = run_notebooks(str(write()), notebooks, reports, page=False)
-    assert _status(first) == {"01_seed.ipynb": "ran", "02_k.ipynb": "ran"}
+    workspace, reports, write = project
+    first = run_notebooks(write(), workspace, reports, page=False)
+    assert _status(first) == {"01_seed.py": "ran", "02_k.py": "ran"}
     assert (reports / "tiny" / "seed" / "seed.txt").read_text() == "0"
-    assert _status(run_notebooks(str(write()), notebooks, reports, page=False)) == {
-        "01_seed.ipynb": "unchanged", "02_k.ipynb": "unchanged"}
-    assert _status(run_notebooks(str(write(seed=1)), notebooks, reports, page=False)) == {
-        "01_seed.ipynb": "ran", "02_k.ipynb": "unchanged"}
+    assert _status(run_notebooks(write(), workspace, reports, page=False)) == {
+        "01_seed.py": "unchanged", "02_k.py": "unchanged"}
+    assert _status(run_notebooks(write(seed=1), workspace, reports, page=False)) == {
+        "01_seed.py": "ran", "02_k.py": "unchanged"}
     assert (reports / "tiny" / "seed" / "seed.txt").read_text() == "1"
-    assert _status(run_notebooks(str(write(seed=1, n_init=3)), notebooks, reports, page=False)) == {
-        "01_seed.ipynb": "unchanged", "02_k.ipynb": "ran"}
-    assert _status(run_notebooks(str(write(seed=1, n_init=3)), notebooks, reports, force=True, page=False)) == {
-        "01_seed.ipynb": "ran", "02_k.ipynb": "ran"}
+    assert _status(run_notebooks(write(seed=1, n_init=3), workspace, reports, page=False)) == {
+        "01_seed.py": "unchanged", "02_k.py": "ran"}
+    assert _status(run_notebooks(write(seed=1, n_init=3), workspace, reports, force=True, page=False)) == {
+        "01_seed.py": "ran", "02_k.py": "ran"}
 
 
 def test_a_changed_study_file_behind_a_link_or_a_lost_output_reruns(project, tmp_path):
-    notebooks, reports, write = project
-    run_notebooks(str(write()), notebooks, reports, page=False)
+    workspace, reports, write = project
+    run_notebooks(write(), workspace, reports, page=False)
     (tmp_path / "elsewhere" / "frame.jpg").write_bytes(b"22")
-    assert _status(run_notebooks(str(write()), notebooks, reports, page=False)) == {
-        "01_seed.ipynb": "ran", "02_k.ipynb": "ran"}
+    assert _status(run_notebooks(write(), workspace, reports, page=False)) == {
+        "01_seed.py": "ran", "02_k.py": "ran"}
     (reports / "tiny" / "seed" / "seed.txt").unlink()
-    assert _status(run_notebooks(str(write()), notebooks, reports, page=False)) == {
-        "01_seed.ipynb": "ran", "02_k.ipynb": "unchanged"}
+    assert _status(run_notebooks(write(), workspace, reports, page=False)) == {
+        "01_seed.py": "ran", "02_k.py": "unchanged"}
     assert (reports / "tiny" / "seed" / "seed.txt").is_file()
 
 
 def test_a_failing_notebook_names_itself_and_its_cell_and_reruns_next_time(project):
     from handoverlib.workflow.runner import NotebookFailed
 
-    notebooks, reports, write = project
-    with pytest.raises(NotebookFailed, match=r"02_k.ipynb, cell 3: AssertionError"):
-        run_notebooks(str(write(n_init=0)), notebooks, reports, page=False)
+    workspace, reports, write = project
+    with pytest.raises(NotebookFailed, match=r"02_k.py, cell 3: AssertionError"):
+        run_notebooks(write(n_init=2), workspace, reports, page=False)
     assert not (reports / "tiny" / ".stamps" / "02_k.json").exists()
     assert (reports / "tiny" / "02_k.ipynb").is_file()         # kept, with the error in it
 
 
 @pytest.mark.parametrize("extra, message", [
-    ("sede: 1\n", "unknown key 'sede'"),
+    ("sede: 1\n", "sede: unknown key"),
     ("classification: {epochs: many}\n", "classification.epochs must be int"),
     ("objects_dir: no/such/folder\n", "objects_dir: no objects.db"),
 ])
 def test_a_broken_profile_fails_before_any_notebook_runs(project, extra, message):
-    notebooks, reports, write = project
+    workspace, reports, write = project
     with pytest.raises(ProfileError, match=message):
-        run_notebooks(str(write(extra=extra)), notebooks, reports, page=False)
+        run_notebooks(write(extra=extra), workspace, reports, page=False)
     assert not (reports / "tiny").exists()
 
 
 def test_parameters_read_looks_at_the_code_not_the_parameters_cell(project):
-    notebooks, _, _ = project
-    names = {"seed", "clustering", "output_dir", "study_dir"}
-    assert parameters_read(notebooks / "01_seed.ipynb", names) == {"seed", "output_dir"}
-    assert parameters_read(notebooks / "02_k.ipynb", names) == {"clustering"}
+    workspace, _, _ = project
+    names = {"seed", "clustering", "study_dir", "reports_dir"}
+    assert parameters_read(read_notebook(workspace.notebooks / "01_seed.py"), names) == {"seed", "reports_dir"}
+    assert parameters_read(read_notebook(workspace.notebooks / "02_k.py"), names) == {"clustering", "reports_dir"}
 
 
 REFERENCE = {
@@ -116,16 +123,14 @@ REFERENCE = {
 
 def test_the_comparison_puts_ours_next_to_the_thesis_and_leaves_missing_numbers_empty(tmp_path):
     (tmp_path / "clustering").mkdir()
-    (tmp_path / "clustering" / "choice.json").write_text(json.dumps({"k": 5, "elbow_range": [4, 8]}))
-    pd.DataFrame({"k": [5, 6], "mean_silhouette": [0.6, 0.55]}).to_csv(tmp_path / "clustering" / "fig4_2_k_sweep.csv",
-                                                                      index=False)
-    pd.DataFrame({"cluster": [2, 3]}, index=pd.Index(["knife", "pen"], name="object")).to_csv(
-        tmp_path / "clustering" / "table4_2_assignment.csv")
+    (tmp_path / "clustering" / "results.json").write_text(json.dumps({
+        "chosen_k": 5, "elbow_range": [4, 8], "mean_silhouette_by_k": {"5": 0.6, "6": 0.55},
+        "object_cluster": {"knife": 2, "pen": 3}}))
     (tmp_path / "classification").mkdir()
-    pd.DataFrame({"run": ["ours, leakage-free", "thesis"], "set": ["test", "test"], "mean": [0.7, 0.906]}).to_csv(
-        tmp_path / "classification" / "table4_4_accuracy.csv", index=False)
+    (tmp_path / "classification" / "results.json").write_text(json.dumps({"table_4_4": {"test": {"mean": 0.7}}}))
     table = comparison_table(tmp_path, REFERENCE).set_index("quantity")
     assert table.loc["chosen k", "ours"] == 5 and table.loc["chosen k", "difference"] == -1
+    assert table.loc["elbow range", "ours"] == "[4, 8]" and table.loc["elbow range", "thesis"] == "[5, 8]"
     assert table.loc["mean silhouette, k = 5 (Fig 4.2)", "difference"] == pytest.approx(0.1)
     assert table.loc["test accuracy, mean over folds (Table 4.4)", "ours"] == pytest.approx(0.7)
     assert pd.isna(table.loc["variance kept by the PCA (Table 4.1, Fig 4.1)", "ours"])       # not produced

@@ -12,10 +12,10 @@ from handoverlib.errors import CaptureError
 from handoverlib.imageio import read_image, write_image
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.classification.rgbd import (
-    Capture,
+    RGBDCapture,
     detect_tags,
     locate_by_depth,
-    locate_object,
+    locate_in_capture,
     normalise_depth,
     read_capture,
     read_depth,
@@ -113,7 +113,7 @@ def flat_capture(value=700.0):
     rng = np.random.default_rng(1)
     colour = rng.integers(1, 255, (424, 512, 3), dtype=np.uint8)
     depth = np.full((424, 512), value, np.float32)
-    return Capture(colour, depth, "flat/0")
+    return RGBDCapture(colour, depth, "flat/0")
 
 
 def test_rgd_image_replaces_blue_with_depth():
@@ -166,7 +166,7 @@ def test_tag_location_matches_the_truth(twin, detector):
             continue
         cap = read_capture(t["colour"], t["depth"])
         start = time.perf_counter()
-        loc = locate_object(cap, library, detector)
+        loc = locate_in_capture(cap, library, detector)
         times.append(time.perf_counter() - start)
         assert loc.method == "tag" and loc.tag_id == t["tag"]
         ref_centre = cv2.perspectiveTransform(np.array([[[250.0, 250.0]]]), loc.homography).reshape(2)
@@ -182,7 +182,7 @@ def test_depth_fallback_finds_objects_without_a_tag(twin):
     _, truth = twin
     errors = {}
     for t in truth:
-        loc = locate_object(read_capture(t["colour"], t["depth"]))     # no library, no detector
+        loc = locate_in_capture(read_capture(t["colour"], t["depth"]))     # no library, no detector
         assert loc.method == "depth" and loc.tag_id is None
         errors.setdefault(t["object"], []).append(np.linalg.norm(loc.centre - t["mass"]))
     print("\ndepth location, centre error px:", {k: round(float(np.max(v)), 1) for k, v in errors.items()})
@@ -192,7 +192,7 @@ def test_depth_fallback_finds_objects_without_a_tag(twin):
 def test_extent_and_angle_follow_the_object(twin, detector):
     library, truth = twin
     t = next(t for t in truth if t["object"] == "hammer")
-    loc = locate_object(read_capture(t["colour"], t["depth"]), library, detector)
+    loc = locate_in_capture(read_capture(t["colour"], t["depth"]), library, detector)
     # the hammer is 330 mm long: about 165 px at the captures' 0.5 px/mm
     assert 150 < loc.extent[0] < 180 and loc.extent[1] < loc.extent[0] and -90 <= loc.angle_deg < 90
 
@@ -208,7 +208,7 @@ def test_upsampled_detection_reports_original_pixels(twin, detector):
 
 def test_no_object_is_a_capture_error():
     with pytest.raises(CaptureError, match="flat/0: no object found"):
-        locate_object(flat_capture())
+        locate_in_capture(flat_capture())
 
 
 # ----------------------------------------------------------------------------- prepared images

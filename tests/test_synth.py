@@ -107,7 +107,7 @@ def test_extraction_recovers_the_truth_on_handover_moments(ci_study):
 
 
 def test_bad_study_settings_are_named():
-    with pytest.raises(ProfileError, match="unknown key 'people'"):
+    with pytest.raises(ProfileError, match="study.people: unknown key"):
         SynthConfig.from_dict({"people": 3})
     with pytest.raises(ProfileError, match="participants must be int"):
         SynthConfig.from_dict({"participants": "3"})
@@ -118,9 +118,9 @@ def test_bad_study_settings_are_named():
 
 
 @pytest.mark.thesis_data
-def test_real_reference_objects_can_replace_the_modelled_ones(tmp_path):
+def test_real_reference_objects_can_replace_the_modelled_ones(tmp_path, thesis_data):
     study = Study.open(generate_study(SynthConfig(objects_source="real", **TINY), tmp_path / "real",
-                                      workers=2, progress=False))
+                                      workers=2, progress=False, real_objects=thesis_data / "objects"))
     frames = study.truth("frames")
     summary = summarise(evaluate_frames(study, frames[frames["phase"] == "moment"]))
     assert summary["tag_decoded"] >= 0.95 and summary["rotation_error_median_deg"] <= 2.0

@@ -8,9 +8,11 @@ import pytest
 import torch
 
 from handoverlib.classification.alexnet import CONV_LAYERS, AlexNet, set_trainable
+from handoverlib.classification.devices import bfloat16_is_faster, resolve_autocast, resolve_device
+from handoverlib.classification.inference import NetworkInputs, extract_features, network_inputs, predict, predict_proba
+from handoverlib.classification.model_files import load_model, save_model
+from handoverlib.classification.training import History, TrainConfig, train
 from handoverlib.errors import DatasetError, WeightsError
-from handoverlib.classification.training import (History, TrainConfig, bfloat16_is_faster, extract_features, load_model, predict,
-                               predict_proba, resolve_autocast, resolve_device, save_model, train)
 
 FAST = dict(batch_size=2, learning_rate=1e-3, epochs=1, eval_batch_size=2)
 
@@ -221,12 +223,12 @@ def test_model_files_are_checked(tmp_path):
 
 def test_autocast_rule(monkeypatch):
     cpu = torch.device("cpu")
-    monkeypatch.setattr("handoverlib.classification.training.cpu_flags", lambda: frozenset({"avx512f", "amx_bf16"}))
+    monkeypatch.setattr("handoverlib.classification.devices.cpu_flags", lambda: frozenset({"avx512f", "amx_bf16"}))
     monkeypatch.setattr(torch.backends.mkldnn, "is_available", lambda: True)
     assert bfloat16_is_faster(cpu) and resolve_autocast("auto", cpu) is torch.bfloat16
     assert resolve_autocast("auto", cpu, full_network=False) is None
     assert resolve_autocast("off", cpu) is None and resolve_autocast("bfloat16", cpu) is torch.bfloat16
-    monkeypatch.setattr("handoverlib.classification.training.cpu_flags", lambda: frozenset({"avx512f", "avx512_bf16"}))
+    monkeypatch.setattr("handoverlib.classification.devices.cpu_flags", lambda: frozenset({"avx512f", "avx512_bf16"}))
     assert not bfloat16_is_faster(cpu)
     assert resolve_device("cpu").type == "cpu"
     assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
@@ -242,18 +244,38 @@ def test_bfloat16_training_runs_close_to_float32(data):
     assert isinstance(h16, History)
 
 
-def test_precomputed_features_give_the_fast_path_result(data):
+def test_precomputed_inputs_give_the_fast_path_result(data):
     images, labels, val_images, val_labels = data
     a, b = tiny(), tiny()
     h_images = train(a, images, labels, val_images, val_labels, cfg(), progress=False)
-    bank = (extract_features(b, images, batch_size=2), extract_features(b, val_images, batch_size=2), None)
-    h_feats = train(b, None, labels, None, val_labels, cfg(), features=bank, progress=False)
+    set_trainable(b)                                            # the thesis's layers: conv frozen
+    made = network_inputs(b, images, batch_size=2), network_inputs(b, val_images, batch_size=2)
+    assert all(m.is_features and m.data.shape == (len(m), 9216) for m in made)
+    torch.testing.assert_close(made[1].data, extract_features(b, val_images, batch_size=2))
+    h_feats = train(b, made[0], labels, made[1], val_labels, cfg(), progress=False)
     assert h_feats.fast_path and h_feats.val_acc == h_images.val_acc
     np.testing.assert_allclose(h_feats.train_loss, h_images.train_loss, rtol=1e-5)
-    np.testing.assert_allclose(predict_proba(b, None, 2, features=bank[1]), predict_proba(a, val_images, 2), rtol=1e-5)
+    np.testing.assert_allclose(predict_proba(b, made[1], 2), predict_proba(a, val_images, 2), rtol=1e-5)
+    np.testing.assert_allclose(predict_proba(b, made[0][[4, 1]], 2), predict_proba(b, images[[4, 1]], 2), rtol=1e-5)
     with pytest.raises(DatasetError, match="feature rows"):
-        train(tiny(), None, labels[:-1], None, None, cfg(), features=(bank[0], None, None), progress=False)
-    unfrozen = tiny()
+        train(tiny(), made[0], labels[:-1], None, None, cfg(), progress=False)
     with pytest.raises(ValueError, match="frozen"):
-        train(unfrozen, None, labels, None, None, cfg(trainable="all"), features=(bank[0], None, None),
-              progress=False)
+        train(tiny(), made[0], labels, None, None, cfg(trainable="all"), progress=False)
+    with pytest.raises(ValueError, match="augment_fn"):
+        train(tiny(), made[0], labels, None, None, cfg(), augment_fn=lambda b_, r: b_, progress=False)
+
+
+def test_network_inputs_are_the_images_when_the_conv_layers_train(data):
+    images, labels, val_images, val_labels = data
+    model = tiny()
+    set_trainable(model, "all")
+    made = network_inputs(model, images)
+    assert made.kind == "images" and not made.is_features and made.data is images and made.seconds == 0
+    assert network_inputs(tiny(), images, cache=False).kind == "images"
+    assert len(made[1:3]) == 2 and made[np.array([0, 2])].data.shape == (2, 227, 227, 3)
+    a, b = tiny(), tiny()
+    h_array = train(a, images, labels, val_images, val_labels, cfg(trainable="all"), progress=False)
+    h_inputs = train(b, NetworkInputs.of_images(images), labels, network_inputs(b, val_images, cache=False),
+                     val_labels, cfg(trainable="all"), progress=False)
+    assert not h_inputs.fast_path and h_inputs.train_loss == h_array.train_loss
+    assert h_inputs.val_loss == h_array.val_loss

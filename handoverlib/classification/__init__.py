@@ -1,10 +1,40 @@
 """RG-D photographs -> the handover class of an object never seen (thesis section 4.2).
 
-``rgbd`` (captures, the object located, the RG-D image), ``augment``, ``dataset`` (balanced,
-leakage-free folds), ``alexnet`` (the network and its weight files), ``training`` (the loop and
-model files), ``metrics`` and ``experiments`` (cross-validation, object impact, prediction).
-"""
-from handoverlib.classification.experiments import (ClassificationConfig, cross_validate, object_impact,
-                                                    predict_files, prepare_data)
+Submodules, in the order the data flows:
 
-__all__ = ["ClassificationConfig", "cross_validate", "object_impact", "predict_files", "prepare_data"]
+================  ===================================================================================
+``rgbd``          RGB-D captures read from disk (:class:`RGBDCapture`), the object located in them
+                  (:func:`locate_in_capture`), the R,G,Depth image (:func:`rgd_image`), prepared images
+``augment``       flips, rotations and shifts of the RG-D crops
+``dataset``       augmented image sets of a study, balancing, leakage-free folds
+``alexnet``       the network (:class:`AlexNet`, :func:`build_alexnet`, :func:`set_trainable`)
+``weights``       pretrained weight files (:func:`load_weights`, :func:`read_npy_weights`)
+``devices``       devices and bfloat16 autocast
+``inference``     conv features, the inputs of the trainable part (:func:`network_inputs`), predictions
+``training``      the training loop (:func:`train`, :class:`TrainConfig`, :class:`History`), checkpoints
+``model_files``   trained models as files (:func:`save_model`, :func:`load_model`, :class:`SavedModel`)
+``metrics``       accuracies, confusion matrices, fold summaries
+``experiments``   the stage end to end: data, cross-validation, object impact, the final model,
+                  predicting files
+================  ===================================================================================
+
+The package exports the names a user needs (``__all__``); everything else is imported from its
+submodule.
+"""
+from handoverlib.classification.alexnet import AlexNet, build_alexnet, set_trainable
+from handoverlib.classification.experiments import (ClassificationConfig, ClassificationData, CrossValidation,
+                                                    ExperimentInputs, cross_validate, experiment_inputs,
+                                                    leave_one_object_out, object_impact, predict_files,
+                                                    prepare_data, save_trained, train_final)
+from handoverlib.classification.inference import NetworkInputs, extract_features, network_inputs, predict, predict_proba
+from handoverlib.classification.model_files import SavedModel, load_model, save_model
+from handoverlib.classification.rgbd import RGBDCapture, locate_in_capture, read_capture, read_prepared, rgd_image
+from handoverlib.classification.training import History, TrainConfig, train
+from handoverlib.classification.weights import load_weights
+
+__all__ = ["AlexNet", "ClassificationConfig", "ClassificationData", "CrossValidation", "ExperimentInputs", "History",
+           "NetworkInputs", "RGBDCapture", "SavedModel", "TrainConfig", "build_alexnet", "cross_validate",
+           "experiment_inputs", "extract_features", "leave_one_object_out", "load_model", "load_weights",
+           "locate_in_capture", "network_inputs", "object_impact", "predict", "predict_files", "predict_proba",
+           "prepare_data", "read_capture", "read_prepared", "rgd_image", "save_model", "save_trained",
+           "set_trainable", "train", "train_final"]

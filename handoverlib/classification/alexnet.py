@@ -37,21 +37,19 @@ ignored), so all layers were trained although fc6, fc7, fc8 (and the head) were 
 Input: float tensors (N, 3, 227, 227) made by :func:`images_to_tensor` from the uint8 RG-D images
 of the dataset stage (OpenCV channel order: 0 = normalised depth in place of blue, 1 = green,
 2 = red) with the caffe BGR mean subtracted at the same channel positions.
+
+Reading pretrained weight files is :mod:`handoverlib.classification.weights`.
 """
 from __future__ import annotations
 
-import importlib
 import logging
 import math
-import pickle
 from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
-
-from handoverlib.errors import WeightsError
 
 log = logging.getLogger(__name__)
 
@@ -76,10 +74,6 @@ for that."""
 
 FEATURES = 256 * 6 * 6
 """Length of the flattened pool5 output fed to fc6."""
-
-_NPY_MAGIC = b"\x93NUMPY"
-_ZIP_MAGIC = b"PK\x03\x04"
-
 
 #: Weight initialisations of :class:`AlexNet` (see :meth:`AlexNet.reset_parameters`).
 INITS = ("krizhevsky", "he")
@@ -106,7 +100,7 @@ class AlexNet(nn.Module):
     Attributes
     ----------
     pretrained : bool
-        True once :func:`load_weights` loaded weights into the network.
+        True once :func:`~handoverlib.classification.weights.load_weights` loaded weights into the network.
     weights_source : str or None
         The file the weights came from.
 
@@ -290,13 +284,16 @@ def build_alexnet(n_classes: int, weights: str | Path | None = None, *,
     n_classes : int
         Number of handover classes.
     weights : path, optional
-        A ``bvlc_alexnet.npy`` or a torch state dict (see :func:`load_weights`). Without it the
+        A ``bvlc_alexnet.npy`` or a torch state dict (see
+        :func:`handoverlib.classification.weights.load_weights`). Without it the
         network trains from scratch, which is logged as a warning.
     trainable : iterable of str or "all"
         Passed to :func:`set_trainable`.
     dropout, seed, **kwargs
         Passed to :class:`AlexNet`.
     """
+    from handoverlib.classification.weights import load_weights   # weights.py builds on this module
+
     model = AlexNet(n_classes, dropout, seed=seed, **kwargs)
     if weights is None:
         log.warning("no pretrained weights given: AlexNet trains from scratch (the thesis fine-tuned "
@@ -305,202 +302,6 @@ def build_alexnet(n_classes: int, weights: str | Path | None = None, *,
         load_weights(model, weights)
     set_trainable(model, trainable)
     return model
-
-
-# ---------------------------------------------------------------------------------- weight files
-
-class _RestrictedUnpickler(pickle.Unpickler):
-    """Admits only what a dict of numpy arrays needs; any other global is refused unexecuted.
-
-    The allowed globals rebuild arrays and dtypes (``numpy.core.multiarray._reconstruct``,
-    ``numpy.ndarray``, ``numpy.dtype``, ``scalar``) or bytes (``_codecs.encode``); none of them
-    runs code named by the file."""
-
-    ALLOWED = {
-        ("numpy", "ndarray"), ("numpy", "dtype"),
-        ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct"),
-        ("numpy.core.multiarray", "scalar"), ("numpy._core.multiarray", "scalar"),
-        ("builtins", "dict"), ("builtins", "list"), ("__builtin__", "dict"), ("__builtin__", "list"),
-        ("_codecs", "encode"),      # how Python 3 writes bytes (array buffers) in protocol-2 pickles; data only
-    }
-
-    def find_class(self, module: str, name: str):
-        if (module, name) not in self.ALLOWED:
-            raise WeightsError(f"refusing to load global {module}.{name} from a weights file "
-                               "(only numpy arrays, dicts and lists are allowed)")
-        if module == "numpy.core.multiarray" and hasattr(np, "_core"):
-            module = "numpy._core.multiarray"          # numpy 1 pickles under numpy 2, without the shim's warning
-        if module in ("builtins", "__builtin__"):
-            return {"dict": dict, "list": list}[name]
-        if module == "_codecs":
-            import codecs
-            return codecs.encode
-        return getattr(importlib.import_module(module), name)
-
-    def persistent_load(self, pid):
-        raise WeightsError("refusing a persistent id in a weights file")
-
-
-def read_npy_weights(path: str | Path) -> dict[str, list[np.ndarray]]:
-    """The layer dict of a ``bvlc_alexnet.npy`` file, read with a restricted unpickler.
-
-    Parameters
-    ----------
-    path : path
-        An ``.npy`` file holding a 0-d object array with a dict (``np.save(path, dict,
-        allow_pickle=True)``), as the guerzhoy/kratzert TF port of ``bvlc_alexnet`` ships it. Python 2
-        pickles are read with ``encoding="latin1"``; bytes keys are decoded.
-
-    Returns
-    -------
-    dict
-        Layer name to ``[weights, biases]``.
-
-    Raises
-    ------
-    WeightsError
-        Not an ``.npy`` file, not a dict, or a pickle naming any global other than numpy's array
-        reconstruction helpers (nothing in such a file is executed).
-    """
-    path = Path(path)
-    try:
-        with path.open("rb") as fp:
-            if fp.read(6) != _NPY_MAGIC:
-                raise WeightsError(f"{path}: not a .npy file")
-            fp.seek(0)
-            version = np.lib.format.read_magic(fp)
-            read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                           else np.lib.format.read_array_header_2_0)
-            shape, _, dtype = read_header(fp)
-            if dtype.hasobject:
-                payload = _RestrictedUnpickler(fp, encoding="latin1").load()
-            else:
-                raise WeightsError(f"{path}: a plain {dtype} array of shape {shape}, expected a dict of layers")
-    except WeightsError:
-        raise
-    except (OSError, ValueError, EOFError, pickle.UnpicklingError, TypeError, AttributeError) as exc:
-        raise WeightsError(f"{path}: cannot read weights ({exc})") from exc
-    if isinstance(payload, np.ndarray) and payload.dtype.hasobject and payload.shape == ():
-        payload = payload.item()
-    if not isinstance(payload, dict):
-        raise WeightsError(f"{path}: expected a dict of layers, found {type(payload).__name__}")
-    layers = {}
-    for key, value in payload.items():
-        name = key.decode("latin1") if isinstance(key, bytes) else str(key)
-        if not isinstance(value, (list, tuple)) or len(value) != 2 or not all(isinstance(v, np.ndarray) for v in value):
-            raise WeightsError(f"{path}: layer {name!r} must be [weights, biases] arrays")
-        layers[name] = [value[0], value[1]]
-    return layers
-
-
-def _npy_to_torch(name: str, weights: np.ndarray, layout: str) -> np.ndarray:
-    """One layer's weights from the file's layout to PyTorch's (out, in, kh, kw) / (out, in)."""
-    if layout == "caffe":
-        return weights
-    if name in CONV_LAYERS:                               # TF: (kh, kw, in/groups, out)
-        return weights.transpose(3, 2, 0, 1) if weights.ndim == 4 else weights
-    if weights.ndim != 2:
-        return weights
-    if name == "fc6" and weights.shape[0] == FEATURES:    # TF flattens pool5 as (h, w, c), torch as (c, h, w)
-        return weights.reshape(6, 6, 256, -1).transpose(3, 2, 0, 1).reshape(weights.shape[1], FEATURES)
-    return weights.T
-
-
-def load_weights(model: AlexNet, path: str | Path, *, layout: str = "tf") -> list[str]:
-    """Load pretrained weights from a local file into ``model`` (nothing is downloaded).
-
-    Parameters
-    ----------
-    model : AlexNet
-        Changed in place; ``model.pretrained`` becomes True.
-    path : path
-        Either
-
-        * a ``bvlc_alexnet.npy`` (the guerzhoy/kratzert TF port: a pickled dict
-          ``layer -> [weights, biases]`` saved with ``np.save``), read with a restricted unpickler
-          (:func:`read_npy_weights`). With ``layout="tf"`` (that file) conv weights are
-          (kh, kw, in/groups, out), fc weights (in, out) and fc6's rows follow TF's (h, w, c)
-          flattening of pool5; they are transposed (and fc6 reordered) to PyTorch's layout. With
-          ``layout="caffe"`` the arrays already are (out, in/groups, kh, kw) and (out, in). A
-          ``head`` entry in such a file is ignored: the head is a new layer.
-        * a torch state dict (or a :func:`handoverlib.classification.training.save_model` file), read with
-          ``torch.load(weights_only=True)``; the head is loaded from it when present.
-    layout : {"tf", "caffe"}
-        Array layout of an ``.npy`` file.
-
-    Returns
-    -------
-    list of str
-        The layers that were loaded.
-
-    Raises
-    ------
-    WeightsError
-        An unreadable or unsafe file, an unknown layer name, or an array whose shape does not fit
-        (the message names the layer and both shapes).
-    """
-    if layout not in ("tf", "caffe"):
-        raise ValueError(f"layout must be 'tf' or 'caffe', got {layout!r}")
-    path = Path(path)
-    if not path.is_file():
-        raise WeightsError(f"weights file {path} does not exist")
-    with path.open("rb") as fp:
-        magic = fp.read(6)
-    if magic == _NPY_MAGIC:
-        state = _npy_state(model, read_npy_weights(path), layout, path)
-    elif magic[:4] == _ZIP_MAGIC or magic[:1] == b"\x80":
-        state = _torch_state(path)
-    else:
-        raise WeightsError(f"{path}: neither a .npy weights dict nor a torch state dict")
-    loaded = _assign(model, state, path)
-    model.pretrained = True
-    model.weights_source = str(path)
-    log.info("loaded %s from %s", ", ".join(loaded), path)
-    return loaded
-
-
-def _npy_state(model: AlexNet, layers: dict[str, list[np.ndarray]], layout: str, path: Path) -> dict[str, torch.Tensor]:
-    state = {}
-    for name, (weights, biases) in layers.items():
-        if name == "head":
-            log.warning("%s: ignoring the 'head' entry (the head is a new layer, never loaded from .npy)", path)
-            continue
-        if name not in LAYERS:
-            raise WeightsError(f"{path}: unknown layer {name!r}; the network's layers are {', '.join(LAYERS)}")
-        state[f"{name}.weight"] = torch.from_numpy(np.ascontiguousarray(_npy_to_torch(name, weights, layout)))
-        state[f"{name}.bias"] = torch.from_numpy(np.ascontiguousarray(biases))
-    return state
-
-
-def _torch_state(path: Path) -> dict[str, torch.Tensor]:
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - torch raises many types; all mean "not loadable safely"
-        raise WeightsError(f"{path}: cannot load as a torch state dict safely ({exc})") from exc
-    if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
-        state = state["state_dict"]
-    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-        raise WeightsError(f"{path}: expected a state dict of tensors")
-    return state
-
-
-def _assign(model: AlexNet, state: dict[str, torch.Tensor], path: Path) -> list[str]:
-    own = model.state_dict()
-    for key, value in state.items():
-        if key not in own:
-            raise WeightsError(f"{path}: unknown layer {key.split('.')[0]!r} (parameter {key!r}); "
-                               f"the network's layers are {', '.join(LAYERS)}")
-        if tuple(value.shape) != tuple(own[key].shape):
-            raise WeightsError(f"{path}: layer {key.split('.')[0]!r} parameter {key!r} has shape "
-                               f"{tuple(value.shape)} in the file, the network expects {tuple(own[key].shape)}")
-    with torch.no_grad():
-        for key, value in state.items():
-            own[key].copy_(value.to(own[key].dtype))
-    loaded = sorted({k.split(".")[0] for k in state}, key=LAYERS.index)
-    missing = [name for name in LAYERS if name not in loaded]
-    if missing:
-        log.info("%s: layers not in the file keep their initialisation: %s", path, ", ".join(missing))
-    return loaded
 
 
 def count_parameters(model: nn.Module, trainable_only: bool = False) -> int:
@@ -513,11 +314,6 @@ def describe(model: AlexNet) -> str:
     source = f"pretrained from {model.weights_source}" if model.pretrained else "from scratch"
     return (f"AlexNet({model.n_classes} classes): {count_parameters(model):,} parameters, "
             f"{count_parameters(model, True):,} trainable, {source}")
-
-
-__all__ = ["AlexNet", "BVLC_MEAN_BGR", "CONV_LAYERS", "FC_LAYERS", "FEATURES", "INPUT_SIZE", "LAYERS",
-           "THESIS_TRAINABLE", "build_alexnet", "count_parameters", "describe", "features_frozen",
-           "images_to_tensor", "load_weights", "read_npy_weights", "set_trainable"]
 
 
 def scale_to_unit_variance(model: AlexNet, images: np.ndarray, mean: tuple[float, float, float] | None = BVLC_MEAN_BGR
@@ -545,3 +341,8 @@ def scale_to_unit_variance(model: AlexNet, images: np.ndarray, mean: tuple[float
                 layer.bias.div_(spread)
             factors[name] = spread
     return factors
+
+
+__all__ = ["AlexNet", "BVLC_MEAN_BGR", "CONV_LAYERS", "FC_LAYERS", "FEATURES", "INITS", "INPUT_SIZE", "LAYERS",
+           "THESIS_TRAINABLE", "build_alexnet", "count_parameters", "describe", "features_frozen",
+           "images_to_tensor", "scale_to_unit_variance", "set_trainable"]

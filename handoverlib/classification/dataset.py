@@ -39,14 +39,14 @@ from tqdm.auto import tqdm
 from handoverlib.classification.augment import AugmentConfig, augment_with, sample_params
 from handoverlib.errors import DatasetError, HandoverError
 from handoverlib.frames.objects import ReferenceObject
-from handoverlib.classification.rgbd import PREPARED_SIZE, Capture, locate_object, read_capture, rgd_full
+from handoverlib.classification.rgbd import PREPARED_SIZE, RGBDCapture, locate_in_capture, read_capture, rgd_full
 from handoverlib.study.layout import Study
 from handoverlib.frames.tags import TagDetector
 
 log = logging.getLogger(__name__)
 
 BalanceBy = Literal["class_and_object", "objects"]
-CaptureSource = Study | Mapping[str, Sequence[tuple[Path, Path] | Capture]]
+CaptureSource = Study | Mapping[str, Sequence[tuple[Path, Path] | RGBDCapture]]
 COLUMNS = ("photo", "object", "class", "copy", "method", "centre_x", "centre_y", "flip", "angle_deg", "dx", "dy")
 
 
@@ -80,12 +80,12 @@ def _captures_of(source, split: str) -> tuple[Mapping[str, Sequence], Mapping[in
 
 
 def _photo_name(obj: str, item) -> str:
-    return (item.name or obj) if isinstance(item, Capture) else f"{obj}/{Path(item[0]).stem}"
+    return (item.name or obj) if isinstance(item, RGBDCapture) else f"{obj}/{Path(item[0]).stem}"
 
 
-def _photo(obj: str, item) -> tuple[str, Capture]:
+def _photo(obj: str, item) -> tuple[str, RGBDCapture]:
     name = _photo_name(obj, item)
-    return name, item if isinstance(item, Capture) else read_capture(*item, name=name)
+    return name, item if isinstance(item, RGBDCapture) else read_capture(*item, name=name)
 
 
 def _rows(photo: str, obj: str, cls: str, loc, params) -> list[dict]:
@@ -105,7 +105,7 @@ def build_image_set(source: CaptureSource, classes: Mapping[str, str],
     ----------
     source : Study or mapping object -> captures
         A :class:`~handoverlib.study.Study` (its ``captures(split)`` and reference objects) or a
-        mapping from object name to ``(colour path, depth path)`` pairs or :class:`Capture`\\ s.
+        mapping from object name to ``(colour path, depth path)`` pairs or :class:`RGBDCapture`\\ s.
     classes : mapping object -> class
         The class of each object (the clustering's assignment). Objects not in it are left out
         (the thesis dropped its single-object classes this way).
@@ -115,8 +115,9 @@ def build_image_set(source: CaptureSource, classes: Mapping[str, str],
         Seed of the augmentation; each photograph gets its own child generator, so the images of
         one photograph do not depend on the others.
     references, detector
-        Reference objects and a tag detector for :func:`~handoverlib.classification.rgbd.locate_object`; only the
-        reference with the photographed object's name is used. Without them: depth only.
+        Reference objects and a tag detector for
+        :func:`~handoverlib.classification.rgbd.locate_in_capture`; only the reference with the
+        photographed object's name is used. Without them: depth only.
     size : int
         Output side, px; the crop is taken at the capture's native scale.
     depth_method : {"max", "table"}
@@ -145,7 +146,7 @@ def build_image_set(source: CaptureSource, classes: Mapping[str, str],
         refs = {t: r for t, r in (references or {}).items() if r.name == obj} if split == "train" else {}
         try:
             photo, capture = _photo(obj, item)
-            loc = locate_object(capture, refs, detector)
+            loc = locate_in_capture(capture, refs, detector)
         except HandoverError as exc:           # unreadable, wrong size, no object found: recorded
             photo = _photo_name(obj, item)
             log.info("%s rejected: %s", photo, exc)

@@ -17,9 +17,11 @@ and every number of section 4.2:
 4. :func:`leave_one_object_out` and :func:`object_impact` retrain on subsets of the training
    objects (Tables 4.7-4.9).
 
-With the thesis's setting (only fc6, fc7, fc8 and the head train) the convolutional features of
-an image never change, so they are computed once per experiment (:class:`FeatureBank`) and every
-fold, left-out object and impact step trains on them.
+Every experiment starts from one network and turns the images into what its trainable layers
+consume once (:func:`experiment_inputs`, built on
+:func:`~handoverlib.classification.inference.network_inputs`): with the thesis's setting (only fc6,
+fc7, fc8 and the head train) the conv features of every image, otherwise the images. Every fold,
+left-out object and impact step trains and predicts on those inputs, whichever they are.
 """
 from __future__ import annotations
 
@@ -35,12 +37,17 @@ import pandas as pd
 import torch
 
 from handoverlib.classification import metrics
-from handoverlib.classification.alexnet import THESIS_TRAINABLE, build_alexnet, features_frozen, scale_to_unit_variance
+from handoverlib.classification.alexnet import BVLC_MEAN_BGR, THESIS_TRAINABLE, build_alexnet, scale_to_unit_variance
 from handoverlib.classification.augment import AugmentConfig
 from handoverlib.classification.dataset import ImageSet, balance, build_image_set, split_folds
-from handoverlib.errors import DatasetError
-from handoverlib.classification.rgbd import read_prepared_folder
-from handoverlib.classification.training import History, TrainConfig, extract_features, predict_proba, resolve_device, train
+from handoverlib.classification.devices import resolve_device
+from handoverlib.classification.inference import NetworkInputs, network_inputs, predict_proba
+from handoverlib.classification.model_files import save_model
+from handoverlib.classification.rgbd import (PREPARED_SIZE, locate_in_capture, read_capture, read_prepared,
+                                             read_prepared_folder, rgd_image)
+from handoverlib.classification.training import History, TrainConfig, train
+from handoverlib.errors import CaptureError, DatasetError, HandoverError
+from handoverlib.imageio import read_image
 
 log = logging.getLogger(__name__)
 
@@ -207,25 +214,36 @@ def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[st
     return ClassificationData(train_set, test, classes, class_objects)
 
 
-# ----------------------------------------------------------------------------- features
+# ----------------------------------------------------------------------------- inputs
 @dataclass
-class FeatureBank:
-    """The network every run of an experiment starts from, and, when its conv layers are frozen,
-    the conv features of every training and test image, computed once."""
+class ExperimentInputs:
+    """The network every run of an experiment starts from and the inputs it made of the training
+    and test images (:func:`~handoverlib.classification.inference.network_inputs`): their conv
+    features, computed once, when its conv layers are frozen; the images otherwise.
+
+    Attributes
+    ----------
+    network : torch.nn.Module
+        The starting network (on the CPU); every run trains a copy (:meth:`fresh_network`).
+    train, test : NetworkInputs
+        Row ``i`` belongs to row ``i`` of the training / test table.
+    """
 
     network: torch.nn.Module = field(repr=False)
-    train: torch.Tensor | None = None
-    test: torch.Tensor | None = None
-    seconds: float = 0.0
+    train: NetworkInputs
+    test: NetworkInputs
 
     @property
-    def cached(self) -> bool:
-        return self.train is not None
+    def seconds(self) -> float:
+        """Wall time of the conv passes, s (0 when the inputs are the images)."""
+        return self.train.seconds + self.test.seconds
 
-    def subset(self, rows: np.ndarray) -> "FeatureBank":
-        return FeatureBank(self.network, None if self.train is None else self.train[rows], self.test, self.seconds)
+    def subset(self, rows: np.ndarray) -> ExperimentInputs:
+        """The same network and test inputs, the training inputs at ``rows``."""
+        return ExperimentInputs(self.network, self.train[rows], self.test)
 
     def fresh_network(self) -> torch.nn.Module:
+        """A copy of the starting network (the one the inputs were made with)."""
         return copy.deepcopy(self.network)
 
 
@@ -241,21 +259,21 @@ def starting_network(data: ClassificationData, config: ClassificationConfig) -> 
     return network
 
 
-def feature_bank(data: ClassificationData, config: ClassificationConfig, progress: bool = True) -> FeatureBank:
-    """The starting network and, when its conv layers do not train, every image's conv features."""
-    import time
+def experiment_inputs(data: ClassificationData, config: ClassificationConfig, progress: bool = True
+                      ) -> ExperimentInputs:
+    """The starting network (:func:`starting_network`) and its inputs of every training and test image.
 
-    started = time.perf_counter()
+    The conv pass, when the conv layers are frozen, runs once, in float32, on ``config.device``,
+    where the features stay.
+    """
     network = starting_network(data, config)
-    if not features_frozen(network):
-        return FeatureBank(network)
-    batch = config.train_config().eval_batch_size
+    tc = config.train_config()
     device = resolve_device(config.device)
     network.to(device)
-    train_f = extract_features(network, data.train.images, batch_size=batch, device=device, progress=progress)
-    test_f = extract_features(network, data.test.images, batch_size=batch, device=device, progress=progress)
+    made = [network_inputs(network, images, mean=tc.mean, batch_size=tc.eval_batch_size, device=device,
+                           progress=progress) for images in (data.train.images, data.test.images)]
     network.to("cpu")
-    return FeatureBank(network, train_f, test_f, time.perf_counter() - started)
+    return ExperimentInputs(network, *made)
 
 
 # ----------------------------------------------------------------------------- experiments
@@ -332,56 +350,49 @@ class CrossValidation:
 
 
 def _fit_one(data: ClassificationData, train_rows: np.ndarray, val_rows: np.ndarray, config: ClassificationConfig,
-             bank: FeatureBank, seed_offset: int, progress: bool) -> tuple[History, torch.nn.Module]:
-    # every network starts from the same weights: the shared features were computed with them
-    model = bank.fresh_network()
+             inputs: ExperimentInputs, seed_offset: int, progress: bool) -> tuple[History, torch.nn.Module]:
+    # every network starts from the same weights: the shared inputs were made with them
+    model = inputs.fresh_network()
     y = data.labels(data.train.table)
-    y_test = data.labels(data.test.table)
-    tc = config.train_config(seed_offset)
-    if bank.cached:
-        history = train(model, None, y[train_rows], None, y[val_rows], tc, features=(
-            bank.train[train_rows], bank.train[val_rows], bank.test), test_labels=y_test, progress=progress)
-    else:
-        history = train(model, data.train.images[train_rows], y[train_rows], data.train.images[val_rows], y[val_rows],
-                        tc, test_images=data.test.images, test_labels=y_test, progress=progress)
+    history = train(model, inputs.train[train_rows], y[train_rows], inputs.train[val_rows], y[val_rows],
+                    config.train_config(seed_offset), test_images=inputs.test,
+                    test_labels=data.labels(data.test.table), progress=progress)
     return history, model
 
 
-def _predict(model, data: ClassificationData, rows: np.ndarray | None, bank: FeatureBank,
-             config: ClassificationConfig, test: bool) -> np.ndarray:
-    tc = config.train_config()
-    if bank.cached:
-        feats = bank.test if test else bank.train[rows]
-        return predict_proba(model, None, tc.eval_batch_size, features=feats)
-    images = data.test.images if test else data.train.images[rows]
-    return predict_proba(model, images, tc.eval_batch_size)
+def _predict(model: torch.nn.Module, inputs: NetworkInputs, config: ClassificationConfig) -> np.ndarray:
+    return predict_proba(model, inputs, config.train_config().eval_batch_size)
 
 
 def cross_validate(data: ClassificationData, config: ClassificationConfig = ClassificationConfig(), *,
-                   leakage_free: bool | None = None, bank: FeatureBank | None = None,
+                   leakage_free: bool | None = None, inputs: ExperimentInputs | None = None,
                    progress: bool = True) -> CrossValidation:
-    """Train one network per fold; measure it on its validation fold and on the test images."""
+    """Train one network per fold; measure it on its validation fold and on the test images.
+
+    ``inputs`` (:func:`experiment_inputs` of ``data``) may be shared by several experiments;
+    without it they are made here.
+    """
     leakage_free = config.leakage_free if leakage_free is None else leakage_free
-    bank = bank or feature_bank(data, config, progress)
+    inputs = inputs or experiment_inputs(data, config, progress)
     splits = split_folds(data.train.table, config.folds, leakage_free=leakage_free, seed=config.seed)
     results = []
     for i, (train_rows, val_rows) in enumerate(splits):
         log.info("fold %d/%d: %d training, %d validation images", i + 1, len(splits), len(train_rows), len(val_rows))
-        history, model = _fit_one(data, np.asarray(train_rows), np.asarray(val_rows), config, bank, i, progress)
-        val_proba = _predict(model, data, np.asarray(val_rows), bank, config, test=False)
-        test_proba = _predict(model, data, None, bank, config, test=True)
+        history, model = _fit_one(data, np.asarray(train_rows), np.asarray(val_rows), config, inputs, i, progress)
+        val_proba = _predict(model, inputs.train[np.asarray(val_rows)], config)
+        test_proba = _predict(model, inputs.test, config)
         results.append(FoldResult(i + 1, history, np.asarray(val_rows), val_proba.argmax(axis=1),
                                   test_proba.argmax(axis=1), test_proba, model))
     return CrossValidation(data, results, leakage_free)
 
 
-def leave_one_object_out(data: ClassificationData, config: ClassificationConfig, *, bank: FeatureBank | None = None,
-                         progress: bool = True) -> pd.DataFrame:
+def leave_one_object_out(data: ClassificationData, config: ClassificationConfig, *,
+                         inputs: ExperimentInputs | None = None, progress: bool = True) -> pd.DataFrame:
     """Train without each training object in turn and predict its images (a score on objects
     the network never saw, taken from the training objects themselves)."""
     table = data.train.table
     y = data.labels(table)
-    bank = bank or feature_bank(data, config, progress)
+    inputs = inputs or experiment_inputs(data, config, progress)
     rows = []
     for i, obj in enumerate(sorted(table["object"].unique())):
         held = np.flatnonzero(table["object"].to_numpy() == obj)
@@ -390,8 +401,8 @@ def leave_one_object_out(data: ClassificationData, config: ClassificationConfig,
             log.info("leave-one-object-out: %s is the last of its class, skipped", obj)
             continue
         kept = _rebalanced(table, kept, config)
-        history, model = _fit_one(data, kept, held, config, bank, 100 + i, progress)
-        pred = _predict(model, data, held, bank, config, test=False).argmax(axis=1)
+        history, model = _fit_one(data, kept, held, config, inputs, 100 + i, progress)
+        pred = _predict(model, inputs.train[held], config).argmax(axis=1)
         rows.append({"object": obj, "class": data.classes[y[held][0]], "images": len(held),
                      "accuracy": metrics.accuracy(y[held], pred)})
     return pd.DataFrame(rows, columns=["object", "class", "images", "accuracy"]).set_index("object")
@@ -404,7 +415,7 @@ def _rebalanced(table: pd.DataFrame, rows: np.ndarray, config: ClassificationCon
 
 
 def object_impact(data: ClassificationData, config: ClassificationConfig,
-                  pairs: Sequence[tuple[str, str]] = THESIS_IMPACT_PAIRS, *, bank: FeatureBank | None = None,
+                  pairs: Sequence[tuple[str, str]] = THESIS_IMPACT_PAIRS, *, inputs: ExperimentInputs | None = None,
                   progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Tables 4.7-4.9: train on the first n object pairs for each n of ``config.impact_steps``.
 
@@ -412,7 +423,7 @@ def object_impact(data: ClassificationData, config: ClassificationConfig,
     accuracy of every test object per step (Fig 4.11), each over ``config.folds`` folds.
     """
     table = data.train.table
-    bank = bank or feature_bank(data, config, progress)
+    inputs = inputs or experiment_inputs(data, config, progress)
     present = set(table["object"])
     pairs = [p for p in pairs if set(p) <= present]
     summary, per_object = [], []
@@ -437,9 +448,8 @@ def object_impact(data: ClassificationData, config: ClassificationConfig,
         if folds < config.folds:
             log.warning("object impact: %d pairs: %d folds (a class has %d photographs)", steps, folds, photos)
         subset = ClassificationData(data.train.subset(keep), data.test, data.classes, data.class_objects)
-        sub_bank = bank.subset(keep)
-        cv = cross_validate(subset, replace(config, seed=config.seed + 1000 * steps, folds=folds), bank=sub_bank,
-                            progress=progress)
+        cv = cross_validate(subset, replace(config, seed=config.seed + 1000 * steps, folds=folds),
+                            inputs=inputs.subset(keep), progress=progress)
         t44 = cv.table_4_4()
         summary.append({"objects": 2 * steps, "added": ", ".join(pairs[steps - 1]), "folds": folds,
                         **{f"{s}_{m}": t44.loc[s, m] for s in ("validation", "test") for m in t44.columns}})
@@ -455,34 +465,25 @@ def object_impact(data: ClassificationData, config: ClassificationConfig,
 # ----------------------------------------------------------------------------- the final model
 def preprocessing_settings(config: ClassificationConfig) -> dict:
     """How an input image is made, stored with the model so a user's images get the same."""
-    from handoverlib.classification.alexnet import BVLC_MEAN_BGR
-    from handoverlib.classification.rgbd import PREPARED_SIZE
-
     return {"size": PREPARED_SIZE, "channels": ["depth", "green", "red"], "channel_order": "OpenCV (B=depth, G, R)",
             "depth_normalisation": "max", "mean_bgr": list(BVLC_MEAN_BGR), "prepared_images_mirrored": True,
             "augmentation_copies": config.copies_per_photo}
 
 
-def train_final(data: ClassificationData, config: ClassificationConfig, *, bank: FeatureBank | None = None,
+def train_final(data: ClassificationData, config: ClassificationConfig, *, inputs: ExperimentInputs | None = None,
                 progress: bool = True) -> tuple[torch.nn.Module, History]:
     """One network trained on every balanced training image (no validation fold): the model a
     user applies to new objects."""
-    bank = bank or feature_bank(data, config, progress)
-    model = bank.fresh_network()
-    y = data.labels(data.train.table)
-    tc = config.train_config()
-    if bank.cached:
-        history = train(model, None, y, None, None, tc, features=(bank.train, None, None), progress=progress)
-    else:
-        history = train(model, data.train.images, y, None, None, tc, progress=progress)
+    inputs = inputs or experiment_inputs(data, config, progress)
+    model = inputs.fresh_network()
+    history = train(model, inputs.train, data.labels(data.train.table), None, None, config.train_config(),
+                    progress=progress)
     return model, history
 
 
 def save_trained(path: str | Path, model: torch.nn.Module, data: ClassificationData,
                  config: ClassificationConfig) -> Path:
     """Write the model, its classes with their training objects and its preprocessing."""
-    from handoverlib.classification.training import save_model
-
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     return save_model(path, model, data.classes, data.class_objects, preprocessing_settings(config))
 
@@ -490,10 +491,6 @@ def save_trained(path: str | Path, model: torch.nn.Module, data: ClassificationD
 def read_input_image(path: str | Path, size: int = 227) -> np.ndarray:
     """A prepared ``size`` x ``size`` RG-D image, or a raw registered capture (``.../registered/<n>.jpg``
     with its depth at ``.../depth/<n>``) made into one (object found from depth)."""
-    from handoverlib.errors import CaptureError
-    from handoverlib.imageio import read_image
-    from handoverlib.classification.rgbd import locate_object, read_capture, read_prepared, rgd_image
-
     path = Path(path)
     image = read_image(path)
     if image.shape[:2] == (size, size):
@@ -503,14 +500,12 @@ def read_input_image(path: str | Path, size: int = 227) -> np.ndarray:
         raise CaptureError(f"{path}: neither a prepared {size}x{size} RG-D image nor a capture with its depth "
                            f"at {depth}")
     capture = read_capture(path, depth)
-    return rgd_image(capture, locate_object(capture).centre, size)
+    return rgd_image(capture, locate_in_capture(capture).centre, size)
 
 
 def predict_files(saved, paths: Sequence[str | Path], batch_size: int = 32) -> pd.DataFrame:
     """Predicted class of every image file: path, class, the training objects of that class,
     probability. Unreadable files get a row with the error instead."""
-    from handoverlib.errors import HandoverError
-
     rows, images, index = [], [], []
     for p in paths:
         try:

@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+from sklearn.metrics import confusion_matrix as sklearn_confusion_matrix
 from sklearn.metrics import precision_recall_fscore_support
 
 SUMMARY_COLUMNS = ("min", "max", "mean", "std")
@@ -30,7 +31,7 @@ def accuracy(y_true, y_pred) -> float:
 
 
 def confusion_matrix(y_true, y_pred, labels: Sequence, names: Sequence[str] | None = None) -> pd.DataFrame:
-    """Counts of (true, predicted) pairs in the given label order.
+    """Counts of (true, predicted) pairs in the given label order (:func:`sklearn.metrics.confusion_matrix`).
 
     Parameters
     ----------
@@ -47,12 +48,15 @@ def confusion_matrix(y_true, y_pred, labels: Sequence, names: Sequence[str] | No
         Rows: true class (index named ``"true"``), columns: predicted class (``"predicted"``).
     """
     y_true, y_pred = _pair(y_true, y_pred)
-    position = {label: i for i, label in enumerate(labels)}
+    labels = list(labels)
+    # only pairs of known labels: scikit-learn raises on none (an empty matrix here) and warns on one label
+    known = np.isin(y_true, labels) & np.isin(y_pred, labels)
     matrix = np.zeros((len(labels), len(labels)), dtype=np.int64)
-    for t, p in zip(y_true.tolist(), y_pred.tolist()):
-        if t in position and p in position:
-            matrix[position[t], position[p]] += 1
-    axis = list(names) if names is not None else list(labels)
+    if known.any() and len(labels) > 1:
+        matrix = sklearn_confusion_matrix(y_true[known], y_pred[known], labels=labels).astype(np.int64)
+    elif known.any():
+        matrix[0, 0] = int(known.sum())
+    axis = list(names) if names is not None else labels
     return pd.DataFrame(matrix, index=pd.Index(axis, name="true"), columns=pd.Index(axis, name="predicted"))
 
 

@@ -49,8 +49,8 @@ LABEL_COLUMNS = ("image", "object", "object_id", "class")
 
 # ----------------------------------------------------------------------------- reading
 @dataclass(frozen=True)
-class Capture:
-    """One RGB-D photograph in the unmirrored frame.
+class RGBDCapture:
+    """One RGB-D photograph, as read from disk (:func:`read_capture`), in the unmirrored frame.
 
     Attributes
     ----------
@@ -100,8 +100,8 @@ def read_depth(path: str | Path, shape: tuple[int, int] = DEPTH_SHAPE, *,
 
 
 def read_capture(colour_path: str | Path, depth_path: str | Path, *, name: str | None = None,
-                 mirrored: bool = True) -> Capture:
-    """Read a registered colour image and its depth file into a :class:`Capture` (unmirrored).
+                 mirrored: bool = True) -> RGBDCapture:
+    """Read a registered colour image and its depth file into a :class:`RGBDCapture` (unmirrored).
 
     Raises
     ------
@@ -117,7 +117,7 @@ def read_capture(colour_path: str | Path, depth_path: str | Path, *, name: str |
                            f"expected {depth.shape[1]}x{depth.shape[0]} (the depth frame)")
     if name is None:
         name = f"{Path(colour_path).parent.parent.name}/{Path(colour_path).stem}"
-    return Capture(colour, depth, name)
+    return RGBDCapture(colour, depth, name)
 
 
 # ----------------------------------------------------------------------------- locating
@@ -218,7 +218,7 @@ def detect_tags(detector: TagDetector, colour: np.ndarray, scales: Sequence[floa
     return []
 
 
-def locate_by_tag(capture: Capture, references: Mapping[int, ReferenceObject],
+def locate_by_tag(capture: RGBDCapture, references: Mapping[int, ReferenceObject],
                   detector: TagDetector, scales: Sequence[float] = (1, 2)) -> ObjectLocation | None:
     """Locate the object through its tag: homography reference tag -> capture tag, warped mask.
 
@@ -312,7 +312,7 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     return np.where(labels == best, 255, 0).astype(np.uint8)
 
 
-def locate_by_depth(capture: Capture, config: DepthSegmentation = DepthSegmentation()) -> ObjectLocation | None:
+def locate_by_depth(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentation()) -> ObjectLocation | None:
     """Locate the object as the largest region standing out of the table plane; ``None`` if none."""
     mask = segment_by_depth(capture.depth, config)
     if not mask.any():
@@ -321,14 +321,17 @@ def locate_by_depth(capture: Capture, config: DepthSegmentation = DepthSegmentat
     return ObjectLocation(_centroid(mask), "depth", angle, extent, mask)
 
 
-def locate_object(capture: Capture, references: Mapping[int, ReferenceObject] | None = None,
-                  detector: TagDetector | None = None, *, scales: Sequence[float] = (1, 2),
-                  depth_config: DepthSegmentation = DepthSegmentation()) -> ObjectLocation:
-    """Find the object in a capture: by its tag when possible, else by depth.
+def locate_in_capture(capture: RGBDCapture, references: Mapping[int, ReferenceObject] | None = None,
+                      detector: TagDetector | None = None, *, scales: Sequence[float] = (1, 2),
+                      depth_config: DepthSegmentation = DepthSegmentation()) -> ObjectLocation:
+    """Find the object in an RGB-D capture: by its tag when possible, else by depth.
+
+    (Locating the object in a Kinect video frame of a handover is
+    :func:`handoverlib.frames.extract.locate_object`.)
 
     Parameters
     ----------
-    capture : Capture
+    capture : RGBDCapture
         Unmirrored capture.
     references : mapping tag id -> ReferenceObject, optional
         The reference objects whose tags may appear (e.g. ``study.objects``, or a one-entry dict
@@ -391,7 +394,7 @@ def normalise_depth(depth: np.ndarray, method: DepthNorm = "max", *, table_mm: f
     return np.where(valid, out, 0).astype(np.uint8)
 
 
-def rgd_full(capture: Capture, method: DepthNorm = "max", *, centre: Sequence[float] | None = None,
+def rgd_full(capture: RGBDCapture, method: DepthNorm = "max", *, centre: Sequence[float] | None = None,
              window: int = PREPARED_SIZE, fill_holes: bool = False, **norm) -> np.ndarray:
     """The whole capture as RG-D: ``uint8`` (rows, cols, 3), channel 0 = normalised depth.
 
@@ -443,14 +446,14 @@ def crop_square(image: np.ndarray, centre: Sequence[float], side: int, size: int
     return np.ascontiguousarray(crop)
 
 
-def rgd_image(capture: Capture, centre: Sequence[float], size: int = PREPARED_SIZE, *,
+def rgd_image(capture: RGBDCapture, centre: Sequence[float], size: int = PREPARED_SIZE, *,
               crop: int | None = None, method: DepthNorm = "max", fill_holes: bool = False,
               **norm) -> np.ndarray:
     """The prepared network input: an RG-D square around the object, ``uint8`` (size, size, 3).
 
     Parameters
     ----------
-    capture : Capture
+    capture : RGBDCapture
         Unmirrored capture.
     centre : (float, float)
         Object centre, capture px (e.g. :attr:`ObjectLocation.centre`).
@@ -466,7 +469,7 @@ def rgd_image(capture: Capture, centre: Sequence[float], size: int = PREPARED_SI
     return crop_square(full, centre, crop or size, size)
 
 
-def rgbd_panels(capture: Capture, centre: Sequence[float], size: int = PREPARED_SIZE, *,
+def rgbd_panels(capture: RGBDCapture, centre: Sequence[float], size: int = PREPARED_SIZE, *,
                 crop: int | None = None, method: DepthNorm = "max", **norm
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The three panels of Fig 3.9, same crop: colour (BGR), depth (grey ``uint8``), RG-D."""

@@ -15,7 +15,8 @@ is chosen the way the thesis did by eye, automatically:
 :func:`assign_objects` gives every object the cluster most of its samples fall in (the heat map
 of Fig 4.5); :func:`cluster_settings` turns the clusters back into handover settings;
 :func:`compare_clusterers` sets a Gaussian mixture (k by BIC) and Ward's agglomerative
-clustering beside k-means, with their agreement (adjusted Rand index) with k-means and the truth.
+clustering beside k-means, with their agreement (adjusted Rand index) with k-means and the truth;
+:func:`make_clusterer` builds those clusterers (one definition for the comparison and the explorer).
 """
 from __future__ import annotations
 
@@ -29,13 +30,53 @@ from sklearn.decomposition import PCA
 from sklearn.metrics import adjusted_rand_score, silhouette_samples
 from sklearn.mixture import GaussianMixture
 from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from handoverlib.errors import HandoverError
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
 
-class ClusteringError(HandoverError):
-    """Input the clustering cannot work with (empty, NaN, fewer samples than clusters)."""
+class ClusteringError(HandoverError, ValueError):
+    """Input the clustering cannot work with (empty, NaN, fewer samples than clusters).
+
+    A :class:`ValueError` too, as scikit-learn expects of an estimator's bad input.
+    """
+
+
+#: The scikit-learn estimator checks :class:`HandoverClustering` is known to fail, name -> why;
+#: ``check_estimator(HandoverClustering(), expected_failed_checks=CHECK_ESTIMATOR_EXPECTED_FAILURES)``.
+#: Empty: every check of scikit-learn 1.9's ``check_estimator`` passes (array-API input is skipped
+#: by scikit-learn itself unless ``SCIPY_ARRAY_API`` is set).
+CHECK_ESTIMATOR_EXPECTED_FAILURES: dict[str, str] = {}
+
+CLUSTERERS = ("k-means", "gaussian mixture", "agglomerative (ward)")
+
+
+def make_clusterer(method: str, n_clusters: int, random_state: int = 0):
+    """An unfitted scikit-learn clusterer of ``n_clusters`` clusters, with ``fit_predict``.
+
+    Parameters
+    ----------
+    method : {"k-means", "gaussian mixture", "agglomerative (ward)"}
+        k-means (10 restarts), a full-covariance Gaussian mixture (3 restarts, ``reg_covar=1e-4``)
+        or Ward's agglomerative clustering: the clusterers :func:`compare_clusterers` sets side by side.
+    n_clusters : int
+        Clusters (mixture components).
+    random_state : int
+        Seed (Ward's clustering is deterministic and takes none).
+
+    Returns
+    -------
+    KMeans, GaussianMixture or AgglomerativeClustering
+    """
+    if method == "k-means":
+        return KMeans(n_clusters=int(n_clusters), n_init=10, random_state=random_state)
+    if method == "gaussian mixture":
+        return GaussianMixture(n_components=int(n_clusters), covariance_type="full", n_init=3,
+                               random_state=random_state, reg_covar=1e-4)
+    if method == "agglomerative (ward)":
+        return AgglomerativeClustering(n_clusters=int(n_clusters), linkage="ward")
+    raise ValueError(f"unknown clusterer {method!r}: use one of {', '.join(CLUSTERERS)}")
 
 
 def knee_distances(k: np.ndarray, inertia: np.ndarray) -> np.ndarray:
@@ -61,25 +102,48 @@ class Sweep:
         return pd.DataFrame({"k": self.k, "inertia": self.inertia, "mean_silhouette": self.mean_silhouette})
 
 
-class HandoverClustering(BaseEstimator, ClusterMixin, TransformerMixin):
+class HandoverClustering(ClusterMixin, TransformerMixin, BaseEstimator):
     """StandardScaler -> PCA -> k-means sweep, with the number of clusters chosen automatically.
 
     Parameters
     ----------
     features : sequence of str
-        Columns clustered (the thesis's 5 by default).
+        Columns clustered when ``X`` is a DataFrame (the thesis's 5 by default); an array's
+        columns are all clustered.
     n_components : int or float
-        PCA components, or the share of variance to keep when a float in (0, 1).
+        PCA components (at most the number of features and of samples), or the share of variance
+        to keep when a float in (0, 1).
     k_range : (int, int)
-        Smallest and largest k tried (inclusive).
+        Smallest and largest k tried (inclusive). The sweep stops at ``n_samples - 1`` when the
+        data has fewer samples than that (the silhouette needs it); fewer samples than
+        ``k_range[0] + 1`` is an error.
     n_clusters : int or None
-        Use this k instead of choosing one.
+        Use this k instead of choosing one; a k outside the sweep (1 included) is fitted on its own
+        (the sweep and :meth:`choice` still report the automatic choice).
     scale : bool
         Standardise the features before PCA (the thesis did).
     elbow_tolerance : float
         How close to the knee's distance (scaled units) a k must be to belong to the elbow range.
     n_init, random_state : int
         k-means restarts and seed.
+
+    Attributes
+    ----------
+    n_features_in_ : int
+        Features clustered.
+    feature_names_in_ : ndarray of str
+        Their names, when fitted on a DataFrame (``features``).
+    sweep_ : Sweep
+        Inertia and silhouettes of every k.
+    k_, labels_, kmeans_ : int, ndarray, KMeans
+        The chosen k, the samples' clusters and the k-means model of that k.
+
+    Notes
+    -----
+    It passes :func:`sklearn.utils.estimator_checks.check_estimator` but for the checks in
+    :data:`CHECK_ESTIMATOR_EXPECTED_FAILURES`, each with its reason (none with scikit-learn 1.9).
+    A DataFrame is read by the names in ``features`` (a samples table has other columns too), so
+    ``feature_names_in_`` is ``features``, not every column of the table.
     """
 
     def __init__(self, features=CLUSTERED_FEATURES, n_components=3, k_range=(2, 15), n_clusters=None,
@@ -93,31 +157,60 @@ class HandoverClustering(BaseEstimator, ClusterMixin, TransformerMixin):
         self.n_init = n_init
         self.random_state = random_state
 
-    def _matrix(self, X) -> np.ndarray:
+    def _matrix(self, X, reset: bool) -> np.ndarray:
+        """The clustered features of ``X`` as a float matrix (validated; ``reset``: when fitting)."""
         if isinstance(X, pd.DataFrame):
             missing = [f for f in self.features if f not in X]
             if missing:
                 raise ClusteringError(f"the samples table has no column {missing[0]!r}")
-            X = X[list(self.features)].to_numpy(np.float64)
-        X = np.asarray(X, np.float64)
-        if X.ndim != 2 or len(X) == 0:
+            X = X[list(self.features)]
+        try:
+            X = validate_data(self, X, reset=reset, dtype=np.float64, ensure_all_finite=False,
+                              ensure_min_samples=0)
+        except ValueError as exc:
+            raise ClusteringError(str(exc)) from exc
+        if len(X) == 0:
             raise ClusteringError("no samples to cluster")
         if not np.isfinite(X).all():
             bad = int((~np.isfinite(X)).any(axis=1).sum())
             raise ClusteringError(f"{bad} samples have NaN or infinite features; drop or fix them first")
         return X
 
+    def _project(self, X: np.ndarray) -> np.ndarray:
+        return self.pca_.transform(self.scaler_.transform(X))
+
     def fit(self, X, y=None):
-        X = self._matrix(X)
-        lo, hi = self.k_range
-        if len(X) <= lo:
-            raise ClusteringError(f"{len(X)} samples cannot be split into {lo} or more clusters")
-        hi = min(hi, len(X) - 1)
+        """Scale, reduce and sweep k over ``X`` (a samples DataFrame or an array); ``y`` is ignored."""
+        X = self._matrix(X, reset=True)
+        lo, hi = self._k_bounds(len(X))
         self.scaler_ = StandardScaler(with_mean=True, with_std=self.scale).fit(X)
-        self.pca_ = PCA(n_components=min(self.n_components, X.shape[1]) if isinstance(self.n_components, int)
-                        else self.n_components, random_state=self.random_state).fit(self.scaler_.transform(X))
-        self.variance_ratio_all_ = PCA().fit(self.scaler_.transform(X)).explained_variance_ratio_
-        Z = self.transform(X)
+        scaled = self.scaler_.transform(X)
+        n_components = (min(self.n_components, *X.shape) if isinstance(self.n_components, (int, np.integer))
+                        else self.n_components)
+        self.pca_ = PCA(n_components=n_components, random_state=self.random_state).fit(scaled)
+        self.variance_ratio_all_ = PCA().fit(scaled).explained_variance_ratio_
+        Z = self._project(X)
+        models = self._sweep(Z, lo, hi)
+        self._choose_k()
+        self.kmeans_ = models[self.k_] if self.k_ in models else self._kmeans(Z, self.k_)
+        self.labels_ = self.kmeans_.labels_
+        return self
+
+    def _kmeans(self, Z: np.ndarray, k: int) -> KMeans:
+        """k-means at a fixed k outside the sweep (``n_clusters``)."""
+        if not 1 <= k <= len(Z):
+            raise ClusteringError(f"n_clusters={k}: {len(Z)} samples make 1 to {len(Z)} clusters")
+        return KMeans(n_clusters=k, n_init=self.n_init, random_state=self.random_state).fit(Z)
+
+    def _k_bounds(self, n_samples: int) -> tuple[int, int]:
+        """``k_range`` clipped to ``n_samples - 1`` (the silhouette's largest k)."""
+        lo, hi = self.k_range
+        if n_samples <= lo:
+            raise ClusteringError(f"{n_samples} samples cannot be split into {lo} or more clusters")
+        return lo, min(hi, n_samples - 1)
+
+    def _sweep(self, Z: np.ndarray, lo: int, hi: int) -> dict[int, KMeans]:
+        """k-means for every k of ``lo..hi`` -> ``sweep_``; the models by k."""
         ks, inertia, mean_sil, sils, labels, centres, models = [], [], [], {}, {}, {}, {}
         for k in range(lo, hi + 1):
             model = KMeans(n_clusters=k, n_init=self.n_init, random_state=self.random_state).fit(Z)
@@ -128,11 +221,10 @@ class HandoverClustering(BaseEstimator, ClusterMixin, TransformerMixin):
             inertia.append(model.inertia_)
             mean_sil.append(float(s.mean()))
             sils[k], labels[k], centres[k], models[k] = s, model.labels_, model.cluster_centers_, model
+        if not ks:
+            raise ClusteringError("the samples are all alike: no k splits them into two or more clusters")
         self.sweep_ = Sweep(np.array(ks), np.array(inertia), np.array(mean_sil), sils, labels, centres)
-        self._choose_k()
-        self.kmeans_ = models[self.k_]
-        self.labels_ = labels[self.k_]
-        return self
+        return models
 
     def _choose_k(self) -> None:
         sweep = self.sweep_
@@ -143,17 +235,16 @@ class HandoverClustering(BaseEstimator, ClusterMixin, TransformerMixin):
         inside = np.where(in_range)[0]
         self.k_elbow_silhouette_ = int(sweep.k[inside[np.argmax(sweep.mean_silhouette[inside])]])
         self.k_silhouette_max_ = int(sweep.k[np.argmax(sweep.mean_silhouette)])
-        if self.n_clusters is not None:
-            if self.n_clusters not in sweep.labels:
-                raise ClusteringError(f"n_clusters={self.n_clusters} is outside the swept k {sweep.k.tolist()}")
-            self.k_ = int(self.n_clusters)
-        else:
-            self.k_ = self.k_elbow_silhouette_
+        self.k_ = self.k_elbow_silhouette_ if self.n_clusters is None else int(self.n_clusters)
 
     def transform(self, X):
-        return self.pca_.transform(self.scaler_.transform(self._matrix(X)))
+        """The samples in the space of the principal components."""
+        check_is_fitted(self, "kmeans_")
+        return self._project(self._matrix(X, reset=False))
 
     def predict(self, X):
+        """The nearest cluster (of the chosen k) of every sample."""
+        check_is_fitted(self, "kmeans_")
         return self.kmeans_.predict(self.transform(X))
 
     def labels_for(self, k: int) -> np.ndarray:
@@ -162,10 +253,19 @@ class HandoverClustering(BaseEstimator, ClusterMixin, TransformerMixin):
 
     def principal_axes(self) -> pd.DataFrame:
         """Table 4.1: rows = components, columns = features, with the variance each keeps."""
-        axes = pd.DataFrame(self.pca_.components_, columns=list(self.features),
+        axes = pd.DataFrame(self.pca_.components_, columns=self._feature_names(),
                             index=[f"PC{i + 1}" for i in range(self.pca_.n_components_)])
         axes["variance_ratio"] = self.pca_.explained_variance_ratio_
         return axes
+
+    def _feature_names(self) -> list[str]:
+        """The clustered features' names: the DataFrame's, ``features`` for an array of as many
+        columns, else ``x0``, ``x1``..."""
+        if hasattr(self, "feature_names_in_"):
+            return [str(f) for f in self.feature_names_in_]
+        if len(self.features) == self.n_features_in_:
+            return list(self.features)
+        return [f"x{i}" for i in range(self.n_features_in_)]
 
     def choice(self) -> dict:
         """The chosen k and how: knee, elbow range, silhouette maxima."""
@@ -273,11 +373,10 @@ class ClustererComparison:
 
 
 def gaussian_mixture_sweep(Z: np.ndarray, ks, random_state: int = 0, n_init: int = 3) -> tuple[pd.Series, dict]:
-    """BIC of a full-covariance Gaussian mixture for every k, and the labels of each."""
+    """BIC of a full-covariance Gaussian mixture (:func:`make_clusterer`) for every k, and the labels of each."""
     bic, labels = {}, {}
     for k in ks:
-        gmm = GaussianMixture(n_components=int(k), covariance_type="full", n_init=n_init,
-                              random_state=random_state, reg_covar=1e-4).fit(Z)
+        gmm = make_clusterer("gaussian mixture", k, random_state).set_params(n_init=n_init).fit(Z)
         bic[int(k)] = float(gmm.bic(Z))
         labels[int(k)] = gmm.predict(Z)
     return pd.Series(bic, name="bic").rename_axis("k"), labels
@@ -296,7 +395,7 @@ def compare_clusterers(model: "HandoverClustering", samples: pd.DataFrame, class
     objects = samples["object"]
     bic, gmm_labels = gaussian_mixture_sweep(Z, model.sweep_.k, model.random_state)
     k_gmm = int(bic.idxmin())
-    ward = AgglomerativeClustering(n_clusters=model.k_, linkage="ward").fit_predict(Z)
+    ward = make_clusterer("agglomerative (ward)", model.k_).fit_predict(Z)
     methods = {"k-means": (model.labels_, model.k_, "elbow + silhouette"),
                "gaussian mixture": (gmm_labels[k_gmm], k_gmm, "lowest BIC"),
                "agglomerative (ward)": (ward, model.k_, "k of k-means")}

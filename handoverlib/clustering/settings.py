@@ -1,4 +1,4 @@
-"""The clustering stage's settings (a profile's ``clustering:`` section)."""
+"""The clustering stage's settings (a profile's ``clustering:`` section) and the stage applied with them."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -33,3 +33,23 @@ class ClusteringSettings:
     def estimator_params(self) -> dict:
         """The keywords of :class:`~handoverlib.clustering.HandoverClustering`."""
         return {"n_components": self.n_components, "k_range": tuple(self.k_range), "n_init": self.n_init}
+
+
+@dataclass
+class ClusteredSamples:
+    """A fitted clustering of a samples table and the object assignment it gives."""
+
+    model: "HandoverClustering"
+    heat: "pd.DataFrame"
+    assignment: "pd.DataFrame"
+    rule: str
+
+
+def cluster_samples(samples, settings: ClusteringSettings) -> ClusteredSamples:
+    """Cluster a samples table with a profile's ``clustering`` settings: the model, the heat map
+    (samples of each object in each cluster) and each object's cluster by ``settings.rule``."""
+    from handoverlib.clustering.estimator import HandoverClustering, assign_objects, assignment_table
+
+    model = HandoverClustering(**settings.estimator_params()).fit(samples)
+    heat = assignment_table(samples["object"], model.labels_, model.k_)
+    return ClusteredSamples(model, heat, assign_objects(heat, settings.rule), settings.rule)

@@ -1,8 +1,9 @@
 """One frame of a handover recording -> one observation, or a rejection with its reason.
 
-The stages (tags -> geometry -> grasp -> features) are called in order; anything wrong with the
-frame is returned as a :class:`Rejection`, never raised, so a recording with one bad frame keeps
-all the others.
+The stages (tags -> geometry -> grasp -> features) are chained once, in :func:`analyse_frame`;
+:func:`extract_frame` (the ``handover extract-frame`` command) and the study extraction (the
+samples table) both call it. Anything wrong with the frame is returned as a :class:`Rejection`,
+never raised, so a recording with one bad frame keeps all the others.
 """
 from __future__ import annotations
 
@@ -17,9 +18,9 @@ from handoverlib import thesis
 from handoverlib.errors import DegenerateHomographyError, UnreadableImageError
 from handoverlib.frames.features import HandoverFeatures, handover_features
 from handoverlib.frames.geometry import Convention, check_convention, crop_around, fit_homography, object_rotation
-from handoverlib.frames.grasp import Grasp, SkinRange, find_grasp, object_in_reference_pose
+from handoverlib.frames.grasp import Grasp, SkinRange, grasp_from_contour, object_in_reference_pose, skin_regions
 from handoverlib.imageio import read_image
-from handoverlib.frames.objects import ObjectLibrary
+from handoverlib.frames.objects import ObjectLibrary, ReferenceObject
 from handoverlib.frames.tags import Roi, TagDetection, detect_in_roi
 
 
@@ -161,9 +162,35 @@ def locate_object(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
     return ObjectPose(tag=tag, crop=crop, crop_origin=origin, homography_crop=H_crop, rotation=theta)
 
 
-def extract_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
-                  settings: ExtractionSettings = ExtractionSettings()) -> FrameResult:
-    """Extract the handover observation of one **flipped** BGR frame.
+@dataclass(frozen=True)
+class FrameAnalysis:
+    """What :func:`analyse_frame` found in one frame: the result and what the chain saw on the way.
+
+    Attributes
+    ----------
+    result : Observation or Rejection
+        The frame's result, as :func:`extract_frame` returns it.
+    pose : ObjectPose or None
+        The located object; None when the frame was rejected before (no tag, unknown tag, ...).
+    reference : ReferenceObject or None
+        The reference object of ``pose``.
+    object_image : ndarray or None
+        The object masked out in reference pose (BGR), also when it shows no skin.
+    skin_regions : tuple of ndarray
+        The skin regions larger than ``min_grasp_area`` on the object, largest first: the first is
+        the grasp.
+    """
+
+    result: FrameResult
+    pose: ObjectPose | None = None
+    reference: ReferenceObject | None = None
+    object_image: np.ndarray | None = field(default=None, repr=False)
+    skin_regions: tuple[np.ndarray, ...] = field(default=(), repr=False)
+
+
+def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
+                  settings: ExtractionSettings = ExtractionSettings()) -> FrameAnalysis:
+    """The per-frame chain on one **flipped** BGR frame: tag -> pose -> masked object -> grasp -> features.
 
     Parameters
     ----------
@@ -174,19 +201,36 @@ def extract_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
     detector : TagDetector
         Any object with ``detect(image) -> list[TagDetection]``; one per process.
     settings : ExtractionSettings
+
+    Returns
+    -------
+    FrameAnalysis
+        The observation or rejection, and the pose, masked object and skin regions behind it.
     """
     pose = locate_object(frame, objects, detector, settings)
     if isinstance(pose, Rejection):
-        return pose
+        return FrameAnalysis(pose)
     obj = objects[pose.tag.tag_id]
     object_image = object_in_reference_pose(pose.crop, pose.homography_crop, obj.mask)
-    grasp = find_grasp(object_image, settings.skin, settings.min_grasp_area)
-    if grasp is None:
-        return Rejection(RejectionReason.NO_SKIN, f"no skin region on the {obj.name}", pose.tag)
-    return Observation(tag=pose.tag, object_name=obj.name, homography=pose.homography,
-                       rotation=pose.rotation, grasp=grasp,
-                       features=handover_features(obj, grasp, pose.rotation, settings.convention),
-                       object_image=object_image)
+    regions = tuple(skin_regions(object_image, settings.skin, settings.min_grasp_area))
+    if not regions:
+        result = Rejection(RejectionReason.NO_SKIN, f"no skin region on the {obj.name}", pose.tag)
+    else:
+        grasp = grasp_from_contour(regions[0])
+        result = Observation(tag=pose.tag, object_name=obj.name, homography=pose.homography,
+                             rotation=pose.rotation, grasp=grasp,
+                             features=handover_features(obj, grasp, pose.rotation, settings.convention),
+                             object_image=object_image)
+    return FrameAnalysis(result, pose, obj, object_image, regions)
+
+
+def extract_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
+                  settings: ExtractionSettings = ExtractionSettings()) -> FrameResult:
+    """The handover observation of one **flipped** BGR frame, or its rejection.
+
+    :func:`analyse_frame`'s result; the parameters are the same.
+    """
+    return analyse_frame(frame, objects, detector, settings).result
 
 
 def extract_frame_file(path: str | Path, objects: ObjectLibrary, detector: Detector,

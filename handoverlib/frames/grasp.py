@@ -12,7 +12,6 @@ import cv2
 import numpy as np
 
 from handoverlib import thesis
-from handoverlib.frames.objects import largest_contour
 
 
 @dataclass(frozen=True)
@@ -103,10 +102,16 @@ def object_in_reference_pose(crop: np.ndarray, H: np.ndarray, mask: np.ndarray) 
     return cv2.bitwise_and(back, back, mask=mask)
 
 
-def skin_regions(object_image: np.ndarray, skin: SkinRange = SkinRange()) -> list[np.ndarray]:
-    """External contours of the skin regions of a masked object, largest first."""
-    contours, _ = cv2.findContours(segment_skin(object_image, skin), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    return sorted(contours, key=cv2.contourArea, reverse=True)
+def mask_regions(binary: np.ndarray, min_area: float = 0.0) -> list[np.ndarray]:
+    """External contours of a 0/255 image larger than ``min_area`` px², largest first."""
+    contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    return sorted((c for c in contours if cv2.contourArea(c) > min_area), key=cv2.contourArea, reverse=True)
+
+
+def skin_regions(object_image: np.ndarray, skin: SkinRange = SkinRange(), min_area: float = 0.0) -> list[np.ndarray]:
+    """External contours of the skin regions of a masked object larger than ``min_area`` px²,
+    largest first (the first is the grasp)."""
+    return mask_regions(segment_skin(object_image, skin), min_area)
 
 
 def grasp_from_contour(contour: np.ndarray) -> Grasp:
@@ -122,7 +127,5 @@ def find_grasp(object_image: np.ndarray, skin: SkinRange = SkinRange(),
 
     ``min_area`` (px² of contour) discards specks; the thesis kept any region (0).
     """
-    contour = largest_contour(segment_skin(object_image, skin))
-    if contour is None or cv2.contourArea(contour) <= min_area:
-        return None
-    return grasp_from_contour(contour)
+    regions = skin_regions(object_image, skin, min_area)
+    return grasp_from_contour(regions[0]) if regions else None

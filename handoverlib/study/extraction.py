@@ -34,13 +34,14 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from handoverlib.frames.extract import ExtractionSettings, ObjectPose, RejectionReason, locate_object
-from handoverlib.frames.features import RAW_FEATURES, handover_features
-from handoverlib.frames.grasp import SkinRange, grasp_from_contour, object_in_reference_pose, segment_skin, skin_regions
+from handoverlib.frames.extract import (Detector, ExtractionSettings, FrameAnalysis, FrameResult, Observation,
+                                        RejectionReason, analyse_frame, extract_frame)
+from handoverlib.frames.features import RAW_FEATURES
+from handoverlib.frames.grasp import SkinRange, mask_regions, segment_skin
 from handoverlib.frames.objects import ObjectLibrary
 from handoverlib.study.skin import calibrate_skin, occluder_pixels
-from handoverlib.study.sources import frame_names, read_frames, session_source
-from handoverlib.study.layout import Session, Study
+from handoverlib.study.sources import frame_names, read_frame, read_frames, session_source
+from handoverlib.study.layout import Session, Study, StudyError
 from handoverlib.frames.tags import TagDetector
 
 log = logging.getLogger(__name__)
@@ -62,42 +63,50 @@ class StudyExtractionSettings:
 
 
 # ----------------------------------------------------------------------------- one frame
-def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector, settings: ExtractionSettings,
-                  rng: np.random.Generator, receiver_skin: SkinRange | None = None) -> tuple[dict, np.ndarray]:
-    """The per-frame row (observation or rejection, plus the filter's cues) and occluder colours.
+def frame_row(analysis: FrameAnalysis, settings: ExtractionSettings, rng: np.random.Generator,
+              receiver_skin: SkinRange | None = None) -> tuple[dict, np.ndarray]:
+    """A frame's row (observation or rejection, plus the filter's cues) and its occluder colours.
 
-    The grasp is the largest region of the giver's skin (``settings.skin``); the two-hands cue
-    counts regions of the giver's or the receiver's skin (``receiver_skin``), since after
-    calibration one person's range may not see the other's hand.
+    Parameters
+    ----------
+    analysis : FrameAnalysis
+        :func:`~handoverlib.frames.extract.analyse_frame` of the frame with ``settings``.
+    settings : ExtractionSettings
+        The settings of the analysis; ``settings.skin`` is the giver's skin range.
+    rng : numpy.random.Generator
+        Samples the occluder pixels (the skin calibration's input).
+    receiver_skin : SkinRange, optional
+        The receiver's skin range: the two-hands cue counts regions of the giver's or the
+        receiver's skin, since after calibration one person's range may not see the other's hand.
     """
-    pose = locate_object(frame, objects, detector, settings)
-    if not isinstance(pose, ObjectPose):
-        row = {"status": "rejected", "reason": pose.reason.value}
-        if pose.tag is not None:
-            row.update(tag_id=pose.tag.tag_id, tag_cx=pose.tag.centre[0], tag_cy=pose.tag.centre[1])
+    result, pose, obj = analysis.result, analysis.pose, analysis.reference
+    if pose is None:
+        row = {"status": "rejected", "reason": result.reason.value}
+        if result.tag is not None:
+            row.update(tag_id=result.tag.tag_id, tag_cx=result.tag.centre[0], tag_cy=result.tag.centre[1])
         return row, np.zeros((0, 3), np.uint8)
-    obj = objects[pose.tag.tag_id]
-    image = object_in_reference_pose(pose.crop, pose.homography_crop, obj.mask)
-    pixels = occluder_pixels(image, obj.image, obj.mask, rng)
+    pixels = occluder_pixels(analysis.object_image, obj.image, obj.mask, rng)
     row = {"tag_id": obj.tag_id, "object": obj.name, "tag_cx": pose.tag.centre[0], "tag_cy": pose.tag.centre[1],
            "rotation_deg": float(np.degrees(pose.rotation)),
            **{f"tag_{a}{i}": float(pose.tag.corners[i, j]) for i in range(4) for j, a in enumerate("xy")}}
-    regions = [c for c in skin_regions(image, settings.skin) if cv2.contourArea(c) > settings.min_grasp_area]
-    if not regions:
-        row.update(status="rejected", reason=RejectionReason.NO_SKIN.value)
+    if not isinstance(result, Observation):
+        row.update(status="rejected", reason=result.reason.value)
         return row, pixels
-    grasp = grasp_from_contour(regions[0])
-    if receiver_skin is not None and receiver_skin != settings.skin:
-        both = cv2.bitwise_or(segment_skin(image, settings.skin), segment_skin(image, receiver_skin))
-        contours, _ = cv2.findContours(both, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        regions = sorted((c for c in contours if cv2.contourArea(c) > settings.min_grasp_area),
-                         key=cv2.contourArea, reverse=True)
-    features = handover_features(obj, grasp, pose.rotation, settings.convention)
-    areas = [cv2.contourArea(c) for c in regions]
-    row.update(status="observation", reason="", grasp_cx=grasp.centre[0], grasp_cy=grasp.centre[1],
-               skin_regions=len(regions), second_region_ratio=float(areas[1] / areas[0]) if len(areas) > 1 else 0.0,
-               **{n: getattr(features, n) for n in RAW_FEATURES if n != "tag_id"})
+    areas = [cv2.contourArea(c) for c in _hand_regions(analysis, settings, receiver_skin)]
+    row.update(status="observation", reason="", grasp_cx=result.grasp.centre[0], grasp_cy=result.grasp.centre[1],
+               skin_regions=len(areas), second_region_ratio=float(areas[1] / areas[0]) if len(areas) > 1 else 0.0,
+               **{n: getattr(result.features, n) for n in RAW_FEATURES if n != "tag_id"})
     return row, pixels
+
+
+def _hand_regions(analysis: FrameAnalysis, settings: ExtractionSettings,
+                  receiver_skin: SkinRange | None) -> list[np.ndarray]:
+    """The skin regions on the object of the giver's or the receiver's skin, largest first."""
+    if receiver_skin is None or receiver_skin == settings.skin:
+        return list(analysis.skin_regions)
+    both = cv2.bitwise_or(segment_skin(analysis.object_image, settings.skin),
+                          segment_skin(analysis.object_image, receiver_skin))
+    return mask_regions(both, settings.min_grasp_area)
 
 
 # ----------------------------------------------------------------------------- workers
@@ -135,7 +144,8 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray]:
         if isinstance(frame, Exception):
             row, pixels = {"status": "rejected", "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(frame)}, None
         else:
-            row, pixels = analyse_frame(frame, _W.objects, _W.detector, settings, rng, chunk.receiver_skin)
+            analysis = analyse_frame(frame, _W.objects, _W.detector, settings)
+            row, pixels = frame_row(analysis, settings, rng, chunk.receiver_skin)
         rows.append({"session": chunk.session, "frame": name, **row})
         if pixels is not None and len(pixels):
             pools.append(pixels)
@@ -332,15 +342,36 @@ def extract_study(study: Study | str | Path, out: str | Path,
     return StudyExtraction(frames, samples, rejections.reset_index(drop=True), skin)
 
 
-def observe_frame(study: Study, session: str, frame: str, skin: SkinRange | None = None,
-                  settings: ExtractionSettings = ExtractionSettings()):
-    """Re-run the per-frame extraction on one frame of a study (for figures): ``(frame, result)``."""
-    from handoverlib.frames.extract import extract_frame
-    from handoverlib.imageio import read_image
+def observe_frame(study: Study, session: str, frame: str, detector: Detector, skin: SkinRange | None = None,
+                  settings: ExtractionSettings = ExtractionSettings(), *,
+                  mirrored: bool = True) -> tuple[np.ndarray, FrameResult]:
+    """One frame of a study through the per-frame chain again (to draw a sample): ``(frame, result)``.
 
-    image = read_image(study.root / "recordings" / session / "rgb" / frame, mirrored=True)
-    with TagDetector() as detector:
-        return image, extract_frame(image, study.objects, detector, replace(settings, skin=skin or settings.skin))
+    Parameters
+    ----------
+    study : Study
+    session, frame : str
+        The sample's ``session`` and ``frame`` (a file name, or a video frame's ``"%05d"`` index).
+    detector : TagDetector
+        The caller's detector (one per process).
+    skin : SkinRange, optional
+        The giver's skin range (None: ``settings.skin``).
+    settings : ExtractionSettings
+    mirrored : bool
+        The recordings are mirrored (:attr:`StudyExtractionSettings.mirrored`).
+
+    Raises
+    ------
+    StudyError
+        The study has no such session.
+    UnreadableImageError
+        The session has no readable frame of that name.
+    """
+    found = [s for s in study.sessions if s.name == session]
+    if not found:
+        raise StudyError(f"{study.root}: no session {session!r}")
+    image = read_frame(session_source(found[0].folder), frame, mirrored=mirrored)
+    return image, extract_frame(image, study.objects, detector, replace(settings, skin=skin or settings.skin))
 
 
 def skin_ranges(skin: pd.DataFrame) -> dict[str, SkinRange]:

@@ -39,7 +39,8 @@ def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool 
                 ) -> Iterator[tuple[str, np.ndarray | UnreadableImageError]]:
     """Yield ``(name, flipped BGR frame)``, or ``(name, error)`` for a frame that cannot be read.
 
-    ``names`` selects frames of a folder source; a video yields every frame as ``"%05d"``.
+    ``names`` selects frames (None: every frame); a video's frames are named ``"%05d"``, their
+    index.
     """
     if source.is_dir() or not source.exists():
         for name in names if names is not None else frame_names(source):
@@ -51,13 +52,44 @@ def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool 
     capture = cv2.VideoCapture(str(source))
     if not capture.isOpened():
         raise HandoverError(f"{source}: OpenCV cannot open this video")
-    index = 0
     try:
-        while True:
-            ok, frame = capture.read()
-            if not ok:
-                break
-            yield f"{index:05d}", cv2.flip(frame, 1) if mirrored else frame
-            index += 1
+        frames = _every_video_frame(capture) if names is None else _video_frames(capture, source, names)
+        for name, frame in frames:
+            yield name, frame if isinstance(frame, Exception) or not mirrored else cv2.flip(frame, 1)
     finally:
         capture.release()
+
+
+def read_frame(source: Path, name: str, *, mirrored: bool = True) -> np.ndarray:
+    """One frame of a source (:func:`read_frames` of that name), flipped when ``mirrored``.
+
+    Raises
+    ------
+    UnreadableImageError
+        The source has no readable frame of that name.
+    """
+    [(_, frame)] = read_frames(source, [name], mirrored=mirrored)
+    if isinstance(frame, Exception):
+        raise frame
+    return frame
+
+
+def _every_video_frame(capture: cv2.VideoCapture) -> Iterator[tuple[str, np.ndarray]]:
+    index = 0
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            return
+        yield f"{index:05d}", frame
+        index += 1
+
+
+def _video_frames(capture: cv2.VideoCapture, source: Path, names: list[str]
+                  ) -> Iterator[tuple[str, np.ndarray | UnreadableImageError]]:
+    """The named frames of a video (names ``"%05d"``), each read after a seek."""
+    for name in names:
+        ok, frame = False, None
+        if name.isdigit():
+            capture.set(cv2.CAP_PROP_POS_FRAMES, int(name))
+            ok, frame = capture.read()
+        yield name, frame if ok else UnreadableImageError(f"{source}: no frame {name!r}")

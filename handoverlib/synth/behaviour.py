@@ -101,8 +101,20 @@ def make_participants(n: int, rng: np.random.Generator) -> list[Participant]:
 
 
 @dataclass(frozen=True)
-class Grasp:
-    """One hand on the object, normalised object coordinates (see the module docstring)."""
+class TrueGrasp:
+    """Where one hand really holds the object: the twin's latent truth, in normalised object
+    coordinates (see the module docstring).
+
+    What the pipeline measures from pixels is :class:`handoverlib.frames.grasp.Grasp` (the grasp
+    rectangle of the skin segmentation, px); this is the truth it is scored against.
+
+    Attributes
+    ----------
+    u, t : float
+        Centre of the hand across (-0.5 .. 0.5) and along (0 top .. 1 bottom) the object.
+    cover_u, cover_t : float
+        Size of the hand as fractions of the object's width and length.
+    """
 
     u: float
     t: float
@@ -115,8 +127,8 @@ class Handover:
     """The latent truth of one handover."""
 
     rotation: float          # degrees, at the handover moment
-    giver_grasp: Grasp
-    receiver_grasp: Grasp
+    giver_grasp: TrueGrasp
+    receiver_grasp: TrueGrasp
     style: str               # "main" or "alternative"
 
 
@@ -169,16 +181,17 @@ def sample_handover(behaviour: Behaviour, giver: Participant, rng: np.random.Gen
     sd = behaviour.position_sd
     rotation = behaviour.rotation + giver.rotation_bias + rng.normal(0, behaviour.rotation_sd)
     scale = giver.hand_scale
-    giver_grasp = Grasp(u=float(u + rng.normal(0, sd)),
+    giver_grasp = TrueGrasp(u=float(u + rng.normal(0, sd)),
                         t=float(np.clip(t + giver.t_bias + rng.normal(0, sd), 0.05, 0.95)),
                         cover_u=float(behaviour.cover_u * scale), cover_t=float(cover_t * scale * np.exp(rng.normal(0, behaviour.cover_sd))))
     # the receiver takes the part the giver left free: the other side of an object held at its
     # side (the box), else the far end of its length, well clear of the giver's hand
     if behaviour.receiver_side:
-        receiver = Grasp(u=-giver_grasp.u, t=giver_grasp.t, cover_u=giver_grasp.cover_u, cover_t=giver_grasp.cover_t)
+        receiver = TrueGrasp(u=-giver_grasp.u, t=giver_grasp.t, cover_u=giver_grasp.cover_u,
+                             cover_t=giver_grasp.cover_t)
     else:
         far = 1 - giver_grasp.t if abs(1 - 2 * giver_grasp.t) >= 0.4 else (0.88 if giver_grasp.t < 0.5 else 0.12)
-        receiver = Grasp(u=0.0, t=float(np.clip(far, 0.1, 0.9)), cover_u=max(1.3, giver_grasp.cover_u),
+        receiver = TrueGrasp(u=0.0, t=float(np.clip(far, 0.1, 0.9)), cover_u=max(1.3, giver_grasp.cover_u),
                          cover_t=max(0.22, giver_grasp.cover_t))          # a grip like the giver's
     return Handover(rotation=float((rotation + 180) % 360 - 180), giver_grasp=giver_grasp,
                     receiver_grasp=receiver, style=style)

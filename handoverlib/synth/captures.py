@@ -6,7 +6,7 @@ pixels removed), glass that returns almost nothing, the colour camera's blind ba
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -18,12 +18,31 @@ CAPTURE_PX_PER_MM = 0.5          # the real captures: a 250 mm knife spans ~120 
 
 
 @dataclass(frozen=True)
-class Capture:
-    colour: np.ndarray            # 424 x 512 x 3 uint8, unmirrored
-    depth: np.ndarray             # 424 x 512 float32 mm, unmirrored
-    centre: tuple[float, float]   # object's reference centre in capture px
-    rotation: float               # degrees
-    homography: np.ndarray        # reference px -> capture px
+class RenderedCapture:
+    """The twin's record of one rendered RGB-D capture: the images and where the object truly is.
+
+    The study writes the images to disk (mirrored, like the Kinect), where the classification
+    stage reads them back as :class:`handoverlib.classification.rgbd.RGBDCapture`.
+
+    Attributes
+    ----------
+    colour : ndarray, shape (424, 512, 3), uint8
+        Registered colour, BGR, unmirrored.
+    depth : ndarray, shape (424, 512), float32
+        Depth in mm, 0 where there is no reading, unmirrored.
+    centre : (float, float)
+        The object's reference centre in capture px (x, y).
+    rotation : float
+        In-plane rotation of the object, degrees.
+    homography : ndarray, shape (3, 3)
+        Reference-image px -> capture px.
+    """
+
+    colour: np.ndarray = field(repr=False)
+    depth: np.ndarray = field(repr=False)
+    centre: tuple[float, float]
+    rotation: float
+    homography: np.ndarray = field(repr=False)
 
 
 def _room(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, tuple[int, int, int, int]]:
@@ -44,7 +63,7 @@ def _room(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, tuple[int, 
     return colour, depth, mat
 
 
-def render_capture(obj: RenderedObject, rng: np.random.Generator) -> Capture:
+def render_capture(obj: RenderedObject, rng: np.random.Generator) -> RenderedCapture:
     """One capture of ``obj`` at a random place and rotation on the mat."""
     colour, depth, (mx0, my0, mx1, my1) = _room(rng)
     rotation = float(rng.uniform(-180, 180))
@@ -78,4 +97,4 @@ def render_capture(obj: RenderedObject, rng: np.random.Generator) -> Capture:
     depth[glass & (depth > 0)] += height * 0.9                     # light passes: the table behind
     depth[rng.random(depth.shape) < 0.004] = 0
     depth[:, :6] = 0
-    return Capture(colour, depth.astype(np.float32), centre, rotation, H)
+    return RenderedCapture(colour, depth.astype(np.float32), centre, rotation, H)

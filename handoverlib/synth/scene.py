@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 from handoverlib.synth.render import paste_warped, similarity_homography
-from handoverlib.synth.behaviour import Grasp, Participant
+from handoverlib.synth.behaviour import Participant, TrueGrasp
 from handoverlib.synth.drawing import RenderedObject
 
 #: The widest band a hand covers on an object, mm: fractions of a large object (the hammer's
@@ -69,7 +69,7 @@ def session_scene(giver: Participant, receiver: Participant, size: tuple[int, in
     return SessionScene(background, (int(w * 0.1), int(h * 0.62)), (int(w * 0.9), int(h * 0.6)), gain)
 
 
-def grasp_rectangle(obj: RenderedObject, grasp: Grasp, tag_margin_px: float = 6) -> np.ndarray:
+def grasp_rectangle(obj: RenderedObject, grasp: TrueGrasp, tag_margin_px: float = 6) -> np.ndarray:
     """The hand band of ``grasp`` in reference-pose pixels, 4 corners, kept off the tag label.
 
     The label is cut away along whichever axis keeps more of the band: people held objects
@@ -91,7 +91,7 @@ def grasp_rectangle(obj: RenderedObject, grasp: Grasp, tag_margin_px: float = 6)
     return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], np.float64)
 
 
-def hand_polygon(obj: RenderedObject, grasp: Grasp, points: int = 24) -> np.ndarray:
+def hand_polygon(obj: RenderedObject, grasp: TrueGrasp, points: int = 24) -> np.ndarray:
     """The hand as seen from the side: the ellipse inscribed in the grasp band, reference px."""
     (x0, y0), _, (x1, y1), _ = grasp_rectangle(obj, grasp)
     t = np.linspace(0, 2 * np.pi, points, endpoint=False)
@@ -138,7 +138,7 @@ class FramePose:
 
 
 def render_frame(scene: SessionScene, obj: RenderedObject, pose: FramePose, giver: Participant,
-                 receiver: Participant, giver_grasp: Grasp, receiver_grasp: Grasp,
+                 receiver: Participant, giver_grasp: TrueGrasp, receiver_grasp: TrueGrasp,
                  rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """One unmirrored BGR frame; also returns the homography reference -> frame."""
     frame = scene.background.copy()

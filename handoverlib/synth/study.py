@@ -38,7 +38,8 @@ from handoverlib.errors import ProfileError
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import encode_jpeg
 from handoverlib.frames.tags import Roi, TagDetector
-from handoverlib.synth.behaviour import BEHAVIOURS, Grasp, ObjectGeometry, Participant, make_participants, sample_handover
+from handoverlib.synth.behaviour import (BEHAVIOURS, ObjectGeometry, Participant, TrueGrasp, make_participants,
+                                        sample_handover)
 from handoverlib.synth.captures import render_capture
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
 from handoverlib.synth.drawing import RenderedObject, from_reference, render_object
@@ -74,18 +75,22 @@ class SynthConfig:
         they exist, modelled otherwise).
     """
 
-    seed: int = 0
-    participants: int = 11
-    sessions_per_giver: int = 1
+    seed: int = field(default=0, metadata={"doc": "seed of the twin (default: the profile's)"})
+    participants: int = field(default=11, metadata={"doc": "volunteers (the thesis had 11), each gives sessions"})
+    sessions_per_giver: int = field(default=1, metadata={"doc": "sessions each participant gives, each to another receiver"})
     frames_per_phase: dict[str, int] = field(
-        default_factory=lambda: {"fetching": 2, "approach": 3, "moment": 4, "exchange": 2, "after": 3})
-    handovers_per_object: int = 1
-    captures_per_object: int = 6
-    test_captures_per_object: int = 6
-    frame_size: list[int] = field(default_factory=lambda: [1920, 1080])
-    tag_px: list[int] = field(default_factory=lambda: [31, 38])
-    jpeg_quality: int = 90
-    objects_source: Literal["modelled", "real"] = "modelled"
+        default_factory=lambda: {"fetching": 2, "approach": 3, "moment": 4, "exchange": 2, "after": 3},
+        metadata={"doc": "frames of each phase of one handover: fetching, approach, moment, exchange, after"})
+    handovers_per_object: int = field(default=1, metadata={"doc": "times each object is handed over in a session"})
+    captures_per_object: int = field(default=6, metadata={"doc": "RGB-D captures of each training object"})
+    test_captures_per_object: int = field(default=6, metadata={"doc": "RGB-D captures of each test object"})
+    frame_size: list[int] = field(default_factory=lambda: [1920, 1080],
+                                  metadata={"doc": "[width, height] of the colour frames, px"})
+    tag_px: list[int] = field(default_factory=lambda: [31, 38],
+                              metadata={"doc": "[smallest, largest] side of the tag in frames, px (real: about 33)"})
+    jpeg_quality: int = field(default=90, metadata={"doc": "JPEG quality of the frames"})
+    objects_source: Literal["modelled", "real"] = field(default="modelled", metadata={
+        "doc": "modelled (drawn from primitives) or real (the thesis's reference photographs for the 15 objects)"})
 
     def __post_init__(self):
         if set(self.frames_per_phase) != set(PHASES) or min(self.frames_per_phase.values()) < 1:
@@ -207,7 +212,7 @@ def object_geometry(obj: RenderedObject) -> ObjectGeometry:
                           rows / rows.sum())
 
 
-def _grasp_truth(obj: RenderedObject, grasp: Grasp) -> dict[str, float]:
+def _grasp_truth(obj: RenderedObject, grasp: TrueGrasp) -> dict[str, float]:
     """The true grasp in reference pose: the hand clipped to the object.
 
     ``grasp_polygon``: the hand's outline (x y pairs, reference px); ``grasp_cx/cy``: centroid of

@@ -5,8 +5,10 @@
 ``handover extract STUDY [--out DIR]``
     Every frame of every session -> ``samples.parquet`` and ``rejections.parquet`` (and
     ``frames.parquet`` with every frame's cues, ``skin.csv`` with each giver's skin range).
-``handover cluster SAMPLES --out DIR``
-    The k-means sweep, the chosen k, the object -> cluster assignment and the class settings as CSV.
+``handover cluster SAMPLES --out DIR [--profile NAME] [--k K]``
+    The k-means sweep, the chosen k, the object -> cluster assignment and the class settings as CSV,
+    with the profile's clustering settings (``--k-min``, ``--k-max``, ``--rule`` and
+    ``--convention`` over them), under the file names the clustering notebook writes.
 ``handover train --profile NAME [--out FILE]``
     Trains the profile's classifier on every training image and writes the model, its classes and
     its preprocessing (default ``reports/<profile>/classification/model.pt``).
@@ -14,6 +16,9 @@
     One line per image: path, predicted class, the training objects of that class, probability.
 ``handover figures --profile NAME``
     Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
+``handover explore --profile NAME [--port 8866] [--prepare-only]``
+    Serves the cluster explorer (notebook 05) for a profile as a web page of its own with Voila
+    (what ``make explore`` runs); ``--prepare-only`` writes the page's notebook and prints its path.
 ``handover assets [--out DIR]``
     Downloads the thesis's published assets from the author's repository, checksums verified
     (default ``data/thesis-assets``, which the ``thesis-assets`` profile reads when
@@ -33,6 +38,7 @@ from pathlib import Path
 from handoverlib import __version__
 from handoverlib.errors import HandoverError
 from handoverlib.frames.geometry import CONVENTIONS
+from handoverlib.workflow.workspace import Workspace
 
 
 def _extract_frame(args: argparse.Namespace) -> int:
@@ -52,26 +58,42 @@ def _extract_frame(args: argparse.Namespace) -> int:
 def _figures(args: argparse.Namespace) -> int:
     from handoverlib.workflow.runner import run_notebooks
 
-    run_notebooks(args.profile, force=args.force)
+    logging.getLogger("handoverlib.workflow.runner").setLevel(logging.INFO)
+    run_notebooks(args.profile, Workspace.find(), force=args.force)
     return 0
+
+
+def _explore(args: argparse.Namespace) -> int:
+    from handoverlib.workflow.explore_page import serve, voila_command, write_page
+
+    workspace = Workspace.find()
+    page = write_page(args.profile, workspace)
+    if args.prepare_only:
+        print(page)
+        return 0
+    print(" ".join(voila_command(page, args.port, args.ip)), flush=True)
+    return serve(page, workspace, args.port, args.ip)
 
 
 def _assets(args: argparse.Namespace) -> int:
     from handoverlib.study.assets import download_thesis_assets
-    from handoverlib.workflow.profiles import REPO_ROOT
 
-    out = download_thesis_assets(args.out or REPO_ROOT / "data" / "thesis-assets", url=args.url)
+    out = download_thesis_assets(args.out or Workspace.find().data / "thesis-assets", url=args.url)
     print(f"thesis assets in {out}")
     return 0
 
 
 def _synth(args: argparse.Namespace) -> int:
-    from handoverlib.workflow.profiles import load_profile, resolve_study_dir, synth_config
     from handoverlib.synth.study import generate_study
+    from handoverlib.workflow.profiles import load_profile
 
-    params = load_profile(args.profile)
-    out = args.out or resolve_study_dir(params, args.profile)
-    generate_study(synth_config(params), out, name=f"synthetic-{args.profile}", workers=args.workers)
+    profile = load_profile(args.profile, Workspace.find())
+    if profile.settings.study is None:
+        raise HandoverError(f"profile {profile.name!r} has no study: section (no twin to generate)")
+    out = args.out or profile.twin_dir or profile.workspace.twin_dir(profile.name)
+    generate_study(profile.settings.study, out, name=f"synthetic-{profile.name}", workers=args.workers,
+                   real_objects=profile.workspace.thesis_data / "objects")
+    print(f"synthetic study in {out}")
     return 0
 
 
@@ -89,34 +111,43 @@ def _extract(args: argparse.Namespace) -> int:
 
 
 def _cluster(args: argparse.Namespace) -> int:
+    from handoverlib.clustering.estimator import HandoverClustering, assign_objects, assignment_table
+    from handoverlib.clustering.tables import write_clustering_tables
+    from handoverlib.workflow.profiles import load_profile
+
+    samples = _read_samples(args.samples)
+    profile = load_profile(args.profile, Workspace.find(), check=False)
+    settings = _clustering_settings(profile.settings.clustering, args)
+    convention = args.convention or profile.settings.convention
+    model = HandoverClustering(**settings.estimator_params(), n_clusters=args.k).fit(samples)
+    heat = assignment_table(samples["object"], model.labels_, model.k_)
+    assignment = assign_objects(heat, rule=settings.rule)
+    classes = _truth_classes(args.truth) if args.truth else None
+    tables = write_clustering_tables(model, samples, assignment, heat, args.out, convention, classes, settings.rule)
+    print(json.dumps(model.choice()))
+    print(tables.assignment[["cluster", "share", "by_plurality", "cluster_kind"]].to_string())
+    print(tables.clusterers.round(3).to_string())
+    return 0
+
+
+def _read_samples(path: Path):
     import pandas as pd
 
-    from handoverlib.clustering.estimator import HandoverClustering, assign_objects, assignment_table, cluster_settings, compare_clusterers
-
-    path = args.samples
     if not path.is_file():
         raise HandoverError(f"{path}: no such samples table")
     samples = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
     if "object" not in samples:
         raise HandoverError(f"{path}: the samples table has no 'object' column")
-    model = HandoverClustering(k_range=(args.k_min, args.k_max), n_clusters=args.k).fit(samples)
-    heat = assignment_table(samples["object"], model.labels_, model.k_)
-    assignment = assign_objects(heat, rule=args.rule)
-    args.out.mkdir(parents=True, exist_ok=True)
-    model.sweep_.table().to_csv(args.out / "sweep.csv", index=False)
-    (args.out / "choice.json").write_text(json.dumps(model.choice(), indent=2))
-    model.principal_axes().to_csv(args.out / "principal_axes.csv")
-    heat.to_csv(args.out / "heat_map.csv")
-    assignment.to_csv(args.out / "assignment.csv")
-    cluster_settings(samples, model.labels_, args.convention).to_csv(args.out / "cluster_settings.csv")
-    classes = _truth_classes(args.truth) if args.truth else None
-    comparison = compare_clusterers(model, samples, classes, rule=args.rule)
-    comparison.summary.to_csv(args.out / "clusterers.csv")
-    comparison.assignments.to_csv(args.out / "clusterers_assignment.csv")
-    print(json.dumps(model.choice()))
-    print(assignment[["cluster", "share", "by_plurality", "cluster_kind"]].to_string())
-    print(comparison.summary.round(3).to_string())
-    return 0
+    return samples
+
+
+def _clustering_settings(settings, args: argparse.Namespace):
+    """The profile's clustering settings with the command line's --k-min, --k-max and --rule over them."""
+    from dataclasses import replace
+
+    lo, hi = settings.k_range
+    k_range = (lo if args.k_min is None else args.k_min, hi if args.k_max is None else args.k_max)
+    return replace(settings, k_range=k_range, rule=args.rule or settings.rule)
 
 
 def _truth_classes(path: Path) -> dict[str, str]:
@@ -133,23 +164,21 @@ def _truth_classes(path: Path) -> dict[str, str]:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from handoverlib.classification.experiments import ClassificationConfig, feature_bank, prepare_data, save_trained, train_final
-    from handoverlib.workflow.profiles import load_profile, prepare_study
-    from handoverlib.workflow.pipeline import classes_for_profile
-    from handoverlib.workflow.runner import REPORTS_DIR
-    from handoverlib.study.layout import Study
+    from handoverlib.classification.experiments import prepare_data, save_trained, train_final
     from handoverlib.frames.tags import TagDetector
+    from handoverlib.study import Study
+    from handoverlib.workflow.pipeline import classes_for_profile
+    from handoverlib.workflow.profiles import load_profile, prepare_study
 
-    params = load_profile(args.profile)
-    name = Path(args.profile).stem
-    study = Study.open(prepare_study(params, name))
-    config = ClassificationConfig.from_params(params)
-    classes = classes_for_profile(study, params, name)
+    profile = load_profile(args.profile, Workspace.find())
+    study = Study.open(prepare_study(profile))
+    config = profile.classification_config()
+    classes = classes_for_profile(study, profile)
     with TagDetector() as detector:
         data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
                             prepared_test=classes.prepared_test, require_test=False)
-    model, history = train_final(data, config, bank=feature_bank(data, config))
-    out = args.out or REPORTS_DIR / name / "classification" / "model.pt"
+    model, history = train_final(data, config)
+    out = args.out or profile.report_dir / "classification" / "model.pt"
     save_trained(out, model, data, config)
     accuracy = f", final training accuracy {history.train_acc[-1]:.3f}" if history.train_acc else ""
     print(f"{out}: classes {', '.join(f'{c} ({len(o)} objects)' for c, o in data.class_objects.items())}; "
@@ -158,8 +187,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from handoverlib.classification.experiments import predict_files
-    from handoverlib.classification.training import load_model
+    from handoverlib.classification import load_model, predict_files
 
     saved = load_model(args.model)
     table = predict_files(saved, args.images)
@@ -211,14 +239,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("cluster", help="samples table -> k sweep, chosen k, object classes, class settings (CSV)")
     p.add_argument("samples", type=Path, help="samples.parquet or .csv from `handover extract`")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=Path, required=True, help="output folder (the clustering notebook's file names)")
+    p.add_argument("--profile", default="default",
+                   help="a name in params/ or a YAML file: its clustering: section and convention (default: default)")
     p.add_argument("--k", type=int, help="use this number of clusters instead of choosing one")
-    p.add_argument("--k-min", type=int, default=2)
-    p.add_argument("--k-max", type=int, default=15)
-    p.add_argument("--rule", choices=("plurality", "majority"), default="plurality",
-                   help="objects without a majority: their largest cluster, flagged (thesis), or none")
-    p.add_argument("--convention", choices=CONVENTIONS, default="corrected",
-                   help="the convention the samples were extracted with (rotation units)")
+    p.add_argument("--k-min", type=int, help="smallest k of the sweep (default: the profile's k_range)")
+    p.add_argument("--k-max", type=int, help="largest k of the sweep (default: the profile's k_range)")
+    p.add_argument("--rule", choices=("plurality", "majority"),
+                   help="objects without a majority: their largest cluster, flagged (thesis), or none "
+                        "(default: the profile's)")
+    p.add_argument("--convention", choices=CONVENTIONS,
+                   help="the convention the samples were extracted with (rotation units; default: the profile's)")
     p.add_argument("--truth", type=Path, help="object -> class CSV (a twin's truth/objects.csv): report the "
                                               "adjusted Rand index of every clusterer against it")
     p.set_defaults(run=_cluster)
@@ -238,6 +269,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
     p.add_argument("--force", action="store_true", help="run every notebook, even those whose inputs are unchanged")
     p.set_defaults(run=_figures)
+
+    p = sub.add_parser("explore", help="serve the cluster explorer (notebook 05) for a profile as a web page (Voila)")
+    p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
+    p.add_argument("--port", type=int, default=8866, help="the page's port (default 8866; the next free one if taken)")
+    p.add_argument("--ip", default="localhost", help="the address to listen on (default localhost)")
+    p.add_argument("--prepare-only", action="store_true", help="write the page's notebook, print its path, serve nothing")
+    p.set_defaults(run=_explore)
     return parser
 
 

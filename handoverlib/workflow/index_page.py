@@ -8,78 +8,13 @@ from __future__ import annotations
 
 import html
 import shutil
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import pandas as pd
 
+from handoverlib.workflow.registry import ITEMS, ReportItem
 
-@dataclass(frozen=True)
-class ReportItem:
-    """One figure or table of the report."""
-
-    section: str
-    stem: str
-    caption: str
-    kind: str = "figure"                 # "figure" (png + svg) or "table" (csv)
-    thesis: tuple[str, ...] = ()         # published-figures/<name>.jpg shown beside ours
-
-
-#: The report in thesis order (DESIGN.md's list of figures and tables).
-ITEMS: tuple[ReportItem, ...] = (
-    ReportItem("reference_objects", "fig3_3_reference_objects", "Fig 3.3: reference objects with the mask outline, "
-               "the tag and the centre of mass (cross: computed, circle: objects.db)"),
-    ReportItem("reference_objects", "fig3_4_masks", "Fig 3.4: binary masks of the reference objects"),
-    ReportItem("reference_objects", "object_properties", "Object areas by both definitions (contour: the thesis's "
-               "text; bounding box: its code), diagonal and centre", "table"),
-    ReportItem("synthetic_study", "objects_contact_sheet", "The twin's objects: 15 handed over, 12 only photographed"),
-    ReportItem("synthetic_study", "phases_hammer", "One handover phase by phase, the truth drawn on it"),
-    ReportItem("synthetic_study", "rgbd_captures", "RGB-D captures: the twin next to the thesis's Kinect shots"),
-    ReportItem("synthetic_study", "true_handover_styles", "The twin's true handover styles per object"),
-    ReportItem("synthetic_study", "extraction_vs_truth", "Per-frame extraction on the handover moments against "
-               "the truth", "table"),
-    ReportItem("extraction", "fig3_5_3_7_observations", "Fig 3.5-3.7: handover frames, the object masked out, "
-               "the grasp region; a false positive (the receiver's grasp) rejected by the filter"),
-    ReportItem("extraction", "rejections_by_reason", "Why frames were not taken as handover samples"),
-    ReportItem("extraction", "filter_precision_recall", "The handover-frame filter against the truth, next to "
-               "the thesis-style extraction", "table"),
-    ReportItem("extraction", "errors_vs_truth", "Per-stage error against the truth"),
-    ReportItem("extraction", "skin_ranges", "Skin range calibrated per giver (thesis: Cr 133-173, Cb 77-127)", "table"),
-    ReportItem("clustering", "table4_1_principal_axes", "Table 4.1: principal axes", "table"),
-    ReportItem("clustering", "fig4_1_pca_variance", "Fig 4.1: variance kept by each principal component"),
-    ReportItem("clustering", "fig4_2_k_sweep", "Fig 4.2: inertia and mean silhouette against k, the chosen k marked",
-               thesis=("sum-sqr-dist", "mean-silhouette")),
-    ReportItem("clustering", "k_choice", "The choice of k, ours and the thesis's", "table"),
-    ReportItem("clustering", "fig4_3_silhouettes", "Fig 4.3: per-sample silhouettes for k - 1, k, k + 1",
-               thesis=("silhouette_6",)),
-    ReportItem("clustering", "fig4_4_clusters", "Fig 4.4: samples and centroids in the principal components"),
-    ReportItem("clustering", "fig4_5_heat_map", "Fig 4.5: samples of each object in each cluster",
-               thesis=("obj-sample-assignment",)),
-    ReportItem("clustering", "table4_2_assignment", "Table 4.2: object to class, next to the thesis's", "table"),
-    ReportItem("clustering", "clusterers", "Other clusterers on the same features (adjusted Rand index)", "table"),
-    ReportItem("clustering", "fig4_6_settings_on_objects", "Fig 4.6: the class settings drawn on the objects",
-               thesis=("objects",)),
-    ReportItem("classification", "fig3_9_rgbd", "Fig 3.9: colour, depth and the RG-D image the network sees"),
-    ReportItem("classification", "table4_3_test_objects", "Table 4.3: the objects never handed over", "table"),
-    ReportItem("classification", "table4_4_accuracy", "Table 4.4: validation and test accuracy over the folds", "table"),
-    ReportItem("classification", "fig4_7_curves", "Fig 4.7: loss and accuracy per epoch, every fold",
-               thesis=("loss", "val", "test")),
-    ReportItem("classification", "table4_5_per_object", "Table 4.5: test accuracy per new object", "table"),
-    ReportItem("classification", "fig4_8_confusion", "Fig 4.8: confusion matrix of the best fold", thesis=("confmat",)),
-    ReportItem("classification", "table4_6_precision_recall", "Table 4.6: precision, recall and F1 per class", "table"),
-    ReportItem("classification", "fig4_9_mispredicted", "Fig 4.9 and Appendix A: mispredicted test images"),
-    ReportItem("classification", "leave_one_object_out", "Leave one training object out", "table"),
-    ReportItem("classification", "real_test_images", "Sim-to-real: the final model on the real thesis test images",
-               "table"),
-    ReportItem("object_impact", "table4_7_pairs", "Table 4.7: the object pairs in the order they are added", "table"),
-    ReportItem("object_impact", "table4_9_impact", "Tables 4.8-4.9: accuracy against the number of objects", "table"),
-    ReportItem("object_impact", "fig4_10_object_impact", "Fig 4.10: validation and test accuracy against the "
-               "number of training objects", thesis=("object-impact-acc",)),
-    ReportItem("object_impact", "fig4_11_per_object", "Fig 4.11: test accuracy of each new object against the "
-               "number of training objects", thesis=("object-impact-confmat",)),
-    ReportItem("explore_clusters", "explorer", "The cluster explorer (notebook 05) at the profile's k"),
-)
 
 STYLE = """
 body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}

@@ -172,7 +172,8 @@ def read_profile_values(path: Path, workspace: Workspace, _seen: tuple[Path, ...
         return values
     if not isinstance(parent, str):
         raise ProfileError(f"{path}: extends must name a profile, not {parent!r}")
-    base_file = workspace.profile_file(parent) if "/" not in parent else path.parent / parent
+    named_file = Path(parent).suffix in (".yaml", ".yml")
+    base_file = path.parent / parent if named_file else workspace.profile_file(parent)
     base = read_profile_values(base_file, workspace, (*_seen, path.resolve()))
     return merge(base, values)
 
@@ -273,7 +274,8 @@ def schema_markdown() -> str:
         for name, doc in docs.items():
             kind = describe(hints[name]).replace("|", "\\|")
             default = defaults.get(name)
-            shown = "section" if dataclasses.is_dataclass(hints[name]) or name in SECTIONS else f"`{default!r}`"
+            shown = ("section" if dataclasses.is_dataclass(hints[name]) or name in SECTIONS
+                     else "`null`" if default is None else f"`{default!r}`")
             rows.append(f"| `{prefix}{name}` | {kind} | {shown} | {doc} |")
         return "\n".join(rows)
 

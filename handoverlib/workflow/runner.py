@@ -33,14 +33,16 @@ from typing import Any
 import pandas as pd
 
 from handoverlib import __version__
+from handoverlib.config import to_mapping
 from handoverlib.errors import HandoverError
-from handoverlib.workflow.profiles import REPO_ROOT, load_profile, prepare_study, twin_dir
+from handoverlib.workflow.profiles import Profile, load_profile, prepare_study
+from handoverlib.workflow.workspace import Workspace
 
 log = logging.getLogger(__name__)
 
-NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
-REPORTS_DIR = REPO_ROOT / "reports"
-PACKAGE_DIR = Path(__file__).resolve().parent
+PACKAGE_DIR = Path(__file__).resolve().parent.parent
+#: The application layer: editing it (the runner, the page, the CLI) re-runs no notebook.
+APPLICATION_DIR = Path(__file__).resolve().parent
 
 
 class NotebookFailed(HandoverError):
@@ -62,21 +64,23 @@ def section_name(notebook: Path) -> str:
     return rest if head.isdigit() and rest else notebook.stem
 
 
-def notebook_parameters(profile: str, params: dict, out_dir: Path, notebook: Path, study_dir: Path) -> dict:
-    """What papermill injects: the profile's keys, its name, its study folder, the twin's folder
-    (None when the profile has no twin) and the notebook's output folder."""
-    twin = twin_dir(profile)
-    return {**params, "profile": profile, "study_dir": str(study_dir),
-            "twin_dir": str(twin) if (twin / "study.yaml").is_file() and "study" in params else None,
-            "output_dir": str(out_dir / section_name(notebook))}
+def notebook_files(folder: Path) -> list[Path]:
+    """The notebooks of a folder, in run order: ``NN_name.py`` (jupytext py:percent)."""
+    return sorted(p for p in folder.glob("*.py") if p.stem.split("_", 1)[0].isdigit())
+
+
+def read_notebook(path: Path):
+    """A jupytext notebook file as an ``nbformat`` notebook."""
+    import jupytext
+
+    return jupytext.read(path)
 
 
 # ----------------------------------------------------------------------------- stamps
-def parameters_read(notebook: Path, names: set[str]) -> set[str]:
-    """The injected parameters a notebook's code refers to (its ``parameters`` cell excluded)."""
-    cells = json.loads(notebook.read_text())["cells"]
-    code = "\n".join("".join(c["source"]) for c in cells
-                     if c["cell_type"] == "code" and "parameters" not in c.get("metadata", {}).get("tags", []))
+def parameters_read(notebook, names: set[str]) -> set[str]:
+    """The profile's top-level keys a notebook's code refers to (its ``parameters`` cell excluded)."""
+    code = "\n".join(c.source for c in notebook.cells
+                     if c.cell_type == "code" and "parameters" not in c.metadata.get("tags", []))
     used = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", code))
     return names & used
 
@@ -105,44 +109,31 @@ def tree_fingerprint(folder: Path, content: tuple[str, ...] = ("study.yaml",)) -
     return digest.hexdigest()
 
 
-#: Modules that draw the report or time things, not what a notebook computes: editing them re-runs nothing.
-NOT_RESULTS = {"report.py", "index_page.py", "comparison.py", "browser.py", "bench.py", "cli.py"}
-
-
 def source_fingerprint() -> str:
-    """A hash of the library's source (the report's own modules left out): a change to the code
-    re-runs every notebook."""
+    """A hash of the library's source, the application layer (``workflow/``) left out by the
+    layering rule: a change to what computes re-runs every notebook, one to the runner or the page none."""
     digest = hashlib.sha256()
     for path in sorted(PACKAGE_DIR.rglob("*.py")):
-        if path.name in NOT_RESULTS and path.parent == PACKAGE_DIR:
+        if APPLICATION_DIR in path.parents:
             continue
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 
 
-def named_inputs(params: dict) -> dict[str, str]:
-    """Fingerprints of the folders and files a profile names besides the study (objects, prepared
-    test images, weights): their contents, not only their paths, are inputs."""
-    from handoverlib.workflow.profiles import resolve_path
-
-    section = params.get("classification") or {}
-    named = {"objects_dir": params.get("objects_dir"), "prepared_test": section.get("prepared_test"),
-             "weights": section.get("weights")}
-    return {key: tree_fingerprint(resolve_path(value)) for key, value in named.items() if value}
-
-
-def notebook_key(notebook: Path, parameters: dict[str, Any], inputs: dict[str, str]) -> tuple[str, list[str]]:
-    """The stamp key of one notebook run, and the parameter names it depends on."""
-    read = sorted(parameters_read(notebook, set(parameters)))
-    payload = {"notebook": hashlib.sha256(notebook.read_bytes()).hexdigest(),
-               "parameters": {k: parameters[k] for k in read}, "inputs": inputs}
+def notebook_key(path: Path, notebook, values: dict[str, Any], inputs: dict[str, str]) -> tuple[str, list[str]]:
+    """The stamp key of one notebook run, and the profile keys it depends on."""
+    read = sorted(parameters_read(notebook, set(values)))
+    payload = {"notebook": hashlib.sha256(path.read_bytes()).hexdigest(),
+               "values": {k: values[k] for k in read}, "inputs": inputs}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest(), read
 
 
-def _requires(notebook: Path) -> list[str]:
-    """Parameters a notebook needs set (its metadata ``handover.requires``)."""
-    return json.loads(notebook.read_text()).get("metadata", {}).get("handover", {}).get("requires", [])
+def not_applicable(notebook, profile: Profile) -> list[str]:
+    """What a notebook needs that the profile lacks (its metadata ``handover.requires``: names of
+    :class:`Profile` attributes that must not be None, e.g. ``twin_dir``)."""
+    requires = notebook.metadata.get("handover", {}).get("requires", [])
+    return [name for name in requires if getattr(profile, name) is None]
 
 
 def _stamp_path(out_dir: Path, notebook: Path) -> Path:
@@ -157,14 +148,21 @@ def _read_stamp(path: Path) -> dict:
 
 
 # ----------------------------------------------------------------------------- runner
-def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR, reports_dir: Path = REPORTS_DIR, *,
+def run_notebooks(profile: str | Path, workspace: Workspace | None = None, reports_dir: Path | None = None, *,
                   force: bool = False, page: bool = True) -> list[NotebookRun]:
-    """Execute every ``*.ipynb`` of ``notebooks_dir`` in name order for ``profile``.
+    """Execute every notebook of the workspace's ``notebooks/`` in name order for ``profile``.
+
+    Each runs as JupyterLab runs it: its kernel starts in ``notebooks/``, and papermill injects
+    only ``profile`` (and ``reports_dir``).
 
     Parameters
     ----------
-    profile : str
+    profile : str or Path
         A name in ``params/`` or a YAML file.
+    workspace : Workspace, optional
+        Default: found from the working directory.
+    reports_dir : Path, optional
+        Default: the workspace's ``reports/``; the run writes ``<reports_dir>/<profile>/``.
     force : bool
         Run every notebook even when its stamp says it is up to date.
     page : bool
@@ -179,36 +177,41 @@ def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR, reports_dir
     """
     import papermill
 
-    from handoverlib.thesis import thesis_data_dir
-
-    name = Path(profile).stem
-    params = load_profile(profile)
+    workspace = workspace or Workspace.find()
+    reports_dir = Path(reports_dir) if reports_dir is not None else workspace.reports
+    loaded = load_profile(profile, workspace)
     start = time.perf_counter()
-    study_dir = prepare_study(params, name)
+    study_dir = prepare_study(loaded)
     prepared = NotebookRun(Path("(study: twin generated or checked, assets assembled)"), study_dir,
                            time.perf_counter() - start)
-    print(f"{'study ready':40s} {prepared.seconds:7.1f} s")
-    out_dir = reports_dir / name
+    log.info("%-40s %7.1f s", "study ready", prepared.seconds)
+    out_dir = reports_dir / loaded.name
     out_dir.mkdir(parents=True, exist_ok=True)
-    inputs = {"study": tree_fingerprint(study_dir), "thesis_data": tree_fingerprint(thesis_data_dir()),
-              "library": source_fingerprint(), **named_inputs(params)}
+    inputs = {"study": tree_fingerprint(study_dir), "thesis_data": tree_fingerprint(workspace.thesis_data),
+              "library": source_fingerprint(),
+              **{key: tree_fingerprint(path) for key, path in loaded.named_paths().items()}}
+    values = to_mapping(loaded.settings)
+    # what JupyterLab's Run All sees, but for the profile: the report folder only when not the workspace's
+    parameters = {"profile": str(loaded.path if Path(str(profile)).suffix in (".yaml", ".yml") else loaded.name)}
+    if reports_dir.resolve() != workspace.reports.resolve():
+        parameters["reports_dir"] = str(reports_dir)
     runs = []
-    for notebook in sorted(notebooks_dir.glob("*.ipynb")):
-        output = out_dir / notebook.name
-        parameters = notebook_parameters(name, params, out_dir, notebook, study_dir)
-        missing = [p for p in _requires(notebook) if parameters.get(p) is None]
+    for path in notebook_files(workspace.notebooks):
+        output = out_dir / f"{path.stem}.ipynb"
+        notebook = read_notebook(path)
+        missing = not_applicable(notebook, loaded)
         if missing:
-            runs.append(NotebookRun(notebook, output, 0.0, skipped=True, applies=False))
-            print(f"{notebook.name:40s} does not apply to this profile ({', '.join(missing)} is None)")
+            runs.append(NotebookRun(path, output, 0.0, skipped=True, applies=False))
+            log.info("%-40s does not apply to this profile (it has no %s)", path.name, ", ".join(missing))
             continue
-        key, read = notebook_key(notebook, parameters, inputs)
-        stamp_path = _stamp_path(out_dir, notebook)
+        key, read = notebook_key(path, notebook, values, inputs)
+        stamp_path = _stamp_path(out_dir, path)
         stamp = _read_stamp(stamp_path)
-        section = out_dir / section_name(notebook)
+        section = out_dir / section_name(path)
         produced = all((out_dir / f).is_file() for f in stamp.get("outputs", []))
         if not force and stamp.get("key") == key and output.is_file() and produced:
-            runs.append(NotebookRun(notebook, output, float(stamp.get("seconds", 0.0)), skipped=True))
-            print(f"{notebook.name:40s} unchanged (last run {runs[-1].seconds:.1f} s)")
+            runs.append(NotebookRun(path, output, float(stamp.get("seconds", 0.0)), skipped=True))
+            log.info("%-40s unchanged (last run %.1f s)", path.name, runs[-1].seconds)
             continue
         # the stamp goes first and the section's old files with it: an interrupted run leaves no
         # stamp over half-written outputs, and no file of an earlier setting is left to be shown
@@ -216,30 +219,29 @@ def run_notebooks(profile: str, notebooks_dir: Path = NOTEBOOKS_DIR, reports_dir
         if section.is_dir():
             shutil.rmtree(section)
         start = time.perf_counter()
-        log.info("running %s (reads %s)", notebook.name, ", ".join(read))
+        log.info("running %s (reads %s)", path.name, ", ".join(read))
         try:
-            papermill.execute_notebook(str(notebook), str(output), kernel_name="python3", progress_bar=False,
-                                       parameters=parameters, cwd=str(REPO_ROOT))
+            papermill.execute_notebook(notebook, str(output), kernel_name="python3", language="python", progress_bar=False,
+                                       parameters=parameters, cwd=str(workspace.notebooks))
         except papermill.PapermillExecutionError as exc:
-            raise NotebookFailed(f"{notebook.name}, cell {exc.exec_count}: {exc.ename}: {exc.evalue} "
+            raise NotebookFailed(f"{path.name}, cell {exc.exec_count}: {exc.ename}: {exc.evalue} "
                                  f"(executed notebook kept at {output})") from exc
         except Exception as exc:           # a dead kernel, a timeout: still name the notebook
-            raise NotebookFailed(f"{notebook.name}: {type(exc).__name__}: {exc} (executed notebook kept at "
+            raise NotebookFailed(f"{path.name}: {type(exc).__name__}: {exc} (executed notebook kept at "
                                  f"{output})") from exc
         seconds = time.perf_counter() - start
-        runs.append(NotebookRun(notebook, output, seconds))
+        runs.append(NotebookRun(path, output, seconds))
         stamp_path.parent.mkdir(exist_ok=True)
         outputs = sorted(p.relative_to(out_dir).as_posix() for p in section.rglob("*") if p.is_file()) \
             if section.is_dir() else []
         stamp_path.write_text(json.dumps({"key": key, "seconds": seconds, "reads": read, "outputs": outputs,
                                           "finished": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1))
-        print(f"{notebook.name:40s} {seconds:7.1f} s")
+        log.info("%-40s %7.1f s", path.name, seconds)
     ran = sum(r.seconds for r in runs if not r.skipped)
-    print(f"{'total (notebooks run)':40s} {ran:7.1f} s -> {out_dir}")
+    log.info("%-40s %7.1f s -> %s", "total (notebooks run)", ran, out_dir)
     if page:
-        from handoverlib.workflow.profiles import profile_path
-        index = write_report_page(out_dir, name, params, [prepared, *runs], profile_path(profile))
-        print(f"report: {index}")
+        index = write_report_page(out_dir, loaded, [prepared, *runs])
+        log.info("report: %s", index)
     return runs
 
 
@@ -249,34 +251,34 @@ def stage_table(runs: list[NotebookRun]) -> pd.DataFrame:
                           "seconds": round(r.seconds, 1)} for r in runs], columns=["notebook", "status", "seconds"])
 
 
-def package_version() -> str:
-    """``__version__`` and the git commit of the checkout when there is one."""
+def package_version(root: Path) -> str:
+    """``__version__`` and the git commit of the checkout at ``root`` when there is one."""
     try:
-        commit = subprocess.run(["git", "-C", str(REPO_ROOT), "describe", "--always", "--dirty"],
+        commit = subprocess.run(["git", "-C", str(root), "describe", "--always", "--dirty"],
                                 capture_output=True, text=True, timeout=10).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
     return f"{__version__} ({commit})" if commit else __version__
 
 
-def write_report_page(out_dir: Path, profile: str, params: dict, runs: list[NotebookRun],
-                      profile_file: Path | None = None) -> Path:
+def write_report_page(out_dir: Path, profile: Profile, runs: list[NotebookRun]) -> Path:
     """``comparison.csv``, ``comparison.html``, ``index.html`` and, with Chromium, ``index.png``."""
+    from handoverlib.thesis import reference_results
     from handoverlib.workflow.browser import find_chromium, screenshot
     from handoverlib.workflow.comparison import comparison_table
     from handoverlib.workflow.index_page import write_index
-    from handoverlib.thesis import reference_results, thesis_data_dir
 
-    comparison = comparison_table(out_dir, reference_results())
+    thesis_data = profile.workspace.thesis_data
+    comparison = comparison_table(out_dir, reference_results(thesis_data))
     comparison.to_csv(out_dir / "comparison.csv", index=False)
     (out_dir / "comparison.html").write_text(comparison.round(3).to_html(index=False, na_rep="", border=0))
     stages = stage_table(runs)
     stages.to_csv(out_dir / "stages.csv", index=False)
-    figures = thesis_data_dir() / "published-figures"
-    index = write_index(out_dir, profile=profile, description=params.get("description", ""),
-                        version=package_version(), stages=stages, comparison=comparison,
+    figures = thesis_data / "published-figures"
+    index = write_index(out_dir, profile=profile.name, description=profile.settings.description,
+                        version=package_version(profile.workspace.root), stages=stages, comparison=comparison,
                         thesis_figures=figures if figures.is_dir() else None,
-                        profile_text=profile_file.read_text() if profile_file and profile_file.is_file() else "")
+                        profile_text=profile.path.read_text() if profile.path.is_file() else "")
     (out_dir / "index.png").unlink(missing_ok=True)
     if find_chromium():
         try:

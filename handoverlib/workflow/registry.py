@@ -1,0 +1,208 @@
+"""The result registry: every figure, table and number of the report, declared once.
+
+:data:`ITEMS` lists the report's figures and tables in thesis order: the key (also the file's stem
+in ``reports/<profile>/<section>/``), the section (the notebook's output folder), the caption, the
+kind and the thesis's published figures shown beside ours. :data:`COMPARISONS` says which of the
+scalar results a notebook records (``<section>/results.json``) stands next to which number of
+``reference-results.yaml``. Notebooks save through :class:`~handoverlib.workflow.notebook.Section`,
+which looks items up here; the report page, ``comparison.csv`` and the tests read the same
+declarations, so a renamed item cannot silently empty a row.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Iterator, Literal
+
+STATS = ("min", "max", "mean", "std")      # the order of the thesis's [min, max, mean, std] lists
+
+
+class RegistryError(KeyError):
+    """A key the registry does not declare, or one saved in the wrong section."""
+
+
+@dataclass(frozen=True)
+class ReportItem:
+    """One figure or table of the report.
+
+    Attributes
+    ----------
+    section : str
+        The notebook's output folder (its stem without the order prefix).
+    key : str
+        The item's name and file stem: ``<key>.png`` + ``.svg`` for a figure, ``<key>.csv`` for a table.
+    caption : str
+    kind : {"figure", "table"}
+    thesis : tuple of str
+        ``published-figures/<name>.jpg`` shown beside ours.
+    """
+
+    section: str
+    key: str
+    caption: str
+    kind: Literal["figure", "table"] = "figure"
+    thesis: tuple[str, ...] = ()
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        """The files the item is made of, relative to the report folder."""
+        if self.kind == "table":
+            return (f"{self.section}/{self.key}.csv",)
+        return (f"{self.section}/{self.key}.png", f"{self.section}/{self.key}.svg")
+
+#: The report in thesis order (DESIGN.md's list of figures and tables).
+ITEMS: tuple[ReportItem, ...] = (
+    ReportItem("reference_objects", "fig3_3_reference_objects", "Fig 3.3: reference objects with the mask outline, "
+               "the tag and the centre of mass (cross: computed, circle: objects.db)"),
+    ReportItem("reference_objects", "fig3_4_masks", "Fig 3.4: binary masks of the reference objects"),
+    ReportItem("reference_objects", "object_properties", "Object areas by both definitions (contour: the thesis's "
+               "text; bounding box: its code), diagonal and centre", "table"),
+    ReportItem("synthetic_study", "objects_contact_sheet", "The twin's objects: 15 handed over, 12 only photographed"),
+    ReportItem("synthetic_study", "phases_hammer", "One handover phase by phase, the truth drawn on it (hammer)"),
+    ReportItem("synthetic_study", "phases_cup", "One handover phase by phase, the truth drawn on it (cup)"),
+    ReportItem("synthetic_study", "rgbd_captures", "RGB-D captures: the twin next to the thesis's Kinect shots"),
+    ReportItem("synthetic_study", "true_handover_styles", "The twin's true handover styles per object"),
+    ReportItem("synthetic_study", "extraction_vs_truth", "Per-frame extraction on the handover moments against "
+               "the truth", "table"),
+    ReportItem("extraction", "fig3_5_3_7_observations", "Fig 3.5-3.7: handover frames, the object masked out, "
+               "the grasp region; a false positive (the receiver's grasp) rejected by the filter"),
+    ReportItem("extraction", "rejections_by_reason", "Why frames were not taken as handover samples"),
+    ReportItem("extraction", "filter_precision_recall", "The handover-frame filter against the truth, next to "
+               "the thesis-style extraction", "table"),
+    ReportItem("extraction", "errors_vs_truth", "Per-stage error against the truth"),
+    ReportItem("extraction", "skin_ranges", "Skin range calibrated per giver (thesis: Cr 133-173, Cb 77-127)", "table"),
+    ReportItem("clustering", "table4_1_principal_axes", "Table 4.1: principal axes", "table"),
+    ReportItem("clustering", "fig4_1_pca_variance", "Fig 4.1: variance kept by each principal component"),
+    ReportItem("clustering", "fig4_2_k_sweep", "Fig 4.2: inertia and mean silhouette against k, the chosen k marked",
+               thesis=("sum-sqr-dist", "mean-silhouette")),
+    ReportItem("clustering", "fig4_3_silhouettes", "Fig 4.3: per-sample silhouettes for k - 1, k, k + 1",
+               thesis=("silhouette_6",)),
+    ReportItem("clustering", "fig4_4_clusters", "Fig 4.4: samples and centroids in the principal components"),
+    ReportItem("clustering", "fig4_5_heat_map", "Fig 4.5: samples of each object in each cluster",
+               thesis=("obj-sample-assignment",)),
+    ReportItem("clustering", "fig4_5_heat_map_thesis", "Fig 4.5 as the thesis published it (k = 6), redrawn "
+               "from its numbers"),
+    ReportItem("clustering", "table4_2_assignment", "Table 4.2: object to class, next to the thesis's", "table"),
+    ReportItem("clustering", "clusterers", "Other clusterers on the same features (adjusted Rand index)", "table"),
+    ReportItem("clustering", "fig4_6_settings_on_objects", "Fig 4.6: the class settings drawn on the objects",
+               thesis=("objects",)),
+    ReportItem("clustering", "clustering_vs_thesis", "Every number of section 4.1 next to the thesis's", "table"),
+    ReportItem("classification", "fig3_9_rgbd", "Fig 3.9: colour, depth and the RG-D image the network sees"),
+    ReportItem("classification", "table4_3_test_objects", "Table 4.3: the objects never handed over", "table"),
+    ReportItem("classification", "table4_4_accuracy", "Table 4.4: validation and test accuracy over the folds", "table"),
+    ReportItem("classification", "fig4_7_curves", "Fig 4.7: loss and accuracy per epoch, every fold",
+               thesis=("loss", "val", "test")),
+    ReportItem("classification", "table4_5_per_object", "Table 4.5: test accuracy per new object", "table"),
+    ReportItem("classification", "fig4_8_confusion", "Fig 4.8: confusion matrix of the best fold", thesis=("confmat",)),
+    ReportItem("classification", "table4_6_precision_recall", "Table 4.6: precision, recall and F1 per class", "table"),
+    ReportItem("classification", "fig4_9_mispredicted", "Fig 4.9 and Appendix A: mispredicted test images"),
+    ReportItem("classification", "leave_one_object_out", "Leave one training object out", "table"),
+    ReportItem("classification", "real_test_images", "Sim-to-real: the final model on the real thesis test images",
+               "table"),
+    ReportItem("classification", "classification_vs_thesis", "Every number of section 4.2 next to the thesis's",
+               "table"),
+    ReportItem("object_impact", "table4_7_pairs", "Table 4.7: the object pairs in the order they are added", "table"),
+    ReportItem("object_impact", "table4_9_impact", "Tables 4.8-4.9: accuracy against the number of objects", "table"),
+    ReportItem("object_impact", "fig4_10_object_impact", "Fig 4.10: validation and test accuracy against the "
+               "number of training objects", thesis=("object-impact-acc",)),
+    ReportItem("object_impact", "fig4_11_per_object", "Fig 4.11: test accuracy of each new object against the "
+               "number of training objects", thesis=("object-impact-confmat",)),
+    ReportItem("object_impact", "object_impact_vs_thesis", "Every number of Table 4.9 next to the thesis's", "table"),
+    ReportItem("explore_clusters", "explorer", "The cluster explorer (notebook 05) at the profile's k"),
+)
+
+
+def item(key: str, section: str | None = None) -> ReportItem:
+    """The item of ``key`` (checked to belong to ``section`` when given)."""
+    for entry in ITEMS:
+        if entry.key == key:
+            if section is not None and entry.section != section:
+                raise RegistryError(f"{key!r} belongs to section {entry.section!r}, not {section!r}")
+            return entry
+    raise RegistryError(f"{key!r} is not a report item (handoverlib.workflow.registry.ITEMS)")
+
+
+def section_items(section: str) -> list[ReportItem]:
+    return [entry for entry in ITEMS if entry.section == section]
+
+
+# ----------------------------------------------------------------------------- numbers next to the thesis's
+@dataclass(frozen=True)
+class Comparison:
+    """Numbers of ``reference-results.yaml`` at ``thesis`` (a dotted path) beside ours at ``ours``
+    (a dotted path into the ``results.json`` of ``section``).
+
+    A mapping at the thesis's path is walked to its leaves, each compared with ours at the same
+    keys; with ``stats``, a leaf that is a [min, max, mean, std] list gives four rows. ``label``
+    makes the quantity's text from the keys walked (and the stat). ``derive``, when given, makes
+    ours from our whole value at ``ours`` and the thesis's leaf instead of a lookup.
+    """
+
+    report_section: str
+    section: str
+    thesis: str
+    ours: str
+    label: Callable[..., str]
+    stats: bool = False
+    derive: Callable[[Any, tuple, Any], Any] | None = None
+
+
+def _our_clusters(assignment: Any, keys: tuple, thesis_objects: Any) -> str | None:
+    """Our cluster of each object of one of the thesis's clusters (Table 4.2)."""
+    if not isinstance(assignment, dict):
+        return None
+    return ", ".join(f"{o}: {assignment.get(o, '-')}" for o in thesis_objects)
+
+
+def _best_fold_label(cls, metric=None) -> str:
+    if metric is None:
+        return f"{cls.replace('_', ' ')} of the best fold (Table 4.6)"
+    return f"{metric} of class {cls}, best fold (Table 4.6)"
+
+
+#: Every number the thesis reports that a notebook produces, in report order.
+COMPARISONS: tuple[Comparison, ...] = (
+    Comparison("4.1 clustering", "clustering", "clustering_results.chosen_k", "chosen_k", lambda: "chosen k"),
+    Comparison("4.1 clustering", "clustering", "clustering_results.elbow_range", "elbow_range",
+               lambda: "elbow range"),
+    Comparison("4.1 clustering", "clustering", "clustering_results.pca_variance_kept", "pca_variance_kept",
+               lambda: "variance kept by the PCA (Table 4.1, Fig 4.1)"),
+    Comparison("4.1 clustering", "clustering", "clustering_results.mean_silhouette_by_k", "mean_silhouette_by_k",
+               lambda k: f"mean silhouette, k = {k} (Fig 4.2)"),
+    Comparison("4.1 clustering", "clustering", "clustering_results.cluster_assignment", "object_cluster",
+               lambda name: f"our clusters of the objects of thesis cluster '{name}' (Table 4.2)",
+               derive=_our_clusters),
+    Comparison("4.2 classification", "classification", "classification.results.table_4_4", "table_4_4",
+               lambda split, stat: f"{split} accuracy, {stat} over folds (Table 4.4)"),
+    Comparison("4.2 classification", "classification", "classification.results.table_4_5_test_accuracy_per_object",
+               "table_4_5", lambda obj, stat: f"test accuracy of {obj}, {stat} over folds (Table 4.5)", stats=True),
+    Comparison("4.2 classification", "classification", "classification.results.table_4_6_best_fold",
+               "table_4_6", _best_fold_label),
+    Comparison("4.2 object impact", "object_impact", "classification.object_impact.table_4_9", "table_4_9",
+               lambda n, split, stat: f"{split} accuracy with {n} objects, {stat} (Table 4.9)", stats=True),
+)
+
+
+def lookup(data: Any, path: str | tuple) -> Any:
+    """The value at a dotted path (or a tuple of keys) of nested mappings; None where absent.
+    Keys are compared as text, so YAML's integer keys match JSON's strings."""
+    parts = path.split(".") if isinstance(path, str) else path
+    for part in parts:
+        if not isinstance(data, dict):
+            return None
+        match = [k for k in data if str(k) == str(part)]
+        if not match:
+            return None
+        data = data[match[0]]
+    return data
+
+
+def leaves(value: Any, stats: bool, keys: tuple = ()) -> Iterator[tuple[tuple, Any]]:
+    """(keys, leaf) of nested mappings; a [min, max, mean, std] list is four leaves with ``stats``."""
+    if isinstance(value, dict):
+        for key, inner in value.items():
+            yield from leaves(inner, stats, (*keys, key))
+    elif stats and isinstance(value, list) and len(value) == len(STATS):
+        for stat, inner in zip(STATS, value):
+            yield (*keys, stat), inner
+    else:
+        yield keys, value

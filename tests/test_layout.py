@@ -1,0 +1,153 @@
+"""The package's layout holds: the library never imports the application layer, never prints and
+knows no checkout; every notebook has one source (jupytext py:percent) that JupyterLab saves without
+outputs or churn; every result a notebook saves is declared in the registry."""
+import ast
+import difflib
+import re
+import shutil
+
+import pytest
+
+from conftest import REPO
+from handoverlib.workflow import registry
+from handoverlib.workflow.runner import notebook_files, read_notebook, section_name
+
+PACKAGE = REPO / "handoverlib"
+LIBRARY = sorted(p for p in PACKAGE.rglob("*.py") if "workflow" not in p.relative_to(PACKAGE).parts)
+
+
+def _imports(tree: ast.AST) -> set[str]:
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+        elif isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+    return names
+
+
+def test_the_library_does_not_import_the_application_layer():
+    offenders = {p.relative_to(REPO).as_posix(): sorted(m for m in _imports(ast.parse(p.read_text()))
+                                                       if m.startswith("handoverlib.workflow"))
+                 for p in LIBRARY}
+    assert not {p: m for p, m in offenders.items() if m}, offenders
+    assert len(LIBRARY) > 30
+
+
+def test_the_library_never_prints_and_knows_no_checkout():
+    for path in LIBRARY:
+        tree = ast.parse(path.read_text())
+        prints = [n.lineno for n in ast.walk(tree)
+                  if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "print"]
+        assert not prints, f"{path.relative_to(REPO)} prints (lines {prints}); log instead"
+        text = path.read_text()
+        assert not re.search(r"__file__\)?\.resolve\(\)\.parent\.parent|parents\[1\]", text), \
+            f"{path.relative_to(REPO)} locates the checkout from its own file"
+        assert "params/" not in text.replace("``params/``", ""), f"{path.relative_to(REPO)} names params/"
+
+
+def test_benchmarks_live_outside_the_package():
+    assert not list(PACKAGE.rglob("bench*.py")) and (REPO / "benchmarks" / "bench.py").is_file()
+
+
+def test_the_stage_subpackages_export_what_their_docstrings_map():
+    import importlib
+
+    for name in ("frames", "study", "clustering", "classification", "synth", "workflow"):
+        module = importlib.import_module(f"handoverlib.{name}")
+        assert module.__doc__ and module.__all__, name
+        for export in module.__all__:
+            assert hasattr(module, export), f"handoverlib.{name}.{export}"
+
+
+# ----------------------------------------------------------------------------- notebooks
+NOTEBOOKS = notebook_files(REPO / "notebooks")
+
+
+def test_each_notebook_has_one_source():
+    folder = REPO / "notebooks"
+    assert [p.name for p in NOTEBOOKS] == sorted(p.name for p in folder.iterdir() if p.suffix in (".py", ".ipynb"))
+    assert len(NOTEBOOKS) == 7 and not list(folder.glob("*.ipynb"))
+    assert not (REPO / "tools" / "make_notebooks.py").exists()
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_a_notebook_is_py_percent_with_a_parameters_cell_of_the_profile_name(path):
+    import jupytext
+
+    notebook = read_notebook(path)
+    assert notebook.metadata["jupytext"]["text_representation"]["format_name"] == "percent"
+    parameters = [c for c in notebook.cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(parameters) == 1
+    names = {t.targets[0].id for t in ast.parse(parameters[0].source).body}
+    assert names == {"profile", "reports_dir", "overrides"}
+    setup = notebook.cells[notebook.cells.index(parameters[0]) + 1]
+    assert f'open_section(profile, "{section_name(path)}"' in setup.source
+    assert not any(c.get("outputs") for c in notebook.cells)
+    assert jupytext.writes(notebook, fmt="py:percent") == path.read_text()      # reading and writing is no change
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS[:3], ids=lambda p: p.stem)
+def test_saving_from_jupyterlab_changes_only_the_edited_cell(path, tmp_path):
+    """JupyterLab saves through jupytext's contents manager: outputs, execution counts and cell
+    ids never reach the file, and an edited cell changes only its own lines."""
+    from jupyter_server.services.contents.largefilemanager import LargeFileManager
+    from jupytext.sync_contentsmanager import build_sync_jupytext_contents_manager_class
+
+    shutil.copy(path, tmp_path / path.name)
+    manager = build_sync_jupytext_contents_manager_class(LargeFileManager)(root_dir=str(tmp_path))
+    notebook = manager.get(path.name, type="notebook")["content"]
+    code = [c for c in notebook.cells if c.cell_type == "code"]
+    for i, cell in enumerate(code):
+        cell.outputs = [{"output_type": "stream", "name": "stdout", "text": "output\n"}]
+        cell.execution_count = i + 1
+    code[-1].source += "\nprint('an analyst was here')"
+    manager.save({"type": "notebook", "format": "json", "content": notebook}, path.name)
+    diff = [line for line in difflib.unified_diff(path.read_text().splitlines(),
+                                                  (tmp_path / path.name).read_text().splitlines(), lineterm="", n=0)
+            if line[:1] in "+-" and not line.startswith(("+++", "---"))]
+    assert diff == ["+print('an analyst was here')"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]       # no paired .ipynb appears
+
+
+# ----------------------------------------------------------------------------- the registry
+SAVES = re.compile(r"nb\.(figure|table)\(f?\"([\w{}]+)\"")
+
+
+def test_every_result_a_notebook_saves_is_declared_once():
+    keys = [item.key for item in registry.ITEMS]
+    assert len(keys) == len(set(keys))
+    declared = set()
+    for path in NOTEBOOKS:
+        for kind, key in SAVES.findall(path.read_text()):
+            keys = [key.replace("{name}", n) for n in ("hammer", "cup")] if "{name}" in key else [key]
+            for key in keys:
+                item = registry.item(key, section_name(path))
+                assert item.kind == kind, (path.name, key)
+                declared.add(key)
+    # notebook 02 writes its tables with the library's write_clustering_tables (as `handover cluster` does)
+    from handoverlib.clustering.tables import TABLE_FILES
+
+    for name in TABLE_FILES.values():
+        stem = name.rsplit(".", 1)[0]
+        if any(item.key == stem for item in registry.ITEMS):
+            assert registry.item(stem).section == "clustering"
+            declared.add(stem)
+    missing = {item.key for item in registry.ITEMS} - declared
+    assert not missing, f"declared but saved by no notebook: {missing}"
+    with pytest.raises(registry.RegistryError, match="not a report item"):
+        registry.item("fig9_9")
+    with pytest.raises(registry.RegistryError, match="belongs to section 'clustering'"):
+        registry.item("fig4_1_pca_variance", "classification")
+
+
+def test_every_comparison_reads_a_result_some_notebook_records():
+    recorded = {}
+    for path in NOTEBOOKS:
+        tree = ast.parse(read_notebook(path).cells and "\n".join(
+            c.source for c in read_notebook(path).cells if c.cell_type == "code" and not c.source.startswith("%")))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "record":
+                recorded.setdefault(section_name(path), set()).update(k.arg for k in node.keywords)
+    for comparison in registry.COMPARISONS:
+        assert comparison.ours.split(".")[0] in recorded.get(comparison.section, set()), comparison
