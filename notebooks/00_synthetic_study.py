@@ -12,7 +12,7 @@
 #       format_version: '1.3'
 #       jupytext_version: 1.19.6
 #   kernelspec:
-#     display_name: Python 3
+#     display_name: Python 3 (ipykernel)
 #     language: python
 #     name: python3
 # ---
@@ -32,6 +32,7 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 import numpy as np, pandas as pd
 from handoverlib import figures
 from handoverlib.imageio import read_image
+from handoverlib.study.extraction import read_study_frame
 from handoverlib.synth.catalogue import TEST
 from handoverlib.synth.drawing import render_object
 from handoverlib.synth.evaluate import evaluate_frames, summarise, truth_homography, truth_polygon
@@ -72,7 +73,7 @@ fig
 def show_handover(object_name):
     rows = frames[(frames["session"] == twin.sessions[0].name) & (frames["object"] == object_name)]
     rows = rows.groupby("phase", sort=False).head(1)
-    images = [read_image(twin.root / "recordings" / r.session / "rgb" / r.frame, mirrored=True) for r in rows.itertuples()]
+    images = [read_study_frame(twin, r.session, r.frame) for r in rows.itertuples()]
     obj = twin.objects[int(rows["tag_id"].iloc[0])]
     return figures.plot_frames_with_truth(
         images, [truth_homography(r) for _, r in rows.iterrows()], [truth_polygon(r) for _, r in rows.iterrows()],

@@ -9,7 +9,7 @@
 #       format_version: '1.3'
 #       jupytext_version: 1.19.6
 #   kernelspec:
-#     display_name: Python 3
+#     display_name: Python 3 (ipykernel)
 #     language: python
 #     name: python3
 # ---
@@ -29,6 +29,7 @@ reports_dir = None     # None: the repository's reports/; outputs go to <reports
 overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
+from IPython.display import display
 import json
 import pandas as pd
 from handoverlib import figures

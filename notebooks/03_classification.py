@@ -9,7 +9,7 @@
 #       format_version: '1.3'
 #       jupytext_version: 1.19.6
 #   kernelspec:
-#     display_name: Python 3
+#     display_name: Python 3 (ipykernel)
 #     language: python
 #     name: python3
 # ---
@@ -30,31 +30,26 @@ reports_dir = None     # None: the repository's reports/; outputs go to <reports
 overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
+from IPython.display import display
 import time
-import numpy as np
 import pandas as pd
 from handoverlib import figures
 from handoverlib.classification import metrics
 from handoverlib.classification.experiments import (cross_validate, experiment_inputs, leave_one_object_out,
-                                  prepare_data, save_trained, train_final)
+                                                    save_trained, train_final)
 from handoverlib.frames.tags import TagDetector
 from handoverlib.workflow.notebook import open_section
-from handoverlib.workflow.pipeline import classes_for_profile
+from handoverlib.workflow.pipeline import prepare_classification
 
 nb = open_section(profile, "classification", reports_dir=reports_dir, overrides=overrides)
-config = nb.profile.classification_config()
 study = nb.study
 timings = {}
 started = time.perf_counter()
-classes = classes_for_profile(study, nb.profile)
-with TagDetector() as detector:
-    data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
-                        prepared_test=classes.prepared_test)
+prepared = prepare_classification(study, nb.profile)
+config, classes, data = prepared.config, prepared.classes, prepared.data
 inputs = experiment_inputs(data, config)
 timings["images and conv features"] = time.perf_counter() - started
-print(f"classes from {classes.source}: " + "; ".join(f"{c}: {', '.join(o)}" for c, o in data.class_objects.items()))
-print(f"{len(data.train.table)} balanced training images, {len(data.test.table)} test images; "
-      f"conv features computed once: {inputs.train.is_features}")
+print(prepared.summary() + f"; conv features computed once: {inputs.train.is_features}")
 
 # %% [markdown]
 # ## Fig 3.9: colour, depth and the RG-D image the network sees

@@ -6,16 +6,10 @@ import time
 
 import pytest
 
-from browser import require_browser
+from browser import RETRY, heat_map_k, move_k_one_step, require_browser
 from conftest import REPO, WORKSPACE
 
 pytestmark = pytest.mark.slow
-
-try:
-    from selenium.common.exceptions import NoSuchElementException, StaleElementReferenceException
-    RETRY = (NoSuchElementException, StaleElementReferenceException)
-except ImportError:         # selenium is pinned; without it the test fails on import below anyway
-    RETRY = ()
 
 FIND_NOTEBOOK = ("const w = Array.from(window.jupyterapp ? window.jupyterapp.shell.widgets('main') : [])"
                  ".find(w => w.sessionContext);")
@@ -25,25 +19,6 @@ RUN_ALL = FIND_NOTEBOOK + ("window.jupyterapp.shell.activateById(w.id);"
                            "window.jupyterapp.commands.execute('notebook:run-all-cells');")
 SAVE = ("const done = arguments[arguments.length - 1];" + FIND_NOTEBOOK +
         "w.context.save().then(() => done(true), e => done(String(e)));")
-
-
-def heat_map_k(driver):
-    """The heat map's k, checked against its columns (None while it is being redrawn)."""
-    from selenium.webdriver.common.by import By
-
-    table = driver.find_element(By.CSS_SELECTOR, "table.heat-map")
-    k = int(table.get_attribute("data-k"))
-    first = table.find_elements(By.CSS_SELECTOR, "tr:nth-child(2) td")
-    return k if len(first) == k else None
-
-
-def k_slider_handle(driver):
-    from selenium.webdriver.common.by import By
-
-    for slider in driver.find_elements(By.CSS_SELECTOR, ".widget-slider"):
-        if slider.text.startswith("k"):
-            return slider.find_element(By.CSS_SELECTOR, ".noUi-handle")
-    return None
 
 
 def analyst_workspace(root, study):
@@ -75,7 +50,6 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
     from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
-    from selenium.webdriver.common.keys import Keys
     from selenium.webdriver.support.ui import WebDriverWait
 
     from handoverlib.workflow.browser import jupyter_lab, webdriver
@@ -93,20 +67,7 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
         # dismiss the news prompt, then move k one step with the keyboard on the slider's handle
         driver.execute_script("Array.from(document.querySelectorAll('button')).filter(b => b.textContent.trim() "
                               "=== 'No').forEach(b => b.click())")
-        handle = WebDriverWait(driver, 60, ignored_exceptions=RETRY).until(lambda d: k_slider_handle(d))
-        driver.execute_script("arguments[0].scrollIntoView(); arguments[1].focus();",
-                              driver.find_element(By.CSS_SELECTOR, ".handover-explorer"), handle)
-        key, want = (Keys.ARROW_LEFT, k - 1) if k == 15 else (Keys.ARROW_RIGHT, k + 1)   # ci's k_range: 2-15
-        for attempt in range(3):            # a key press can land before the slider listens: try again
-            if WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d)) == k:
-                handle.send_keys(key)
-            try:
-                WebDriverWait(driver, 20, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d) == want)
-                break
-            except TimeoutException:
-                handle = WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: k_slider_handle(d))
-                driver.execute_script("arguments[0].focus();", handle)
-        assert WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d)) == want
+        move_k_one_step(driver, k)
         # a click on a point of the scatter shows that sample's frame
         driver.execute_script("arguments[0].scrollIntoView({block: 'center'})",
                               driver.find_element(By.CSS_SELECTOR, ".js-plotly-plot"))

@@ -29,15 +29,25 @@ def test_ci_profile_runs_every_notebook_from_notebooks_with_only_the_profile(the
     row = comparison.loc["test accuracy, mean over folds (Table 4.4)"]
     assert float(row["thesis"]) == 0.906 and 0 <= float(row["ours"]) <= 1
     assert float(row["difference"]) == pytest.approx(float(row["ours"]) - 0.906)
-    # every number the thesis reports has ours, but the object-impact steps ci does not train
+    # every number the thesis reports has ours, but the object-impact steps ci did not train
+    trained = set(pd.read_csv(report / "object_impact" / "table4_9_impact.csv")["objects"])
     empty = comparison[comparison["ours"].isna()].index
-    assert all("objects," in q and "Table 4.9" in q and not q.startswith(("test accuracy with 2", "validation "
-                                                                           "accuracy with 2")) for q in empty), list(empty)
+    assert trained and all("Table 4.9" in q and int(q.split(" with ")[1].split()[0]) not in trained
+                           for q in empty), list(empty)
     assert len(comparison) - len(empty) >= 60
     # nothing changed: only the page is written again
     again = run_notebooks("ci", WORKSPACE)
     assert all(r.skipped for r in again)
     check_report_page(report / "index.html", min_images=30)
+    # the same notebook from the repository root, as `papermill --cwd .` runs it
+    import jupytext
+    import papermill
+
+    (report / "reference_objects" / "fig3_4_masks.png").unlink()
+    papermill.execute_notebook(jupytext.read(REPO / "notebooks" / "00_reference_objects.py"),
+                               str(report / "from_root.ipynb"), parameters={"profile": "ci"}, cwd=str(REPO),
+                               progress_bar=False)
+    assert (report / "reference_objects" / "fig3_4_masks.png").is_file()
 
 
 def check_report_page(index, min_images):

@@ -11,18 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from browser import require_browser
+from browser import RETRY, heat_map_k, move_k_one_step, require_browser
 from handoverlib.workflow.explore_page import EXPLORER_NOTEBOOK, server_environment, voila_command, write_page
 from handoverlib.workflow.workspace import Workspace
 
 REPO = Path(__file__).resolve().parent.parent
-
-try:
-    from selenium.common.exceptions import NoSuchElementException, StaleElementReferenceException
-    RETRY = (NoSuchElementException, StaleElementReferenceException)
-except ImportError:         # selenium is pinned; without it the test fails on import below anyway
-    RETRY = ()
-
 
 @pytest.fixture(scope="session")
 def chromium():
@@ -67,25 +60,6 @@ def test_handover_explore_writes_the_page_with_the_profile_injected(tmp_path, mo
     assert "no profile 'no-such'" in capsys.readouterr().err
 
 
-def heat_map_k(driver):
-    """The heat map's k, checked against its columns (None while it is being redrawn)."""
-    from selenium.webdriver.common.by import By
-
-    table = driver.find_element(By.CSS_SELECTOR, "table.heat-map")
-    k = int(table.get_attribute("data-k"))
-    first = table.find_elements(By.CSS_SELECTOR, "tr:nth-child(2) td")
-    return k if len(first) == k else None
-
-
-def k_slider_handle(driver):
-    from selenium.webdriver.common.by import By
-
-    for slider in driver.find_elements(By.CSS_SELECTOR, ".widget-slider"):
-        if slider.text.startswith("k"):
-            return slider.find_element(By.CSS_SELECTOR, ".noUi-handle")
-    return None
-
-
 def wait_listening(port: int, server: subprocess.Popen, log: Path, timeout: float = 90) -> None:
     deadline = time.monotonic() + timeout
     while True:
@@ -113,7 +87,6 @@ def test_the_explorer_page_renders_without_code_and_follows_the_k_slider(chromiu
                                                                         tmp_path):
     from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.common.by import By
-    from selenium.webdriver.common.keys import Keys
     from selenium.webdriver.support.ui import WebDriverWait
 
     from handoverlib.workflow.browser import free_port, webdriver
@@ -139,20 +112,7 @@ def test_the_explorer_page_renders_without_code_and_follows_the_k_slider(chromiu
             assert "Cluster explorer" in text and "open_section" not in text     # the text, not the code
             study = driver.find_element(By.CSS_SELECTOR, ".handover-explorer select")   # the study control
             assert [o.text for o in study.find_elements(By.TAG_NAME, "option")] == ["ci"]
-            handle = WebDriverWait(driver, 60, ignored_exceptions=RETRY).until(lambda d: k_slider_handle(d))
-            driver.execute_script("arguments[0].scrollIntoView(); arguments[1].focus();",
-                                  driver.find_element(By.CSS_SELECTOR, ".handover-explorer"), handle)
-            key, want = (Keys.ARROW_LEFT, k - 1) if k == 15 else (Keys.ARROW_RIGHT, k + 1)   # ci's k_range: 2-15
-            for attempt in range(3):            # a key press can land before the slider listens: try again
-                if WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d)) == k:
-                    handle.send_keys(key)
-                try:
-                    WebDriverWait(driver, 20, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d) == want)
-                    break
-                except TimeoutException:
-                    handle = WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: k_slider_handle(d))
-                    driver.execute_script("arguments[0].focus();", handle)
-            assert WebDriverWait(driver, 10, ignored_exceptions=RETRY).until(lambda d: heat_map_k(d)) == want
+            want = move_k_one_step(driver, k)
             assert f"k = {want}" in driver.find_element(By.CSS_SELECTOR, ".handover-explorer").text
             # the curves and Fig 4.6 on the objects are drawn
             WebDriverWait(driver, 60).until(lambda d: d.execute_script(

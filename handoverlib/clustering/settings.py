@@ -2,9 +2,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from handoverlib.errors import ProfileError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from handoverlib.clustering.estimator import HandoverClustering
 
 
 @dataclass(frozen=True)

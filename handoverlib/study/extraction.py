@@ -367,11 +367,25 @@ def observe_frame(study: Study, session: str, frame: str, detector: Detector, sk
     UnreadableImageError
         The session has no readable frame of that name.
     """
+    image = read_study_frame(study, session, frame, mirrored=mirrored)
+    return image, extract_frame(image, study.objects, detector, replace(settings, skin=skin or settings.skin))
+
+
+def read_study_frame(study: Study, session: str, frame: str, *, mirrored: bool = True) -> np.ndarray:
+    """One frame of a study's session, read through its source (JPEG folder or video), flipped
+    when ``mirrored``.
+
+    Raises
+    ------
+    StudyError
+        The study has no such session.
+    UnreadableImageError
+        The session has no readable frame of that name.
+    """
     found = [s for s in study.sessions if s.name == session]
     if not found:
         raise StudyError(f"{study.root}: no session {session!r}")
-    image = read_frame(session_source(found[0].folder), frame, mirrored=mirrored)
-    return image, extract_frame(image, study.objects, detector, replace(settings, skin=skin or settings.skin))
+    return read_frame(session_source(found[0].folder), frame, mirrored=mirrored)
 
 
 def skin_ranges(skin: pd.DataFrame) -> dict[str, SkinRange]:

@@ -5,10 +5,10 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from handoverlib.frames.extract import ExtractionSettings, ObjectPose, Observation, extract_frame, locate_object
-from handoverlib.imageio import read_image
-from handoverlib.study.layout import Study
+from handoverlib.frames.extract import ExtractionSettings, Observation, analyse_frame
 from handoverlib.frames.tags import TagDetector
+from handoverlib.study.extraction import read_study_frame
+from handoverlib.study.layout import Study
 
 
 def truth_homography(row: pd.Series) -> np.ndarray:
@@ -38,14 +38,14 @@ def evaluate_frames(study: Study, frames: pd.DataFrame, settings: ExtractionSett
     objects = study.objects
     with TagDetector() as detector:
         for _, truth in tqdm(frames.iterrows(), total=len(frames), disable=not progress, desc="frames"):
-            frame = read_image(study.root / "recordings" / truth["session"] / "rgb" / truth["frame"], mirrored=True)
-            pose = locate_object(frame, objects, detector, settings)
-            result = extract_frame(frame, objects, detector, settings)
+            frame = read_study_frame(study, truth["session"], truth["frame"])
+            analysis = analyse_frame(frame, objects, detector, settings)
+            pose, result = analysis.pose, analysis.result
             row = {"session": truth["session"], "frame": truth["frame"], "object": truth["object"],
                    "phase": truth["phase"], "giver": truth["giver"],
-                   "located": isinstance(pose, ObjectPose),
+                   "located": pose is not None,
                    "rotation_error_deg": angle_difference(np.degrees(pose.rotation), truth["rotation_deg"])
-                   if isinstance(pose, ObjectPose) else np.nan,
+                   if pose is not None else np.nan,
                    "reason": "" if isinstance(result, Observation) else result.reason.value,
                    "grasp_centre_error_px": np.nan, "grasp_area_ratio": np.nan}
             if isinstance(result, Observation) and truth["grasp_area"] > 0:

@@ -58,8 +58,17 @@ def _extract_frame(args: argparse.Namespace) -> int:
 def _figures(args: argparse.Namespace) -> int:
     from handoverlib.workflow.runner import run_notebooks
 
-    logging.getLogger("handoverlib.workflow.runner").setLevel(logging.INFO)
-    run_notebooks(args.profile, Workspace.find(), force=args.force)
+    progress = logging.getLogger("handoverlib.workflow.runner")     # each notebook's time, on stdout
+    handler = logging.StreamHandler(sys.stdout)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    progress.addHandler(handler)
+    progress.setLevel(logging.INFO)
+    progress.propagate = False
+    try:
+        run_notebooks(args.profile, Workspace.find(), force=args.force)
+    finally:
+        progress.removeHandler(handler)
+        progress.propagate = True
     return 0
 
 
@@ -164,19 +173,14 @@ def _truth_classes(path: Path) -> dict[str, str]:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from handoverlib.classification.experiments import prepare_data, save_trained, train_final
-    from handoverlib.frames.tags import TagDetector
+    from handoverlib.classification.experiments import save_trained, train_final
     from handoverlib.study import Study
-    from handoverlib.workflow.pipeline import classes_for_profile
+    from handoverlib.workflow.pipeline import prepare_classification
     from handoverlib.workflow.profiles import load_profile, prepare_study
 
     profile = load_profile(args.profile, Workspace.find())
-    study = Study.open(prepare_study(profile))
-    config = profile.classification_config()
-    classes = classes_for_profile(study, profile)
-    with TagDetector() as detector:
-        data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
-                            prepared_test=classes.prepared_test, require_test=False)
+    prepared = prepare_classification(Study.open(prepare_study(profile)), profile, require_test=False)
+    data, config = prepared.data, prepared.config
     model, history = train_final(data, config)
     out = args.out or profile.report_dir / "classification" / "model.pt"
     save_trained(out, model, data, config)
@@ -202,6 +206,14 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line; each stage's defaults are its settings dataclass's (one home per setting)."""
+    from typing import get_args, get_type_hints
+
+    from handoverlib.frames.extract import ExtractionSettings
+    from handoverlib.study.extraction import StudyExtractionSettings
+
+    FRAME_DEFAULTS, STUDY_DEFAULTS = ExtractionSettings(), StudyExtractionSettings()   # noqa: N806
+    study_hints = get_type_hints(StudyExtractionSettings)
     parser = argparse.ArgumentParser(prog="handover", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"handoverlib {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
@@ -210,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("extract-frame", help="one frame -> handover observation as JSON")
     p.add_argument("frame", type=Path, help="colour frame (JPEG/PNG), mirrored like the Kinect's")
     p.add_argument("--objects", type=Path, required=True, help="folder with objects.db, <tag>.jpg, <tag>_mask.jpg")
-    p.add_argument("--convention", choices=CONVENTIONS, default="corrected",
+    p.add_argument("--convention", choices=CONVENTIONS, default=FRAME_DEFAULTS.convention,
                    help="feature definitions: the thesis's text (corrected, default) or its code")
     p.add_argument("--not-mirrored", action="store_true", help="the frame is already unmirrored")
     p.set_defaults(run=_extract_frame)
@@ -229,11 +241,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("extract", help="every frame of a study -> samples and rejections tables")
     p.add_argument("study", type=Path, help="study folder (study.yaml, objects/, recordings/)")
     p.add_argument("--out", type=Path, help="output folder (default: STUDY/extracted)")
-    p.add_argument("--filter", choices=("auto", "thesis"), default="auto",
+    p.add_argument("--filter", choices=get_args(study_hints["filter"]),
+                   default=STUDY_DEFAULTS.filter,
                    help="auto: keep handover moments only (default); thesis: every flagged frame")
-    p.add_argument("--calibration", choices=("per-giver", "fixed"), default="per-giver",
+    p.add_argument("--calibration", choices=get_args(study_hints["calibration"]),
+                   default=STUDY_DEFAULTS.calibration,
                    help="skin range per giver from their own frames (default) or the thesis's fixed one")
-    p.add_argument("--convention", choices=CONVENTIONS, default="corrected")
+    p.add_argument("--convention", choices=CONVENTIONS, default=FRAME_DEFAULTS.convention)
     p.add_argument("--workers", type=int, help="processes (default: every core)")
     p.set_defaults(run=_extract)
 

@@ -38,18 +38,18 @@ def _item_html(item: ReportItem, report_dir: Path, thesis_dir: Path | None) -> s
     folder = report_dir / item.section
     caption = f"<figcaption>{html.escape(item.caption)}</figcaption>"
     missing = (f"<figure>{caption}<p class='missing'>not produced by this profile "
-               f"({item.section}/{item.stem}.{'csv' if item.kind == 'table' else 'png'} is absent)</p></figure>")
+               f"({item.section}/{item.key}.{'csv' if item.kind == 'table' else 'png'} is absent)</p></figure>")
     if item.kind == "table":
-        path = folder / f"{item.stem}.csv"
+        path = folder / f"{item.key}.csv"
         if not path.is_file():
             return missing
         return (f"<figure>{caption}{_table_html(path)}"
-                f"<p class='label'><a href='{item.section}/{item.stem}.csv'>{item.stem}.csv</a></p></figure>")
-    png = folder / f"{item.stem}.png"
+                f"<p class='label'><a href='{item.section}/{item.key}.csv'>{item.key}.csv</a></p></figure>")
+    png = folder / f"{item.key}.png"
     if not png.is_file():
         return missing
-    ours = (f"<div class='ours'><div class='label'>ours (<a href='{item.section}/{item.stem}.svg'>SVG</a>)</div>"
-            f"<img src='{item.section}/{item.stem}.png' alt='{html.escape(item.caption)}'></div>")
+    ours = (f"<div class='ours'><div class='label'>ours (<a href='{item.section}/{item.key}.svg'>SVG</a>)</div>"
+            f"<img src='{item.section}/{item.key}.png' alt='{html.escape(item.caption)}'></div>")
     published = []
     for name in item.thesis:
         source = thesis_dir / f"{name}.jpg" if thesis_dir else None

@@ -3,11 +3,16 @@ the classes to learn. Glue only: each step is a library function taking paths an
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from handoverlib.classification.classes import TrainingClasses, classes_from_clustering, classes_from_thesis
 from handoverlib.clustering.settings import cluster_samples
 from handoverlib.study.layout import Study
+
+if TYPE_CHECKING:
+    from handoverlib.classification.experiments import ClassificationConfig, ClassificationData
 
 log = logging.getLogger(__name__)
 
@@ -37,3 +42,35 @@ def classes_for_profile(study: Study, profile, progress: bool = True) -> Trainin
         samples = study_extraction(study, profile.extraction_dir(), settings.convention, progress).samples
         classes = classes_from_clustering(study, cluster_samples(samples, settings.clustering).assignment, reference)
     return replace(classes, prepared_test=profile.prepared_test)
+
+
+@dataclass
+class PreparedClassification:
+    """A profile's classification stage ready to train: its settings, classes and images."""
+
+    config: "ClassificationConfig"
+    classes: TrainingClasses
+    data: "ClassificationData"
+
+    def summary(self) -> str:
+        """One line per fact: where the classes come from, their objects, the images."""
+        data = self.data
+        return (f"classes from {self.classes.source}: "
+                + "; ".join(f"{c}: {', '.join(o)}" for c, o in data.class_objects.items())
+                + f"\n{len(data.train.table)} balanced training images, {len(data.test.table)} test images")
+
+
+def prepare_classification(study: Study, profile, *, require_test: bool = True,
+                           progress: bool = True) -> PreparedClassification:
+    """The classes a profile learns (:func:`classes_for_profile`) and every image of its training
+    and test objects (:func:`~handoverlib.classification.experiments.prepare_data`); what the
+    classification notebooks and ``handover train`` start from."""
+    from handoverlib.classification.experiments import prepare_data
+    from handoverlib.frames.tags import TagDetector
+
+    config = profile.classification_config()
+    classes = classes_for_profile(study, profile, progress)
+    with TagDetector() as detector:
+        data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
+                            prepared_test=classes.prepared_test, require_test=require_test)
+    return PreparedClassification(config, classes, data)
