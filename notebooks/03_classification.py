@@ -1,5 +1,10 @@
 # ---
 # jupyter:
+#   handover:
+#     reads:
+#     - classification
+#     - clustering
+#     - convention
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     notebook_metadata_filter: handover,kernelspec,jupytext,-all

@@ -151,3 +151,19 @@ def test_every_comparison_reads_a_result_some_notebook_records():
                 recorded.setdefault(section_name(path), set()).update(k.arg for k in node.keywords)
     for comparison in registry.COMPARISONS:
         assert comparison.ours.split(".")[0] in recorded.get(comparison.section, set()), comparison
+
+
+def test_a_notebook_reruns_for_the_profile_keys_it_reads_and_no_others():
+    """Stamps: the names a notebook's code uses (imports left out) and its declared ``handover.reads``."""
+    from handoverlib.config import to_mapping
+    from handoverlib.workflow.profiles import load_profile
+    from handoverlib.workflow.runner import parameters_read
+    from handoverlib.workflow.workspace import Workspace
+
+    names = set(to_mapping(load_profile("default", Workspace.at(REPO)).settings))
+    reads = {p.stem: parameters_read(read_notebook(p), names) for p in NOTEBOOKS}
+    assert {stem for stem, keys in reads.items() if "classification" in keys} == {"03_classification",
+                                                                                  "04_object_impact"}
+    assert {stem for stem, keys in reads.items() if "clustering" in keys} == {
+        "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters"}
+    assert "objects_dir" in reads["00_reference_objects"] and "convention" in reads["01_extraction"]

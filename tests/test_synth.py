@@ -124,3 +124,38 @@ def test_real_reference_objects_can_replace_the_modelled_ones(tmp_path, thesis_d
     frames = study.truth("frames")
     summary = summarise(evaluate_frames(study, frames[frames["phase"] == "moment"]))
     assert summary["tag_decoded"] >= 0.95 and summary["rotation_error_median_deg"] <= 2.0
+
+
+def test_a_folder_the_package_did_not_generate_is_never_deleted(tmp_path):
+    from handoverlib.errors import HandoverError
+    from handoverlib.synth.study import TWIN_MARKER, clear_twin_folder
+
+    mine = tmp_path / "thesis"
+    (mine / "notes").mkdir(parents=True)
+    (mine / "thesis-draft.tex").write_text("months of work")
+    with pytest.raises(HandoverError, match="refusing to replace a folder handoverlib did not generate"):
+        clear_twin_folder(mine)
+    assert (mine / "thesis-draft.tex").read_text() == "months of work" and (mine / "notes").is_dir()
+    with pytest.raises(HandoverError, match="not a folder"):
+        clear_twin_folder(mine / "thesis-draft.tex")
+    twin = tmp_path / "twin"
+    twin.mkdir()
+    (twin / TWIN_MARKER).write_text("")
+    (twin / "old.jpg").write_bytes(b"1")
+    clear_twin_folder(twin)
+    assert not twin.exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    clear_twin_folder(empty)                    # an empty folder is used as it is
+    assert empty.is_dir()
+
+
+def test_a_profile_name_must_name_a_folder(tmp_path):
+    from conftest import WORKSPACE
+    from handoverlib.errors import ProfileError
+    from handoverlib.workflow.profiles import load_profile
+
+    dots = tmp_path / "..yaml"
+    dots.write_text("extends: ci\n")
+    with pytest.raises(ProfileError, match="named with letters, digits"):
+        load_profile(dots, WORKSPACE)

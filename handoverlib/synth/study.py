@@ -34,7 +34,7 @@ from tqdm.auto import tqdm
 
 from handoverlib import thesis
 from handoverlib.config import from_mapping
-from handoverlib.errors import ProfileError
+from handoverlib.errors import HandoverError, ProfileError
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import encode_jpeg
 from handoverlib.frames.tags import Roi, TagDetector
@@ -330,17 +330,25 @@ def study_description(config: SynthConfig, name: str, sessions: list[str]) -> di
 
 def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthetic",
                    workers: int | None = None, progress: bool = True, real_objects: Path | None = None) -> Path:
-    """Write a complete synthetic study into ``out`` (replaced if it exists); returns ``out``.
+    """Write a complete synthetic study into ``out``; returns ``out``.
 
+    ``out`` must be new, empty, or a twin this function wrote before (it holds the
+    :data:`TWIN_MARKER` file), which is replaced: a folder of anything else is never deleted.
     Sessions are rendered in ``workers`` processes (default: every core); the files do not
     depend on it. ``real_objects`` is the objects folder ``objects_source: real`` reads. Logs the
     time and size on disk.
+
+    Raises
+    ------
+    HandoverError
+        ``out`` is a file, or a non-empty folder this package did not generate.
     """
     start = time.perf_counter()
     out = Path(out)
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
+    clear_twin_folder(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / TWIN_MARKER).write_text("a synthetic study written by handoverlib.synth.generate_study; "
+                                   "regenerating replaces this folder\n")
     objects = reference_objects(config, real_objects)
     with TagDetector() as detector:
         write_object_library(out / "objects", {s.tag_id: (objects[s.tag_id].image, objects[s.tag_id].mask)
@@ -388,6 +396,32 @@ def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthet
     log.info("synthetic study %s: %d frames in %d sessions, %d RGB-D captures, %.1f MB, %.1f s on %d process(es)",
              out, len(frames), len(tasks), len(capture_rows), size / 1e6, elapsed, workers)
     return out
+
+
+#: The file that marks a folder as a generated twin (the only kind of folder generate_study replaces).
+TWIN_MARKER = ".handoverlib-twin"
+
+
+def clear_twin_folder(out: Path) -> None:
+    """Empty ``out`` for a new twin: only a folder holding :data:`TWIN_MARKER`, or an empty one."""
+    if not out.exists() and not out.is_symlink():
+        return
+    if not out.is_dir() or out.is_symlink():
+        raise HandoverError(f"{out}: not a folder; a synthetic study is written into a new or empty folder")
+    if (out / TWIN_MARKER).is_file() or _is_legacy_twin(out):
+        shutil.rmtree(out)
+    elif any(out.iterdir()):
+        raise HandoverError(f"{out}: refusing to replace a folder handoverlib did not generate (no {TWIN_MARKER}); "
+                            "give a new or empty folder")
+
+
+def _is_legacy_twin(out: Path) -> bool:
+    """A twin written before the marker existed: its ``study.yaml`` says so (kind, generator settings)."""
+    try:
+        description = yaml.safe_load((out / "study.yaml").read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return False
+    return isinstance(description, dict) and description.get("kind") == "synthetic" and "generator" in description
 
 
 def ensure_study(config: SynthConfig, out: str | Path, **kwargs) -> Path:

@@ -12,6 +12,7 @@ key (``extends: default`` with ``classification: {epochs: 2}`` keeps every other
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -178,6 +179,15 @@ def read_profile_values(path: Path, workspace: Workspace, _seen: tuple[Path, ...
     return merge(base, values)
 
 
+def check_profile_name(path: Path) -> None:
+    """A profile's name (its file's stem) names its twin, cache and report folders: letters,
+    digits, ``-``, ``_`` and ``.`` only, starting with a letter or digit (``..yaml`` would name
+    ``data/synthetic/.``)."""
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", path.stem) or path.suffix not in (".yaml", ".yml"):
+        raise ProfileError(f"{path}: a profile is a .yaml file named with letters, digits, '-', '_' and '.', "
+                           "starting with a letter or digit")
+
+
 def merge(base: dict, override: dict) -> dict:
     """``override`` over ``base``, mappings merged key by key (a null section removes it)."""
     merged = dict(base)
@@ -217,6 +227,7 @@ def load_profile(name_or_path: str | Path, workspace: Workspace | None = None, *
     """
     workspace = workspace or Workspace.find()
     path = workspace.profile_file(name_or_path)
+    check_profile_name(path)
     values = merge(read_profile_values(path, workspace), overrides or {})
     profile = Profile(path.stem, path, settings_from_values(values, str(path)), values, workspace)
     if check:

@@ -18,6 +18,7 @@
 """
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import logging
@@ -78,11 +79,32 @@ def read_notebook(path: Path):
 
 # ----------------------------------------------------------------------------- stamps
 def parameters_read(notebook, names: set[str]) -> set[str]:
-    """The profile's top-level keys a notebook's code refers to (its ``parameters`` cell excluded)."""
-    code = "\n".join(c.source for c in notebook.cells
-                     if c.cell_type == "code" and "parameters" not in c.metadata.get("tags", []))
-    used = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", code))
+    """The profile's top-level keys a notebook depends on: the names its code uses (import lines
+    and its ``parameters`` cell left out), and those its metadata ``handover.reads`` declares for
+    what it reads through a library call (the classes of notebook 03 come from the clustering)."""
+    used = set(notebook.metadata.get("handover", {}).get("reads", []))
+    for cell in notebook.cells:
+        if cell.cell_type != "code" or "parameters" in cell.metadata.get("tags", []):
+            continue
+        used |= _names_used(cell.source)
     return names & used
+
+
+def _names_used(source: str) -> set[str]:
+    """Names and attribute names a cell's code uses, not counting what it imports."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:                  # a cell with IPython magics: every word counts
+        return set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", source))
+    used = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name):
+            used.add(node.id)
+        elif isinstance(node, ast.Attribute):
+            used.add(node.attr)
+        elif isinstance(node, ast.keyword) and node.arg:
+            used.add(node.arg)
+    return used
 
 
 def tree_fingerprint(folder: Path, content: tuple[str, ...] = ("study.yaml",)) -> str:
