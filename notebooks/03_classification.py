@@ -40,7 +40,7 @@ import time
 import pandas as pd
 from handoverlib import figures
 from handoverlib.classification import metrics
-from handoverlib.classification.experiments import (cross_validate, experiment_inputs, leave_one_object_out,
+from handoverlib.classification.experiments import (cross_validate, leave_one_object_out,
                                                     save_trained, train_final)
 from handoverlib.frames.tags import TagDetector
 from handoverlib.workflow.notebook import open_section
@@ -48,13 +48,10 @@ from handoverlib.workflow.pipeline import prepare_classification
 
 nb = open_section(profile, "classification", reports_dir=reports_dir, overrides=overrides)
 study = nb.study
-timings = {}
-started = time.perf_counter()
 prepared = prepare_classification(study, nb.profile)
-config, classes, data = prepared.config, prepared.classes, prepared.data
-inputs = experiment_inputs(data, config)
-timings["images and conv features"] = time.perf_counter() - started
-print(prepared.summary() + f"; conv features computed once: {inputs.train.is_features}")
+config, classes, data, inputs = prepared.config, prepared.classes, prepared.data, prepared.inputs
+timings = {"images and conv features": prepared.seconds}
+print(prepared.summary())
 
 # %% [markdown]
 # ## Fig 3.9: colour, depth and the RG-D image the network sees

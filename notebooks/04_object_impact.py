@@ -35,19 +35,16 @@ from IPython.display import display
 import time
 import pandas as pd
 from handoverlib import figures
-from handoverlib.classification.experiments import THESIS_IMPACT_PAIRS, experiment_inputs, object_impact
+from handoverlib.classification.experiments import THESIS_IMPACT_PAIRS, object_impact
 from handoverlib.workflow.notebook import open_section
 from handoverlib.workflow.pipeline import prepare_classification
 
 nb = open_section(profile, "object_impact", reports_dir=reports_dir, overrides=overrides)
 study = nb.study
-timings = {}
-started = time.perf_counter()
 prepared = prepare_classification(study, nb.profile)
-config, classes, data = prepared.config, prepared.classes, prepared.data
-inputs = experiment_inputs(data, config)
-timings["images and conv features"] = time.perf_counter() - started
-print(prepared.summary() + f"; conv features computed once: {inputs.train.is_features}")
+config, classes, data, inputs = prepared.config, prepared.classes, prepared.data, prepared.inputs
+timings = {"images and conv features": prepared.seconds}
+print(prepared.summary())
 
 # %% [markdown]
 # ## Table 4.7: the pairs, in the order they are added

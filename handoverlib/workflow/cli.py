@@ -179,7 +179,8 @@ def _train(args: argparse.Namespace) -> int:
     from handoverlib.workflow.profiles import load_profile, prepare_study
 
     profile = load_profile(args.profile, Workspace.find())
-    prepared = prepare_classification(Study.open(prepare_study(profile)), profile, require_test=False)
+    prepared = prepare_classification(Study.open(prepare_study(profile)), profile, require_test=False,
+                                      inputs=False)
     data, config = prepared.data, prepared.config
     model, history = train_final(data, config)
     out = args.out or profile.report_dir / "classification" / "model.pt"

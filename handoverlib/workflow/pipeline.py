@@ -3,6 +3,7 @@ the classes to learn. Glue only: each step is a library function taking paths an
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -12,7 +13,7 @@ from handoverlib.clustering.settings import cluster_samples
 from handoverlib.study.layout import Study
 
 if TYPE_CHECKING:
-    from handoverlib.classification.experiments import ClassificationConfig, ClassificationData
+    from handoverlib.classification.experiments import ClassificationConfig, ClassificationData, ExperimentInputs
 
 log = logging.getLogger(__name__)
 
@@ -46,31 +47,38 @@ def classes_for_profile(study: Study, profile, progress: bool = True) -> Trainin
 
 @dataclass
 class PreparedClassification:
-    """A profile's classification stage ready to train: its settings, classes and images."""
+    """A profile's classification stage ready to train: its settings, classes, images and the
+    network inputs computed once (conv features when the conv layers are frozen)."""
 
     config: "ClassificationConfig"
     classes: TrainingClasses
     data: "ClassificationData"
+    inputs: "ExperimentInputs | None"
+    seconds: float
 
     def summary(self) -> str:
-        """One line per fact: where the classes come from, their objects, the images."""
+        """Where the classes come from, their objects, the images."""
         data = self.data
+        computed = f"; conv features computed once: {self.inputs.train.is_features}" if self.inputs else ""
         return (f"classes from {self.classes.source}: "
                 + "; ".join(f"{c}: {', '.join(o)}" for c, o in data.class_objects.items())
-                + f"\n{len(data.train.table)} balanced training images, {len(data.test.table)} test images")
+                + f"\n{len(data.train.table)} balanced training images, {len(data.test.table)} test images{computed}")
 
 
-def prepare_classification(study: Study, profile, *, require_test: bool = True,
+def prepare_classification(study: Study, profile, *, require_test: bool = True, inputs: bool = True,
                            progress: bool = True) -> PreparedClassification:
-    """The classes a profile learns (:func:`classes_for_profile`) and every image of its training
-    and test objects (:func:`~handoverlib.classification.experiments.prepare_data`); what the
-    classification notebooks and ``handover train`` start from."""
-    from handoverlib.classification.experiments import prepare_data
+    """The classes a profile learns (:func:`classes_for_profile`), every image of its training and
+    test objects (:func:`~handoverlib.classification.experiments.prepare_data`) and, with
+    ``inputs``, the experiments' network inputs; what the classification notebooks and
+    ``handover train`` start from."""
+    from handoverlib.classification.experiments import experiment_inputs, prepare_data
     from handoverlib.frames.tags import TagDetector
 
+    started = time.perf_counter()
     config = profile.classification_config()
     classes = classes_for_profile(study, profile, progress)
     with TagDetector() as detector:
         data = prepare_data(study, classes.object_class, classes.test_labels, config, detector=detector,
                             prepared_test=classes.prepared_test, require_test=require_test)
-    return PreparedClassification(config, classes, data)
+    network_inputs = experiment_inputs(data, config) if inputs else None
+    return PreparedClassification(config, classes, data, network_inputs, time.perf_counter() - started)
