@@ -48,7 +48,32 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | None, where: str = "") 
         if key not in known:
             raise ProfileError(f"{name}: unknown key (known: {', '.join(known)})")
         values[key] = convert(value, hints[key], name)
+        check_bounds(values[key], known[key].metadata, name)
     return cls(**values)
+
+
+#: Field metadata keys of numeric bounds, and how each reads.
+BOUNDS = {"min": ">=", "above": ">", "max": "<=", "below": "<"}
+
+
+def check_bounds(value: Any, metadata: Mapping, name: str) -> None:
+    """A number (or each number of a list) within the field's ``min``/``above``/``max``/``below``."""
+    numbers = value if isinstance(value, (list, tuple)) else [value]
+    for number in numbers:
+        if not isinstance(number, (int, float)) or isinstance(number, bool):
+            continue
+        for key, sign in BOUNDS.items():
+            if key in metadata and not _holds(number, sign, metadata[key]):
+                raise ProfileError(f"{name} must be {sign} {metadata[key]}, not {value!r}")
+
+
+def _holds(number: float, sign: str, bound: float) -> bool:
+    return {">=": number >= bound, ">": number > bound, "<=": number <= bound, "<": number < bound}[sign]
+
+
+def bounds_text(metadata: Mapping) -> str:
+    """The bounds of a field in words (``>= 1``, ``>= 0, < 1``), empty when it has none."""
+    return ", ".join(f"{sign} {metadata[key]}" for key, sign in BOUNDS.items() if key in metadata)
 
 
 def convert(value: Any, hint: Any, name: str) -> Any:
@@ -88,7 +113,9 @@ def convert(value: Any, hint: Any, name: str) -> Any:
     if origin is dict or hint is dict:
         if not isinstance(value, Mapping):
             raise ProfileError(f"{name} must be a mapping, not {type(value).__name__} {value!r}")
-        return dict(value)
+        if not args:
+            return dict(value)
+        return {convert(k, args[0], f"{name} key"): convert(v, args[1], f"{name}.{k}") for k, v in value.items()}
     if hint is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if isinstance(hint, type) and (not isinstance(value, hint) or (isinstance(value, bool) and hint is not bool)):

@@ -38,8 +38,22 @@ def test_every_shipped_profile_is_valid(thesis_data):
     ({"classification": {"impact_steps": [1, "two"]}}, r"classification\.impact_steps"),
     ({"study": {"participant": 3}}, r"study\.participant: unknown key"),
     ({"study": {"objects_source": "drawn"}}, r"study\.objects_source must be one of 'modelled', 'real'"),
-    ({"study": {"participants": 1}}, "at least 2"),
+    ({"study": {"participants": 1}}, r"study\.participants must be >= 2"),
     ({"assets_dir": 3}, "assets_dir must be str, not int"),
+    # values out of range are named before any work (issue 15, class 5)
+    ({"classification": {"batch_size": 0}}, r"classification\.batch_size must be >= 1"),
+    ({"classification": {"dropout": 5.0}}, r"classification\.dropout must be < 1"),
+    ({"classification": {"epochs": -1}}, r"classification\.epochs must be >= 1"),
+    ({"classification": {"learning_rate": -1.0}}, r"classification\.learning_rate must be > 0"),
+    ({"classification": {"copies_per_photo": 0}}, r"classification\.copies_per_photo must be >= 1"),
+    ({"classification": {"folds": 1}}, r"classification\.folds must be >= 2"),
+    ({"classification": {"trainable": ["fc99"]}}, r"classification\.trainable: unknown layers \['fc99'\]"),
+    ({"clustering": {"n_components": 7.5}}, r"clustering\.n_components: a float is a share"),
+    ({"clustering": {"n_components": 0}}, r"clustering\.n_components: an int is a number of components"),
+    ({"study": {"frames_per_phase": {"fetching": "x"}}}, r"study\.frames_per_phase\.fetching must be int"),
+    ({"study": {"frame_size": [1920]}}, r"study\.frame_size and study\.tag_px are"),
+    ({"study": {"frame_size": [320, 240]}}, r"study\.frame_size must be >= 600"),
+    ({"study": {"jpeg_quality": 101}}, r"study\.jpeg_quality must be <= 100"),
 ])
 def test_broken_profiles_name_the_problem(values, message):
     with pytest.raises(ProfileError, match=message):

@@ -37,7 +37,7 @@ import pandas as pd
 import torch
 
 from handoverlib.classification import metrics
-from handoverlib.classification.alexnet import BVLC_MEAN_BGR, THESIS_TRAINABLE, build_alexnet, scale_to_unit_variance
+from handoverlib.classification.alexnet import BVLC_MEAN_BGR, LAYERS, THESIS_TRAINABLE, build_alexnet, scale_to_unit_variance
 from handoverlib.classification.augment import AugmentConfig
 from handoverlib.classification.dataset import ImageSet, balance, build_image_set, split_folds
 from handoverlib.classification.devices import resolve_device
@@ -46,7 +46,7 @@ from handoverlib.classification.model_files import save_model
 from handoverlib.classification.rgbd import (PREPARED_SIZE, locate_in_capture, read_capture, read_prepared,
                                              read_prepared_folder, rgd_image)
 from handoverlib.classification.training import History, TrainConfig, train
-from handoverlib.errors import CaptureError, DatasetError, HandoverError
+from handoverlib.errors import CaptureError, DatasetError, HandoverError, ProfileError
 from handoverlib.imageio import read_image
 
 log = logging.getLogger(__name__)
@@ -68,13 +68,13 @@ class ClassificationConfig:
     AlexNet's own). ``impact_steps`` are the numbers of object pairs of the object-impact study.
     """
 
-    copies_per_photo: int = field(default=10, metadata={"doc": "augmented images made from each RG-D photograph"})
-    folds: int = field(default=5, metadata={"doc": "cross-validation folds over the training objects' photographs"})
-    batch_size: int = field(default=128, metadata={"doc": "images per optimisation step (thesis: 128)"})
-    learning_rate: float = field(default=1e-4, metadata={
+    copies_per_photo: int = field(default=10, metadata={"min": 1, "doc": "augmented images made from each RG-D photograph"})
+    folds: int = field(default=5, metadata={"min": 2, "doc": "cross-validation folds over the training objects' photographs"})
+    batch_size: int = field(default=128, metadata={"min": 1, "doc": "images per optimisation step (thesis: 128)"})
+    learning_rate: float = field(default=1e-4, metadata={"above": 0,
         "doc": "Adam's learning rate (thesis: 0.0001; YAML reads 1e-4 as text, write 1.0e-4)"})
-    epochs: int = field(default=20, metadata={"doc": "passes over the training images per fold (thesis: 20)"})
-    dropout: float = field(default=0.5, metadata={"doc": "dropout of fc6 and fc7 (thesis: 0.5)"})
+    epochs: int = field(default=20, metadata={"min": 1, "doc": "passes over the training images per fold (thesis: 20)"})
+    dropout: float = field(default=0.5, metadata={"min": 0, "below": 1, "doc": "dropout of fc6 and fc7 (thesis: 0.5)"})
     trainable: tuple[str, ...] | Literal["all"] = field(default=THESIS_TRAINABLE, metadata={
         "doc": "layers that train: a list of names (thesis: [fc6, fc7, fc8, head]) or 'all'"})
     weights: str | None = field(default=None, metadata={
@@ -86,13 +86,19 @@ class ClassificationConfig:
     device: Literal["cpu", "cuda", "auto"] = field(default="cpu", metadata={"doc": "cpu, cuda or auto"})
     autocast: Literal["bfloat16", "off", "auto"] = field(default="auto", metadata={
         "doc": "bfloat16, off or auto (bfloat16 where the CPU runs it faster)"})
-    impact_steps: tuple[int, ...] = field(default=(1, 2, 3, 4, 5), metadata={
+    impact_steps: tuple[int, ...] = field(default=(1, 2, 3, 4, 5), metadata={"min": 1,
         "doc": "object-impact study: numbers of object pairs to train on, e.g. [1, 2, 3, 4, 5]"})
     init: Literal["he", "krizhevsky"] = field(default="he", metadata={
         "doc": "initialisation of layers not loaded from weights: he (default) or krizhevsky"})
     leave_one_object_out: bool = field(default=True, metadata={
         "doc": "also score each training object with a network trained without it"})
     seed: int = field(default=0, metadata={"doc": "seed of the folds, augmentation and training (default: the profile's)"})
+
+    def __post_init__(self):
+        if self.trainable != "all":
+            unknown = [layer for layer in self.trainable if layer not in LAYERS]
+            if unknown:
+                raise ProfileError(f"classification.trainable: unknown layers {unknown} (layers: {', '.join(LAYERS)})")
 
     def train_config(self, seed_offset: int = 0) -> TrainConfig:
         return TrainConfig(batch_size=self.batch_size, learning_rate=self.learning_rate, epochs=self.epochs,

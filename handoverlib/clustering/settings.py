@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 from handoverlib.errors import ProfileError
+from handoverlib.frames.features import CLUSTERED_FEATURES
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -23,7 +24,7 @@ class ClusteringSettings:
     n_components: int | float = field(default=3, metadata={
         "doc": "PCA components (int), or the share of variance to keep (a float in (0, 1))"})
     k_range: tuple[int, int] = field(default=(2, 15), metadata={"doc": "[smallest, largest] k of the k-means sweep"})
-    n_init: int = field(default=10, metadata={"doc": "k-means restarts per k"})
+    n_init: int = field(default=10, metadata={"min": 1, "doc": "k-means restarts per k"})
     rule: Literal["plurality", "majority"] = field(default="plurality", metadata={
         "doc": "objects without a majority cluster: plurality (the thesis's exception) or majority (unassigned)"})
 
@@ -32,6 +33,9 @@ class ClusteringSettings:
             raise ProfileError("clustering.k_range must be [smallest, largest] with 2 <= smallest <= largest")
         if isinstance(self.n_components, float) and not 0 < self.n_components < 1:
             raise ProfileError("clustering.n_components: a float is a share of variance in (0, 1)")
+        if isinstance(self.n_components, int) and not 1 <= self.n_components <= len(CLUSTERED_FEATURES):
+            raise ProfileError(f"clustering.n_components: an int is a number of components, 1 to "
+                               f"{len(CLUSTERED_FEATURES)} (the clustered features)")
         if self.n_init < 1:
             raise ProfileError("clustering.n_init must be at least 1")
 

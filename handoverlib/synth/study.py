@@ -76,19 +76,19 @@ class SynthConfig:
     """
 
     seed: int = field(default=0, metadata={"doc": "seed of the twin (default: the profile's)"})
-    participants: int = field(default=11, metadata={"doc": "volunteers (the thesis had 11), each gives sessions"})
-    sessions_per_giver: int = field(default=1, metadata={"doc": "sessions each participant gives, each to another receiver"})
+    participants: int = field(default=11, metadata={"min": 2, "doc": "volunteers (the thesis had 11), each gives sessions"})
+    sessions_per_giver: int = field(default=1, metadata={"min": 1, "doc": "sessions each participant gives, each to another receiver"})
     frames_per_phase: dict[str, int] = field(
         default_factory=lambda: {"fetching": 2, "approach": 3, "moment": 4, "exchange": 2, "after": 3},
         metadata={"doc": "frames of each phase of one handover: fetching, approach, moment, exchange, after"})
-    handovers_per_object: int = field(default=1, metadata={"doc": "times each object is handed over in a session"})
-    captures_per_object: int = field(default=6, metadata={"doc": "RGB-D captures of each training object"})
-    test_captures_per_object: int = field(default=6, metadata={"doc": "RGB-D captures of each test object"})
+    handovers_per_object: int = field(default=1, metadata={"min": 1, "doc": "times each object is handed over in a session"})
+    captures_per_object: int = field(default=6, metadata={"min": 1, "doc": "RGB-D captures of each training object"})
+    test_captures_per_object: int = field(default=6, metadata={"min": 1, "doc": "RGB-D captures of each test object"})
     frame_size: list[int] = field(default_factory=lambda: [1920, 1080],
-                                  metadata={"doc": "[width, height] of the colour frames, px"})
+                                  metadata={"min": 600, "doc": "[width, height] of the colour frames, px"})
     tag_px: list[int] = field(default_factory=lambda: [31, 38],
-                              metadata={"doc": "[smallest, largest] side of the tag in frames, px (real: about 33)"})
-    jpeg_quality: int = field(default=90, metadata={"doc": "JPEG quality of the frames"})
+                              metadata={"min": 8, "doc": "[smallest, largest] side of the tag in frames, px (real: about 33)"})
+    jpeg_quality: int = field(default=90, metadata={"min": 1, "max": 100, "doc": "JPEG quality of the frames"})
     objects_source: Literal["modelled", "real"] = field(default="modelled", metadata={
         "doc": "modelled (drawn from primitives) or real (the thesis's reference photographs for the 15 objects)"})
 
@@ -97,7 +97,7 @@ class SynthConfig:
             raise ProfileError(f"study.frames_per_phase needs each of {PHASES} at least once")
         if self.participants < 2:
             raise ProfileError("study.participants must be at least 2 (a giver and a receiver)")
-        if len(self.frame_size) != 2 or len(self.tag_px) != 2:
+        if len(self.frame_size) != 2 or len(self.tag_px) != 2 or self.tag_px[0] > self.tag_px[1]:
             raise ProfileError("study.frame_size and study.tag_px are [width, height] and [smallest, largest]")
 
     @classmethod

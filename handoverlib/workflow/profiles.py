@@ -275,7 +275,7 @@ def prepare_study(profile: Profile, progress: bool = True) -> Path:
 # ----------------------------------------------------------------------------- documentation
 def schema_markdown() -> str:
     """The key tables of ``params/README.md``, from the schema's fields."""
-    from handoverlib.config import describe
+    from handoverlib.config import bounds_text, describe
 
     def table(cls, prefix=""):
         docs = field_docs(cls)
@@ -287,6 +287,8 @@ def schema_markdown() -> str:
             default = defaults.get(name)
             shown = ("section" if dataclasses.is_dataclass(hints[name]) or name in SECTIONS
                      else "`null`" if default is None else f"`{default!r}`")
+            limits = bounds_text(dataclasses.fields(cls)[[f.name for f in dataclasses.fields(cls)].index(name)].metadata)
+            kind += f" ({limits})" if limits else ""
             rows.append(f"| `{prefix}{name}` | {kind} | {shown} | {doc} |")
         return "\n".join(rows)
 
