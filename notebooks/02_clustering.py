@@ -33,7 +33,7 @@ from IPython.display import display
 import json
 import pandas as pd
 from handoverlib import figures
-from handoverlib.classification.classes import true_classes
+from handoverlib.classification.classes import true_classes as study_true_classes
 from handoverlib.clustering.estimator import class_agreement
 from handoverlib.clustering.settings import cluster_samples
 from handoverlib.frames.objects import load_objects
@@ -45,7 +45,7 @@ samples = nb.extraction().samples
 clustered = cluster_samples(samples, nb.settings.clustering)
 model, rule = clustered.model, clustered.rule
 thesis = nb.thesis("clustering_results", {})
-true_classes = true_classes(study)
+true_classes = study_true_classes(study)           # None for a recorded study
 print(f"{len(samples)} samples of {samples['object'].nunique()} objects")
 print(json.dumps(model.choice()))
 nb.record(chosen_k=model.k_, elbow_range=list(model.choice()["elbow_range"]))

@@ -55,8 +55,9 @@ app.widget
 view = app.view
 fig = figures.plot_heat_map(view.heat, view.assignment, title=f"Explorer: k = {view.settings.k}, {view.settings.clusterer}")
 nb.figure("explorer", fig)
-started = time.perf_counter()
 swept = [int(k) for k in view.sweep["k"] if k != view.settings.k]
-explorer.view(ExplorerSettings(n_components=n_components, k=min(swept, key=lambda k: abs(k - view.settings.k))))
-print(f"{len(explorer.samples)} samples: a new k answered in {time.perf_counter() - started:.3f} s (sweep cached)")
+if swept:                                 # a sweep of one k has no other to move to
+    started = time.perf_counter()
+    explorer.view(ExplorerSettings(n_components=n_components, k=min(swept, key=lambda k: abs(k - view.settings.k))))
+    print(f"{len(explorer.samples)} samples: a new k answered in {time.perf_counter() - started:.3f} s (sweep cached)")
 fig

@@ -167,3 +167,19 @@ def test_a_notebook_reruns_for_the_profile_keys_it_reads_and_no_others():
     assert {stem for stem, keys in reads.items() if "clustering" in keys} == {
         "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters"}
     assert "objects_dir" in reads["00_reference_objects"] and "convention" in reads["01_extraction"]
+
+
+def test_a_stamp_covers_the_modules_a_notebook_runs_and_no_others():
+    from handoverlib.workflow.runner import PACKAGE_DIR, _imports_of, module_closure
+
+    def closure(stem):
+        notebook = read_notebook(REPO / "notebooks" / f"{stem}.py")
+        files = module_closure(_imports_of(c.source for c in notebook.cells if c.cell_type == "code"))
+        return {p.relative_to(PACKAGE_DIR).as_posix() for p in files}
+
+    clustering = closure("02_clustering")
+    assert {"clustering/estimator.py", "clustering/tables.py", "workflow/registry.py", "workflow/pipeline.py",
+            "frames/extract.py", "study/extraction.py"} <= clustering
+    assert not {"workflow/runner.py", "workflow/cli.py", "workflow/index_page.py", "workflow/browser.py"} & clustering
+    assert "classification/inference.py" in closure("03_classification")
+    assert "synth/study.py" in closure("00_synthetic_study")           # through synth's lazy exports

@@ -94,6 +94,29 @@ def test_a_failing_notebook_names_itself_and_its_cell_and_reruns_next_time(proje
     assert (reports / "tiny" / "02_k.ipynb").is_file()         # kept, with the error in it
 
 
+def test_a_notebook_run_with_overrides_is_run_again_by_the_runner(project):
+    from handoverlib.workflow.notebook import open_section
+
+    workspace, reports, write = project
+    run_notebooks(write(), workspace, reports, page=False)
+    section = open_section("tiny", "seed", reports_dir=reports, overrides={"seed": 5}, workspace=workspace)
+    section.path("seed.txt").write_text(str(section.settings.seed))         # as JupyterLab would
+    assert _status(run_notebooks(write(), workspace, reports, page=False)) == {
+        "01_seed.py": "ran", "02_k.py": "unchanged"}
+    assert (reports / "tiny" / "seed" / "seed.txt").read_text() == "0"
+
+
+def test_a_notebook_that_no_longer_applies_leaves_no_old_outputs(project):
+    workspace, reports, write = project
+    run_notebooks(write(), workspace, reports, page=False)
+    notebook = workspace.notebooks / "01_seed.py"
+    notebook.write_text("# ---\n# jupyter:\n#   handover:\n#     requires:\n#     - twin_dir\n# ---\n\n"
+                        + notebook.read_text())
+    runs = run_notebooks(write(), workspace, reports, page=False)
+    assert _status(runs)["01_seed.py"] == "not applicable"
+    assert not (reports / "tiny" / "seed").exists() and not (reports / "tiny" / "01_seed.ipynb").exists()
+
+
 @pytest.mark.parametrize("extra, message", [
     ("sede: 1\n", "sede: unknown key"),
     ("classification: {epochs: many}\n", "classification.epochs must be int"),

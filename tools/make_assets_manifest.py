@@ -1,4 +1,4 @@
-"""Write handoverlib/thesis_assets.csv: each file of the thesis assets, its path in the author's
+"""Write handoverlib/study/thesis_assets.csv: each file of the thesis assets, its path in the author's
 repository and its SHA-256, taken from a local copy (``../shared/thesis-data``).
 
 Only paths and checksums are committed, never the files. ``captures/captures.csv`` and
@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from handoverlib.study.assets import MANIFEST
-from handoverlib.thesis import thesis_data_dir
+from handoverlib.workflow.workspace import Workspace
 
 #: local folder -> folder in the author's repository
 FOLDERS = {
@@ -39,4 +39,4 @@ def main(source: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else thesis_data_dir())
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Workspace.find(Path(__file__).parent).thesis_data)

@@ -9,9 +9,10 @@ INTRO = """# Profiles
 
 A profile is a YAML file of parameters; `make figures PROFILE=<name>` (or
 `handover figures --profile <name>`) validates it, generates the synthetic study it describes when
-needed, and runs every notebook with it: papermill injects only the profile's name into each
-notebook's `parameters` cell, and the notebook loads the profile itself (`open_section`), so a
-notebook opened in JupyterLab reads the same values. Unknown keys and wrong types stop the run
+needed, and runs every notebook with it: papermill injects the profile's name (a file's path for
+a profile outside `params/`, and the report folder when it is not `reports/`) into each notebook's
+`parameters` cell, and the notebook loads the profile itself (`open_section`), so a notebook
+opened in JupyterLab reads the same values. Unknown keys and wrong types stop the run
 before any notebook starts, naming the key, whatever the entry point (command line, runner,
 notebook).
 

@@ -67,7 +67,8 @@ def classes_from_thesis(study: Study, reference: dict | None) -> TrainingClasses
     from handoverlib.classification.experiments import thesis_classes
 
     if reference is None:
-        raise HandoverError("the thesis's reference-results.yaml is not available (../shared/thesis-data)")
+        raise HandoverError("classes from the thesis need its published numbers (reference-results.yaml), "
+                            "and none were given")
     classes = thesis_classes(reference)
     counts = pd.Series(classes).value_counts()
     kept = {o: c for o, c in classes.items() if counts[c] >= 2}

@@ -37,6 +37,7 @@ class ExplorerSource:
     samples: pd.DataFrame
     study: object = None
     skin: dict | None = None
+    convention: str = "corrected"
 
 
 def cached_profiles(workspace: Workspace) -> list[str]:
@@ -71,7 +72,7 @@ def load_source(name: str, workspace: Workspace) -> ExplorerSource:
             table[column] = table[column].map(json.loads)
         skin = skin_ranges(table)
     study = Study.open(profile.study_dir) if (profile.study_dir / "study.yaml").is_file() else None
-    return ExplorerSource(name, samples, study, skin)
+    return ExplorerSource(name, samples, study, skin, profile.settings.convention)
 
 
 class ExplorerApp:
@@ -188,7 +189,7 @@ class ExplorerApp:
         """Show another study: a new explorer on its samples, every control reset to it."""
         old = self.explorer
         self.explorer = ClusterExplorer(source.samples, old.k_range, old.n_init, old.random_state, old.rule,
-                                        old.convention)
+                                        source.convention)
         self.study, self.skin = source.study, source.skin or {}
         self.frame_caption.value = "<i>click a point of the scatter to see its frame and grasp</i>"
         self.frame_image.layout.display = "none"

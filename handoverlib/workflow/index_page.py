@@ -75,7 +75,7 @@ def write_index(report_dir: str | Path, *, profile: str, description: str, versi
     Parameters
     ----------
     stages : DataFrame
-        One row per notebook: ``notebook``, ``status`` (ran / unchanged), ``seconds``.
+        One row per notebook: ``notebook``, ``status`` (ran / unchanged / not applicable), ``seconds``.
     comparison : DataFrame
         :func:`~handoverlib.workflow.comparison.comparison_table`.
     thesis_figures : path or None

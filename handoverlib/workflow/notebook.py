@@ -33,6 +33,9 @@ from handoverlib.workflow.workspace import Workspace
 
 log = logging.getLogger(__name__)
 
+#: Left in a section by a notebook run with ``overrides`` (JupyterLab): the runner runs it again.
+OVERRIDDEN = ".overrides.json"
+
 
 class Section:
     """One notebook's view of its run: profile, study, output folder and the result registry.
@@ -172,4 +175,7 @@ def open_section(profile: str | Path, name: str, *, reports_dir: str | Path | No
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("handoverlib").setLevel(logging.INFO)
     workspace = workspace or Workspace.find()
-    return Section(load_profile(profile, workspace, overrides=overrides), name, reports_dir)
+    section = Section(load_profile(profile, workspace, overrides=overrides), name, reports_dir)
+    if overrides:                           # not the profile's own results: the runner will redo them
+        (section.output_dir / OVERRIDDEN).write_text(json.dumps(overrides, indent=1, default=str))
+    return section

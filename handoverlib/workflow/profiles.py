@@ -203,6 +203,8 @@ def settings_from_values(values: dict[str, Any], where: str = "") -> ProfileSett
     """Validate a profile's mapping into :class:`ProfileSettings`; the sections' seeds default to the profile's."""
     values = dict(values)
     seed = values.get("seed", 0)
+    if "classification" not in values:
+        values["classification"] = {}
     for section in ("study", "classification"):
         if isinstance(values.get(section), dict) and "seed" not in values[section]:
             values[section] = {**values[section], "seed": seed}

@@ -49,7 +49,7 @@ class ReportItem:
             return (f"{self.section}/{self.key}.csv",)
         return (f"{self.section}/{self.key}.png", f"{self.section}/{self.key}.svg")
 
-#: The report in thesis order (DESIGN.md's list of figures and tables).
+#: The report in thesis order (the thesis's figures and tables of chapters 3 and 4, and ours beside them).
 ITEMS: tuple[ReportItem, ...] = (
     ReportItem("reference_objects", "fig3_3_reference_objects", "Fig 3.3: reference objects with the mask outline, "
                "the tag and the centre of mass (cross: computed, circle: objects.db)"),

@@ -9,7 +9,8 @@
    notebook whose inputs are unchanged since its last successful run is skipped: its stamp
    (``reports/<profile>/.stamps/<notebook>.json``) holds a hash of the notebook, the profile
    values it reads, the study's files (links followed), the folders the profile names, the thesis
-   assets and the library's source, and the files the run produced (all must still be there).
+   assets and the source of every package module the notebook runs (:func:`source_fingerprint`),
+   and the files the run produced (all must still be there, and not from a run with overrides).
    A notebook that runs starts from an empty section folder. The first failing notebook stops
    the run, naming the notebook and the cell;
 4. writes ``comparison.csv`` (every number the thesis reports, ours and the difference) and
@@ -36,14 +37,13 @@ import pandas as pd
 from handoverlib import __version__
 from handoverlib.config import to_mapping
 from handoverlib.errors import HandoverError
+from handoverlib.workflow.notebook import OVERRIDDEN
 from handoverlib.workflow.profiles import Profile, load_profile, prepare_study
 from handoverlib.workflow.workspace import Workspace
 
 log = logging.getLogger(__name__)
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
-#: The application layer: editing it (the runner, the page, the CLI) re-runs no notebook.
-APPLICATION_DIR = Path(__file__).resolve().parent
 
 
 class NotebookFailed(HandoverError):
@@ -131,16 +131,71 @@ def tree_fingerprint(folder: Path, content: tuple[str, ...] = ("study.yaml",)) -
     return digest.hexdigest()
 
 
-def source_fingerprint() -> str:
-    """A hash of the library's source, the application layer (``workflow/``) left out by the
-    layering rule: a change to what computes re-runs every notebook, one to the runner or the page none."""
+def source_fingerprint(notebook) -> str:
+    """A hash of the package's modules the notebook runs: those its code imports and, through
+    theirs, every module they import (the application's too: a notebook's tables come from the
+    registry and the pipeline). Editing a module no notebook reaches (the runner, the page, the
+    command line) re-runs nothing."""
     digest = hashlib.sha256()
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
-        if APPLICATION_DIR in path.parents:
-            continue
+    for path in sorted(module_closure(_imports_of(c.source for c in notebook.cells if c.cell_type == "code"))):
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
+
+
+def _imports_of(sources) -> set[str]:
+    """The ``handoverlib`` modules some code imports (``from a.b import c``: ``a.b``, and ``a.b.c``
+    when that is a module)."""
+    names = set()
+    for source in sources:
+        try:
+            tree = ast.parse(source)
+        except SyntaxError:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("handoverlib"):
+                names.add(node.module)
+                names.update(f"{node.module}.{alias.name}" for alias in node.names)
+            elif isinstance(node, ast.Import):
+                names.update(a.name for a in node.names if a.name.startswith("handoverlib"))
+    return names
+
+
+def _module_file(name: str) -> Path | None:
+    base = PACKAGE_DIR.parent.joinpath(*name.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def module_closure(names: set[str]) -> set[Path]:
+    """The files of ``names`` and of everything they import within the package, with the
+    ``__init__`` of every package on the way (and the modules a lazy ``_EXPORTS`` table names)."""
+    seen: set[Path] = set()
+    todo = list(names)
+    while todo:
+        name = todo.pop()
+        parts = name.split(".")
+        for i in range(1, len(parts) + 1):
+            path = _module_file(".".join(parts[:i]))
+            if path is None or path in seen:
+                continue
+            seen.add(path)
+            text = path.read_text()
+            todo += _imports_of([text])
+            if path.name == "__init__.py":
+                todo += [f"{'.'.join(parts[:i])}.{m}" for m in _lazy_exports(text)]
+    return seen
+
+
+def _lazy_exports(text: str) -> set[str]:
+    """The submodules a package's ``_EXPORTS = {name: submodule}`` table imports on first use."""
+    for node in ast.parse(text).body:
+        if (isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "_EXPORTS" for t in node.targets)
+                and isinstance(node.value, ast.Dict)):
+            return {v.value for v in node.value.values if isinstance(v, ast.Constant)}
+    return set()
 
 
 def notebook_key(path: Path, notebook, values: dict[str, Any], inputs: dict[str, str]) -> tuple[str, list[str]]:
@@ -210,27 +265,30 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
     out_dir = reports_dir / loaded.name
     out_dir.mkdir(parents=True, exist_ok=True)
     inputs = {"study": tree_fingerprint(study_dir), "thesis_data": tree_fingerprint(workspace.thesis_data),
-              "library": source_fingerprint(),
               **{key: tree_fingerprint(path) for key, path in loaded.named_paths().items()}}
     values = to_mapping(loaded.settings)
     # what JupyterLab's Run All sees, but for the profile: the report folder only when not the workspace's
     parameters = {"profile": str(loaded.path if Path(str(profile)).suffix in (".yaml", ".yml") else loaded.name)}
     if reports_dir.resolve() != workspace.reports.resolve():
-        parameters["reports_dir"] = str(reports_dir)
+        parameters["reports_dir"] = str(reports_dir.resolve())      # the kernel starts in notebooks/
     runs = []
     for path in notebook_files(workspace.notebooks):
         output = out_dir / f"{path.stem}.ipynb"
         notebook = read_notebook(path)
         missing = not_applicable(notebook, loaded)
-        if missing:
+        section = out_dir / section_name(path)
+        if missing:                        # what an earlier run left would pass for this profile's
+            shutil.rmtree(section, ignore_errors=True)
+            _stamp_path(out_dir, path).unlink(missing_ok=True)
+            output.unlink(missing_ok=True)
             runs.append(NotebookRun(path, output, 0.0, skipped=True, applies=False))
             log.info("%-40s does not apply to this profile (it has no %s)", path.name, ", ".join(missing))
             continue
-        key, read = notebook_key(path, notebook, values, inputs)
+        key, read = notebook_key(path, notebook, values, {**inputs, "library": source_fingerprint(notebook)})
         stamp_path = _stamp_path(out_dir, path)
         stamp = _read_stamp(stamp_path)
-        section = out_dir / section_name(path)
-        produced = all((out_dir / f).is_file() for f in stamp.get("outputs", []))
+        produced = (all((out_dir / f).is_file() for f in stamp.get("outputs", []))
+                    and not (section / OVERRIDDEN).exists())
         if not force and stamp.get("key") == key and output.is_file() and produced:
             runs.append(NotebookRun(path, output, float(stamp.get("seconds", 0.0)), skipped=True))
             log.info("%-40s unchanged (last run %.1f s)", path.name, runs[-1].seconds)
