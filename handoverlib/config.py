@@ -9,6 +9,7 @@ are sections; ``tuple`` fields accept YAML lists; ``float`` fields accept intege
 from __future__ import annotations
 
 import dataclasses
+import operator
 import types
 import typing
 from typing import Any, Literal, Mapping, TypeVar, Union
@@ -52,8 +53,9 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | None, where: str = "") 
     return cls(**values)
 
 
-#: Field metadata keys of numeric bounds, and how each reads.
-BOUNDS = {"min": ">=", "above": ">", "max": "<=", "below": "<"}
+#: Field metadata keys of numeric bounds: how each reads, and its test.
+BOUNDS = {"min": (">=", operator.ge), "above": (">", operator.gt), "max": ("<=", operator.le),
+          "below": ("<", operator.lt)}
 
 
 def check_bounds(value: Any, metadata: Mapping, name: str) -> None:
@@ -62,18 +64,14 @@ def check_bounds(value: Any, metadata: Mapping, name: str) -> None:
     for number in numbers:
         if not isinstance(number, (int, float)) or isinstance(number, bool):
             continue
-        for key, sign in BOUNDS.items():
-            if key in metadata and not _holds(number, sign, metadata[key]):
+        for key, (sign, holds) in BOUNDS.items():
+            if key in metadata and not holds(number, metadata[key]):
                 raise ProfileError(f"{name} must be {sign} {metadata[key]}, not {value!r}")
-
-
-def _holds(number: float, sign: str, bound: float) -> bool:
-    return {">=": number >= bound, ">": number > bound, "<=": number <= bound, "<": number < bound}[sign]
 
 
 def bounds_text(metadata: Mapping) -> str:
     """The bounds of a field in words (``>= 1``, ``>= 0, < 1``), empty when it has none."""
-    return ", ".join(f"{sign} {metadata[key]}" for key, sign in BOUNDS.items() if key in metadata)
+    return ", ".join(f"{sign} {metadata[key]}" for key, (sign, _) in BOUNDS.items() if key in metadata)
 
 
 def convert(value: Any, hint: Any, name: str) -> Any:
@@ -150,8 +148,3 @@ def to_mapping(settings: Any) -> dict[str, Any]:
             return {k: plain(v) for k, v in value.items()}
         return value
     return plain(settings)
-
-
-def field_docs(cls: type) -> dict[str, str]:
-    """Each field's one-line description: ``metadata["doc"]`` of the field."""
-    return {f.name: f.metadata.get("doc", "") for f in dataclasses.fields(cls) if f.init}

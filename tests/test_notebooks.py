@@ -3,6 +3,7 @@ only `profile` injected), writes every item the registry declares, and the repor
 headless Chromium with every image."""
 import shutil
 
+import nbformat
 import pandas as pd
 import pytest
 
@@ -19,7 +20,7 @@ def test_ci_profile_runs_every_notebook_from_notebooks_with_only_the_profile(the
     runs = run_notebooks("ci", WORKSPACE, force=True)
     assert [r.notebook.name for r in runs] == [p.name for p in notebook_files(REPO / "notebooks")]
     assert all(not r.skipped for r in runs)
-    executed = __import__("nbformat").read(report / "02_clustering.ipynb", as_version=4)
+    executed = nbformat.read(report / "02_clustering.ipynb", as_version=4)
     injected = [c for c in executed.cells if "injected-parameters" in c.metadata.get("tags", [])]
     assert len(injected) == 1 and injected[0].source.strip().splitlines()[-1] == 'profile = "ci"'
     for item in registry.ITEMS:

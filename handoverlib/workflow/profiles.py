@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -21,7 +22,7 @@ import yaml
 
 from handoverlib.classification.experiments import ClassificationConfig
 from handoverlib.clustering.settings import ClusteringSettings
-from handoverlib.config import field_docs, from_mapping, to_mapping
+from handoverlib.config import from_mapping, to_mapping
 from handoverlib.errors import ProfileError
 from handoverlib.synth.study import SynthConfig
 from handoverlib.workflow.workspace import Workspace
@@ -280,18 +281,17 @@ def schema_markdown() -> str:
     from handoverlib.config import bounds_text, describe
 
     def table(cls, prefix=""):
-        docs = field_docs(cls)
         rows = ["| key | type | default | meaning |", "|---|---|---|---|"]
         defaults = to_mapping(cls())
-        hints = __import__("typing").get_type_hints(cls)
-        for name, doc in docs.items():
-            kind = describe(hints[name]).replace("|", "\\|")
-            default = defaults.get(name)
-            shown = ("section" if dataclasses.is_dataclass(hints[name]) or name in SECTIONS
-                     else "`null`" if default is None else f"`{default!r}`")
-            limits = bounds_text(dataclasses.fields(cls)[[f.name for f in dataclasses.fields(cls)].index(name)].metadata)
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            kind = describe(hints[f.name]).replace("|", "\\|")
+            limits = bounds_text(f.metadata)
             kind += f" ({limits})" if limits else ""
-            rows.append(f"| `{prefix}{name}` | {kind} | {shown} | {doc} |")
+            default = defaults[f.name]
+            shown = ("section" if dataclasses.is_dataclass(hints[f.name]) or f.name in SECTIONS
+                     else "`null`" if default is None else f"`{default!r}`")
+            rows.append(f"| `{prefix}{f.name}` | {kind} | {shown} | {f.metadata.get('doc', '')} |")
         return "\n".join(rows)
 
     parts = ["## Top level", "", table(ProfileSettings)]
