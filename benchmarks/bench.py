@@ -2,14 +2,17 @@
 
 ``python benchmarks/bench.py extract [--profile default] [--sessions N]``
     The whole study extraction (decode, both passes, filter) on the profile's twin with every
-    core, against the thesis-style baseline run the thesis's way: one new process per frame (its
-    shell loop), masked full-frame detection and a second detection in the crop. The baseline
-    runs on a sample of the frames and is reported per frame. Peak memory of both is printed.
+    core, against two baselines run one new process per frame, as the author's ``extract.sh``
+    runs its binary: handoverlib's ``thesis-code`` convention (masked full-frame detection, a
+    second detection in the crop), and the thesis author's own C++ extractor, built from
+    ``../shared/thesis-code`` in a temporary folder (skipped, with the reason, where its Debian
+    packages are missing). The baselines run on a sample of the frames and are reported per
+    frame. Peak memory of ours is printed.
 
 ``python benchmarks/bench.py frame [--frames N]``
     Per-frame extraction of 1080p JPEG frames (decode included): handoverlib's ROI crop against
-    the thesis code's way (black out everything outside the ROI, detect over the whole frame,
-    crop 500x500 around the tag and detect it again there). The two run interleaved, frame by
+    the ``thesis-code`` convention, the author's way (black out everything outside the ROI,
+    detect over the whole frame, crop 500x500 around the tag and detect it again there). The two run interleaved, frame by
     frame, so machine noise hits both alike.
 
 ``python benchmarks/bench.py explorer [--samples 3500] [--repeats 5]``
@@ -37,11 +40,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from handoverlib.frames.extract import (ExtractionSettings, FrameResult, Observation, Rejection, RejectionReason,
-                      extract_frame)
-from handoverlib.frames.features import handover_features
-from handoverlib.frames.geometry import crop_around, fit_homography, object_rotation
-from handoverlib.frames.grasp import find_grasp, object_in_reference_pose
+from handoverlib.frames.extract import ExtractionSettings, FrameResult, extract_frame
+from handoverlib.frames.geometry import crop_around
 from handoverlib.imageio import decode_image
 from handoverlib.frames.objects import ObjectLibrary, load_objects, write_object_library
 from handoverlib.synth.render import SKIN_BGR, bar_object, encode_jpeg, paste_warped, similarity_homography
@@ -53,28 +53,10 @@ WORKSPACE = Workspace.find(Path(__file__).resolve().parent)
 log = logging.getLogger(__name__)
 
 
-def extract_frame_thesis_way(frame: np.ndarray, objects: ObjectLibrary, detector: TagDetector,
-                             settings: ExtractionSettings = ExtractionSettings()) -> FrameResult:
-    """The thesis code's detection path, for the baseline: masked full-frame scan, re-detection in
-    the crop. (The thesis also re-detected the tag on the reference image for every frame; that
-    is left out, so the baseline is kinder to the thesis than its code was.)"""
-    tags = detect_masked_full_frame(detector, frame, settings.roi)
-    if len(tags) != 1:
-        return Rejection(RejectionReason.NO_TAG_IN_ROI if not tags else RejectionReason.MULTIPLE_TAGS_IN_ROI)
-    crop, _ = crop_around(frame, tags[0].centre, settings.crop_size)
-    again = [t for t in detector.detect(crop) if t.tag_id == tags[0].tag_id]
-    if not again or tags[0].tag_id not in objects:
-        return Rejection(RejectionReason.UNKNOWN_TAG)
-    obj, tag = objects[tags[0].tag_id], again[0]
-    H = fit_homography(obj.tag_corners, tag.corners)
-    theta = object_rotation(H, obj.tag_centre, tag.centre, settings.convention)
-    image = object_in_reference_pose(crop, H, obj.mask)
-    grasp = find_grasp(image, settings.skin)
-    if grasp is None:
-        return Rejection(RejectionReason.NO_SKIN)
-    return Observation(tag=tags[0], object_name=obj.name, homography=H, rotation=theta, grasp=grasp,
-                       features=handover_features(obj, grasp, theta, settings.convention),
-                       object_image=image)
+def extract_frame_thesis_way(frame: np.ndarray, objects: ObjectLibrary, detector: TagDetector) -> FrameResult:
+    """The baseline: the ``thesis-code`` convention, which does what the author's extractor does
+    (masked full-frame scan, the tag detected again in the crop, the author's segmentation)."""
+    return extract_frame(frame, objects, detector, ExtractionSettings(convention="thesis-code"))
 
 
 def benchmark_objects(folder: Path, detector: TagDetector) -> ObjectLibrary:
@@ -207,11 +189,37 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
                         str(Path(__file__).resolve().parent)],
                        check=True, capture_output=True)
     base = len(sample) / (time.perf_counter() - start)
+    author = _author_rate(root / "objects", sample)
     print(f"study extraction, {len(frames)} frames of {sessions} sessions of the {profile} twin, 1920x1080 JPEG:")
     print(f"  handoverlib (all cores, two passes, filter)   {ours:7.1f} frames/s   (largest process {ours_peak:.0f} MB)")
-    print(f"  thesis way (a process per frame, {len(sample)} frames) {base:7.2f} frames/s")
-    print(f"  ratio                                          {ours / base:7.1f}x")
-    return {"ours_fps": ours, "baseline_fps": base, "ratio": ours / base, "peak_mb": ours_peak}
+    print(f"  thesis-code convention, a process per frame ({len(sample)} frames) {base:7.2f} frames/s")
+    print(f"  ratio (handoverlib / a process per frame)      {ours / base:7.1f}x")
+    out = {"ours_fps": ours, "baseline_fps": base, "ratio": ours / base, "peak_mb": ours_peak}
+    if isinstance(author, str):
+        print(f"  the author's extractor: not run ({author})")
+    else:
+        print(f"  the author's C++ extractor, a process per frame as extract.sh ({len(sample)} frames) {author:7.2f} frames/s")
+        print(f"  ratio (handoverlib / the author's extractor)   {ours / author:7.1f}x")
+        out.update(author_fps=author, author_ratio=ours / author)
+    return out
+
+
+def _author_rate(objects_dir: Path, frames: list[Path]) -> float | str:
+    """Frames/s of the thesis author's C++ extractor (built from ../shared/thesis-code), one process
+    per frame as its extract.sh runs it; the reason instead when it cannot be built here."""
+    import sys
+
+    sys.path.insert(0, str(WORKSPACE.root / "tools"))
+    import thesis_code_oracle as oracle
+
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            binary = oracle.build_extractor(WORKSPACE.thesis_code, Path(tmp))
+        except oracle.OracleUnavailable as exc:
+            return str(exc).splitlines()[0]
+        run_dir = oracle.prepare_run_folder(objects_dir, Path(tmp) / "run")
+        _, _, seconds = oracle.run_extractor(binary, run_dir, [f.resolve() for f in frames])
+    return len(frames) / seconds
 
 
 def _train_rate(images: np.ndarray, labels: np.ndarray, **settings) -> tuple[float, "object"]:

@@ -310,9 +310,7 @@ def plot_clusters(Z: np.ndarray, labels: np.ndarray, centres: np.ndarray) -> plt
     return fig
 
 
-def plot_heat_map(heat, assignment=None, title: str = "Samples of each object in each cluster") -> plt.Figure:
-    """Fig 4.5: objects (rows) x clusters (columns), sample counts; each object's cluster boxed."""
-    fig, ax = plt.subplots(figsize=(1 + 0.65 * heat.shape[1], 0.9 + 0.33 * heat.shape[0]))
+def _draw_heat_map(ax, heat, assignment=None, title: str = "") -> None:
     share = heat.div(heat.sum(axis=1).replace(0, 1), axis=0)
     ax.imshow(share.to_numpy(), cmap="YlOrRd", vmin=0, vmax=1, aspect="auto")
     for i, row in enumerate(heat.to_numpy()):
@@ -330,6 +328,25 @@ def plot_heat_map(heat, assignment=None, title: str = "Samples of each object in
     ax.set_yticks(range(heat.shape[0]), list(heat.index))
     ax.set(xlabel="cluster", title=title)
     ax.title.set_fontsize(9)
+
+
+def plot_heat_map(heat, assignment=None, title: str = "Samples of each object in each cluster") -> plt.Figure:
+    """Fig 4.5: objects (rows) x clusters (columns), sample counts; each object's cluster boxed."""
+    fig, ax = plt.subplots(figsize=(1 + 0.65 * heat.shape[1], 0.9 + 0.33 * heat.shape[0]))
+    _draw_heat_map(ax, heat, assignment, title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_heat_maps(panels: dict) -> plt.Figure:
+    """Several Fig 4.5 heat maps side by side: ``{title: (heat, assignment)}``, objects in the
+    first panel's order (an object missing from a panel is a row of zeros)."""
+    order = list(next(iter(panels.values()))[0].index)
+    widths = [1 + 0.65 * heat.shape[1] for heat, _ in panels.values()]
+    fig, axes = plt.subplots(1, len(panels), figsize=(sum(widths) + 1, 0.9 + 0.33 * len(order)),
+                             gridspec_kw={"width_ratios": widths}, squeeze=False)
+    for ax, (title, (heat, assignment)) in zip(axes[0], panels.items()):
+        _draw_heat_map(ax, heat.reindex(order, fill_value=0), assignment, title)
     fig.tight_layout()
     return fig
 

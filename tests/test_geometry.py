@@ -1,3 +1,4 @@
+import cv2
 import numpy as np
 import pytest
 
@@ -51,3 +52,30 @@ def test_crop_around_pads_outside_the_image():
     assert crop[0].tolist() == [0, 0, 0, 0] and crop[1].tolist() == [0, 0, 1, 2]
     inside, origin = crop_around(image, (5, 5), 4)
     assert origin == (3, 3) and inside[0, 0] == 33
+
+
+def test_the_fixed_point_warp_is_exact_on_whole_pixel_shifts_and_close_to_opencv():
+    from handoverlib.frames.geometry import translation, warp_perspective_fixed_point
+
+    rng = np.random.default_rng(3)
+    image = rng.integers(0, 256, (60, 80, 3), dtype=np.uint8)
+    shifted = warp_perspective_fixed_point(image, translation(5, 3), (80, 60))
+    np.testing.assert_array_equal(shifted[3:, 5:], image[:-3, :-5])
+    assert not shifted[:3].any() and not shifted[:, :5].any()          # black border
+    H = np.array([[0.96, -0.28, 14.0], [0.28, 0.96, -6.0], [2e-4, -1e-4, 1.0]])
+    ours = warp_perspective_fixed_point(image, H, (80, 60)).astype(int)
+    opencv = cv2.warpPerspective(image, H, (80, 60)).astype(int)
+    assert np.abs(ours - opencv)[5:-5, 5:-5].max() <= 8                # the same warp up to rounding
+
+
+@pytest.mark.parametrize("rect, expected", [((10, 20, 30), (10, 20, 30)), ((10, 20, 90), (10, 20, 90)),
+                                            ((10, 20, 0), (20, 10, 90)), ((10, 20, -0.0), (20, 10, 90)),
+                                            ((10, 20, -30), (20, 10, 60)), ((10, 20, -90), (10, 20, 90))])
+def test_rectangles_are_normalised_to_one_angle_range(rect, expected):
+    from handoverlib.frames.grasp import normalise_rectangle
+
+    assert normalise_rectangle(*rect) == pytest.approx(expected)
+    # the same rectangle: its corners do not move
+    (w, h, a), (w2, h2, a2) = rect, normalise_rectangle(*rect)
+    corners = np.array(sorted(map(tuple, cv2.boxPoints(((0, 0), (w, h), a)).round(2))))
+    np.testing.assert_allclose(sorted(map(tuple, cv2.boxPoints(((0, 0), (w2, h2), a2)).round(2))), corners, atol=0.02)

@@ -21,7 +21,7 @@ from handoverlib.frames.geometry import Convention, check_convention, crop_aroun
 from handoverlib.frames.grasp import Grasp, SkinRange, grasp_from_contour, object_in_reference_pose, skin_regions
 from handoverlib.imageio import read_image
 from handoverlib.frames.objects import ObjectLibrary, ReferenceObject
-from handoverlib.frames.tags import Roi, TagDetection, detect_in_roi
+from handoverlib.frames.tags import Roi, TagDetection, detect_in_roi, detect_masked_full_frame
 
 
 class RejectionReason(str, enum.Enum):
@@ -34,6 +34,8 @@ class RejectionReason(str, enum.Enum):
     UNKNOWN_TAG = "unknown-tag"
     DEGENERATE_HOMOGRAPHY = "degenerate-homography"
     NO_SKIN = "no-skin"
+    CROP_OUTSIDE_FRAME = "crop-outside-frame"          # thesis-code: the author's crop cannot pad
+    NO_TAG_IN_CROP = "no-tag-in-crop"                  # thesis-code: the second detection failed
 
 
 @dataclass(frozen=True)
@@ -138,9 +140,18 @@ class ObjectPose:
 
 def locate_object(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
                   settings: ExtractionSettings = ExtractionSettings()) -> ObjectPose | Rejection:
-    """Find the one known tag in the ROI of a flipped frame and the object's pose from it."""
+    """Find the one known tag in the ROI of a flipped frame and the object's pose from it.
+
+    ``"corrected"`` detects in the ROI cropped out of the frame, crops around the tag with zero
+    padding and takes the pose from that detection. ``"thesis-code"`` does what ``handover.cpp``
+    does: it detects in the full frame with everything outside the ROI blacked out, crops at the
+    tag centre truncated to whole pixels (a crop leaving the frame aborted the author's program:
+    ``crop-outside-frame``), detects again inside the crop and takes the pose from the first tag
+    found there (none: ``no-tag-in-crop``, where the author's program aborted).
+    """
+    thesis_code = check_convention(settings.convention) == "thesis-code"
     try:
-        tags = detect_in_roi(detector, frame, settings.roi)
+        tags = (detect_masked_full_frame if thesis_code else detect_in_roi)(detector, frame, settings.roi)
     except ValueError as exc:
         return Rejection(RejectionReason.FRAME_TOO_SMALL, str(exc))
     if not tags:
@@ -151,15 +162,39 @@ def locate_object(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
     tag = tags[0]
     if tag.tag_id not in objects:
         return Rejection(RejectionReason.UNKNOWN_TAG, f"tag {tag.tag_id} is not in the objects db", tag)
-    obj = objects[tag.tag_id]
-    crop, origin = crop_around(frame, tag.centre, settings.crop_size)
-    crop_tag = tag.shifted(-origin[0], -origin[1])
+    if thesis_code:
+        located = _author_crop(frame, tag, objects, detector, settings.crop_size)
+        if isinstance(located, Rejection):
+            return located
+        crop, origin, crop_tag = located
+    else:
+        crop, origin = crop_around(frame, tag.centre, settings.crop_size)
+        crop_tag = tag.shifted(-origin[0], -origin[1])
+    obj = objects[crop_tag.tag_id]
     try:
         H_crop = fit_homography(obj.tag_corners, crop_tag.corners)
     except DegenerateHomographyError as exc:
         return Rejection(RejectionReason.DEGENERATE_HOMOGRAPHY, str(exc), tag)
     theta = object_rotation(H_crop, obj.tag_centre, crop_tag.centre, settings.convention)
     return ObjectPose(tag=tag, crop=crop, crop_origin=origin, homography_crop=H_crop, rotation=theta)
+
+
+def _author_crop(frame: np.ndarray, tag: TagDetection, objects: ObjectLibrary, detector: Detector,
+                 size: int) -> tuple[np.ndarray, tuple[int, int], TagDetection] | Rejection:
+    """``handover.cpp``'s ``extract_object``: the crop at the truncated tag centre and the tag
+    detected again inside it (crop coordinates)."""
+    x0, y0 = int(tag.centre[0] - size / 2), int(tag.centre[1] - size / 2)
+    rows, cols = frame.shape[:2]
+    if x0 < 0 or y0 < 0 or x0 + size > cols or y0 + size > rows:
+        return Rejection(RejectionReason.CROP_OUTSIDE_FRAME,
+                         f"the {size}x{size} crop at ({x0}, {y0}) leaves the {cols}x{rows} frame", tag)
+    crop = frame[y0:y0 + size, x0:x0 + size]
+    again = detector.detect(crop)
+    if not again:
+        return Rejection(RejectionReason.NO_TAG_IN_CROP, "the tag was not found again in its crop", tag)
+    if again[0].tag_id not in objects:
+        return Rejection(RejectionReason.UNKNOWN_TAG, f"tag {again[0].tag_id} (in the crop) is not in the objects db", tag)
+    return crop, (x0, y0), again[0]
 
 
 @dataclass(frozen=True)
@@ -211,8 +246,8 @@ def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
     if isinstance(pose, Rejection):
         return FrameAnalysis(pose)
     obj = objects[pose.tag.tag_id]
-    object_image = object_in_reference_pose(pose.crop, pose.homography_crop, obj.mask)
-    regions = tuple(skin_regions(object_image, settings.skin, settings.min_grasp_area))
+    object_image = object_in_reference_pose(pose.crop, pose.homography_crop, obj.mask, settings.convention)
+    regions = tuple(skin_regions(object_image, settings.skin, settings.min_grasp_area, settings.convention))
     if not regions:
         result = Rejection(RejectionReason.NO_SKIN, f"no skin region on the {obj.name}", pose.tag)
     else:

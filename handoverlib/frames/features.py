@@ -3,21 +3,23 @@
 Thirteen raw features, in the thesis code's order (:data:`RAW_FEATURES`), of which five are
 clustered (:data:`CLUSTERED_FEATURES`). All lengths are reference-pose pixels, areas px².
 
-The thesis's text and its author's code (and data) differ in four places; ``convention`` picks one:
+The thesis's text and its author's code (``handoverdata/object.py``, ``clustering/samples.py``)
+differ; ``convention`` picks one (the whole list, with the measured effects: ``docs/conventions.md``):
 
-============  ==========================================  =========================================
-feature       ``"corrected"`` (default: the text)         ``"thesis-code"``
-============  ==========================================  =========================================
-rotation_z    fraction of a full turn, signed,             ``atan2(R10, R00) / pi``, ``(-1, 1]``
-              ``atan2(R10, R00) / 2pi`` in ``(-0.5, 0.5]``
-object_area   contour area of the mask                    bounding box ``w x h`` of that contour
-direction     ``atan2(dx, dy)`` in degrees, (-180, 180]   ``atan(dx / dy)`` in degrees, (-90, 90);
-_angle                                                    ``+-90`` when ``dy == 0``
-============  ==========================================  =========================================
-
-object        centre of mass of the mask in the flipped    as stored in ``objects.db`` (the
-centre        image                                       thesis's db has x mirrored)
-============  ==========================================  =========================================
+================  =========================================  =========================================
+feature           ``"corrected"`` (default: the text)        ``"thesis-code"`` (the author's code)
+================  =========================================  =========================================
+rotation_z        fraction of a full turn, signed,            ``atan2(R10, R00) / pi``, ``(-1, 1]``
+                  ``atan2(R10, R00) / 2pi`` in ``(-0.5, 0.5]``
+object area,      contour area of the mask thresholded at     bounding box ``w x h`` and its diagonal,
+diagonal          155; diagonal of its bounding box           of the **unthresholded** mask (grey > 0)
+direction_angle   ``atan2(dx, dy)`` in degrees, (-180, 180]   ``atan(dx / dy) / 2pi`` in **turns**,
+                                                              (-0.25, 0.25); ``+-0.25`` when ``dy == 0``
+object centre     centre of mass of the thresholded mask      the first observation of each object:
+                                                              ``objects.db``'s value; every later one:
+                                                              the unthresholded mask's centroid,
+                                                              truncated (:func:`object_centre`)
+================  =========================================  =========================================
 
 With the grasp centre on the object centre the direction is ``(0, 0)`` and its angle 0, never NaN.
 
@@ -25,6 +27,13 @@ The text gives the rotation "between 0.0-1.0 where 1.0 is a full circle"; taken 
 puts the jump from 1 back to 0 at the upright pose, the commonest one (every container), and
 k-means would split upright objects into two clusters. The corrected feature keeps the text's
 unit (turns) but is signed, so the jump sits at upside down, as in the author's code.
+
+The author's centre rule is state: ``load_objects_database`` fills each object's centre from
+``objects.db``, and the first read of its diagonal overwrites it with the centroid of the
+unthresholded mask; the objects live for the whole run, so only the first sample of each object
+(in the order the data file lists them) sees the db value. :func:`object_centre` names the two
+cases; the study extraction applies the first one to the first observation of each object in
+(session, frame) order, which is the order of the author's data file.
 """
 from __future__ import annotations
 
@@ -84,31 +93,46 @@ def rotation_feature(theta: float, convention: Convention = "corrected") -> floa
 
 
 def direction_angle(dx: float, dy: float, convention: Convention = "corrected") -> float:
-    """Angle of the object-centre -> grasp-centre vector, degrees (see the module table)."""
+    """Angle of the object-centre -> grasp-centre vector: degrees (``"corrected"``) or turns
+    (``"thesis-code"``), see the module table."""
     if dx == 0 and dy == 0:
         return 0.0
     if check_convention(convention) == "thesis-code":
-        return math.copysign(90.0, dx) if dy == 0 else math.degrees(math.atan(dx / dy))
+        return (math.copysign(0.25, dx) if dy == 0 else math.atan(dx / dy) / (2 * math.pi))
     return math.degrees(math.atan2(dx, dy))
 
 
+def object_centre(obj: ReferenceObject, convention: Convention = "corrected", *,
+                  first_of_object: bool = False) -> np.ndarray:
+    """The object centre the features measure from, px (x, y) in the flipped reference image.
+
+    ``"corrected"``: the centre of mass of the thresholded mask. ``"thesis-code"``: the
+    ``objects.db`` value for the first observation of an object in a run (``first_of_object``),
+    the truncated centroid of the unthresholded mask for every later one (see the module notes).
+    """
+    if check_convention(convention) == "corrected":
+        return obj.centre
+    return obj.db_centre if first_of_object else obj.author_shape.centre
+
+
 def handover_features(obj: ReferenceObject, grasp: Grasp, theta: float,
-                      convention: Convention = "corrected") -> HandoverFeatures:
+                      convention: Convention = "corrected", *, first_of_object: bool = False) -> HandoverFeatures:
     """Features of a grasp on ``obj`` presented with in-plane rotation ``theta`` (radians).
 
-    The object centre is the centre of mass of the mask (``"corrected"``) or the one stored in
-    ``objects.db`` (``"thesis-code"``: the thesis's db has it mirrored in x, see
-    :attr:`ReferenceObject.centre`); area and diagonal come from the mask's largest contour.
+    ``first_of_object`` is the author's first-sample case of the ``"thesis-code"`` centre
+    (:func:`object_centre`); it changes nothing in ``"corrected"``.
     """
-    check_convention(convention)
-    vector = grasp.centre - (obj.db_centre if convention == "thesis-code" else obj.centre)
+    vector = grasp.centre - object_centre(obj, convention, first_of_object=first_of_object)
     distance = float(np.hypot(*vector))
     unit = vector / distance if distance > 0 else np.zeros(2)
-    area = obj.shape.area("bounding-box" if convention == "thesis-code" else "contour")
+    if convention == "thesis-code":
+        shape, area = obj.author_shape, obj.author_shape.bbox_area
+    else:
+        shape, area = obj.shape, obj.shape.contour_area
     return HandoverFeatures(
         tag_id=obj.tag_id, rotation_z=rotation_feature(theta, convention),
         direction_angle=direction_angle(float(vector[0]), float(vector[1]), convention),
-        distance=distance, distance_ratio=distance / obj.shape.diagonal, object_area=area,
+        distance=distance, distance_ratio=distance / shape.diagonal, object_area=area,
         grasp_area=grasp.area, area_ratio=grasp.area / area, grasp_angle=grasp.angle,
         grasp_width=grasp.width, grasp_height=grasp.height,
         direction_x=float(unit[0]), direction_y=float(unit[1]))

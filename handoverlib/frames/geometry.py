@@ -114,3 +114,42 @@ def crop_around(image: np.ndarray, centre: np.ndarray, size: int) -> tuple[np.nd
     if sx1 > sx0 and sy1 > sy0:
         crop[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0] = image[sy0:sy1, sx0:sx1]
     return crop, (x0, y0)
+
+
+def warp_perspective_fixed_point(image: np.ndarray, M: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``cv2.warpPerspective(image, M, size)`` (bilinear, black border) as OpenCV 4.6 computes it.
+
+    OpenCV up to 4.10 quantised each source position to 1/32 px and interpolated with 15-bit
+    fixed-point weights; the pinned OpenCV (5.1) computes the warp differently, so edge pixels
+    of a warped mask differ (326 of the 250 000 of one 500x500 crop), which is enough to move a
+    grasp. This builds the old position map exactly (OpenCV's 32x16-pixel blocks, the source
+    position rounded half to even on the 1/32 grid) and hands it to ``cv2.remap``'s fixed-point
+    path, which has not changed. The author's extractor ran with such an OpenCV.
+
+    Parameters
+    ----------
+    image : ndarray
+        Source image (any channels, ``uint8``).
+    M : ndarray, shape (3, 3)
+        Source -> destination homography (inverted here, as ``warpPerspective`` does).
+    size : (int, int)
+        Destination (width, height), px.
+    """
+    inverse = cv2.invert(np.asarray(M, np.float64))[1].ravel()
+    width, height = size
+    block_w = min(1024 // min(16, height), width)             # OpenCV's BLOCK_SZ = 32 layout
+    xs = np.arange(width)
+    starts = (xs // block_w) * block_w
+    offsets = (xs - starts).astype(np.float64)
+    ys = np.arange(height, dtype=np.float64)[:, None]
+    x0 = inverse[0] * starts + inverse[1] * ys + inverse[2]
+    y0 = inverse[3] * starts + inverse[4] * ys + inverse[5]
+    w = inverse[6] * starts + inverse[7] * ys + inverse[8] + inverse[6] * offsets
+    with np.errstate(divide="ignore"):
+        w = np.where(w != 0, 32.0 / w, 0.0)
+    limits = (-2.0 ** 31, 2.0 ** 31 - 1)
+    X = np.rint(np.clip((x0 + inverse[0] * offsets) * w, *limits)).astype(np.int64)
+    Y = np.rint(np.clip((y0 + inverse[3] * offsets) * w, *limits)).astype(np.int64)
+    whole = np.stack([np.clip(X >> 5, -32768, 32767), np.clip(Y >> 5, -32768, 32767)], -1).astype(np.int16)
+    fraction = ((Y & 31) * 32 + (X & 31)).astype(np.uint16)
+    return cv2.remap(image, whole, fraction, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)

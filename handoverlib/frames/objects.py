@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -99,6 +99,13 @@ class ReferenceObject:
     db_centre: np.ndarray
     shape: MaskProperties = field(repr=False)
     image_path: Path | None = None
+    code_shape: MaskProperties | None = field(default=None, repr=False)
+
+    @property
+    def author_shape(self) -> MaskProperties:
+        """The mask's shape as the author's Python measured it (:func:`author_mask_properties`);
+        ``shape`` when the object was built without it."""
+        return self.code_shape if self.code_shape is not None else self.shape
 
     @property
     def centre(self) -> np.ndarray:
@@ -204,6 +211,19 @@ def thesis_db_centre(stored_mask: np.ndarray) -> np.ndarray:
     return np.floor(mask_properties(binarize_mask(stored_mask, 0)).centre)
 
 
+def author_mask_properties(stored_mask: np.ndarray) -> MaskProperties:
+    """The mask's shape as the author's Python (``handoverdata/object.py``) measured it.
+
+    The mask file read in colour, flipped, converted to grey and **not thresholded** (every grey
+    level above 0 is object); the largest contour's bounding box gives the area (``w x h``) and
+    the diagonal, and its centroid truncated to whole pixels the centre. ``stored_mask`` is the
+    file as decoded in colour (BGR), still mirrored.
+    """
+    grey = cv2.cvtColor(cv2.flip(stored_mask, 1), cv2.COLOR_BGR2GRAY) if stored_mask.ndim == 3 else cv2.flip(stored_mask, 1)
+    shape = mask_properties(binarize_mask(grey, 0))
+    return replace(shape, centre=np.trunc(shape.centre))
+
+
 def mask_properties(mask: np.ndarray) -> MaskProperties:
     """Centre of mass, areas and diagonal of a binary mask's largest contour.
 
@@ -278,6 +298,7 @@ def load_objects(db_path: str | Path, names: Mapping[int, str] | None = None,
             image = read_image(image_path, mirrored=True)
             mask = binarize_mask(read_image(mask_path, grayscale=True, mirrored=True), mask_threshold)
             shape = mask_properties(mask)
+            code_shape = author_mask_properties(read_image(mask_path))
         except Exception as exc:
             raise ObjectsDatabaseError(f"{db_path}: object {record.tag_id}: {exc}") from exc
         if mask.shape != image.shape[:2]:
@@ -286,7 +307,7 @@ def load_objects(db_path: str | Path, names: Mapping[int, str] | None = None,
         objects[record.tag_id] = ReferenceObject(
             tag_id=record.tag_id, name=names.get(record.tag_id, f"tag-{record.tag_id}"),
             image=image, mask=mask, tag_corners=record.tag_corners, tag_centre=record.tag_centre,
-            db_centre=record.centre, shape=shape, image_path=image_path)
+            db_centre=record.centre, shape=shape, image_path=image_path, code_shape=code_shape)
     log.info("loaded %d reference objects from %s", len(objects), db_path)
     return ObjectLibrary(objects)
 

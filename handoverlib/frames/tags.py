@@ -124,7 +124,10 @@ def detect_masked_full_frame(detector: TagDetector, frame: np.ndarray,
                              roi: Roi = Roi()) -> list[TagDetection]:
     """The thesis code's way: black out everything outside the ROI, then scan the whole frame.
 
-    Kept as the baseline of the benchmarks; gives the same tags as :func:`detect_in_roi`.
+    What the ``thesis-code`` convention uses, and the baseline of the frame benchmark. It finds
+    the same tags as :func:`detect_in_roi` on nearly every frame, not all: the detector sees the
+    blacked-out border as an edge and quantises the image differently, so a tag near the ROI's
+    edge can be found by one and not the other (6 of 360 frames of a twin with the real objects).
     """
     x0, y0, x1, y1 = roi.bounds(frame.shape)
     gray = _to_gray(frame)

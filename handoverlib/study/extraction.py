@@ -36,8 +36,8 @@ from tqdm.auto import tqdm
 
 from handoverlib.frames.extract import (Detector, ExtractionSettings, FrameAnalysis, FrameResult, Observation,
                                         RejectionReason, analyse_frame, extract_frame)
-from handoverlib.frames.features import RAW_FEATURES
-from handoverlib.frames.grasp import SkinRange, mask_regions, segment_skin
+from handoverlib.frames.features import RAW_FEATURES, handover_features
+from handoverlib.frames.grasp import Grasp, SkinRange, mask_regions, segment_skin
 from handoverlib.frames.objects import ObjectLibrary
 from handoverlib.study.skin import calibrate_skin, occluder_pixels
 from handoverlib.study.sources import frame_names, read_frame, read_frames, session_source
@@ -46,7 +46,7 @@ from handoverlib.frames.tags import TagDetector
 
 log = logging.getLogger(__name__)
 
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -104,8 +104,8 @@ def _hand_regions(analysis: FrameAnalysis, settings: ExtractionSettings,
     """The skin regions on the object of the giver's or the receiver's skin, largest first."""
     if receiver_skin is None or receiver_skin == settings.skin:
         return list(analysis.skin_regions)
-    both = cv2.bitwise_or(segment_skin(analysis.object_image, settings.skin),
-                          segment_skin(analysis.object_image, receiver_skin))
+    both = cv2.bitwise_or(segment_skin(analysis.object_image, settings.skin, settings.convention),
+                          segment_skin(analysis.object_image, receiver_skin, settings.convention))
     return mask_regions(both, settings.min_grasp_area)
 
 
@@ -268,6 +268,27 @@ def handover_moments(frames: pd.DataFrame, settings: StudyExtractionSettings) ->
     return reason
 
 
+def first_sample_centres(frames: pd.DataFrame, objects: ObjectLibrary) -> pd.DataFrame:
+    """The author's first-sample centre rule on a frames table in (session, frame) order.
+
+    The first observation of each object measures from the ``objects.db`` centre, every later
+    one from the mask's (see :func:`handoverlib.frames.features.object_centre`): this recomputes
+    the features of those first rows, in the order the author's data file lists the frames.
+    Returns a new table.
+    """
+    frames = frames.copy()
+    observed = frames[frames["status"] == "observation"]
+    for index in observed.drop_duplicates("tag_id").index:
+        row = frames.loc[index]
+        grasp = Grasp(centre=np.array([row["grasp_cx"], row["grasp_cy"]]), width=row["grasp_width"],
+                      height=row["grasp_height"], angle=row["grasp_angle"], contour=np.zeros((0, 1, 2), np.int32))
+        features = handover_features(objects[int(row["tag_id"])], grasp, np.radians(row["rotation_deg"]),
+                                     "thesis-code", first_of_object=True)
+        for name in RAW_FEATURES[1:]:
+            frames.at[index, name] = getattr(features, name)
+    return frames
+
+
 # ----------------------------------------------------------------------------- the study
 @dataclass
 class StudyExtraction:
@@ -323,6 +344,8 @@ def extract_study(study: Study | str | Path, out: str | Path,
     for column in ("second_region_ratio", "tag_id", "tag_cx", "tag_cy"):
         if column not in frames:
             frames[column] = np.nan
+    if settings.frame.convention == "thesis-code":
+        frames = first_sample_centres(frames, study.objects)
     frames["filter_reason"] = handover_moments(frames, settings)
     is_sample = (frames["status"] == "observation") & (frames["filter_reason"] == "")
     samples = frames[is_sample].drop(columns=["status", "reason", "filter_reason"]).reset_index(drop=True)

@@ -1,6 +1,8 @@
 """Measuring the per-frame extraction against a synthetic study's truth."""
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
@@ -97,3 +99,18 @@ def evaluate_samples(samples: pd.DataFrame, truth: pd.DataFrame) -> pd.DataFrame
     merged["grasp_area_ratio"] = (merged["grasp_width"] * merged["grasp_height"]
                                   / merged["grasp_rect_area"].where(merged["grasp_rect_area"] > 0))
     return merged
+
+
+def errors_by_convention(samples: Mapping[str, pd.DataFrame], truth: pd.DataFrame) -> pd.DataFrame:
+    """Median and 90th-percentile rotation and grasp-centre errors against the truth, one column
+    per convention (rows: ``rotation_error_deg_median``, ..., ``grasp_centre_error_px_p90``).
+
+    ``samples``: convention -> samples table of the same twin; ``truth``: its frames truth.
+    """
+    columns = {}
+    for convention, table in samples.items():
+        errors = evaluate_samples(table, truth)
+        columns[convention] = {f"{name}_{label}": float(errors[name].quantile(q))
+                               for name in ("rotation_error_deg", "grasp_centre_error_px")
+                               for label, q in (("median", 0.5), ("p90", 0.9))}
+    return pd.DataFrame(columns)

@@ -28,6 +28,17 @@ def study_extraction(study: Study, cache_dir: Path, convention: str = "corrected
     return extract_study(study, cache_dir, settings, progress=progress)
 
 
+def extractions_by_convention(study: Study, profile, progress: bool = True) -> dict:
+    """The study extracted under every convention (corrected first): the profile's own convention
+    in its :meth:`~handoverlib.workflow.profiles.Profile.extraction_dir`, each other one in
+    ``extraction_dir("auto-<convention>")`` (shared by the notebooks and the command line)."""
+    from handoverlib.frames.geometry import CONVENTIONS
+
+    own = profile.settings.convention
+    return {c: study_extraction(study, profile.extraction_dir() if c == own else profile.extraction_dir(f"auto-{c}"),
+                                c, progress) for c in CONVENTIONS}
+
+
 def classes_for_profile(study: Study, profile, progress: bool = True) -> TrainingClasses:
     """The classes a :class:`~handoverlib.workflow.profiles.Profile` trains on: from its clustering
     (extraction cached) or the thesis's."""

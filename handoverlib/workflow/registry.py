@@ -108,6 +108,13 @@ ITEMS: tuple[ReportItem, ...] = (
                "number of training objects", thesis=("object-impact-confmat",)),
     ReportItem("object_impact", "object_impact_vs_thesis", "Every number of Table 4.9 next to the thesis's", "table"),
     ReportItem("explore_clusters", "explorer", "The cluster explorer (notebook 05) at the profile's k"),
+    ReportItem("text_vs_code", "conventions_summary", "Text vs code: the clustering of the same study under each "
+               "convention (chosen k, agreement with each other and with the truth)", "table"),
+    ReportItem("text_vs_code", "conventions_heat_maps", "Text vs code: the heat map of Fig 4.5 under each convention"),
+    ReportItem("text_vs_code", "conventions_classes", "Text vs code: every object's cluster under each convention",
+               "table"),
+    ReportItem("text_vs_code", "conventions_errors", "Text vs code: rotation and grasp-centre errors against the "
+               "truth under each convention", "table"),
 )
 
 
@@ -171,6 +178,14 @@ COMPARISONS: tuple[Comparison, ...] = (
     Comparison("4.1 clustering", "clustering", "clustering_results.cluster_assignment", "object_cluster",
                lambda name: f"our clusters of the objects of thesis cluster '{name}' (Table 4.2)",
                derive=_our_clusters),
+    Comparison("4.1 text vs code", "text_vs_code", "clustering_results.chosen_k", "conventions.corrected.chosen_k",
+               lambda: "chosen k, corrected convention (the thesis's text)"),
+    Comparison("4.1 text vs code", "text_vs_code", "clustering_results.chosen_k", "conventions.thesis-code.chosen_k",
+               lambda: "chosen k, thesis-code convention (its author's code)"),
+    Comparison("4.1 text vs code", "text_vs_code", "clustering_results.elbow_range", "conventions.corrected.elbow_range",
+               lambda: "elbow range, corrected convention"),
+    Comparison("4.1 text vs code", "text_vs_code", "clustering_results.elbow_range", "conventions.thesis-code.elbow_range",
+               lambda: "elbow range, thesis-code convention"),
     Comparison("4.2 classification", "classification", "classification.results.table_4_4", "table_4_4",
                lambda split, stat: f"{split} accuracy, {stat} over folds (Table 4.4)"),
     Comparison("4.2 classification", "classification", "classification.results.table_4_5_test_accuracy_per_object",

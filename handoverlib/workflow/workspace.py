@@ -100,11 +100,18 @@ class Workspace:
 
     def extraction_dir(self, profile: str, variant: str = "auto") -> Path:
         """Where a profile's extraction is cached: ``data/extracted/<profile>/<variant>``
-        (``auto``: filter and per-giver skin; ``thesis``: every flagged frame, fixed skin range)."""
+        (``auto``: filter and per-giver skin; ``thesis``: every flagged frame, fixed skin range;
+        ``auto-<convention>``: as ``auto``, under the convention the profile does not use)."""
         return self.data / "extracted" / profile / variant
 
     def report_dir(self, profile: str) -> Path:
         return self.reports / profile
+
+    @property
+    def thesis_code(self) -> Path:
+        """The thesis author's code (an oracle, never imported): ``$HANDOVER_THESIS_CODE``, else
+        ``<root>/../shared/thesis-code``. It may not exist; callers check."""
+        return Path(os.environ.get("HANDOVER_THESIS_CODE") or self.root.parent / "shared" / "thesis-code")
 
     def resolve(self, value: str | Path) -> Path:
         """A path a profile names: ``thesis-data/...`` inside :attr:`thesis_data`, else relative to the root."""
