@@ -179,7 +179,9 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
         frames = [f for s in study.sessions[:sessions] for f in s.frames()]
         start = time.perf_counter()
         extract_study(subset, Path(tmp) / "out", progress=False)
-        ours = len(frames) / (time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        ours = len(frames) / elapsed
+        hashing = _hashing_seconds(frames)
         ours_peak = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                         resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
     sample = frames[:: max(1, len(frames) // baseline_frames)][:baseline_frames]
@@ -194,6 +196,8 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
     print(f"  handoverlib (all cores, two passes, filter)   {ours:7.1f} frames/s   (largest process {ours_peak:.0f} MB)")
     print(f"  thesis-code convention, a process per frame ({len(sample)} frames) {base:7.2f} frames/s")
     print(f"  ratio (handoverlib / a process per frame)      {ours / base:7.1f}x")
+    print(f"  content hashing of the frames for the cache keys: {hashing * 1000 / len(frames):.2f} ms a frame "
+          f"a pass, {2 * hashing / elapsed:.1%} of the extraction's time (both passes hash)")
     out = {"ours_fps": ours, "baseline_fps": base, "ratio": ours / base, "peak_mb": ours_peak}
     if isinstance(author, str):
         print(f"  the author's extractor: not run ({author})")
@@ -202,6 +206,16 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
         print(f"  ratio (handoverlib / the author's extractor)   {ours / author:7.1f}x")
         out.update(author_fps=author, author_ratio=ours / author)
     return out
+
+
+def _hashing_seconds(frames: list[Path]) -> float:
+    """Time to hash every frame's content once (what one pass's cache keys cost), page cache warm."""
+    from handoverlib.study.extraction import file_digest
+
+    start = time.perf_counter()
+    for path in frames:
+        file_digest(path)
+    return time.perf_counter() - start
 
 
 def _author_rate(objects_dir: Path, frames: list[Path]) -> float | str:

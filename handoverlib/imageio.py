@@ -1,11 +1,17 @@
-"""Reading images with named errors instead of ``None``.
+"""Reading images and other input files with named errors, bounded in size, instead of ``None``.
 
-OpenCV's ``imread`` returns ``None`` for a missing or unreadable file and silently decodes a
-truncated JPEG into a half-grey picture. These helpers raise
-:class:`~handoverlib.errors.UnreadableImageError` instead, naming the file and the problem.
+OpenCV's ``imread`` returns ``None`` for a missing or unreadable file, silently decodes a
+truncated JPEG into a half-grey picture, allocates whatever a header claims and blocks forever on
+a FIFO. These helpers raise :class:`~handoverlib.errors.UnreadableImageError` instead, naming the
+file and the problem. The limits (:data:`MAX_FILE_BYTES`, :data:`MAX_IMAGE_SIDE`,
+:data:`MAX_IMAGE_PIXELS`) hold for every image the package reads.
 """
 from __future__ import annotations
 
+import os
+import re
+import stat
+import struct
 from pathlib import Path
 
 import cv2
@@ -13,8 +19,105 @@ import numpy as np
 
 from handoverlib.errors import UnreadableImageError
 
+#: Largest input file read, bytes (a 1080p Kinect JPEG is about 0.5 MB).
+MAX_FILE_BYTES = 64 * 1024 * 1024
+#: Largest side and pixel count of an image decoded (checked from its header, before decoding).
+MAX_IMAGE_SIDE = 16384
+MAX_IMAGE_PIXELS = 40_000_000
+
 _JPEG_SOI = b"\xff\xd8"
-_JPEG_EOI = b"\xff\xd9"
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+# SOF markers carry the frame size; C4 (DHT), C8 (JPG) and CC (DAC) share the range but do not
+_JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
+
+
+def read_bounded(path: str | Path, limit: int = MAX_FILE_BYTES, *, error=UnreadableImageError) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes.
+
+    A FIFO, device (``/dev/zero``), folder or socket is refused before it is opened, so nothing
+    blocks or reads without end; a symlink is followed (a loop is an error).
+
+    Raises
+    ------
+    error (UnreadableImageError by default)
+        Missing, not a regular file, larger than ``limit``, or unreadable; the message names the file.
+    """
+    path = Path(path)
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise error(f"{path}: {exc.strerror or exc}") from exc
+    if not stat.S_ISREG(info.st_mode):
+        raise error(f"{path}: not a regular file")
+    if info.st_size > limit:
+        raise error(f"{path}: {info.st_size} bytes, more than the limit of {limit}")
+    try:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise error(f"{path}: {exc.strerror or exc}") from exc
+    if len(data) > limit:
+        raise error(f"{path}: more than the limit of {limit} bytes")
+    return data
+
+
+# in entropy-coded data 0xFF is followed by 0x00 (a stuffed byte), a restart marker or a fill byte
+_MARKER_IN_SCAN = re.compile(rb"\xff[^\x00\xd0-\xd7\xff]")
+
+
+def jpeg_end(data: bytes) -> int | None:
+    """Offset just past the JPEG's end-of-image marker, found by walking its segments and scans;
+    None when the data ends before it (truncated). Bytes after the marker (a trailer) are allowed."""
+    i = 2
+    n = len(data)
+    while i + 2 <= n:
+        if data[i] != 0xFF:
+            return None
+        marker = data[i + 1]
+        if marker == 0xFF:                      # fill byte
+            i += 1
+            continue
+        if marker == 0xD9:
+            return i + 2
+        if 0xD0 <= marker <= 0xD7 or marker == 0x01:
+            i += 2
+            continue
+        if i + 4 > n:
+            return None
+        length = struct.unpack(">H", data[i + 2:i + 4])[0]
+        i += 2 + length
+        if marker == 0xDA:                      # entropy-coded data up to the next real marker
+            found = _MARKER_IN_SCAN.search(data, i)
+            if found is None:
+                return None
+            i = found.start()
+    return None
+
+
+def image_size(data: bytes) -> tuple[int, int] | None:
+    """``(width, height)`` from a JPEG's frame header or a PNG's IHDR, without decoding; None for
+    other formats or when no header is found."""
+    if data[:8] == _PNG_SIGNATURE and len(data) >= 24:
+        return struct.unpack(">II", data[16:24])
+    if data[:2] != _JPEG_SOI:
+        return None
+    i = 2
+    while i + 9 <= len(data) and data[i] == 0xFF:
+        marker = data[i + 1]
+        if marker in _JPEG_SOF:
+            height, width = struct.unpack(">HH", data[i + 5:i + 9])
+            return width, height
+        if marker == 0xFF:
+            i += 1
+            continue
+        i += 2 + struct.unpack(">H", data[i + 2:i + 4])[0]
+    return None
+
+
+def _looks_cut_short(image: np.ndarray) -> bool:
+    """libjpeg fills the blocks after a premature end of the entropy-coded data with mid-grey:
+    the last 16 rows exactly (128, 128, 128) everywhere is that, not a photograph."""
+    return image.shape[0] >= 32 and bool(np.all(image[-16:] == 128))
 
 
 def decode_image(data: bytes, *, name: str = "<bytes>", grayscale: bool = False) -> np.ndarray:
@@ -23,16 +126,33 @@ def decode_image(data: bytes, *, name: str = "<bytes>", grayscale: bool = False)
     Raises
     ------
     UnreadableImageError
-        Empty data, a JPEG without its end-of-image marker (truncated), or undecodable bytes.
+        Empty data; a header claiming more than :data:`MAX_IMAGE_SIDE` per side or
+        :data:`MAX_IMAGE_PIXELS` (refused before decoding); a JPEG truncated (no end-of-image
+        marker after its scans, or its last rows the decoder's mid-grey fill: the data ended early
+        and an end marker was appended); undecodable bytes.
     """
     if not data:
         raise UnreadableImageError(f"{name}: empty file")
-    if data[:2] == _JPEG_SOI and _JPEG_EOI not in data[-64:]:
-        raise UnreadableImageError(f"{name}: truncated JPEG (no end-of-image marker)")
+    size = image_size(data)
+    if size is not None:
+        width, height = size
+        if width == 0 or height == 0:
+            raise UnreadableImageError(f"{name}: the header claims an empty {width}x{height} image")
+        if max(width, height) > MAX_IMAGE_SIDE or width * height > MAX_IMAGE_PIXELS:
+            raise UnreadableImageError(f"{name}: the header claims {width}x{height} px, above the limit of "
+                                       f"{MAX_IMAGE_SIDE} px a side and {MAX_IMAGE_PIXELS} px")
+    is_jpeg = data[:2] == _JPEG_SOI
+    if is_jpeg and jpeg_end(data) is None:
+        raise UnreadableImageError(f"{name}: truncated JPEG (it ends before its end-of-image marker)")
     flags = cv2.IMREAD_GRAYSCALE if grayscale else cv2.IMREAD_COLOR
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
+    try:
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
+    except cv2.error as exc:
+        raise UnreadableImageError(f"{name}: not a decodable image ({str(exc).strip().splitlines()[-1]})") from exc
     if image is None:
         raise UnreadableImageError(f"{name}: not a decodable image")
+    if is_jpeg and _looks_cut_short(image):
+        raise UnreadableImageError(f"{name}: truncated JPEG (its data ends before the last rows)")
     return image
 
 
@@ -42,20 +162,21 @@ def read_image(path: str | Path, *, grayscale: bool = False, mirrored: bool = Fa
     Parameters
     ----------
     path : path-like
-        Image file.
+        Image file: a regular file of at most :data:`MAX_FILE_BYTES` (see :func:`read_bounded`).
     grayscale : bool
         Read as one channel instead of BGR.
     mirrored : bool
         The file holds a mirrored picture (every Kinect frame, capture and thesis reference
         image): return it flipped around the vertical axis, the orientation all coordinates in
         handoverlib refer to.
+
+    Raises
+    ------
+    UnreadableImageError
+        See :func:`read_bounded` and :func:`decode_image`.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise UnreadableImageError(f"{path}: {exc.strerror or exc}") from exc
-    image = decode_image(data, name=str(path), grayscale=grayscale)
+    image = decode_image(read_bounded(path), name=str(path), grayscale=grayscale)
     return cv2.flip(image, 1) if mirrored else image
 
 

@@ -66,11 +66,11 @@ def test_an_interrupted_run_finishes_with_the_same_tables(ci_study, ci_extractio
             f"extract_study({str(ci_study.root)!r}, {str(out)!r}, workers=1, progress=False)\n")
     process = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 120
-    while time.time() < deadline and not list((out / "cache").glob("*.pkl")):
+    while time.time() < deadline and not list((out / "cache").glob("*.parquet")):
         time.sleep(0.2)
     process.kill()
     process.wait()
-    done = list((out / "cache").glob("*.pkl"))
+    done = list((out / "cache").glob("*.parquet"))
     assert 1 <= len(done) < 2 * len(ci_study.sessions), "the run was not interrupted half way"
     assert not (out / "samples.parquet").exists()
     resumed = extract_study(ci_study, out, workers=2, progress=False)

@@ -41,20 +41,40 @@ def cpu_flags() -> frozenset[str]:
     return frozenset()
 
 
+def device_unavailable(device: str | torch.device) -> str | None:
+    """Why a CUDA ``device`` cannot be used on this machine, or None (``"auto"``, CPU, a CUDA GPU present).
+
+    Checked when a profile is loaded (:func:`handoverlib.workflow.profiles.check_data`), so that
+    ``device: cuda`` on a machine without a GPU fails before any work, and by :func:`resolve_device`.
+    """
+    if str(device) == "auto":
+        return None
+    resolved = torch.device(device)
+    if resolved.type != "cuda":
+        return None
+    if not torch.cuda.is_available():
+        why = (f"torch {torch.__version__} is built without CUDA" if torch.version.cuda is None
+               else "no CUDA GPU is visible")
+        return f"device {str(device)!r} asked for but CUDA is not available ({why}); use 'cpu' or 'auto'"
+    if resolved.index is not None and resolved.index >= torch.cuda.device_count():
+        return f"device {str(device)!r} asked for but only {torch.cuda.device_count()} CUDA GPU(s) are visible"
+    return None
+
+
 def resolve_device(device: str | torch.device) -> torch.device:
     """``"auto"`` to CUDA when available else CPU; other names as given (CUDA checked).
 
     Raises
     ------
     ValueError
-        A CUDA device asked for where CUDA is not available.
+        A CUDA device asked for where CUDA (or that GPU) is not available (:func:`device_unavailable`).
     """
     if str(device) == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    resolved = torch.device(device)
-    if resolved.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device {str(device)!r} asked for but CUDA is not available")
-    return resolved
+    problem = device_unavailable(device)
+    if problem:
+        raise ValueError(problem)
+    return torch.device(device)
 
 
 def bfloat16_is_faster(device: torch.device, *, full_network: bool = True) -> bool:
@@ -100,5 +120,5 @@ def autocast_context(device: torch.device, dtype: torch.dtype | None):
     return torch.autocast(device_type=device.type, dtype=dtype)
 
 
-__all__ = ["AUTOCAST_MODES", "autocast_context", "bfloat16_is_faster", "cpu_flags", "resolve_autocast",
-           "resolve_device"]
+__all__ = ["AUTOCAST_MODES", "autocast_context", "bfloat16_is_faster", "cpu_flags", "device_unavailable",
+           "resolve_autocast", "resolve_device"]

@@ -188,8 +188,15 @@ def _npy_state(model: AlexNet, layers: dict[str, list[np.ndarray]], layout: str,
             continue
         if name not in LAYERS:
             raise WeightsError(f"{path}: unknown layer {name!r}; the network's layers are {', '.join(LAYERS)}")
-        state[f"{name}.weight"] = torch.from_numpy(np.ascontiguousarray(_npy_to_torch(name, weights, layout)))
-        state[f"{name}.bias"] = torch.from_numpy(np.ascontiguousarray(biases))
+        for array, part in ((weights, "weights"), (biases, "biases")):
+            if array.dtype.kind not in "fiu":
+                raise WeightsError(f"{path}: layer {name!r} {part} are {array.dtype} values, not numbers")
+        try:
+            weights = _npy_to_torch(name, weights, layout)
+        except ValueError as exc:
+            raise WeightsError(f"{path}: layer {name!r} weights of shape {weights.shape} do not fit ({exc})") from exc
+        state[f"{name}.weight"] = torch.from_numpy(np.ascontiguousarray(weights, dtype=np.float32))
+        state[f"{name}.bias"] = torch.from_numpy(np.ascontiguousarray(biases, dtype=np.float32))
     return state
 
 
@@ -205,15 +212,74 @@ def _torch_state(path: Path) -> dict[str, torch.Tensor]:
     return state
 
 
+def state_dict_shapes(n_classes: int, fc_sizes: tuple[int, int, int]) -> dict[str, tuple[int, ...]]:
+    """The state dict shapes of ``AlexNet(n_classes, fc_sizes=fc_sizes)``, computed without building it.
+
+    Lets a file's tensors be checked against the network its metadata describes before that
+    network is allocated (``tests/test_model_files_hostile.py`` checks them against a real one).
+    """
+    f6, f7, f8 = fc_sizes
+    weights = {"conv1": (96, 3, 11, 11), "conv2": (256, 48, 5, 5), "conv3": (384, 256, 3, 3),
+               "conv4": (384, 192, 3, 3), "conv5": (256, 192, 3, 3), "fc6": (f6, FEATURES), "fc7": (f7, f6),
+               "fc8": (f8, f7), "head": (n_classes, f8)}
+    shapes = {}
+    for name in LAYERS:
+        shapes[f"{name}.weight"], shapes[f"{name}.bias"] = weights[name], weights[name][:1]
+    return shapes
+
+
+def check_state_dict(state, expected: dict[str, tuple[int, ...]], path: Path, *, complete: bool) -> None:
+    """Refuse a state dict that does not fit a network, naming the parameter (nothing is copied).
+
+    Parameters
+    ----------
+    state : object
+        What the file holds in place of a state dict.
+    expected : dict
+        Parameter name to shape of the network (:func:`state_dict_shapes`).
+    path : Path
+        The file, for the messages.
+    complete : bool
+        Every parameter of ``expected`` must be in ``state`` (a model file); otherwise layers
+        missing from the file keep their initialisation (a pretrained weights file).
+
+    Raises
+    ------
+    WeightsError
+        Not a mapping; a key that is not a parameter of the network; a value that is not a dense
+        floating-point tensor of the expected shape with finite values; a missing parameter
+        (with ``complete``).
+    """
+    if not isinstance(state, dict):
+        raise WeightsError(f"{path}: expected a state dict of tensors, found {type(state).__name__}")
+    for key, value in state.items():
+        if not isinstance(key, str) or key not in expected:
+            layer = key.split(".")[0] if isinstance(key, str) else key
+            raise WeightsError(f"{path}: unknown layer {layer!r} (parameter {key!r}); "
+                               f"the network's layers are {', '.join(LAYERS)}")
+        _check_tensor(key, value, expected[key], path)
+    missing = [key for key in expected if key not in state]
+    if complete and missing:
+        raise WeightsError(f"{path}: the state dict lacks {', '.join(map(repr, missing))}")
+
+
+def _check_tensor(key: str, value, shape: tuple[int, ...], path: Path) -> None:
+    layer = key.split(".")[0]
+    if not isinstance(value, torch.Tensor) or value.layout != torch.strided or value.is_meta:
+        kind = f"a {value.layout} tensor" if isinstance(value, torch.Tensor) else type(value).__name__
+        raise WeightsError(f"{path}: layer {layer!r} parameter {key!r} is {kind}, not a dense tensor")
+    if tuple(value.shape) != tuple(shape):
+        raise WeightsError(f"{path}: layer {layer!r} parameter {key!r} has shape "
+                           f"{tuple(value.shape)} in the file, the network expects {tuple(shape)}")
+    if not value.is_floating_point():
+        raise WeightsError(f"{path}: layer {layer!r} parameter {key!r} holds {value.dtype}, not floating-point values")
+    if not bool(torch.isfinite(value).all()):
+        raise WeightsError(f"{path}: layer {layer!r} parameter {key!r} holds NaN or infinite values")
+
+
 def _assign(model: AlexNet, state: dict[str, torch.Tensor], path: Path) -> list[str]:
     own = model.state_dict()
-    for key, value in state.items():
-        if key not in own:
-            raise WeightsError(f"{path}: unknown layer {key.split('.')[0]!r} (parameter {key!r}); "
-                               f"the network's layers are {', '.join(LAYERS)}")
-        if tuple(value.shape) != tuple(own[key].shape):
-            raise WeightsError(f"{path}: layer {key.split('.')[0]!r} parameter {key!r} has shape "
-                               f"{tuple(value.shape)} in the file, the network expects {tuple(own[key].shape)}")
+    check_state_dict(state, {k: tuple(v.shape) for k, v in own.items()}, path, complete=False)
     with torch.no_grad():
         for key, value in state.items():
             own[key].copy_(value.to(own[key].dtype))
@@ -224,5 +290,4 @@ def _assign(model: AlexNet, state: dict[str, torch.Tensor], path: Path) -> list[
     return loaded
 
 
-
-__all__ = ["load_weights", "read_npy_weights"]
+__all__ = ["check_state_dict", "load_weights", "read_npy_weights", "state_dict_shapes"]

@@ -20,6 +20,8 @@ clustering beside k-means, with their agreement (adjusted Rand index) with k-mea
 """
 from __future__ import annotations
 
+import logging
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,9 +37,12 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from handoverlib.errors import HandoverError
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
+log = logging.getLogger(__name__)
+
 
 class ClusteringError(HandoverError, ValueError):
-    """Input the clustering cannot work with (empty, NaN, fewer samples than clusters).
+    """Input the clustering cannot work with (empty, NaN, too large to scale, fewer distinct samples
+    than clusters, a bad ``k_range``), or a samples table or folder it cannot read or write.
 
     A :class:`ValueError` too, as scikit-learn expects of an estimator's bad input.
     """
@@ -114,12 +119,14 @@ class HandoverClustering(ClusterMixin, TransformerMixin, BaseEstimator):
         PCA components (at most the number of features and of samples), or the share of variance
         to keep when a float in (0, 1).
     k_range : (int, int)
-        Smallest and largest k tried (inclusive). The sweep stops at ``n_samples - 1`` when the
-        data has fewer samples than that (the silhouette needs it); fewer samples than
-        ``k_range[0] + 1`` is an error.
+        Smallest and largest k tried (inclusive), whole numbers with ``2 <= smallest <= largest``.
+        The sweep stops at ``n_samples - 1`` (the silhouette needs it) or at the number of distinct
+        samples, when that is smaller, with a logged warning; fewer samples than
+        ``k_range[0] + 1``, or fewer distinct ones than ``k_range[0]``, is an error.
     n_clusters : int or None
-        Use this k instead of choosing one; a k outside the sweep (1 included) is fitted on its own
-        (the sweep and :meth:`choice` still report the automatic choice).
+        Use this k instead of choosing one; a k outside the sweep (1 included, at most the number
+        of distinct samples) is fitted on its own (the sweep and :meth:`choice` still report the
+        automatic choice).
     scale : bool
         Standardise the features before PCA (the thesis did).
     elbow_tolerance : float
@@ -143,7 +150,10 @@ class HandoverClustering(ClusterMixin, TransformerMixin, BaseEstimator):
     It passes :func:`sklearn.utils.estimator_checks.check_estimator` but for the checks in
     :data:`CHECK_ESTIMATOR_EXPECTED_FAILURES`, each with its reason (none with scikit-learn 1.9).
     A DataFrame is read by the names in ``features`` (a samples table has other columns too), so
-    ``feature_names_in_`` is ``features``, not every column of the table.
+    ``feature_names_in_`` is ``features``, not every column of the table; a feature column that
+    is not numbers is a :class:`ClusteringError` naming it. Every bad input :meth:`fit` refuses
+    is a :class:`ClusteringError` (a :class:`ValueError`), but a value of a type NumPy cannot
+    turn into a number in an array, a :class:`TypeError` as scikit-learn expects.
     """
 
     def __init__(self, features=CLUSTERED_FEATURES, n_components=3, k_range=(2, 15), n_clusters=None,
@@ -158,12 +168,15 @@ class HandoverClustering(ClusterMixin, TransformerMixin, BaseEstimator):
         self.random_state = random_state
 
     def _matrix(self, X, reset: bool) -> np.ndarray:
-        """The clustered features of ``X`` as a float matrix (validated; ``reset``: when fitting)."""
+        """The clustered features of ``X`` as a float matrix (validated; ``reset``: when fitting).
+
+        A DataFrame's ``features`` go through :func:`handoverlib.clustering.inputs.feature_matrix`
+        (a missing column, or one that is not numbers, is a :class:`ClusteringError` naming it).
+        """
         if isinstance(X, pd.DataFrame):
-            missing = [f for f in self.features if f not in X]
-            if missing:
-                raise ClusteringError(f"the samples table has no column {missing[0]!r}")
-            X = X[list(self.features)]
+            from handoverlib.clustering.inputs import feature_matrix
+
+            X = feature_matrix(X, list(self.features))
         try:
             X = validate_data(self, X, reset=reset, dtype=np.float64, ensure_all_finite=False,
                               ensure_min_samples=0)
@@ -171,9 +184,12 @@ class HandoverClustering(ClusterMixin, TransformerMixin, BaseEstimator):
             raise ClusteringError(str(exc)) from exc
         if len(X) == 0:
             raise ClusteringError("no samples to cluster")
-        if not np.isfinite(X).all():
-            bad = int((~np.isfinite(X)).any(axis=1).sum())
-            raise ClusteringError(f"{bad} samples have NaN or infinite features; drop or fix them first")
+        finite = np.isfinite(X)
+        if not finite.all():
+            bad = int((~finite).any(axis=1).sum())
+            first = self._feature_names()[int(np.argmin(finite.all(axis=0)))]
+            raise ClusteringError(f"{bad} samples have NaN or infinite features (first in {first!r}); "
+                                  "drop or fix them first")
         return X
 
     def _project(self, X: np.ndarray) -> np.ndarray:
@@ -182,38 +198,96 @@ class HandoverClustering(ClusterMixin, TransformerMixin, BaseEstimator):
     def fit(self, X, y=None):
         """Scale, reduce and sweep k over ``X`` (a samples DataFrame or an array); ``y`` is ignored."""
         X = self._matrix(X, reset=True)
-        lo, hi = self._k_bounds(len(X))
-        self.scaler_ = StandardScaler(with_mean=True, with_std=self.scale).fit(X)
-        scaled = self.scaler_.transform(X)
+        lo, hi = self._k_range()
+        self._check_n_clusters()
+        self._check_splittable(X, lo)
+        scaled = self._fit_scaler(X)
         n_components = (min(self.n_components, *X.shape) if isinstance(self.n_components, (int, np.integer))
                         else self.n_components)
         self.pca_ = PCA(n_components=n_components, random_state=self.random_state).fit(scaled)
         self.variance_ratio_all_ = PCA().fit(scaled).explained_variance_ratio_
         Z = self._project(X)
-        models = self._sweep(Z, lo, hi)
+        models = self._sweep(Z, lo, self._k_top(Z, lo, hi))
         self._choose_k()
         self.kmeans_ = models[self.k_] if self.k_ in models else self._kmeans(Z, self.k_)
         self.labels_ = self.kmeans_.labels_
         return self
 
     def _kmeans(self, Z: np.ndarray, k: int) -> KMeans:
-        """k-means at a fixed k outside the sweep (``n_clusters``)."""
-        if not 1 <= k <= len(Z):
-            raise ClusteringError(f"n_clusters={k}: {len(Z)} samples make 1 to {len(Z)} clusters")
+        """k-means at a fixed k outside the sweep (``n_clusters``, checked by :meth:`_k_top`)."""
         return KMeans(n_clusters=k, n_init=self.n_init, random_state=self.random_state).fit(Z)
 
-    def _k_bounds(self, n_samples: int) -> tuple[int, int]:
-        """``k_range`` clipped to ``n_samples - 1`` (the silhouette's largest k)."""
-        lo, hi = self.k_range
+    def _k_range(self) -> tuple[int, int]:
+        """``k_range`` checked: two whole numbers with ``2 <= smallest <= largest``."""
+        try:
+            lo, hi = self.k_range
+        except (TypeError, ValueError):
+            raise ClusteringError(f"k_range={self.k_range!r}: give the smallest and the largest k") from None
+        if not (_is_int(lo) and _is_int(hi)):
+            raise ClusteringError(f"k_range={self.k_range!r}: the smallest and largest k must be whole numbers")
+        if not 2 <= lo <= hi:
+            raise ClusteringError(f"k_range={self.k_range!r}: need 2 <= smallest <= largest "
+                                  "(a silhouette needs two clusters or more)")
+        return int(lo), int(hi)
+
+    def _check_n_clusters(self) -> None:
+        """``n_clusters``: None or a whole number of at least 1."""
+        k = self.n_clusters
+        if k is not None and not (_is_int(k) and k >= 1):
+            raise ClusteringError(f"n_clusters={k!r}: give None or a whole number of clusters, 1 or more")
+
+    def _check_splittable(self, X: np.ndarray, lo: int) -> None:
+        """More samples than ``lo`` (the silhouette needs it), and not all alike."""
+        n_samples = len(X)
         if n_samples <= lo:
-            raise ClusteringError(f"{n_samples} samples cannot be split into {lo} or more clusters")
-        return lo, min(hi, n_samples - 1)
+            raise ClusteringError(f"{n_samples} samples cannot be split into {lo} or more clusters "
+                                  f"(k_range={self.k_range!r}; the silhouette needs fewer clusters than samples)")
+        if len(np.unique(X, axis=0)) < 2:
+            raise ClusteringError(f"the {n_samples} samples are all alike (the same features): "
+                                  "there is nothing to split into clusters")
+
+    def _fit_scaler(self, X: np.ndarray) -> np.ndarray:
+        """Fit ``scaler_`` and scale ``X``; a named error where a feature cannot be scaled."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            self.scaler_ = StandardScaler(with_mean=True, with_std=self.scale).fit(X)
+            scaled = self.scaler_.transform(X)
+            # a bound on every sum of squares PCA and k-means take over the scaled samples
+            bound = np.abs(scaled).max(axis=0, initial=0.0) ** 2 * scaled.size
+        bad = ~np.isfinite(scaled).all(axis=0) | ~np.isfinite(self.scaler_.mean_) | ~np.isfinite(bound)
+        if self.scale:
+            bad |= ~np.isfinite(self.scaler_.var_)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ClusteringError(f"feature {self._feature_names()[i]!r}: values as large as "
+                                  f"{np.abs(X[:, i]).max():.3g} cannot be scaled (their variance overflows float64)")
+        return scaled
+
+    def _k_top(self, Z: np.ndarray, lo: int, hi: int) -> int:
+        """The sweep's largest k: ``hi`` clipped to ``n_samples - 1`` and the distinct samples (warned)."""
+        n_samples = len(Z)
+        if not np.isfinite(Z).all():
+            raise ClusteringError("the features are too large to cluster (their principal components overflow)")
+        distinct = len(np.unique(Z, axis=0))
+        if distinct < lo:
+            raise ClusteringError(f"the {n_samples} samples make only {distinct} distinct points: too few for "
+                                  f"{lo} or more clusters (k_range={self.k_range!r})")
+        if self.n_clusters is not None and self.n_clusters > distinct:
+            raise ClusteringError(f"n_clusters={self.n_clusters}: the {n_samples} samples make only {distinct} "
+                                  "distinct points, so at most that many clusters")
+        top = min(hi, n_samples - 1, distinct)
+        if top < hi:
+            log.warning("k_range=%r: the sweep stops at k=%d (%d samples, %d distinct)",
+                        self.k_range, top, n_samples, distinct)
+        return top
 
     def _sweep(self, Z: np.ndarray, lo: int, hi: int) -> dict[int, KMeans]:
         """k-means for every k of ``lo..hi`` -> ``sweep_``; the models by k."""
         ks, inertia, mean_sil, sils, labels, centres, models = [], [], [], {}, {}, {}, {}
         for k in range(lo, hi + 1):
             model = KMeans(n_clusters=k, n_init=self.n_init, random_state=self.random_state).fit(Z)
+            if not np.isfinite(model.inertia_):
+                raise ClusteringError("the features are too large to cluster (the k-means inertia overflows); "
+                                      "scale them (scale=True) or fix them")
             if len(set(model.labels_)) < 2:
                 continue
             s = silhouette_samples(Z, model.labels_)
@@ -275,10 +349,25 @@ class HandoverClustering(ClusterMixin, TransformerMixin, BaseEstimator):
                 "agree": self.k_elbow_silhouette_ == self.k_silhouette_max_}
 
 
+def _is_int(value) -> bool:
+    """A whole number (a NumPy integer too), not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
 # ----------------------------------------------------------------------------- objects
 def assignment_table(objects: pd.Series, labels: np.ndarray, k: int) -> pd.DataFrame:
-    """The heat map of Fig 4.5: samples of each object (rows) in each cluster (columns 0..k-1)."""
-    table = pd.crosstab(pd.Series(np.asarray(objects), name="object"), pd.Series(labels, name="cluster"))
+    """The heat map of Fig 4.5: samples of each object (rows) in each cluster (columns 0..k-1).
+
+    A sample without an object (null) is a :class:`ClusteringError`, not dropped.
+    """
+    objects = pd.Series(np.asarray(objects), name="object")
+    labels = np.asarray(labels)
+    if len(objects) != len(labels):
+        raise ClusteringError(f"{len(objects)} objects for {len(labels)} cluster labels: give one per sample")
+    if objects.isna().any():
+        raise ClusteringError(f"{int(objects.isna().sum())} of {len(objects)} samples have no object (null); "
+                              "name their object or drop them")
+    table = pd.crosstab(objects, pd.Series(labels, name="cluster"))
     return table.reindex(columns=range(k), fill_value=0)
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from handoverlib.clustering.estimator import HandoverClustering, cluster_settings, compare_clusterers
+from handoverlib.clustering.estimator import ClusteringError, HandoverClustering, cluster_settings, compare_clusterers
 
 log = logging.getLogger(__name__)
 
@@ -63,20 +63,75 @@ class ClusteringTables:
     cluster_settings: pd.DataFrame
 
     def write(self, out_dir: str | Path) -> list[Path]:
-        """Write every table into ``out_dir`` (made if missing) under :data:`TABLE_FILES`; the paths."""
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
+        """Write every table into ``out_dir`` (made if missing) under :data:`TABLE_FILES`; the paths.
+
+        Raises
+        ------
+        ClusteringError
+            ``out_dir`` is an existing file, or a folder or table cannot be made there.
+        """
+        out_dir = make_output_folder(out_dir)
         paths = []
         for f in fields(self):
             path = out_dir / TABLE_FILES[f.name]
-            value = getattr(self, f.name)
-            if isinstance(value, pd.DataFrame):
-                value.to_csv(path)
-            else:
-                path.write_text(json.dumps(value, indent=2))
+            _write_table(path, getattr(self, f.name))
             paths.append(path)
         log.info("clustering tables -> %s", out_dir)
         return paths
+
+
+def _write_table(path: Path, value) -> None:
+    """A DataFrame as CSV, anything else as JSON; a named error if the file cannot be written."""
+    try:
+        if isinstance(value, pd.DataFrame):
+            value.to_csv(path)
+        else:
+            path.write_text(json.dumps(value, indent=2))
+    except OSError as exc:
+        raise ClusteringError(f"{path}: cannot write the clustering table ({exc.strerror or exc})") from exc
+
+
+def check_output_folder(out_dir: str | Path) -> Path:
+    """Check, without making anything, that the clustering tables can go into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The output folder: an existing folder, or a path whose nearest existing parent is one.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ClusteringError
+        ``out_dir`` (or a parent of it) is an existing file, not a folder.
+    """
+    out_dir = Path(out_dir)
+    for folder in (out_dir, *out_dir.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                what = "the output folder" if folder == out_dir else f"a parent of the output folder {out_dir}"
+                raise ClusteringError(f"{folder}: {what} is an existing file, not a folder")
+            break
+    return out_dir
+
+
+def make_output_folder(out_dir: str | Path) -> Path:
+    """``out_dir``, made (with its parents) if missing: :func:`check_output_folder`, then ``mkdir``.
+
+    Raises
+    ------
+    ClusteringError
+        ``out_dir`` is an existing file, or the folder cannot be made (no permission...).
+    """
+    out_dir = check_output_folder(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ClusteringError(f"{out_dir}: cannot make the output folder ({exc.strerror or exc})") from exc
+    return out_dir
 
 
 def clustering_tables(model: HandoverClustering, samples: pd.DataFrame, assignment: pd.DataFrame,
@@ -124,7 +179,12 @@ def assignment_with_truth(assignment: pd.DataFrame, classes=None) -> pd.DataFram
 def write_clustering_tables(model: HandoverClustering, samples: pd.DataFrame, assignment: pd.DataFrame,
                             heat: pd.DataFrame, out_dir: str | Path, convention: str = "corrected", classes=None,
                             rule: str = "plurality") -> ClusteringTables:
-    """:func:`clustering_tables`, written into ``out_dir`` under :data:`TABLE_FILES`; the tables."""
+    """:func:`clustering_tables`, written into ``out_dir`` under :data:`TABLE_FILES`; the tables.
+
+    ``out_dir`` is checked (:func:`check_output_folder`) before the tables are computed, so an
+    existing file there is a :class:`ClusteringError` at once.
+    """
+    check_output_folder(out_dir)
     tables = clustering_tables(model, samples, assignment, heat, convention, classes, rule)
     tables.write(out_dir)
     return tables

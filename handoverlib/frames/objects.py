@@ -26,15 +26,15 @@ import cv2
 import numpy as np
 
 from handoverlib import thesis
-from handoverlib.errors import ObjectsDatabaseError
-from handoverlib.imageio import read_image, write_image
+from handoverlib.errors import HandoverError, ObjectsDatabaseError
+from handoverlib.imageio import read_bounded, read_image, write_image
 
 log = logging.getLogger(__name__)
 
 AreaMethod = Literal["contour", "bounding-box"]
 
 _POINT = r"\(\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*\)"
-_LINE = re.compile(rf"^(?P<path>[^:]+):(?P<tag>-?\d+):(?P<corners>(?:{_POINT}){{4}}):"
+_LINE = re.compile(rf"^(?P<path>[^:]+):(?P<tag>\d+):(?P<corners>(?:{_POINT}){{4}}):"
                    rf"(?P<tag_centre>{_POINT}):(?P<centre>{_POINT})\s*$")
 
 
@@ -123,19 +123,36 @@ class ReferenceObject:
         return self.image.shape[1], self.image.shape[0]
 
 
-def _parse_point(text: str) -> np.ndarray:
-    return np.array([float(v) for v in re.findall(r"[-+0-9.eE]+", text)], dtype=np.float64)
+#: Largest ``objects.db`` read, bytes (the thesis's is 1.6 kB).
+MAX_DB_BYTES = 1024 * 1024
+
+
+def _parse_point(text: str, where: str) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in re.findall(r"[-+0-9.eE]+", text)], dtype=np.float64)
+    except ValueError:
+        values = np.array([np.nan])
+    if not np.all(np.isfinite(values)):
+        raise ObjectsDatabaseError(f"{where}: not a point of finite numbers: {text[:40]!r}")
+    return values
 
 
 def parse_objects_line(line: str, *, where: str = "objects.db") -> ObjectRecord:
-    """Parse one ``objects.db`` line; raise :class:`ObjectsDatabaseError` naming ``where``."""
+    """Parse one ``objects.db`` line; raise :class:`ObjectsDatabaseError` naming ``where``.
+
+    Only the file name of the image path is kept: ``../../etc/passwd`` names ``passwd`` next to
+    the db, and a name without an image extension is refused.
+    """
     match = _LINE.match(line.strip())
     if not match:
         raise ObjectsDatabaseError(f"{where}: not an objects.db line: {line.strip()[:80]!r}")
-    corners = _parse_point(match["corners"]).reshape(4, 2)
+    name = Path(match["path"].replace("\\", "/")).name
+    if Path(name).suffix.lower() not in (".jpg", ".jpeg", ".png"):
+        raise ObjectsDatabaseError(f"{where}: the image path {match['path'][:80]!r} is not a .jpg or .png file")
+    corners = _parse_point(match["corners"], where).reshape(4, 2)
     return ObjectRecord(path=match["path"], tag_id=int(match["tag"]), tag_corners=corners,
-                        tag_centre=_parse_point(match["tag_centre"]),
-                        centre=_parse_point(match["centre"]))
+                        tag_centre=_parse_point(match["tag_centre"], where),
+                        centre=_parse_point(match["centre"], where))
 
 
 def read_objects_db(path: str | Path) -> list[ObjectRecord]:
@@ -144,15 +161,19 @@ def read_objects_db(path: str | Path) -> list[ObjectRecord]:
     Raises
     ------
     ObjectsDatabaseError
-        Missing file, a malformed line (its number is named) or a tag id listed twice.
+        Missing file, not a regular file or larger than :data:`MAX_DB_BYTES`, not UTF-8 text, a
+        malformed line (its number is named) or a tag id listed twice.
     """
     path = Path(path)
+    data = read_bounded(path, MAX_DB_BYTES, error=ObjectsDatabaseError)
     try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise ObjectsDatabaseError(f"{path}: {exc.strerror or exc}") from exc
+        lines = data.decode("utf-8-sig").splitlines()
+    except UnicodeDecodeError as exc:
+        raise ObjectsDatabaseError(f"{path}: not UTF-8 text (byte {exc.start}): is it an objects.db?") from exc
     records = [parse_objects_line(line, where=f"{path}:{n}")
                for n, line in enumerate(lines, start=1) if line.strip()]
+    if not records:
+        raise ObjectsDatabaseError(f"{path}: lists no object")
     seen: set[int] = set()
     for record in records:
         if record.tag_id in seen:
@@ -244,10 +265,9 @@ def mask_properties(mask: np.ndarray) -> MaskProperties:
 
 
 def _resolve(db_dir: Path, record_path: str, suffix: str = "") -> Path:
-    name = Path(record_path).name
+    name = Path(record_path.replace("\\", "/")).name
     if suffix:
-        stem, ext = name.rsplit(".", 1)
-        name = f"{stem}{suffix}.{ext}"
+        name = f"{Path(name).stem}{suffix}{Path(name).suffix}"
     return db_dir / name
 
 
@@ -287,6 +307,8 @@ def load_objects(db_path: str | Path, names: Mapping[int, str] | None = None,
     db_path = Path(db_path)
     if db_path.is_dir():
         db_path = db_path / "objects.db"
+        if not db_path.exists():
+            raise ObjectsDatabaseError(f"{db_path.parent}: an objects folder needs an objects.db (none there)")
     elif not db_path.exists():
         raise ObjectsDatabaseError(f"{db_path}: no such objects folder or objects.db file")
     names = {**thesis.TRAINING_OBJECTS, **(names or {})}
@@ -299,7 +321,7 @@ def load_objects(db_path: str | Path, names: Mapping[int, str] | None = None,
             mask = binarize_mask(read_image(mask_path, grayscale=True, mirrored=True), mask_threshold)
             shape = mask_properties(mask)
             code_shape = author_mask_properties(read_image(mask_path))
-        except Exception as exc:
+        except (HandoverError, cv2.error) as exc:
             raise ObjectsDatabaseError(f"{db_path}: object {record.tag_id}: {exc}") from exc
         if mask.shape != image.shape[:2]:
             raise ObjectsDatabaseError(f"{db_path}: object {record.tag_id}: mask {mask.shape} "

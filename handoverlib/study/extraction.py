@@ -14,8 +14,10 @@ Here that is automatic and measurable:
   keeps every flagged frame, like the thesis before its manual pass.
 
 Work runs in processes over chunks of frames with a progress bar. Each session's result is cached
-under ``<out>/cache/`` (written atomically, keyed by the settings, the objects and the frames), so
-an interrupted run continues where it stopped and a changed setting recomputes what it affects.
+under ``<out>/cache/`` as data (parquet + npz, never pickles; written atomically; keyed by the
+settings and the content of every frame and reference file), so an interrupted run continues
+where it stopped, a changed setting or file recomputes what it affects, and a damaged cache is
+recomputed.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ import json
 import logging
 import multiprocessing as mp
 import os
+import stat
 import zlib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -34,6 +37,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from handoverlib.errors import HandoverError
 from handoverlib.frames.extract import (Detector, ExtractionSettings, FrameAnalysis, FrameResult, Observation,
                                         RejectionReason, analyse_frame, extract_frame)
 from handoverlib.frames.features import RAW_FEATURES, handover_features
@@ -139,47 +143,92 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray]:
     settings = replace(_W.settings.frame, skin=chunk.skin)
     rng = np.random.default_rng([zlib.crc32(chunk.session.encode()), chunk.index])   # same in every process
     rows, pools = [], []
-    for name, frame in read_frames(Path(chunk.source), list(chunk.names) if chunk.names is not None else None,
-                                   mirrored=_W.settings.mirrored):
-        if isinstance(frame, Exception):
-            row, pixels = {"status": "rejected", "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(frame)}, None
-        else:
-            analysis = analyse_frame(frame, _W.objects, _W.detector, settings)
-            row, pixels = frame_row(analysis, settings, rng, chunk.receiver_skin)
-        rows.append({"session": chunk.session, "frame": name, **row})
-        if pixels is not None and len(pixels):
-            pools.append(pixels)
+    frames = read_frames(Path(chunk.source), list(chunk.names) if chunk.names is not None else None,
+                         mirrored=_W.settings.mirrored)
+    try:
+        for name, frame in frames:
+            if isinstance(frame, Exception):
+                row, pixels = {"status": "rejected", "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(frame)}, None
+            else:
+                analysis = analyse_frame(frame, _W.objects, _W.detector, settings)
+                row, pixels = frame_row(analysis, settings, rng, chunk.receiver_skin)
+            rows.append({"session": chunk.session, "frame": name, **row})
+            if pixels is not None and len(pixels):
+                pools.append(pixels)
+    except HandoverError as exc:       # a video OpenCV cannot open: the session's one row says so
+        rows.append({"session": chunk.session, "frame": "", "status": "rejected",
+                     "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(exc)})
     return chunk, rows, np.concatenate(pools) if pools else np.zeros((0, 3), np.uint8)
 
 
 # ----------------------------------------------------------------------------- caching
+# A session's cache is data, never code: a parquet table and an .npz of pixels (no pickles), named
+# by a key over the settings and the *content* of every frame and reference file, so a frame
+# replaced by another of the same size, or an edited mask, recomputes. A cache that cannot be read
+# is recomputed (with a log line), never trusted or executed.
 def _digest(*parts) -> str:
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def file_digest(path: Path) -> str:
+    """A content hash of a regular file (BLAKE2b, 128 bits); a short reason for anything else
+    (a FIFO or device is not read: the frame is rejected later, by name)."""
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        return f"unreadable:{exc.errno}"
+    if not stat.S_ISREG(info.st_mode):
+        return "not-a-regular-file"
+    digest = hashlib.blake2b(digest_size=16)
+    try:
+        with open(path, "rb") as f:
+            while chunk := f.read(1 << 20):
+                digest.update(chunk)
+    except OSError as exc:
+        return f"unreadable:{exc.errno}"
+    return digest.hexdigest()
+
+
 def _session_key(session: Session, source: Path, skin: SkinRange, settings: StudyExtractionSettings, objects_key: str) -> str:
     if source.is_dir():
-        listing = [(p.name, p.stat().st_size) for p in sorted(source.iterdir())]
+        listing = [(p.name, file_digest(p)) for p in sorted(source.iterdir())]
     else:
-        listing = [source.name, source.stat().st_size] if source.exists() else []
+        listing = [source.name, file_digest(source)] if source.exists() else []
     frame = asdict(replace(settings.frame, skin=skin))
     return _digest(CACHE_VERSION, session.name, listing, frame, settings.mirrored, objects_key)
 
 
+def _objects_key(objects_dir: Path) -> str:
+    """Content of every file of the objects folder: the db, each reference image and mask."""
+    files = sorted(p for p in objects_dir.iterdir()) if objects_dir.is_dir() else []
+    return _digest([(p.name, file_digest(p)) for p in files])
+
+
 def _write_atomically(path: Path, frame: pd.DataFrame, pixels: np.ndarray) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp, tmp_pixels = path.with_suffix(".pkl.tmp"), path.with_suffix(".npy.tmp")
-    frame.to_pickle(tmp)
+    tmp, tmp_pixels = path.with_suffix(".parquet.tmp"), path.with_suffix(".npz.tmp")
+    frame.to_parquet(tmp, index=False)
     with tmp_pixels.open("wb") as f:
-        np.save(f, pixels)
-    os.replace(tmp_pixels, path.with_suffix(".npy"))
+        np.savez(f, pixels=pixels)
+    os.replace(tmp_pixels, path.with_suffix(".npz"))
     os.replace(tmp, path)          # the table last: its presence means the pair is complete
 
 
 def _read_cache(path: Path) -> tuple[pd.DataFrame, np.ndarray] | None:
-    if not path.is_file() or not path.with_suffix(".npy").is_file():
+    """A session's cached table and pixels, or None (absent, or unreadable: then recomputed)."""
+    pixels_path = path.with_suffix(".npz")
+    if not path.is_file() or not pixels_path.is_file():
         return None
-    return pd.read_pickle(path), np.load(path.with_suffix(".npy"))
+    try:
+        table = pd.read_parquet(path)
+        with np.load(pixels_path, allow_pickle=False) as archive:
+            pixels = archive["pixels"]
+        if pixels.dtype != np.uint8 or pixels.ndim != 2 or pixels.shape[1] != 3 or not {"frame", "status"} <= set(table):
+            raise ValueError("unexpected contents")
+    except Exception as exc:           # any damage: recompute the session, never trust the file
+        log.warning("cache %s is unreadable (%s: %s); recomputing its session", path.name, type(exc).__name__, exc)
+        return None
+    return table, pixels
 
 
 # ----------------------------------------------------------------------------- passes
@@ -188,7 +237,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
           only: dict[str, list[str]] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
     """Analyse the sessions' frames (``only``: just these frames of a session) with each
     session's skin range; cached per session."""
-    objects_key = _digest((study.root / "objects" / "objects.db").read_text())
+    objects_key = _objects_key(study.root / "objects")
     results, chunks, keys = {}, [], {}
     for s in sessions:
         source = session_source(s.folder)
@@ -197,7 +246,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
             key = _digest(key, asdict(skins[s.name][1]))
         if only is not None:
             key = _digest(key, only.get(s.name, []))
-        keys[s.name] = out / "cache" / f"{s.name}.{key}.pkl"
+        keys[s.name] = out / "cache" / f"{s.name}.{key}.parquet"
         cached = _read_cache(keys[s.name])
         if cached is not None:
             results[s.name] = cached
@@ -307,6 +356,9 @@ def extract_study(study: Study | str | Path, out: str | Path,
     ``frames.parquet`` (every frame with the filter's cues) and ``skin.csv`` (each giver's range)."""
     study = study if isinstance(study, Study) else Study.open(study)
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise HandoverError(f"{out}: the output folder is a file")
+    study.objects                                   # noqa: B018 - a bad objects folder is named before any work
     workers = workers or os.cpu_count() or 1
     sessions = study.sessions
     fixed = settings.frame.skin

@@ -15,6 +15,8 @@ from handoverlib.errors import HandoverError, UnreadableImageError
 from handoverlib.imageio import read_image
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
+#: Most frames reported missing from one truncated video (a header can claim any count).
+MAX_VIDEO_FRAMES = 1_000_000
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
 
 
@@ -53,7 +55,7 @@ def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool 
     if not capture.isOpened():
         raise HandoverError(f"{source}: OpenCV cannot open this video")
     try:
-        frames = _every_video_frame(capture) if names is None else _video_frames(capture, source, names)
+        frames = _every_video_frame(capture, source) if names is None else _video_frames(capture, source, names)
         for name, frame in frames:
             yield name, frame if isinstance(frame, Exception) or not mirrored else cv2.flip(frame, 1)
     finally:
@@ -74,14 +76,21 @@ def read_frame(source: Path, name: str, *, mirrored: bool = True) -> np.ndarray:
     return frame
 
 
-def _every_video_frame(capture: cv2.VideoCapture) -> Iterator[tuple[str, np.ndarray]]:
+def _every_video_frame(capture: cv2.VideoCapture, source: Path
+                       ) -> Iterator[tuple[str, np.ndarray | UnreadableImageError]]:
+    """Every frame in order; when the video ends before the frame count its header declares (a
+    truncated file), each missing frame is named with that problem, so none goes unreported."""
+    declared = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
     index = 0
     while True:
         ok, frame = capture.read()
         if not ok:
-            return
+            break
         yield f"{index:05d}", frame
         index += 1
+    for missing in range(index, min(declared, MAX_VIDEO_FRAMES)):
+        yield f"{missing:05d}", UnreadableImageError(
+            f"{source}: the video ends after {index} of the {declared} frames its header declares")
 
 
 def _video_frames(capture: cv2.VideoCapture, source: Path, names: list[str]

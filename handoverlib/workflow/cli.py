@@ -26,6 +26,9 @@
 ``handover extract-frame FRAME --objects DIR``
     Prints the observation of one Kinect frame (or its rejection) as JSON; exit status 0 for an
     observation, 1 for a rejection, 2 for bad arguments or an unreadable objects folder.
+
+Exit statuses of every subcommand (:func:`main`): 0 done, 1 rejected frame or unreadable image,
+2 bad input (a named error on one line), 3 internal error (a bug: a traceback), 141 broken pipe.
 """
 from __future__ import annotations
 
@@ -120,18 +123,24 @@ def _extract(args: argparse.Namespace) -> int:
 
 
 def _cluster(args: argparse.Namespace) -> int:
-    from handoverlib.clustering.estimator import HandoverClustering, assign_objects, assignment_table
-    from handoverlib.clustering.tables import write_clustering_tables
+    from handoverlib.clustering import (ClusteringError, HandoverClustering, assign_objects, assignment_table,
+                                        check_classes, check_output_folder, write_clustering_tables)
     from handoverlib.workflow.profiles import load_profile
 
     samples = _read_samples(args.samples)
+    check_output_folder(args.out)
     profile = load_profile(args.profile, Workspace.find(), check=False)
     settings = _clustering_settings(profile.settings.clustering, args)
     convention = args.convention or profile.settings.convention
-    model = HandoverClustering(**settings.estimator_params(), n_clusters=args.k).fit(samples)
+    classes = _truth_classes(args.truth) if args.truth else None
+    if classes is not None:
+        check_classes(classes, samples["object"], source=args.truth)
+    try:
+        model = HandoverClustering(**settings.estimator_params(), n_clusters=args.k).fit(samples)
+    except ClusteringError as exc:
+        raise ClusteringError(f"{args.samples}: {exc}") from exc
     heat = assignment_table(samples["object"], model.labels_, model.k_)
     assignment = assign_objects(heat, rule=settings.rule)
-    classes = _truth_classes(args.truth) if args.truth else None
     tables = write_clustering_tables(model, samples, assignment, heat, args.out, convention, classes, settings.rule)
     print(json.dumps(model.choice()))
     print(tables.assignment[["cluster", "share", "by_plurality", "cluster_kind"]].to_string())
@@ -140,36 +149,38 @@ def _cluster(args: argparse.Namespace) -> int:
 
 
 def _read_samples(path: Path):
-    import pandas as pd
+    """The samples table at ``path``, read and checked (:func:`handoverlib.clustering.read_samples`)."""
+    from handoverlib.clustering import read_samples
 
-    if not path.is_file():
-        raise HandoverError(f"{path}: no such samples table")
-    samples = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
-    if "object" not in samples:
-        raise HandoverError(f"{path}: the samples table has no 'object' column")
-    return samples
+    return read_samples(path)
 
 
 def _clustering_settings(settings, args: argparse.Namespace):
-    """The profile's clustering settings with the command line's --k-min, --k-max and --rule over them."""
+    """The profile's clustering settings with the command line's --k-min, --k-max and --rule over them;
+    a :class:`ClusteringError` naming the option for a k range (or --k) that cannot work."""
     from dataclasses import replace
 
+    from handoverlib.clustering import ClusteringError
+
     lo, hi = settings.k_range
-    k_range = (lo if args.k_min is None else args.k_min, hi if args.k_max is None else args.k_max)
-    return replace(settings, k_range=k_range, rule=args.rule or settings.rule)
+    low = f"the profile's smallest k {lo}" if args.k_min is None else f"--k-min {args.k_min}"
+    high = f"the profile's largest k {hi}" if args.k_max is None else f"--k-max {args.k_max}"
+    lo, hi = (lo if args.k_min is None else args.k_min), (hi if args.k_max is None else args.k_max)
+    for text, k in ((low, lo), (high, hi)):
+        if k < 2:
+            raise ClusteringError(f"{text}: k must be at least 2 (a silhouette needs two clusters)")
+    if lo > hi:
+        raise ClusteringError(f"{low} is larger than {high}")
+    if args.k is not None and args.k < 1:
+        raise ClusteringError(f"--k {args.k}: the number of clusters must be at least 1")
+    return replace(settings, k_range=(lo, hi), rule=args.rule or settings.rule)
 
 
 def _truth_classes(path: Path) -> dict[str, str]:
-    import pandas as pd
+    """Object -> class from the truth table at ``path`` (:func:`handoverlib.clustering.read_classes`)."""
+    from handoverlib.clustering import read_classes
 
-    if not path.is_file():
-        raise HandoverError(f"{path}: no such truth table")
-    table = pd.read_csv(path)
-    if not {"object", "class"} <= set(table):
-        raise HandoverError(f"{path}: a truth table needs 'object' and 'class' columns")
-    if "training" in table:
-        table = table[table["training"].astype(bool)]
-    return dict(zip(table["object"], table["class"].astype(str)))
+    return read_classes(path)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -294,7 +305,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Exit statuses: a script can tell a rejection from bad input from a crash.
+EXIT_OK, EXIT_REJECTED, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR, EXIT_BROKEN_PIPE = 0, 1, 2, 3, 141
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run a subcommand; the exit status is one of:
+
+    0 done; 1 a rejected frame (``extract-frame``) or an unreadable image (``predict``); 2 bad input
+    or arguments (a named error, one line on stderr); 3 an internal error (a bug: the traceback
+    is printed, please report it); 141 the reader of stdout went away (``| head``), quietly.
+    """
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
@@ -302,7 +323,31 @@ def main(argv: list[str] | None = None) -> int:
         return args.run(args)
     except HandoverError as exc:
         print(f"handover {args.command}: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except KeyboardInterrupt:
+        print(f"handover {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception:                  # a bug, not bad input: say so, with the traceback to report
+        import traceback
+
+        traceback.print_exc()
+        print(f"handover {args.command}: internal error (a bug in handoverlib {__version__}; "
+              "please report it with the traceback above)", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe, point stdout at /dev/null so the interpreter's final flush is quiet."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

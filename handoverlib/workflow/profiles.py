@@ -20,6 +20,7 @@ from typing import Any, Literal
 
 import yaml
 
+from handoverlib.classification.devices import device_unavailable
 from handoverlib.classification.experiments import ClassificationConfig
 from handoverlib.clustering.settings import ClusteringSettings
 from handoverlib.config import from_mapping, to_mapping
@@ -163,10 +164,16 @@ def read_profile_values(path: Path, workspace: Workspace, _seen: tuple[Path, ...
         raise ProfileError(f"no profile {path.stem!r} ({path}); known profiles: {known}")
     if path.resolve() in _seen:
         raise ProfileError(f"{path}: extends itself ({' -> '.join(p.stem for p in _seen)})")
+    from handoverlib.imageio import read_bounded
+
     try:
-        values = yaml.safe_load(path.read_text()) or {}
+        values = yaml.safe_load(read_bounded(path, 1024 * 1024, error=ProfileError).decode("utf-8-sig")) or {}
+    except UnicodeDecodeError as exc:
+        raise ProfileError(f"{path}: not UTF-8 text (byte {exc.start})") from exc
     except yaml.YAMLError as exc:
-        raise ProfileError(f"{path}: not valid YAML: {exc}") from exc
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ProfileError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from exc
     if not isinstance(values, dict):
         raise ProfileError(f"{path}: a profile is a mapping of keys to values")
     parent = values.pop("extends", None)
@@ -239,8 +246,12 @@ def load_profile(name_or_path: str | Path, workspace: Workspace | None = None, *
 
 
 def check_data(profile: Profile) -> None:
-    """Data folders a profile names must exist, except a synthetic study that will be generated."""
+    """Data folders a profile names must exist, except a synthetic study that will be generated; a
+    CUDA ``classification.device`` needs a GPU on this machine."""
     s = profile.settings
+    problem = device_unavailable(s.classification.device)
+    if problem:
+        raise ProfileError(f"{profile.path}: classification.device: {problem}")
     if profile.prepared_test and not (profile.prepared_test / "labels.csv").is_file():
         raise ProfileError(f"classification.prepared_test: {profile.prepared_test / 'labels.csv'} does not exist")
     if profile.weights and not profile.weights.exists():

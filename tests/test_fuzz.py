@@ -1,0 +1,170 @@
+"""The fuzz suite: hostile inputs against every command, and property tests of the parsers.
+
+``tests/hostile_inputs.py`` builds well over a hundred bad inputs (corrupt, truncated and huge images,
+FIFOs, devices, symlink loops, broken objects.db lines, study and profile files, samples tables,
+model files) and runs each through ``handover``'s ``main`` in one process under an address-space
+limit, with a timeout per case. For every case this asserts: an allowed exit status (a named error
+or a rejection), no traceback, no exception escaping, no hang, nothing written outside the output
+folder; for a study extracted, every frame is in the samples or the rejections.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import REPO
+from handoverlib.errors import HandoverError, ObjectsDatabaseError
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def hostile(tmp_path_factory) -> list[dict]:
+    out = tmp_path_factory.mktemp("hostile") / "results.json"
+    run = subprocess.run([sys.executable, str(REPO / "tests" / "hostile_inputs.py"), str(out)],
+                         capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return json.loads(out.read_text())
+
+
+def test_every_hostile_input_gets_a_named_answer(hostile):
+    assert len(hostile) >= 120
+    wrong = [r for r in hostile if r["status"] not in r["allowed"] or r["escaped"] or r["timed_out"]
+             or r["traceback"] or r["written_outside"]]
+    assert not wrong, "\n".join(f"{r['name']}: status {r['status']} (allowed {r['allowed']}), escaped {r['escaped']}, "
+                                f"timed out {r['timed_out']}, outside {r['written_outside'][:3]}: {r['last_stderr']}"
+                                for r in wrong)
+
+
+def test_bad_input_is_one_line_naming_the_problem(hostile):
+    for r in hostile:
+        if r["status"] == 2 and r["name"].split("/")[0] not in ("profile",) and r["last_stderr"]:
+            assert r["last_stderr"].startswith("handover ") or "usage:" in r["last_stderr"] or "error:" in r["last_stderr"], r
+
+
+def test_no_case_hangs_or_takes_long(hostile):
+    slow = [(r["name"], r["seconds"]) for r in hostile if r["seconds"] > 20]
+    assert not slow
+
+
+def test_a_rejected_frame_says_why(hostile):
+    frames = [r for r in hostile if r["name"].startswith("extract-frame/") and r["status"] == 1]
+    assert len(frames) >= 20
+    assert all(r["rejection"] for r in frames)
+    unreadable = {r["name"].split("/")[1] for r in frames if r["rejection"] == "unreadable-image"}
+    assert {"empty", "half-jpeg", "half-jpeg-with-end-marker", "jpeg-claims-30000x30000", "fifo", "dev-zero",
+            "symlink-loop", "png-claims-100000x100000"} <= unreadable
+
+
+def test_an_extracted_study_loses_no_frame(hostile):
+    studies = [r for r in hostile if r["name"].startswith("study/") and r["status"] == 0]
+    assert len(studies) >= 3
+    for r in studies:
+        assert r["frames_accounted"], r
+
+
+# ----------------------------------------------------------------------------- property tests
+_number = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
+                    st.text(alphabet="0123456789.eE+-x", max_size=8))
+
+
+@st.composite
+def db_lines(draw):
+    point = st.builds(lambda a, b: f"({a},{b})", _number, _number)
+    parts = [draw(st.sampled_from(["2.jpg", "a/b/3.png", "../x.jpg", "4", "", "5.JPG"])),
+             draw(st.one_of(st.integers(-5, 10**9).map(str), st.text(max_size=4))),
+             "".join(draw(st.lists(point, min_size=0, max_size=5))),
+             draw(point), draw(point)]
+    separator = draw(st.sampled_from([":", "::", ";"]))
+    return separator.join(parts) + draw(st.sampled_from(["", " ", "\r", ":extra"]))
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(line=st.one_of(db_lines(), st.text(max_size=200)))
+def test_an_objects_db_line_parses_or_is_a_named_error(line):
+    from handoverlib.frames.objects import parse_objects_line
+
+    try:
+        record = parse_objects_line(line)
+    except ObjectsDatabaseError:
+        return
+    assert record.tag_corners.shape == (4, 2) and np.all(np.isfinite(record.tag_corners))
+    assert record.tag_id >= 0 and np.all(np.isfinite(record.centre))
+
+
+@settings(max_examples=200, deadline=None)
+@given(data=st.binary(max_size=600), prefix=st.sampled_from([b"", b"\xff\xd8", b"\x89PNG\r\n\x1a\n", b"\xff\xd8\xff\xc0"]))
+def test_any_bytes_decode_or_are_an_unreadable_image(data, prefix):
+    from handoverlib.errors import UnreadableImageError
+    from handoverlib.imageio import decode_image
+
+    try:
+        image = decode_image(prefix + data)
+    except UnreadableImageError:
+        return
+    assert image.dtype == np.uint8 and image.size > 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(columns=st.dictionaries(st.sampled_from(["object", "rotation_z", "distance_ratio", "area_ratio", "direction_x",
+                                               "direction_y", "tag_id"]),
+                               st.lists(st.one_of(st.floats(), st.integers(), st.text(max_size=3), st.none()),
+                                        min_size=12, max_size=12), min_size=1))
+def test_any_samples_table_clusters_or_is_a_named_error(columns):
+    from handoverlib.clustering.settings import ClusteringSettings, cluster_samples
+
+    table = pd.DataFrame(columns)
+    try:
+        checked = _checked_samples(table)
+        cluster_samples(checked, ClusteringSettings(k_range=(2, 3)))
+    except HandoverError:
+        return
+
+
+def _checked_samples(table: pd.DataFrame) -> pd.DataFrame:
+    """The clustering stage's own check of a samples table when it has one, else the table."""
+    import handoverlib.clustering as clustering
+
+    check = getattr(clustering, "check_samples", None)
+    return check(table) if check is not None else table
+
+
+# ----------------------------------------------------------------------------- pipes and videos
+def test_a_closed_pipe_is_quiet(tmp_path, synthetic_objects_dir):
+    """``handover extract-frame ... | head -c 1``: no BrokenPipeError traceback."""
+    import cv2
+
+    frame = tmp_path / "frame.jpg"
+    cv2.imwrite(str(frame), np.full((1080, 1920, 3), 90, np.uint8))
+    script = (f"{sys.executable} -m handoverlib.workflow.cli extract-frame {frame} --objects {synthetic_objects_dir} "
+              f"| head -c 1 > /dev/null; echo ${{PIPESTATUS[0]}}")
+    run = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in run.stderr and "BrokenPipe" not in run.stderr, run.stderr
+    assert int(run.stdout.strip()) in (1, 141)
+
+
+def test_a_truncated_video_names_every_missing_frame(tmp_path):
+    import cv2
+
+    from handoverlib.study.sources import read_frames
+
+    path = tmp_path / "session.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30, (640, 480))
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        writer.write(rng.integers(0, 255, (480, 640, 3), dtype=np.uint8))
+    writer.release()
+    data = path.read_bytes()
+    path.write_bytes(data[:int(len(data) * 0.6)])
+    frames = list(read_frames(path))
+    assert [name for name, _ in frames] == [f"{i:05d}" for i in range(40)]
+    missing = [name for name, frame in frames if isinstance(frame, Exception)]
+    assert 10 <= len(missing) < 40 and "declares" in str(frames[-1][1])
