@@ -18,6 +18,40 @@ from handoverlib.errors import ProfileError
 
 T = TypeVar("T")
 
+#: Largest YAML file read (a profile, ``study.yaml``, ``session.yaml``), bytes.
+MAX_YAML_BYTES = 1024 * 1024
+
+
+def read_yaml_mapping(path, error: type[Exception] = ProfileError, limit: int = MAX_YAML_BYTES) -> dict:
+    """A YAML file that must hold a mapping (an empty file is an empty one).
+
+    Raises
+    ------
+    error
+        Not a regular file or larger than ``limit`` bytes, not UTF-8, not YAML (the line is named)
+        or not a mapping; the message names the file.
+    """
+    import yaml
+
+    from handoverlib.imageio import read_bounded
+
+    data = read_bounded(path, limit, error=error)
+    try:
+        value = yaml.safe_load(data.decode("utf-8-sig"))
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not UTF-8 text (byte {exc.start})") from exc
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise error(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from exc
+    except RecursionError as exc:
+        raise error(f"{path}: nested too deeply to read") from exc
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise error(f"{path}: must be a mapping of keys to values, not a {type(value).__name__}")
+    return value
+
 
 def from_mapping(cls: type[T], data: Mapping[str, Any] | None, where: str = "") -> T:
     """Build dataclass ``cls`` from ``data``; missing keys take the field's default.

@@ -44,18 +44,28 @@ def read_bounded(path: str | Path, limit: int = MAX_FILE_BYTES, *, error=Unreada
     """
     path = Path(path)
     try:
-        info = os.stat(path)
+        # non-blocking open, then fstat: a FIFO opens at once and is refused, even one swapped in
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except OSError as exc:
         raise error(f"{path}: {exc.strerror or exc}") from exc
-    if not stat.S_ISREG(info.st_mode):
-        raise error(f"{path}: not a regular file")
-    if info.st_size > limit:
-        raise error(f"{path}: {info.st_size} bytes, more than the limit of {limit}")
     try:
-        with open(path, "rb") as f:
-            data = f.read(limit + 1)
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise error(f"{path}: not a regular file")
+        if info.st_size > limit:
+            raise error(f"{path}: {info.st_size} bytes, more than the limit of {limit}")
+        chunks, size = [], 0
+        while size <= limit:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        data = b"".join(chunks)
     except OSError as exc:
         raise error(f"{path}: {exc.strerror or exc}") from exc
+    finally:
+        os.close(fd)
     if len(data) > limit:
         raise error(f"{path}: more than the limit of {limit} bytes")
     return data
@@ -95,10 +105,13 @@ def jpeg_end(data: bytes) -> int | None:
 
 
 def image_size(data: bytes) -> tuple[int, int] | None:
-    """``(width, height)`` from a JPEG's frame header or a PNG's IHDR, without decoding; None for
-    other formats or when no header is found."""
+    """``(width, height)`` from a JPEG's frame header, a PNG's IHDR or a BMP's info header, without
+    decoding; None for other formats or when no header is found."""
     if data[:8] == _PNG_SIGNATURE and len(data) >= 24:
         return struct.unpack(">II", data[16:24])
+    if data[:2] == b"BM" and len(data) >= 26:
+        width, height = struct.unpack("<ii", data[18:26])
+        return abs(width), abs(height)
     if data[:2] != _JPEG_SOI:
         return None
     i = 2
@@ -121,12 +134,12 @@ def _looks_cut_short(image: np.ndarray) -> bool:
 
 
 def decode_image(data: bytes, *, name: str = "<bytes>", grayscale: bool = False) -> np.ndarray:
-    """Decode encoded image bytes (JPEG, PNG, ...) into a BGR (or grey) ``uint8`` array.
+    """Decode encoded image bytes (JPEG, PNG or BMP) into a BGR (or grey) ``uint8`` array.
 
     Raises
     ------
     UnreadableImageError
-        Empty data; a header claiming more than :data:`MAX_IMAGE_SIDE` per side or
+        Empty data; not a JPEG, PNG or BMP (the formats whose size is checked); a header claiming more than :data:`MAX_IMAGE_SIDE` per side or
         :data:`MAX_IMAGE_PIXELS` (refused before decoding); a JPEG truncated (no end-of-image
         marker after its scans, or its last rows the decoder's mid-grey fill: the data ended early
         and an end marker was appended); undecodable bytes.
@@ -134,6 +147,8 @@ def decode_image(data: bytes, *, name: str = "<bytes>", grayscale: bool = False)
     if not data:
         raise UnreadableImageError(f"{name}: empty file")
     size = image_size(data)
+    if size is None:            # WebP, TIFF, ...: OpenCV would decode up to 2^30 px unchecked
+        raise UnreadableImageError(f"{name}: not a JPEG, PNG or BMP image (or its header is cut off)")
     if size is not None:
         width, height = size
         if width == 0 or height == 0:

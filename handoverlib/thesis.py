@@ -36,9 +36,10 @@ def reference_results(folder: Path) -> dict | None:
 
     Only ever shown next to ours, in comparison tables and figures.
     """
-    import yaml
+    from handoverlib.config import read_yaml_mapping
+    from handoverlib.errors import HandoverError
 
     path = Path(folder) / "reference-results.yaml"
     if not path.is_file():
         return None
-    return yaml.safe_load(path.read_text())
+    return read_yaml_mapping(path, HandoverError)

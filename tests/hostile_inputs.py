@@ -160,6 +160,9 @@ def _frame_variants(fx: Fixtures) -> dict[str, Callable[[Path], Path]]:
         "fifo": fifo, "symlink-loop": loop, "folder": folder, "missing": lambda p: p,
         "dev-zero": lambda p: Path("/dev/zero"), "dev-null": lambda p: Path("/dev/null"),
         "intact-with-trailer": writer(good + b"\0" * 200),
+        "webp-10000x10000": writer(cv2.imencode(".webp", np.zeros((10000, 10000, 3), np.uint8))[1].tobytes()),
+        "tiff-named-jpg": writer(cv2.imencode(".tiff", np.zeros((100, 100, 3), np.uint8))[1].tobytes()),
+        "bmp-claims-huge": writer(b"BM" + b"\0" * 16 + (50000).to_bytes(4, "little") * 2 + b"\0" * 40),
     }
 
 
@@ -434,10 +437,17 @@ def _on_alarm(signum, frame):
     raise CaseTimeout()
 
 
-def _listing(root: Path) -> dict[str, tuple[int, int]]:
+def _listing(root: Path, depth: int = 12) -> dict[str, tuple[int, int]]:
+    """Every file and folder under ``root`` (to ``depth`` levels; the repository's data/ and reports/
+    to 3, which is where a profile's twin, cache and report folders are) with size and mtime."""
     out = {}
-    for dirpath, _, files in os.walk(root):
-        for f in files:
+    if root.parent == REPO and root.name in ("data", "reports"):
+        depth = 3
+    base = len(root.parts)
+    for dirpath, dirs, files in os.walk(root):
+        if len(Path(dirpath).parts) - base >= depth:
+            dirs[:] = []
+        for f in [*files, *dirs]:
             p = Path(dirpath) / f
             try:
                 st = os.lstat(p)
@@ -447,12 +457,12 @@ def _listing(root: Path) -> dict[str, tuple[int, int]]:
     return out
 
 
-def run_case(case: Case, folder: Path) -> dict:
+def run_case(case: Case, folder: Path, fixtures_root: Path) -> dict:
     from handoverlib.workflow import cli
 
     folder.mkdir(parents=True)
     argv = case.build(folder)
-    watched = [folder, REPO / "params"]
+    watched = [folder, fixtures_root, REPO / "params", REPO / "data", REPO / "reports"]
     before = {str(w): _listing(w) for w in watched}
     stdout, stderr = io.StringIO(), io.StringIO()
     status, escaped, timed_out = None, None, False
@@ -472,16 +482,19 @@ def run_case(case: Case, folder: Path) -> dict:
     finally:
         signal.alarm(0)
         os.chdir(cwd)
-    written = []
+    written, deleted = [], []
     for w in watched:
         after = _listing(w)
-        written += [path for path, sig in after.items()
-                    if before[str(w)].get(path) != sig and not path.startswith(str(folder / "out"))]
+        changed = [path for path, sig in after.items() if before[str(w)].get(path) != sig]
+        if Path(w) in (REPO / "data", REPO / "reports"):
+            changed = [path for path in changed if not Path(path).is_dir()]    # a folder's mtime moves with its files
+        written += [path for path in changed if not path.startswith(str(folder / "out"))]
+        deleted += [path for path in before[str(w)] if path not in after]
     lines = [line for line in stderr.getvalue().splitlines() if line.strip()]
     return {**_outcome(argv, status, stdout.getvalue(), folder), "name": case.name, "argv": argv, "status": status, "allowed": sorted(case.allowed), "escaped": escaped,
             "timed_out": timed_out, "seconds": round(time.perf_counter() - start, 2),
             "traceback": "Traceback (most recent call last)" in stderr.getvalue(),
-            "last_stderr": lines[-1][:300] if lines else "", "written_outside": written}
+            "last_stderr": lines[-1][:300] if lines else "", "written_outside": written, "deleted": deleted}
 
 
 def _outcome(argv: list[str], status, stdout: str, folder: Path) -> dict:
@@ -517,7 +530,7 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         fx = Fixtures(root / "fixtures")
-        results = [run_case(case, root / "cases" / f"{i:03d}") for i, case in enumerate(cases(fx))]
+        results = [run_case(case, root / "cases" / f"{i:03d}", fx.root) for i, case in enumerate(cases(fx))]
     Path(argv[0]).write_text(json.dumps(results, indent=1))
     return 0
 

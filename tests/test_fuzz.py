@@ -38,10 +38,10 @@ def hostile(tmp_path_factory) -> list[dict]:
 def test_every_hostile_input_gets_a_named_answer(hostile):
     assert len(hostile) >= 120
     wrong = [r for r in hostile if r["status"] not in r["allowed"] or r["escaped"] or r["timed_out"]
-             or r["traceback"] or r["written_outside"]]
+             or r["traceback"] or r["written_outside"] or r["deleted"]]
     assert not wrong, "\n".join(f"{r['name']}: status {r['status']} (allowed {r['allowed']}), escaped {r['escaped']}, "
-                                f"timed out {r['timed_out']}, outside {r['written_outside'][:3]}: {r['last_stderr']}"
-                                for r in wrong)
+                                f"timed out {r['timed_out']}, outside {r['written_outside'][:3]}, deleted "
+                                f"{r['deleted'][:3]}: {r['last_stderr']}" for r in wrong)
 
 
 def test_bad_input_is_one_line_naming_the_problem(hostile):
@@ -61,7 +61,7 @@ def test_a_rejected_frame_says_why(hostile):
     assert all(r["rejection"] for r in frames)
     unreadable = {r["name"].split("/")[1] for r in frames if r["rejection"] == "unreadable-image"}
     assert {"empty", "half-jpeg", "half-jpeg-with-end-marker", "jpeg-claims-30000x30000", "fifo", "dev-zero",
-            "symlink-loop", "png-claims-100000x100000"} <= unreadable
+            "symlink-loop", "png-claims-100000x100000", "webp-10000x10000", "tiff-named-jpg", "bmp-claims-huge"} <= unreadable
 
 
 def test_an_extracted_study_loses_no_frame(hostile):
@@ -139,16 +139,18 @@ def _checked_samples(table: pd.DataFrame) -> pd.DataFrame:
 
 # ----------------------------------------------------------------------------- pipes and videos
 def test_a_closed_pipe_is_quiet(tmp_path, synthetic_objects_dir):
-    """``handover extract-frame ... | head -c 1``: no BrokenPipeError traceback."""
+    """``handover extract-frame ... | head``, the reader gone before the output is written: no
+    BrokenPipeError traceback, status 141. The pipe's read end is closed before the child writes."""
     import cv2
 
     frame = tmp_path / "frame.jpg"
     cv2.imwrite(str(frame), np.full((1080, 1920, 3), 90, np.uint8))
-    script = (f"{sys.executable} -m handoverlib.workflow.cli extract-frame {frame} --objects {synthetic_objects_dir} "
-              f"| head -c 1 > /dev/null; echo ${{PIPESTATUS[0]}}")
-    run = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=120)
-    assert "Traceback" not in run.stderr and "BrokenPipe" not in run.stderr, run.stderr
-    assert int(run.stdout.strip()) in (1, 141)
+    child = subprocess.Popen([sys.executable, "-m", "handoverlib.workflow.cli", "extract-frame", str(frame),
+                              "--objects", str(synthetic_objects_dir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child.stdout.close()
+    _, stderr = child.communicate(timeout=120)
+    assert b"Traceback" not in stderr and b"BrokenPipe" not in stderr, stderr.decode()
+    assert child.returncode == 141
 
 
 def test_a_truncated_video_names_every_missing_frame(tmp_path):
@@ -165,6 +167,7 @@ def test_a_truncated_video_names_every_missing_frame(tmp_path):
     data = path.read_bytes()
     path.write_bytes(data[:int(len(data) * 0.6)])
     frames = list(read_frames(path))
-    assert [name for name, _ in frames] == [f"{i:05d}" for i in range(40)]
-    missing = [name for name, frame in frames if isinstance(frame, Exception)]
-    assert 10 <= len(missing) < 40 and "declares" in str(frames[-1][1])
+    read = [name for name, frame in frames if not isinstance(frame, Exception)]
+    assert read == [f"{i:05d}" for i in range(len(read))] and 10 <= len(read) < 40
+    name, problem = frames[-1]
+    assert name == f"{len(read):05d}-00039" and f"{40 - len(read)} missing" in str(problem)

@@ -35,7 +35,7 @@ import pandas as pd
 
 from handoverlib.errors import CaptureError
 from handoverlib.frames.geometry import fit_homography
-from handoverlib.imageio import read_image
+from handoverlib.imageio import read_bounded, read_image
 from handoverlib.frames.objects import ReferenceObject, largest_contour
 from handoverlib.frames.tags import TagDetector
 
@@ -86,11 +86,8 @@ def read_depth(path: str | Path, shape: tuple[int, int] = DEPTH_SHAPE, *,
         Missing file, or a byte size other than the expected one (both sizes are named).
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise CaptureError(f"{path}: {exc.strerror or exc}") from exc
     expected = int(np.prod(shape)) * 4
+    data = read_bounded(path, expected, error=CaptureError)      # a regular file, never more than one depth frame
     if len(data) != expected:
         raise CaptureError(f"{path}: depth file of {len(data)} bytes, expected {expected} "
                            f"({shape[1]}x{shape[0]} float32)")

@@ -183,9 +183,11 @@ def _author_crop(frame: np.ndarray, tag: TagDetection, objects: ObjectLibrary, d
                  size: int) -> tuple[np.ndarray, tuple[int, int], TagDetection] | Rejection:
     """``handover.cpp``'s ``extract_object``: the crop at the truncated tag centre and the tag
     detected again inside it (crop coordinates)."""
+    # cv::Range(int(c - size/2), int(c + size/2)): truncation towards zero on both ends
     x0, y0 = int(tag.centre[0] - size / 2), int(tag.centre[1] - size / 2)
+    x1, y1 = int(tag.centre[0] + size / 2), int(tag.centre[1] + size / 2)
     rows, cols = frame.shape[:2]
-    if x0 < 0 or y0 < 0 or x0 + size > cols or y0 + size > rows:
+    if x0 < 0 or y0 < 0 or x1 > cols or y1 > rows or x1 - x0 != size or y1 - y0 != size:
         return Rejection(RejectionReason.CROP_OUTSIDE_FRAME,
                          f"the {size}x{size} crop at ({x0}, {y0}) leaves the {cols}x{rows} frame", tag)
     crop = frame[y0:y0 + size, x0:x0 + size]

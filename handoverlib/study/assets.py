@@ -21,6 +21,7 @@ from pathlib import Path
 
 import yaml
 
+from handoverlib.config import read_yaml_mapping
 from handoverlib.errors import HandoverError
 from handoverlib.thesis import TEST_OBJECTS, TRAINING_OBJECTS
 
@@ -206,7 +207,7 @@ def assemble_study(assets: str | Path, out: str | Path, recordings: str | Path |
         for part in ("recordings", "truth"):
             if (recordings / part).is_dir():
                 _link(recordings / part, out / part)
-        sessions = (yaml.safe_load((recordings / "study.yaml").read_text()) or {}).get("sessions", [])
+        sessions = read_yaml_mapping(recordings / "study.yaml", AssetsError).get("sessions", [])
     description = {"name": name, "source": str(assets.resolve()),
                    "recordings_from": str(Path(recordings).resolve()) if recordings else None,
                    "camera": "Kinect v2", "tag_family": "tag36h11", "objects": dict(TRAINING_OBJECTS),

@@ -24,9 +24,9 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import multiprocessing as mp
 import os
 import stat
+import uuid
 import zlib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -43,8 +43,10 @@ from handoverlib.frames.extract import (Detector, ExtractionSettings, FrameAnaly
 from handoverlib.frames.features import RAW_FEATURES, handover_features
 from handoverlib.frames.grasp import Grasp, SkinRange, mask_regions, segment_skin
 from handoverlib.frames.objects import ObjectLibrary
+from handoverlib.engine import map_tasks
 from handoverlib.study.skin import calibrate_skin, occluder_pixels
-from handoverlib.study.sources import frame_names, read_frame, read_frames, session_source
+from handoverlib.imageio import MAX_FILE_BYTES
+from handoverlib.study.sources import VIDEO_SUFFIXES, frame_names, read_frame, read_frames, session_source
 from handoverlib.study.layout import Session, Study, StudyError
 from handoverlib.frames.tags import TagDetector
 
@@ -172,13 +174,16 @@ def _digest(*parts) -> str:
 
 def file_digest(path: Path) -> str:
     """A content hash of a regular file (BLAKE2b, 128 bits); a short reason for anything else
-    (a FIFO or device is not read: the frame is rejected later, by name)."""
+    (a FIFO or device is not read, nor a file above the image size limit: the frame is rejected
+    later, by name)."""
     try:
         info = os.stat(path)
     except OSError as exc:
         return f"unreadable:{exc.errno}"
     if not stat.S_ISREG(info.st_mode):
         return "not-a-regular-file"
+    if info.st_size > MAX_FILE_BYTES and path.suffix.lower() not in VIDEO_SUFFIXES:
+        return f"too-large:{info.st_size}:{info.st_mtime_ns}"
     digest = hashlib.blake2b(digest_size=16)
     try:
         with open(path, "rb") as f:
@@ -189,24 +194,31 @@ def file_digest(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _session_key(session: Session, source: Path, skin: SkinRange, settings: StudyExtractionSettings, objects_key: str) -> str:
+def _source_listing(source: Path) -> list:
+    """Every file of a session's source with its content hash (a folder's frames, or the video)."""
     if source.is_dir():
-        listing = [(p.name, file_digest(p)) for p in sorted(source.iterdir())]
-    else:
-        listing = [source.name, file_digest(source)] if source.exists() else []
+        return [(p.name, file_digest(p)) for p in sorted(source.iterdir())]
+    return [source.name, file_digest(source)] if source.exists() else []
+
+
+def _session_key(session: Session, listing: list, skin: SkinRange, settings: StudyExtractionSettings,
+                 objects_key: str) -> str:
     frame = asdict(replace(settings.frame, skin=skin))
     return _digest(CACHE_VERSION, session.name, listing, frame, settings.mirrored, objects_key)
 
 
-def _objects_key(objects_dir: Path) -> str:
-    """Content of every file of the objects folder: the db, each reference image and mask."""
-    files = sorted(p for p in objects_dir.iterdir()) if objects_dir.is_dir() else []
-    return _digest([(p.name, file_digest(p)) for p in files])
+def _objects_key(study: Study) -> str:
+    """Content of every file of the objects folder (the db, each reference image and mask) and
+    the object names of ``study.yaml`` (the rows carry them)."""
+    folder = study.root / "objects"
+    files = sorted(p for p in folder.iterdir()) if folder.is_dir() else []
+    return _digest([(p.name, file_digest(p)) for p in files], study.object_names)
 
 
 def _write_atomically(path: Path, frame: pd.DataFrame, pixels: np.ndarray) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp, tmp_pixels = path.with_suffix(".parquet.tmp"), path.with_suffix(".npz.tmp")
+    unique = f".{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"      # concurrent runs never share a temporary file
+    tmp, tmp_pixels = path.with_suffix(".parquet" + unique), path.with_suffix(".npz" + unique)
     frame.to_parquet(tmp, index=False)
     with tmp_pixels.open("wb") as f:
         np.savez(f, pixels=pixels)
@@ -234,14 +246,19 @@ def _read_cache(path: Path) -> tuple[pd.DataFrame, np.ndarray] | None:
 # ----------------------------------------------------------------------------- passes
 def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]], study: Study, out: Path,
           settings: StudyExtractionSettings, workers: int, label: str, progress: bool,
-          only: dict[str, list[str]] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
+          only: dict[str, list[str]] | None = None, scheduler: str | None = None,
+          listings: dict[str, list] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
     """Analyse the sessions' frames (``only``: just these frames of a session) with each
-    session's skin range; cached per session."""
-    objects_key = _objects_key(study.root / "objects")
+    session's skin range; cached per session. ``listings`` keeps each session's hashed file
+    listing between the passes (each frame is hashed once a run)."""
+    listings = {} if listings is None else listings
+    objects_key = _objects_key(study)
     results, chunks, keys = {}, [], {}
     for s in sessions:
         source = session_source(s.folder)
-        key = _session_key(s, source, skins[s.name][0], settings, objects_key)
+        if s.name not in listings:
+            listings[s.name] = _source_listing(source)
+        key = _session_key(s, listings[s.name], skins[s.name][0], settings, objects_key)
         if skins[s.name][1] != skins[s.name][0]:
             key = _digest(key, asdict(skins[s.name][1]))
         if only is not None:
@@ -276,14 +293,8 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
             _write_atomically(keys[chunk.session], table, pool)
             results[chunk.session] = (table, pool)
 
-    if chunks and workers > 1:
-        with mp.get_context("spawn").Pool(min(workers, len(chunks)), _init, args) as pool:
-            for result in pool.imap_unordered(_run_chunk, chunks):
-                collect(*result)
-    elif chunks:
-        _init(*args)
-        for chunk in chunks:
-            collect(*_run_chunk(chunk))
+    for result in map_tasks(_run_chunk, chunks, _init, args, workers=workers, scheduler=scheduler):
+        collect(*result)
     bar.close()
     for s in sessions:            # sessions without frames
         results.setdefault(s.name, (pd.DataFrame(), np.zeros((0, 3), np.uint8)))
@@ -351,19 +362,28 @@ class StudyExtraction:
 
 def extract_study(study: Study | str | Path, out: str | Path,
                   settings: StudyExtractionSettings = StudyExtractionSettings(), *,
-                  workers: int | None = None, progress: bool = True) -> StudyExtraction:
+                  workers: int | None = None, progress: bool = True, scheduler: str | None = None) -> StudyExtraction:
     """Extract every session of ``study`` into ``out``: ``samples.parquet``, ``rejections.parquet``,
-    ``frames.parquet`` (every frame with the filter's cues) and ``skin.csv`` (each giver's range)."""
+    ``frames.parquet`` (every frame with the filter's cues) and ``skin.csv`` (each giver's range).
+
+    The chunks of frames run on :func:`~handoverlib.engine.map_tasks`'s engine: ``workers``
+    local processes (default: every core), or the workers of the Dask cluster at ``scheduler``
+    (``"tcp://HOST:PORT"``, or ``"local"`` for a ``LocalCluster`` of ``workers`` processes); the
+    tables are the same whatever the engine and the number of workers.
+    """
     study = study if isinstance(study, Study) else Study.open(study)
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise HandoverError(f"{out}: the output folder is a file")
+    for folder in (out, *out.parents):
+        if folder.exists() and not folder.is_dir():
+            raise HandoverError(f"{out}: the output folder {'is' if folder == out else f'lies under'} a file"
+                                + ("" if folder == out else f" ({folder})"))
     study.objects                                   # noqa: B018 - a bad objects folder is named before any work
     workers = workers or os.cpu_count() or 1
     sessions = study.sessions
     fixed = settings.frame.skin
+    listings: dict[str, list] = {}
     first = _pass(sessions, {s.name: (fixed, fixed) for s in sessions}, study, out, settings, workers,
-                  "frames (fixed skin range)", progress)
+                  "frames (fixed skin range)", progress, scheduler=scheduler, listings=listings)
     skin_rows = []
     if settings.calibration == "per-giver":
         person_skin = {}
@@ -378,7 +398,8 @@ def extract_study(study: Study | str | Path, out: str | Path,
         # only frames whose object was located can change with the skin range
         located = {s.name: first[s.name][0].loc[first[s.name][0]["tag_id"].notna() & (first[s.name][0]["reason"] != RejectionReason.UNKNOWN_TAG.value), "frame"].tolist()
                    if len(first[s.name][0]) and "tag_id" in first[s.name][0] else [] for s in sessions}
-        again = _pass(sessions, skins, study, out, settings, workers, "frames (calibrated skin)", progress, only=located)
+        again = _pass(sessions, skins, study, out, settings, workers, "frames (calibrated skin)", progress,
+                      only=located, scheduler=scheduler, listings=listings)
         second = {}
         for s in sessions:
             table = first[s.name][0]

@@ -15,8 +15,8 @@ from functools import cached_property
 from pathlib import Path
 
 import pandas as pd
-import yaml
 
+from handoverlib import config
 from handoverlib.errors import HandoverError
 from handoverlib.frames.objects import ObjectLibrary, load_objects
 
@@ -25,38 +25,14 @@ class StudyError(HandoverError):
     """A folder that is not a study, or a study missing a part that was asked for."""
 
 
-#: Largest ``study.yaml`` or ``session.yaml`` read, bytes.
-MAX_YAML_BYTES = 1024 * 1024
-
-
 def read_yaml_mapping(path: Path) -> dict:
-    """A YAML file that must hold a mapping (an empty file is an empty one).
-
-    Raises
-    ------
-    StudyError
-        Not a regular file or too large, not UTF-8, not YAML (the line is named) or not a mapping.
-    """
-    from handoverlib.imageio import read_bounded
-
-    data = read_bounded(path, MAX_YAML_BYTES, error=StudyError)
-    try:
-        value = yaml.safe_load(data.decode("utf-8-sig"))
-    except UnicodeDecodeError as exc:
-        raise StudyError(f"{path}: not UTF-8 text (byte {exc.start})") from exc
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise StudyError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from exc
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise StudyError(f"{path}: must be a mapping of keys to values, not a {type(value).__name__}")
-    return value
+    """A study's YAML file (``study.yaml``, ``session.yaml``) as a mapping; a bad one is a
+    :class:`StudyError` naming the file (and the line)."""
+    return config.read_yaml_mapping(path, StudyError)
 
 
 def _frame_order(path: Path) -> tuple:
-    return (0, int(path.stem), "") if path.stem.isdigit() else (1, 0, path.stem)
+    return (0, int(path.stem), "") if path.stem.isdecimal() and path.stem.isascii() else (1, 0, path.stem)
 
 
 @dataclass(frozen=True)

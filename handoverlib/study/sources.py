@@ -15,8 +15,6 @@ from handoverlib.errors import HandoverError, UnreadableImageError
 from handoverlib.imageio import read_image
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
-#: Most frames reported missing from one truncated video (a header can claim any count).
-MAX_VIDEO_FRAMES = 1_000_000
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
 
 
@@ -79,7 +77,8 @@ def read_frame(source: Path, name: str, *, mirrored: bool = True) -> np.ndarray:
 def _every_video_frame(capture: cv2.VideoCapture, source: Path
                        ) -> Iterator[tuple[str, np.ndarray | UnreadableImageError]]:
     """Every frame in order; when the video ends before the frame count its header declares (a
-    truncated file), each missing frame is named with that problem, so none goes unreported."""
+    truncated file), one more item names the missing range (``"NNNNN-MMMMM"``) with that problem.
+    (Some containers only estimate the count; the row then says so too.)"""
     declared = int(capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
     index = 0
     while True:
@@ -88,9 +87,10 @@ def _every_video_frame(capture: cv2.VideoCapture, source: Path
             break
         yield f"{index:05d}", frame
         index += 1
-    for missing in range(index, min(declared, MAX_VIDEO_FRAMES)):
-        yield f"{missing:05d}", UnreadableImageError(
-            f"{source}: the video ends after {index} of the {declared} frames its header declares")
+    if declared > index:
+        yield f"{index:05d}-{declared - 1:05d}", UnreadableImageError(
+            f"{source}: the video ends after {index} of the {declared} frames its header declares "
+            f"({declared - index} missing: truncated, or a container that only estimates its frame count)")
 
 
 def _video_frames(capture: cv2.VideoCapture, source: Path, names: list[str]

@@ -19,7 +19,6 @@ import csv
 import hashlib
 import json
 import logging
-import multiprocessing as mp
 import os
 import shutil
 import time
@@ -33,7 +32,8 @@ import yaml
 from tqdm.auto import tqdm
 
 from handoverlib import thesis
-from handoverlib.config import from_mapping
+from handoverlib.config import from_mapping, read_yaml_mapping
+from handoverlib.engine import map_tasks
 from handoverlib.errors import HandoverError, ProfileError
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import encode_jpeg
@@ -329,13 +329,15 @@ def study_description(config: SynthConfig, name: str, sessions: list[str]) -> di
 
 
 def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthetic",
-                   workers: int | None = None, progress: bool = True, real_objects: Path | None = None) -> Path:
+                   workers: int | None = None, progress: bool = True, real_objects: Path | None = None,
+                   scheduler: str | None = None) -> Path:
     """Write a complete synthetic study into ``out``; returns ``out``.
 
     ``out`` must be new, empty, or a twin this function wrote before (it holds the
     :data:`TWIN_MARKER` file), which is replaced: a folder of anything else is never deleted.
-    Sessions are rendered in ``workers`` processes (default: every core); the files do not
-    depend on it. ``real_objects`` is the objects folder ``objects_source: real`` reads. Logs the
+    Sessions are rendered in ``workers`` processes (default: every core), or on the workers of
+    the Dask cluster at ``scheduler`` (:func:`~handoverlib.engine.map_tasks`; they must
+    see ``out``); the files do not depend on either. ``real_objects`` is the objects folder ``objects_source: real`` reads. Logs the
     time and size on disk.
 
     Raises
@@ -361,21 +363,11 @@ def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthet
     frames, handovers = [], []
     args = (config, objects, participants, out)
     bar = tqdm(total=len(tasks), desc="synth sessions", unit="session", disable=not progress)
-    if workers > 1:
-        # spawn, not fork: a forked child can inherit a locked OpenCV thread pool and hang
-        with mp.get_context("spawn").Pool(min(workers, len(tasks)), _init_worker, args) as pool:
-            results = pool.imap(render_session, tasks)
-            for f, h in results:
-                frames += f
-                handovers += h
-                bar.update()
-    else:
-        _init_worker(*args)
-        for task in tasks:
-            f, h = render_session(task)
-            frames += f
-            handovers += h
-            bar.update()
+    for f, h in map_tasks(render_session, tasks, _init_worker, args, workers=workers, scheduler=scheduler,
+                          ordered=True):
+        frames += f
+        handovers += h
+        bar.update()
     bar.close()
     capture_rows = write_captures(out, objects, config)
     _write_csv(out / "truth" / "frames.csv", frames)
@@ -418,10 +410,10 @@ def clear_twin_folder(out: Path) -> None:
 def _is_legacy_twin(out: Path) -> bool:
     """A twin written before the marker existed: its ``study.yaml`` says so (kind, generator settings)."""
     try:
-        description = yaml.safe_load((out / "study.yaml").read_text()) or {}
-    except (OSError, yaml.YAMLError):
+        description = read_yaml_mapping(out / "study.yaml", HandoverError)
+    except HandoverError:
         return False
-    return isinstance(description, dict) and description.get("kind") == "synthetic" and "generator" in description
+    return description.get("kind") == "synthetic" and "generator" in description
 
 
 def ensure_study(config: SynthConfig, out: str | Path, **kwargs) -> Path:
@@ -429,7 +421,11 @@ def ensure_study(config: SynthConfig, out: str | Path, **kwargs) -> Path:
     out = Path(out)
     description = out / "study.yaml"
     if description.is_file():
-        existing = yaml.safe_load(description.read_text()) or {}
+        try:
+            existing = read_yaml_mapping(description, HandoverError)
+        except HandoverError as exc:
+            log.warning("%s; regenerating the twin", exc)
+            existing = {}
         if existing.get("fingerprint") == config.fingerprint():
             log.info("synthetic study %s is up to date", out)
             return out

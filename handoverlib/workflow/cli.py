@@ -104,7 +104,8 @@ def _synth(args: argparse.Namespace) -> int:
         raise HandoverError(f"profile {profile.name!r} has no study: section (no twin to generate)")
     out = args.out or profile.twin_dir or profile.workspace.twin_dir(profile.name)
     generate_study(profile.settings.study, out, name=f"synthetic-{profile.name}", workers=args.workers,
-                   real_objects=profile.workspace.thesis_data / "objects")
+                   real_objects=profile.workspace.thesis_data / "objects",
+                   scheduler=args.scheduler or profile.settings.scheduler)
     print(f"synthetic study in {out}")
     return 0
 
@@ -116,7 +117,7 @@ def _extract(args: argparse.Namespace) -> int:
     settings = StudyExtractionSettings(frame=ExtractionSettings(convention=args.convention),
                                        filter=args.filter, calibration=args.calibration)
     out = args.out or args.study / "extracted"
-    result = extract_study(args.study, out, settings, workers=args.workers)
+    result = extract_study(args.study, out, settings, workers=args.workers, scheduler=args.scheduler)
     print(f"{len(result.samples)} samples, {len(result.rejections)} rejections -> {out}")
     print(result.rejections["reason"].value_counts().to_string())
     return 0
@@ -217,6 +218,22 @@ def _predict(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _positive(text: str) -> int:
+    """An argparse type: a whole number of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number of at least 1, not {text!r}")
+    return value
+
+
+SCHEDULER_HELP = ("run on the workers of the Dask cluster at tcp://HOST:PORT (they must see the study's folder), "
+                  "or 'local' for a Dask LocalCluster of --workers processes (default: local processes; "
+                  "the tables do not depend on it)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line; each stage's defaults are its settings dataclass's (one home per setting)."""
     from typing import get_args, get_type_hints
@@ -247,7 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("synth", help="generate the synthetic twin of the study for a profile")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file (its study: block)")
     p.add_argument("--out", type=Path, help="study folder (default: the profile's study_dir)")
-    p.add_argument("--workers", type=int, help="processes (default: every core; the files do not depend on it)")
+    p.add_argument("--workers", type=_positive, help="processes (default: every core; the files do not depend on it)")
+    p.add_argument("--scheduler", help=SCHEDULER_HELP)
     p.set_defaults(run=_synth)
 
     p = sub.add_parser("extract", help="every frame of a study -> samples and rejections tables")
@@ -260,7 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default=STUDY_DEFAULTS.calibration,
                    help="skin range per giver from their own frames (default) or the thesis's fixed one")
     p.add_argument("--convention", choices=CONVENTIONS, default=FRAME_DEFAULTS.convention)
-    p.add_argument("--workers", type=int, help="processes (default: every core)")
+    p.add_argument("--workers", type=_positive, help="processes (default: every core)")
+    p.add_argument("--scheduler", help=SCHEDULER_HELP)
     p.set_defaults(run=_extract)
 
     p = sub.add_parser("cluster", help="samples table -> k sweep, chosen k, object classes, class settings (CSV)")
@@ -320,7 +339,9 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
-        return args.run(args)
+        status = args.run(args)
+        sys.stdout.flush()              # inside the try: a reader gone away is seen here, not at exit
+        return status
     except HandoverError as exc:
         print(f"handover {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

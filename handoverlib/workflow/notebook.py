@@ -92,7 +92,8 @@ class Section:
         ``data/extracted/<profile>/auto``, shared by every notebook and the command line)."""
         from handoverlib.workflow.pipeline import study_extraction
 
-        return study_extraction(self.study, self.profile.extraction_dir(), self.settings.convention, progress)
+        return study_extraction(self.study, self.profile.extraction_dir(), self.settings.convention, progress,
+                                self.settings.scheduler)
 
     @cached_property
     def reference(self) -> dict | None:

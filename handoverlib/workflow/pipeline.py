@@ -18,14 +18,16 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 
-def study_extraction(study: Study, cache_dir: Path, convention: str = "corrected", progress: bool = True):
+def study_extraction(study: Study, cache_dir: Path, convention: str = "corrected", progress: bool = True,
+                     scheduler: str | None = None):
     """The filtered, calibrated extraction of a study (:class:`~handoverlib.study.extraction.StudyExtraction`),
-    cached per session in ``cache_dir`` (a profile's :meth:`~handoverlib.workflow.profiles.Profile.extraction_dir`)."""
+    cached per session in ``cache_dir`` (a profile's :meth:`~handoverlib.workflow.profiles.Profile.extraction_dir`),
+    run on the Dask cluster at ``scheduler`` when given (a profile's ``scheduler``)."""
     from handoverlib.frames.extract import ExtractionSettings
     from handoverlib.study.extraction import StudyExtractionSettings, extract_study
 
     settings = StudyExtractionSettings(frame=ExtractionSettings(convention=convention))
-    return extract_study(study, cache_dir, settings, progress=progress)
+    return extract_study(study, cache_dir, settings, progress=progress, scheduler=scheduler)
 
 
 def extractions_by_convention(study: Study, profile, progress: bool = True) -> dict:
@@ -36,7 +38,7 @@ def extractions_by_convention(study: Study, profile, progress: bool = True) -> d
 
     own = profile.settings.convention
     return {c: study_extraction(study, profile.extraction_dir() if c == own else profile.extraction_dir(f"auto-{c}"),
-                                c, progress) for c in CONVENTIONS}
+                                c, progress, profile.settings.scheduler) for c in CONVENTIONS}
 
 
 def classes_for_profile(study: Study, profile, progress: bool = True) -> TrainingClasses:
@@ -51,7 +53,8 @@ def classes_for_profile(study: Study, profile, progress: bool = True) -> Trainin
     if settings.classification.classes == "thesis":
         classes = classes_from_thesis(study, reference)
     else:
-        samples = study_extraction(study, profile.extraction_dir(), settings.convention, progress).samples
+        samples = study_extraction(study, profile.extraction_dir(), settings.convention, progress,
+                                   settings.scheduler).samples
         classes = classes_from_clustering(study, cluster_samples(samples, settings.clustering).assignment, reference)
     return replace(classes, prepared_test=profile.prepared_test)
 

@@ -18,12 +18,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 
 from handoverlib.classification.devices import device_unavailable
 from handoverlib.classification.experiments import ClassificationConfig
 from handoverlib.clustering.settings import ClusteringSettings
-from handoverlib.config import from_mapping, to_mapping
+from handoverlib.config import from_mapping, read_yaml_mapping, to_mapping
 from handoverlib.errors import ProfileError
 from handoverlib.synth.study import SynthConfig
 from handoverlib.workflow.workspace import Workspace
@@ -65,6 +64,9 @@ class ProfileSettings:
                "with the real objects"})
     objects_dir: str | None = field(default=None, metadata={
         "doc": "reference objects (objects.db + images); null: the study's; 'thesis-data/objects': the published ones"})
+    scheduler: str | None = field(default=None, metadata={
+        "doc": "where extraction and the twin run: null: processes on this machine; 'tcp://HOST:PORT': the "
+               "workers of that Dask cluster (they must see the study's folder); 'local': a Dask LocalCluster"})
     study: SynthConfig | None = field(default=None, metadata={
         "doc": "the synthetic twin's knobs (null: the profile has no twin)"})
     clustering: ClusteringSettings = field(default_factory=ClusteringSettings, metadata={
@@ -164,18 +166,7 @@ def read_profile_values(path: Path, workspace: Workspace, _seen: tuple[Path, ...
         raise ProfileError(f"no profile {path.stem!r} ({path}); known profiles: {known}")
     if path.resolve() in _seen:
         raise ProfileError(f"{path}: extends itself ({' -> '.join(p.stem for p in _seen)})")
-    from handoverlib.imageio import read_bounded
-
-    try:
-        values = yaml.safe_load(read_bounded(path, 1024 * 1024, error=ProfileError).decode("utf-8-sig")) or {}
-    except UnicodeDecodeError as exc:
-        raise ProfileError(f"{path}: not UTF-8 text (byte {exc.start})") from exc
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ProfileError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from exc
-    if not isinstance(values, dict):
-        raise ProfileError(f"{path}: a profile is a mapping of keys to values")
+    values = read_yaml_mapping(path, ProfileError)
     parent = values.pop("extends", None)
     if parent is None:
         return values
@@ -279,7 +270,8 @@ def prepare_study(profile: Profile, progress: bool = True) -> Path:
     twin = None
     if profile.twin_dir is not None:
         twin = ensure_study(profile.settings.study, profile.twin_dir, name=f"synthetic-{profile.name}",
-                            progress=progress, real_objects=profile.workspace.thesis_data / "objects")
+                            progress=progress, real_objects=profile.workspace.thesis_data / "objects",
+                            scheduler=profile.settings.scheduler)
     if profile.assets_dir is not None:
         from handoverlib.study.assets import assemble_study
         return assemble_study(profile.assets_dir, profile.study_dir, twin, name=profile.name)
