@@ -15,6 +15,12 @@
     detect over the whole frame, crop 500x500 around the tag and detect it again there). The two run interleaved, frame by
     frame, so machine noise hits both alike.
 
+``python benchmarks/bench.py scaling [--profile default] [--sessions 4]``
+    The study extraction on local processes and on a running Dask cluster (a ``LocalCluster``
+    reached by its address, start-up not timed), 1 and 2 workers, next
+    to the decode-only ceiling (every frame decoded whole by ``cv2.imread`` in 2 warm processes),
+    Dask's per-task overhead, and a projection (stated as one) to a study the size of HOH.
+
 ``python benchmarks/bench.py explorer [--samples 3500] [--repeats 5]``
     The cluster explorer on a study of the thesis's size (the 5 clustered features of 15 objects,
     three styles, Gaussian noise): a new k from the cached sweep against the same view with the
@@ -373,6 +379,91 @@ def _per_epoch(seconds: list[float]) -> float:
     return float(np.median(seconds)) if seconds else 0.0
 
 
+def _decode_ceiling(frames: list[Path], workers: int) -> float:
+    """Frames/s of decoding every frame whole with ``cv2.imread`` in ``workers`` warm processes."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(_decode_all, [frames[:4]] * workers))                    # warm up
+        start = time.perf_counter()
+        list(pool.map(_decode_all, [frames[i::workers] for i in range(workers)]))
+    return len(frames) / (time.perf_counter() - start)
+
+
+def _decode_all(frames: list[Path]) -> int:
+    cv2.setNumThreads(1)
+    return sum(cv2.imread(str(f)) is not None for f in frames)
+
+
+def _dask_task_overhead(workers: int, n: int = 400) -> float:
+    """Seconds of scheduling per task on a Dask LocalCluster: ``n`` no-op tasks round trip."""
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        client.gather(client.map(_identity, range(20), pure=False))
+        start = time.perf_counter()
+        client.gather(client.map(_identity, range(n), pure=False))
+        return (time.perf_counter() - start) / n
+
+
+def _identity(x):
+    return x
+
+
+def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: float = 3.0) -> dict:
+    """Study extraction frames/s against the engine and the number of workers (1, 2 here), the
+    decode-only ceiling, Dask's per-task overhead, and a projection to a HOH-sized study."""
+    from handoverlib.study import Study
+    from handoverlib.study.extraction import StudyExtractionSettings, extract_study
+    from handoverlib.workflow.profiles import load_profile, prepare_study
+
+    root = prepare_study(load_profile(profile, WORKSPACE))
+    study = Study.open(root)
+    chosen = study.sessions[:sessions]
+    frames = [f for s in chosen for f in s.frames()]
+    rates = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        subset = Path(tmp) / "study"
+        (subset / "recordings").mkdir(parents=True)
+        for name in ("objects", "study.yaml"):
+            (subset / name).symlink_to(root / name)
+        for s in chosen:
+            (subset / "recordings" / s.name).symlink_to(s.folder)
+        from distributed import LocalCluster
+
+        for engine, workers in (("processes", 1), ("processes", 2), ("dask cluster", 1), ("dask cluster", 2)):
+            out = Path(tmp) / f"out-{engine}-{workers}".replace(" ", "-")
+            if engine == "processes":
+                start = time.perf_counter()
+                extract_study(subset, out, StudyExtractionSettings(), workers=workers, progress=False)
+            else:        # a running cluster, as a user's is: its start-up is not timed
+                with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+                    start = time.perf_counter()
+                    extract_study(subset, out, StudyExtractionSettings(), workers=workers, progress=False,
+                                  scheduler=cluster.scheduler_address)
+            rates[(engine, workers)] = len(frames) / (time.perf_counter() - start)
+    ceiling = _decode_ceiling(frames, 2)
+    overhead = _dask_task_overhead(2)
+    print(f"study extraction of {len(frames)} frames ({len(chosen)} sessions of the {profile} twin), both passes:")
+    print("  engine          workers   frames/s   vs 1 worker")
+    for (engine, workers), rate in rates.items():
+        print(f"  {engine:15s} {workers:7d}   {rate:8.1f}   {rate / rates[(engine, 1)]:6.2f}x")
+    print(f"  decode-only ceiling (cv2.imread, 2 warm processes): {ceiling:.1f} frames/s; "
+          f"extraction on 2 processes / ceiling = {rates[('processes', 2)] / ceiling:.2f}")
+    print(f"  Dask scheduling overhead: {overhead * 1000:.2f} ms a task; a task is a chunk of 48 frames, so "
+          f"{overhead / (48 / rates[('dask cluster', 1)]):.2%} of a chunk's work")
+    per_worker = rates[("dask cluster", 1)]
+    hoh_frames = 2720 * hoh_seconds * 30
+    print(f"  projection (not a measurement): a HOH-sized study, 2,720 handovers x {hoh_seconds:g} s x 30 frames/s = "
+          f"{hoh_frames:,.0f} frames; at {per_worker:.1f} frames/s a worker and perfect scaling,")
+    for nodes, cores in ((1, 2), (1, 32), (10, 32)):
+        hours = hoh_frames / (per_worker * nodes * cores) / 3600
+        print(f"    {nodes:3d} node(s) x {cores:2d} workers: {hours:7.2f} h")
+    return {"rates": {f"{e} {w}": r for (e, w), r in rates.items()}, "ceiling": ceiling, "overhead_s": overhead}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python benchmarks/bench.py", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="which", required=True)
@@ -382,6 +473,9 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("extract", help="study extraction vs one process per frame the thesis's way")
     p.add_argument("--profile", default="default")
     p.add_argument("--sessions", type=int, default=2)
+    p = sub.add_parser("scaling", help="extraction frames/s against engine and workers, decode ceiling, projection")
+    p.add_argument("--profile", default="default")
+    p.add_argument("--sessions", type=int, default=4)
     p = sub.add_parser("explorer", help="cluster explorer: a new k from the cached sweep vs recomputed")
     p.add_argument("--samples", type=int, default=3500)
     p.add_argument("--repeats", type=int, default=5)
@@ -399,6 +493,8 @@ def main(argv: list[str] | None = None) -> int:
         bench_explorer(args.samples, args.repeats)
     elif args.which == "train":
         bench_train(args.images, args.batch, args.epochs, args.all_layers, args.threads)
+    elif args.which == "scaling":
+        bench_scaling(args.profile, args.sessions)
     else:
         bench_extract(args.profile, args.sessions)
     return 0

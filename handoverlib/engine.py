@@ -10,8 +10,8 @@ Engines
 ``scheduler=None``, ``workers == 1``
     Every task in this process.
 ``scheduler=None``, ``workers > 1``
-    A pool of ``workers`` spawned processes on this machine (the default: on 2 cores it measured
-    faster than a Dask ``LocalCluster``, see the extraction benchmark).
+    A pool of ``workers`` spawned processes on this machine (the default: on 2 cores it extracted
+    36 frames/s against 26 on a running 2-worker Dask ``LocalCluster``; ``bench.py scaling``).
 ``scheduler="tcp://HOST:PORT"``
     The workers of an existing Dask cluster (``dask scheduler`` + ``dask worker``, or
     ``dask-jobqueue`` on Slurm). The tasks' paths must be readable where the workers run. Dask
