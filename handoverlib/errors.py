@@ -37,3 +37,7 @@ class WeightsError(HandoverError):
 
 class DatasetError(HandoverError):
     """A training set that cannot be built or split as asked (too few images, classes or photographs)."""
+
+
+class DeviceError(HandoverError, ValueError):
+    """A compute device asked for that this machine does not have (``cuda`` without a GPU)."""

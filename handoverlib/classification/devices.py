@@ -24,6 +24,8 @@ from functools import lru_cache
 
 import torch
 
+from handoverlib.errors import DeviceError
+
 AUTOCAST_MODES = ("off", "bfloat16", "auto")
 """The settings of ``autocast`` (:func:`resolve_autocast`)."""
 
@@ -66,14 +68,15 @@ def resolve_device(device: str | torch.device) -> torch.device:
 
     Raises
     ------
-    ValueError
-        A CUDA device asked for where CUDA (or that GPU) is not available (:func:`device_unavailable`).
+    DeviceError
+        A CUDA device asked for where CUDA (or that GPU) is not available (:func:`device_unavailable`);
+        a ``ValueError`` too.
     """
     if str(device) == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     problem = device_unavailable(device)
     if problem:
-        raise ValueError(problem)
+        raise DeviceError(problem)
     return torch.device(device)
 
 
