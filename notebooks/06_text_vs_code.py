@@ -56,11 +56,11 @@ nb.table("conventions_summary", comparison.summary)
 display(comparison.summary)
 
 # %% [markdown]
-# ## The heat map under each convention (boxed: the object's cluster)
+# ## The heat map under each convention (boxed: the object's cluster; clusters numbered to line up)
 
 # %%
-fig = figures.plot_heat_maps({f"{c} (k = {clustered.model.k_})": (clustered.heat, clustered.assignment)
-                              for c, clustered in comparison.clusterings.items()})
+aligned = comparison.aligned()      # clusters renumbered to match where they hold the same objects
+fig = figures.plot_heat_maps({f"{c} (k = {comparison.clusterings[c].model.k_})": aligned[c] for c in aligned})
 nb.figure("conventions_heat_maps", fig)
 fig
 

@@ -31,12 +31,31 @@ class ConventionComparison:
         chosen k, adjusted Rand index of the object classes against the other convention and
         against the truth (when given).
     classes : DataFrame
-        Every object's cluster under each convention (columns), and its true class when given.
+        Every object's cluster under each convention (columns; numbered as :meth:`aligned` does),
+        and its true class when given.
     """
 
     clusterings: dict[str, ClusteredSamples]
     summary: pd.DataFrame
     classes: pd.DataFrame
+
+    def aligned(self) -> dict[str, tuple[pd.DataFrame, pd.DataFrame]]:
+        """Each convention's heat map and object assignment with its clusters renumbered to match
+        the first convention's where they hold the same objects (the Hungarian matching of the two
+        assignments), so the side-by-side heat maps line up; clusters without a match come last."""
+        names = list(self.clusterings)
+        reference = self.clusterings[names[0]].assignment["cluster"]
+        out = {}
+        for convention in names:
+            clustered = self.clusterings[convention]
+            mapping = (dict(zip(clustered.heat.columns, clustered.heat.columns)) if convention == names[0]
+                       else _matching(clustered.assignment["cluster"], reference, list(clustered.heat.columns)))
+            heat = clustered.heat.rename(columns=mapping)
+            heat = heat[sorted(heat.columns)]
+            assignment = clustered.assignment.assign(
+                cluster=clustered.assignment["cluster"].map(lambda c: mapping.get(c, c)))
+            out[convention] = (heat, assignment)
+        return out
 
     def results(self) -> dict:
         """The numbers for ``results.json``: per convention, JSON types."""
@@ -45,6 +64,20 @@ class ConventionComparison:
             out[convention] = {key: (value.item() if isinstance(value, np.generic) else value)
                                for key, value in column.items() if value is not None and not _is_nan(value)}
         return out
+
+
+def _matching(labels: pd.Series, reference: pd.Series, clusters: list[int]) -> dict[int, int]:
+    """Cluster -> new number: the reference cluster most objects share with it (one-to-one)."""
+    from scipy.optimize import linear_sum_assignment
+
+    common = labels.index.intersection(reference.index)
+    targets = sorted(set(reference.loc[common]) | set(range(len(clusters))))
+    overlap = np.array([[int(((labels.loc[common] == c) & (reference.loc[common] == t)).sum()) for t in targets]
+                        for c in clusters])
+    rows, cols = linear_sum_assignment(-overlap)
+    mapping = {clusters[r]: int(targets[c]) for r, c in zip(rows, cols)}
+    spare = iter(t for t in range(len(clusters) + len(targets)) if t not in mapping.values())
+    return {c: mapping[c] if c in mapping else next(spare) for c in clusters}
 
 
 def _is_nan(value) -> bool:
@@ -79,7 +112,10 @@ def compare_conventions(samples: Mapping[str, pd.DataFrame], settings: Clusterin
         others = [c for c in names if c != convention]
         rows[convention]["ari_vs_other_convention"] = (
             class_agreement(clusterings[convention].assignment, labels[others[0]]) if others else None)
-    classes = pd.DataFrame({c: clusterings[c].assignment["cluster"] for c in names})
+    comparison = ConventionComparison(clusterings, pd.DataFrame(rows), pd.DataFrame())
+    aligned = comparison.aligned()
+    classes = pd.DataFrame({c: aligned[c][1]["cluster"] for c in names})
     if true_classes:
         classes["true_class"] = pd.Series(dict(true_classes)).reindex(classes.index)
-    return ConventionComparison(clusterings, pd.DataFrame(rows), classes)
+    comparison.classes = classes
+    return comparison
