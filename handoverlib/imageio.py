@@ -31,6 +31,25 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
 
 
+def check_output_folder(out_dir: str | Path, error=UnreadableImageError) -> Path:
+    """``out_dir`` as a Path, checked (nothing made) to be a folder or a path whose nearest
+    existing parent is one.
+
+    Raises
+    ------
+    error
+        ``out_dir``, or a parent of it, is an existing file; the message names which.
+    """
+    out_dir = Path(out_dir)
+    for folder in (out_dir, *out_dir.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                what = "the output folder" if folder == out_dir else f"a parent of the output folder {out_dir}"
+                raise error(f"{folder}: {what} is an existing file, not a folder")
+            break
+    return out_dir
+
+
 def read_bounded(path: str | Path, limit: int = MAX_FILE_BYTES, *, error=UnreadableImageError) -> bytes:
     """The bytes of a regular file of at most ``limit`` bytes.
 

@@ -19,7 +19,7 @@ import signal
 import struct
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -39,7 +39,6 @@ class Case:
     name: str
     build: Callable[[Path], list[str]]
     allowed: frozenset[int]
-    needs: tuple[str, ...] = field(default=())      # shared fixtures the build uses: "objects", "model", "study"
 
 
 # ----------------------------------------------------------------------------- shared fixtures
@@ -170,10 +169,10 @@ def _db_variants() -> dict[str, str | bytes]:
     corners = "(216.4,275.8)(276.2,273.6)(275.7,216.2)(216.6,218.5)"
     ok = f"2.jpg:2:{corners}:(246.2,245.9):(248,243)"
     return {
-        "corner-1.2.3.4": f"2.jpg:2:(1.2.3.4,2)(276.2,273.6)(275.7,216.2)(216.6,218.5):(246.2,245.9):(248,243)",
-        "corner-(e,1)": f"2.jpg:2:(e,1)(276.2,273.6)(275.7,216.2)(216.6,218.5):(246.2,245.9):(248,243)",
-        "corner-inf": f"2.jpg:2:(inf,1)(276.2,273.6)(275.7,216.2)(216.6,218.5):(246.2,245.9):(248,243)",
-        "three-corners": f"2.jpg:2:(276.2,273.6)(275.7,216.2)(216.6,218.5):(246.2,245.9):(248,243)",
+        "corner-1.2.3.4": "2.jpg:2:(1.2.3.4,2)(276.2,273.6)(275.7,216.2)(216.6,218.5):(246.2,245.9):(248,243)",
+        "corner-(e,1)": "2.jpg:2:(e,1)(276.2,273.6)(275.7,216.2)(216.6,218.5):(246.2,245.9):(248,243)",
+        "corner-inf": "2.jpg:2:(inf,1)(276.2,273.6)(275.7,216.2)(216.6,218.5):(246.2,245.9):(248,243)",
+        "three-corners": "2.jpg:2:(276.2,273.6)(275.7,216.2)(216.6,218.5):(246.2,245.9):(248,243)",
         "path-traversal": ok.replace("2.jpg", "../../../../etc/passwd"),
         "absolute-path": ok.replace("2.jpg", "/etc/passwd"), "no-extension": ok.replace("2.jpg", "2"),
         "missing-image": ok.replace("2.jpg", "9.jpg"), "tag-not-integer": ok.replace(":2:", ":two:"),
@@ -294,7 +293,7 @@ def _study_cases(fx: Fixtures) -> list[Case]:
 def _cluster_cases(fx: Fixtures) -> list[Case]:
     import pandas as pd
 
-    def samples(make: Callable[[Path], Path], *extra: str, allowed=frozenset({2})) -> Case:
+    def samples(make: Callable[[Path], Path], *extra: str) -> Callable[[Path], list[str]]:
         return lambda d: ["cluster", str(make(d)), "--out", str(d / "out"), "--k-min", "2", "--k-max", "3", *extra]
 
     def table(edit: Callable[[pd.DataFrame], pd.DataFrame], suffix: str = ".csv"):
@@ -358,7 +357,7 @@ def _cluster_cases(fx: Fixtures) -> list[Case]:
 
 
 def _profile_cases(fx: Fixtures) -> list[Case]:
-    def profile(text: str | bytes, command: str = "train", allowed=frozenset({2})) -> Case:
+    def profile(text: str | bytes, command: str = "train") -> Callable[[Path], list[str]]:
         def build(d: Path) -> list[str]:
             path = d / "hostile.yaml"
             path.write_bytes(text if isinstance(text, bytes) else text.encode())

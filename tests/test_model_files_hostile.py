@@ -16,7 +16,7 @@ from handoverlib.classification.alexnet import AlexNet
 from handoverlib.classification.devices import resolve_device
 from handoverlib.classification.experiments import ClassificationConfig, preprocessing_settings
 from handoverlib.classification.inference import predict_proba
-from handoverlib.classification.model_files import MODEL_FORMAT, load_model, save_model
+from handoverlib.classification.model_files import load_model, save_model
 from handoverlib.classification.weights import state_dict_shapes
 from handoverlib.errors import ProfileError, WeightsError
 from handoverlib.workflow.profiles import load_profile

@@ -9,7 +9,6 @@ crop), and the difference is measured. Use a twin rendered with the real objects
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import cv2
 import numpy as np

@@ -20,6 +20,10 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: Debian packages the build and the author's Python need (the thesis-code README's list).
 DEBIAN_PACKAGES = ("libopencv-dev", "libapriltag-dev", "cmake", "g++", "pkg-config", "patch",

@@ -108,14 +108,9 @@ def check_output_folder(out_dir: str | Path) -> Path:
     ClusteringError
         ``out_dir`` (or a parent of it) is an existing file, not a folder.
     """
-    out_dir = Path(out_dir)
-    for folder in (out_dir, *out_dir.parents):
-        if folder.exists():
-            if not folder.is_dir():
-                what = "the output folder" if folder == out_dir else f"a parent of the output folder {out_dir}"
-                raise ClusteringError(f"{folder}: {what} is an existing file, not a folder")
-            break
-    return out_dir
+    from handoverlib.imageio import check_output_folder as check_folder
+
+    return check_folder(out_dir, ClusteringError)
 
 
 def make_output_folder(out_dir: str | Path) -> Path:

@@ -27,7 +27,7 @@ import numpy as np
 
 from handoverlib import thesis
 from handoverlib.errors import HandoverError, ObjectsDatabaseError
-from handoverlib.imageio import read_bounded, read_image, write_image
+from handoverlib.imageio import decode_image, read_bounded, read_image, write_image
 
 log = logging.getLogger(__name__)
 
@@ -318,9 +318,12 @@ def load_objects(db_path: str | Path, names: Mapping[int, str] | None = None,
         mask_path = _resolve(db_path.parent, record.path, "_mask")
         try:
             image = read_image(image_path, mirrored=True)
-            mask = binarize_mask(read_image(mask_path, grayscale=True, mirrored=True), mask_threshold)
+            mask_bytes = read_bounded(mask_path)
+            grey = cv2.flip(decode_image(mask_bytes, name=str(mask_path), grayscale=True), 1)
+            mask = binarize_mask(grey, mask_threshold)
             shape = mask_properties(mask)
-            code_shape = author_mask_properties(read_image(mask_path))
+            # the author's C++ reads the mask grey, its Python in colour: one read, both decodes
+            code_shape = author_mask_properties(decode_image(mask_bytes, name=str(mask_path)))
         except (HandoverError, cv2.error) as exc:
             raise ObjectsDatabaseError(f"{db_path}: object {record.tag_id}: {exc}") from exc
         if mask.shape != image.shape[:2]:

@@ -45,7 +45,7 @@ from handoverlib.frames.grasp import Grasp, SkinRange, mask_regions, segment_ski
 from handoverlib.frames.objects import ObjectLibrary
 from handoverlib.engine import map_tasks
 from handoverlib.study.skin import calibrate_skin, occluder_pixels
-from handoverlib.imageio import MAX_FILE_BYTES
+from handoverlib.imageio import MAX_FILE_BYTES, check_output_folder
 from handoverlib.study.sources import VIDEO_SUFFIXES, frame_names, read_frame, read_frames, session_source
 from handoverlib.study.layout import Session, Study, StudyError
 from handoverlib.frames.tags import TagDetector
@@ -372,11 +372,7 @@ def extract_study(study: Study | str | Path, out: str | Path,
     tables are the same whatever the engine and the number of workers.
     """
     study = study if isinstance(study, Study) else Study.open(study)
-    out = Path(out)
-    for folder in (out, *out.parents):
-        if folder.exists() and not folder.is_dir():
-            raise HandoverError(f"{out}: the output folder {'is' if folder == out else f'lies under'} a file"
-                                + ("" if folder == out else f" ({folder})"))
+    out = check_output_folder(out, HandoverError)
     study.objects                                   # noqa: B018 - a bad objects folder is named before any work
     workers = workers or os.cpu_count() or 1
     sessions = study.sessions
