@@ -19,7 +19,17 @@
     The study extraction on local processes and on a running Dask cluster (a ``LocalCluster``
     reached by its address, start-up not timed), 1 and 2 workers, next
     to the decode-only ceiling (every frame decoded whole by ``cv2.imread`` in 2 warm processes),
-    Dask's per-task overhead, and a projection (stated as one) to a study the size of HOH.
+    Dask's per-task overhead, and a projection (stated as one) to a study the size of HOH. In
+    this process, side by side: the two passes with the first pass's object images kept (each
+    frame decoded once) against the second pass decoding its frames again (the old way). Peak
+    memory of the workers and of this process.
+
+``python benchmarks/bench.py decode [--profile default] [--frames 50]``
+    Milliseconds a frame of each way to get at a frame's pixels, on the twin's frames and on the
+    real Kinect frames of ``../shared/thesis-data`` (``captures/rgb``, ``figure-frames``): the
+    full ``cv2.imread`` of the ceiling, the checked read the extraction does, the flip as a copy
+    and as a view, DCT-scaled decodes (1/2, 1/4) and the luma-only decode, whether each gives the
+    extraction's pixels, and the tag detection in the ROI next to them, interleaved frame by frame.
 
 ``python benchmarks/bench.py explorer [--samples 3500] [--repeats 5]``
     The cluster explorer on a study of the thesis's size (the 5 clustered features of 15 objects,
@@ -39,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -411,6 +422,79 @@ def _identity(x):
     return x
 
 
+def _decoders() -> dict:
+    """Ways to get at a frame's pixels: name -> (bytes -> image, whether it gives the extraction's pixels)."""
+    def buffer(data):
+        return np.frombuffer(data, np.uint8)
+    return {
+        "cv2.imread colour (the ceiling)": lambda d: cv2.imdecode(buffer(d), cv2.IMREAD_COLOR),
+        "checked read + flip copy (before)": lambda d: cv2.flip(decode_image(d), 1),
+        "checked read + flip view (now)": lambda d: decode_image(d)[:, ::-1],
+        "DCT-scaled 1/2": lambda d: cv2.imdecode(buffer(d), cv2.IMREAD_REDUCED_COLOR_2),
+        "DCT-scaled 1/4": lambda d: cv2.imdecode(buffer(d), cv2.IMREAD_REDUCED_COLOR_4),
+        "luma only (JPEG's Y)": lambda d: cv2.imdecode(buffer(d), cv2.IMREAD_GRAYSCALE),
+    }
+
+
+def bench_decode(profile: str = "default", n_frames: int = 50) -> dict:
+    """Per-frame milliseconds of the decoders and of the ROI tag detection, twin and real frames."""
+    from handoverlib.study import Study
+    from handoverlib.workflow.profiles import load_profile, prepare_study
+
+    cv2.setNumThreads(1)
+    study = Study.open(prepare_study(load_profile(profile, WORKSPACE)))
+    twin = [f for s in study.sessions for f in s.frames()][:n_frames]
+    real_root = WORKSPACE.thesis_data
+    real = sorted((real_root / "captures" / "rgb").glob("*.jpg")) + sorted((real_root / "figure-frames").glob("*_frame.jpg"))
+    detector, results = TagDetector(), {}
+    for label, frames in (("twin", twin), ("real Kinect", real)):
+        if not frames:
+            print(f"{label}: no frames (../shared/thesis-data is absent)")
+            continue
+        data = [f.read_bytes() for f in frames]
+        times = {name: [] for name in [*_decoders(), "tag detection in the ROI"]}
+        identical = dict.fromkeys(_decoders(), True)
+        for d in data:                 # interleaved: machine noise hits every way alike
+            reference = cv2.flip(cv2.imdecode(np.frombuffer(d, np.uint8), cv2.IMREAD_COLOR), 1)
+            for name, decode in _decoders().items():
+                start = time.perf_counter()
+                image = decode(d)
+                times[name].append(time.perf_counter() - start)
+                if name.startswith("cv2.imread"):         # the ceiling does not flip
+                    image = cv2.flip(image, 1)
+                identical[name] &= image.shape == reference.shape and np.array_equal(image, reference)
+            start = time.perf_counter()
+            detect_in_roi(detector, reference)
+            times["tag detection in the ROI"].append(time.perf_counter() - start)
+        ceiling = np.median(times["cv2.imread colour (the ceiling)"])
+        print(f"{label} frames ({len(frames)}, {reference.shape[1]}x{reference.shape[0]}), median ms a frame:")
+        for name, seconds in times.items():
+            same = "" if name not in identical else ("  the extraction's pixels" if identical[name] else "  other pixels")
+            print(f"  {name:36s} {np.median(seconds) * 1000:7.2f}   {np.median(seconds) / ceiling:5.2f}x the ceiling{same}")
+        results[label] = {name: float(np.median(v)) for name, v in times.items()}
+    detector.close()
+    return results
+
+
+def _baseline_in_process(subset: Path, tmp: Path) -> tuple[float, float]:
+    """Seconds of the extraction in this process with the object images kept, and with the
+    second pass decoding its frames again (the previous behaviour), run one after the other."""
+    from handoverlib.study import extraction
+
+    seconds = []
+    for name, keep in (("kept", True), ("decode-again", False)):
+        original = extraction._read_kept_objects
+        if not keep:
+            extraction._read_kept_objects = lambda *args: {}
+        try:
+            start = time.perf_counter()
+            extraction.extract_study(subset, tmp / f"in-process-{name}", workers=1, progress=False)
+            seconds.append(time.perf_counter() - start)
+        finally:
+            extraction._read_kept_objects = original
+    return seconds[0], seconds[1]
+
+
 def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: float = 3.0) -> dict:
     """Study extraction frames/s against the engine and the number of workers (1, 2 here), the
     decode-only ceiling, Dask's per-task overhead, and a projection to a HOH-sized study."""
@@ -444,6 +528,8 @@ def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: floa
                     extract_study(subset, out, StudyExtractionSettings(), workers=workers, progress=False,
                                   scheduler=cluster.scheduler_address)
             rates[(engine, workers)] = len(frames) / (time.perf_counter() - start)
+        workers_peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        kept_s, again_s = _baseline_in_process(subset, Path(tmp))
     ceiling = _decode_ceiling(frames, 2)
     overhead = _dask_task_overhead(2)
     print(f"study extraction of {len(frames)} frames ({len(chosen)} sessions of the {profile} twin), both passes:")
@@ -452,6 +538,10 @@ def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: floa
         print(f"  {engine:15s} {workers:7d}   {rate:8.1f}   {rate / rates[(engine, 1)]:6.2f}x")
     print(f"  decode-only ceiling (cv2.imread, 2 warm processes): {ceiling:.1f} frames/s; "
           f"extraction on 2 processes / ceiling = {rates[('processes', 2)] / ceiling:.2f}")
+    print(f"  in this process, 1 worker: each frame decoded once {len(frames) / kept_s:.1f} frames/s, the second pass "
+          f"decoding its frames again {len(frames) / again_s:.1f} frames/s: {again_s / kept_s:.2f}x")
+    print(f"  peak memory: a worker process {workers_peak:.0f} MiB, this process "
+          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     print(f"  Dask scheduling overhead: {overhead * 1000:.2f} ms a task; a task is a chunk of 48 frames, so "
           f"{overhead / (48 / rates[('dask cluster', 1)]):.2%} of a chunk's work")
     per_worker = rates[("dask cluster", 1)]
@@ -461,7 +551,8 @@ def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: floa
     for nodes, cores in ((1, 2), (1, 32), (10, 32)):
         hours = hoh_frames / (per_worker * nodes * cores) / 3600
         print(f"    {nodes:3d} node(s) x {cores:2d} workers: {hours:7.2f} h")
-    return {"rates": {f"{e} {w}": r for (e, w), r in rates.items()}, "ceiling": ceiling, "overhead_s": overhead}
+    return {"rates": {f"{e} {w}": r for (e, w), r in rates.items()}, "ceiling": ceiling, "overhead_s": overhead,
+            "kept_vs_decode_again": again_s / kept_s}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -476,6 +567,9 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("scaling", help="extraction frames/s against engine and workers, decode ceiling, projection")
     p.add_argument("--profile", default="default")
     p.add_argument("--sessions", type=int, default=4)
+    p = sub.add_parser("decode", help="ms a frame of the ways to decode it, twin and real frames, and the tag detection")
+    p.add_argument("--profile", default="default")
+    p.add_argument("--frames", type=int, default=50)
     p = sub.add_parser("explorer", help="cluster explorer: a new k from the cached sweep vs recomputed")
     p.add_argument("--samples", type=int, default=3500)
     p.add_argument("--repeats", type=int, default=5)
@@ -493,6 +587,8 @@ def main(argv: list[str] | None = None) -> int:
         bench_explorer(args.samples, args.repeats)
     elif args.which == "train":
         bench_train(args.images, args.batch, args.epochs, args.all_layers, args.threads)
+    elif args.which == "decode":
+        bench_decode(args.profile, args.frames)
     elif args.which == "scaling":
         bench_scaling(args.profile, args.sessions)
     else:

@@ -3,7 +3,8 @@
 :func:`map_tasks` is the one place the extraction (chunks of frames) and the twin (sessions) hand
 their work out. Each task is a plain picklable value and ``fn`` a module-level function; ``init``
 prepares a process's state once (the reference objects, a tag detector) and is run again only when
-a process is given work with other ``init_args``.
+a process is given work with other ``init_args`` or by another :class:`Engine` (an engine keeps its
+processes for several rounds: the study extraction's two passes share one).
 
 Engines
 -------
@@ -11,7 +12,7 @@ Engines
     Every task in this process.
 ``scheduler=None``, ``workers > 1``
     A pool of ``workers`` spawned processes on this machine (the default: on 2 cores it extracted
-    36 frames/s against 26 on a running 2-worker Dask ``LocalCluster``; ``bench.py scaling``).
+    77.7 frames/s against 68.2 on a running 2-worker Dask ``LocalCluster``; ``bench.py scaling``).
 ``scheduler="tcp://HOST:PORT"``
     The workers of an existing Dask cluster (``dask scheduler`` + ``dask worker``, or
     ``dask-jobqueue`` on Slurm). The tasks' paths must be readable where the workers run. Dask
@@ -22,10 +23,14 @@ Engines
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import functools
 import hashlib
 import logging
 import multiprocessing as mp
 import pickle
+import uuid
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
@@ -44,19 +49,101 @@ def _init_key(init: Callable, init_args: tuple) -> str:
     return hashlib.sha256(pickle.dumps((init.__module__, init.__qualname__, init_args))).hexdigest()
 
 
+# glibc's mallopt parameters (malloc.h)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+
+
+def keep_frame_buffers() -> bool:
+    """Let this process's allocator keep frame-sized buffers (glibc; elsewhere nothing changes).
+
+    A 1080p frame is a 6 MB buffer, allocated and freed for every frame. Dask starts its workers
+    with ``MALLOC_TRIM_THRESHOLD_=65536``, which makes glibc map, zero and unmap every such buffer:
+    the extraction ran 1.37x slower in a Dask worker than in a pool process (5.0 against 6.8 s on
+    a session). Serving buffers up to 64 MiB from the heap and trimming it above 256 MiB removes
+    that (4.7 s). Returns whether the setting was applied.
+    """
+    try:
+        mallopt = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, 64 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, 256 << 20))
+
+
 def _run_in_worker(task: Any, fn: Callable, init: Callable, init_args: tuple, init_key: str) -> Any:
-    """A task on a Dask worker: the process's state prepared once per ``init_args``, then ``fn(task)``."""
+    """A task in a worker process (or this one): the process's state prepared once per
+    ``init_args``, then ``fn(task)``."""
     if _current_init != [init_key]:
+        if not _current_init and mp.parent_process() is not None:    # a worker process, not the caller's
+            keep_frame_buffers()
         init(*init_args)
         _current_init[:] = [init_key]
     return fn(task)
+
+
+class Engine:
+    """An engine kept open for several rounds of tasks (a study's two extraction passes): one
+    pool of processes, one Dask client (and ``LocalCluster``), started once.
+
+    Use it as a context manager; :meth:`map` runs a round. ``workers`` and ``scheduler`` are
+    :func:`map_tasks`'s.
+
+    Raises
+    ------
+    EngineError
+        On entering: the scheduler cannot be reached.
+    """
+
+    def __init__(self, workers: int = 1, scheduler: str | None = None):
+        self.workers, self.scheduler = workers, scheduler
+        self._pool = self._client = self._cluster = None
+        # a process prepared by another engine (a long-lived Dask worker, this process) prepares
+        # itself again: the files behind the same arguments may have changed since
+        self._token = uuid.uuid4().hex
+
+    def __enter__(self) -> "Engine":
+        if self.scheduler is not None:
+            self._client, self._cluster = _dask_client(self.scheduler, self.workers)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the pool and close the Dask client (and the cluster started for it)."""
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self._pool = self._client = self._cluster = None
+
+    def map(self, fn: Callable[[Any], Any], tasks: Iterable[Any], init: Callable[..., None], init_args: tuple, *,
+            ordered: bool = False) -> Iterator[Any]:
+        """``fn(task)`` for every task, each process prepared by ``init(*init_args)`` once; results
+        in task order when ``ordered``, else as they finish."""
+        tasks = list(tasks)
+        if not tasks:
+            return
+        key = _init_key(init, init_args) + self._token
+        if self._client is not None:
+            yield from _on_dask(self._client, fn, tasks, init, init_args, key, self.scheduler, ordered)
+        elif self.workers > 1:
+            if self._pool is None:       # spawn, not fork: a forked child can inherit a locked OpenCV thread pool and hang
+                self._pool = mp.get_context("spawn").Pool(self.workers)
+            run = functools.partial(_run_in_worker, fn=fn, init=init, init_args=init_args, init_key=key)
+            yield from (self._pool.imap if ordered else self._pool.imap_unordered)(run, tasks)
+        else:
+            yield from (_run_in_worker(task, fn, init, init_args, key) for task in tasks)
 
 
 def map_tasks(fn: Callable[[Any], Any], tasks: Iterable[Any], init: Callable[..., None], init_args: tuple, *,
               workers: int = 1, scheduler: str | None = None, ordered: bool = False) -> Iterator[Any]:
     """``fn(task)`` for every task on the engine chosen by ``workers`` and ``scheduler`` (module notes).
 
-    Results come in task order when ``ordered``, else as they finish.
+    Results come in task order when ``ordered``, else as they finish. One round on an
+    :class:`Engine` of its own.
 
     Raises
     ------
@@ -66,44 +153,35 @@ def map_tasks(fn: Callable[[Any], Any], tasks: Iterable[Any], init: Callable[...
     tasks = list(tasks)
     if not tasks:
         return
-    if scheduler is not None:
-        yield from _on_dask(fn, tasks, init, init_args, workers, scheduler, ordered)
-    elif workers > 1:
-        # spawn, not fork: a forked child can inherit a locked OpenCV thread pool and hang
-        with mp.get_context("spawn").Pool(min(workers, len(tasks)), init, init_args) as pool:
-            yield from (pool.imap if ordered else pool.imap_unordered)(fn, tasks)
-    else:
-        init(*init_args)
-        yield from map(fn, tasks)
+    with Engine(min(workers, len(tasks)), scheduler) as engine:
+        yield from engine.map(fn, tasks, init, init_args, ordered=ordered)
 
 
-def _on_dask(fn, tasks, init, init_args, workers, scheduler, ordered) -> Iterator[Any]:
-    from distributed import Client, LocalCluster, as_completed
-    from distributed.scheduler import KilledWorker
+def _dask_client(scheduler: str, workers: int):
+    from distributed import Client, LocalCluster
 
     cluster = None
     try:
         if scheduler == "local":
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-            client = Client(cluster)
-        else:
-            client = Client(scheduler, timeout="20s")
+            return Client(cluster), cluster
+        return Client(scheduler, timeout="20s"), None
     except (OSError, TimeoutError) as exc:
         if cluster is not None:
             cluster.close()
         raise EngineError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from exc
-    init_key = _init_key(init, init_args)
+
+
+def _on_dask(client, fn, tasks, init, init_args, init_key, scheduler, ordered) -> Iterator[Any]:
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    futures = client.map(_run_in_worker, tasks, fn=fn, init=init, init_args=init_args, init_key=init_key,
+                         pure=False)
     try:
-        futures = client.map(_run_in_worker, tasks, fn=fn, init=init, init_args=init_args, init_key=init_key,
-                             pure=False)
-        try:
-            for future in (futures if ordered else as_completed(futures)):
-                yield future.result()
-        except KilledWorker as exc:
-            raise EngineError(f"the Dask cluster at {scheduler} gave up on a task: its workers died ({exc})") from exc
-        finally:
-            client.cancel(futures)
+        for future in (futures if ordered else as_completed(futures)):
+            yield future.result()
+    except KilledWorker as exc:
+        raise EngineError(f"the Dask cluster at {scheduler} gave up on a task: its workers died ({exc})") from exc
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        client.cancel(futures)

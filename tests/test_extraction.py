@@ -195,3 +195,51 @@ def test_skin_segmentation_on_the_thesis_real_hands(thesis_data):
         grasp = find_grasp(clean)
         assert grasp is not None, n
         assert xs.min() - 5 <= grasp.centre[0] <= xs.max() + 5 and ys.min() - 5 <= grasp.centre[1] <= ys.max() + 5, n
+
+
+def _count_decodes(monkeypatch):
+    """Every frame name the extraction decodes (in this process: ``workers=1``)."""
+    import handoverlib.study.extraction as extraction
+
+    decoded = []
+    real = extraction.read_frames
+
+    def counting(source, names=None, **kwargs):
+        for name, frame in real(source, names, **kwargs):
+            decoded.append((source.parent.name, name))
+            yield name, frame
+    monkeypatch.setattr(extraction, "read_frames", counting)
+    return decoded
+
+
+def test_each_frame_is_decoded_once_and_the_tables_are_the_same(ci_study, ci_extraction, tmp_path, monkeypatch):
+    """The calibrated pass measures the grasps on the first pass's object images: no frame is
+    decoded twice, and every table equals the one of decoding the located frames again."""
+    import handoverlib.study.extraction as extraction
+
+    decoded = _count_decodes(monkeypatch)
+    once = extract_study(ci_study, tmp_path / "once", workers=1, progress=False)
+    frames = sum(len(s.frames()) for s in ci_study.sessions)
+    assert len(decoded) == len(set(decoded)) == frames
+    assert not list((tmp_path / "once" / "cache").glob("*.objects.npz")), "the kept objects outlive the run"
+    decoded.clear()
+    monkeypatch.setattr(extraction, "_read_kept_objects", lambda *args: {})
+    twice = extract_study(ci_study, tmp_path / "twice", workers=1, progress=False)
+    located = int(once.frames["rotation_deg"].notna().sum())
+    assert len(decoded) == frames + located
+    for table in ("frames", "samples", "rejections", "skin"):
+        pd.testing.assert_frame_equal(getattr(once, table), getattr(twice, table))
+        pd.testing.assert_frame_equal(getattr(once, table), getattr(ci_extraction, table))
+
+
+def test_damaged_kept_objects_are_decoded_again(ci_study, ci_extraction, tmp_path, monkeypatch, caplog):
+    import handoverlib.study.extraction as extraction
+
+    def damaged(path, kept):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"PK\x03\x04 damaged")
+    monkeypatch.setattr(extraction, "_write_kept_objects", damaged)
+    with caplog.at_level("WARNING", logger="handoverlib.study.extraction"):
+        result = extract_study(ci_study, tmp_path / "out", workers=1, progress=False)
+    assert "decoding those frames again" in caplog.text
+    pd.testing.assert_frame_equal(result.samples, ci_extraction.samples)

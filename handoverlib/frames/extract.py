@@ -249,16 +249,50 @@ def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
         return FrameAnalysis(pose)
     obj = objects[pose.tag.tag_id]
     object_image = object_in_reference_pose(pose.crop, pose.homography_crop, obj.mask, settings.convention)
-    regions = tuple(skin_regions(object_image, settings.skin, settings.min_grasp_area, settings.convention))
-    if not regions:
+    measured = measure_grasp(object_image, obj, pose.rotation, settings)
+    if measured.grasp is None:
         result = Rejection(RejectionReason.NO_SKIN, f"no skin region on the {obj.name}", pose.tag)
     else:
-        grasp = grasp_from_contour(regions[0])
         result = Observation(tag=pose.tag, object_name=obj.name, homography=pose.homography,
-                             rotation=pose.rotation, grasp=grasp,
-                             features=handover_features(obj, grasp, pose.rotation, settings.convention),
+                             rotation=pose.rotation, grasp=measured.grasp, features=measured.features,
                              object_image=object_image)
-    return FrameAnalysis(result, pose, obj, object_image, regions)
+    return FrameAnalysis(result, pose, obj, object_image, measured.regions)
+
+
+@dataclass(frozen=True)
+class GraspMeasurement:
+    """The skin stage on a masked object: its skin regions (largest first), and the grasp and
+    features of the largest (None when there is no skin)."""
+
+    regions: tuple[np.ndarray, ...]
+    grasp: Grasp | None
+    features: HandoverFeatures | None
+
+
+def measure_grasp(object_image: np.ndarray, obj: ReferenceObject, rotation: float,
+                  settings: ExtractionSettings = ExtractionSettings()) -> GraspMeasurement:
+    """Skin regions, grasp and features of the object seen in reference pose.
+
+    The last stage of :func:`analyse_frame`; the study extraction also runs it alone, on the
+    object images of its first pass, to measure the grasps again with a giver's calibrated skin
+    range without decoding the frames a second time.
+
+    Parameters
+    ----------
+    object_image : ndarray
+        BGR ``uint8`` image of the reference's size, the object in reference pose
+        (:func:`~handoverlib.frames.grasp.object_in_reference_pose`).
+    obj : ReferenceObject
+    rotation : float
+        The object's in-plane rotation, radians (:attr:`ObjectPose.rotation`).
+    settings : ExtractionSettings
+        ``skin``, ``min_grasp_area`` and ``convention`` are used.
+    """
+    regions = tuple(skin_regions(object_image, settings.skin, settings.min_grasp_area, settings.convention))
+    if not regions:
+        return GraspMeasurement(regions, None, None)
+    grasp = grasp_from_contour(regions[0])
+    return GraspMeasurement(regions, grasp, handover_features(obj, grasp, rotation, settings.convention))
 
 
 def extract_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,

@@ -13,7 +13,14 @@ Here that is automatic and measurable:
   of frames showing that tag: later ones show the receiver's grasp, Fig 3.7). ``"thesis"``
   keeps every flagged frame, like the thesis before its manual pass.
 
-Work runs in processes over chunks of frames with a progress bar. Each session's result is cached
+Each frame is decoded, and searched for its tag, once: the first pass keeps every located object
+as seen in reference pose (its non-black box and its pose, ``<session>.<key>.objects.npz`` beside
+the session's cache, removed when the run ends), and the calibrated pass measures the grasps on
+those. A worker that cannot read that file (another machine's disk, a damaged file) decodes the
+frames again, with a log line; the tables are the same either way.
+
+Work runs on an :class:`~handoverlib.engine.Engine` (one for both passes) over chunks of frames
+with a progress bar. Each session's result is cached
 under ``<out>/cache/`` as data (parquet + npz, never pickles; written atomically; keyed by the
 settings and the content of every frame and reference file), so an interrupted run continues
 where it stopped, a changed setting or file recomputes what it affects, and a damaged cache is
@@ -38,21 +45,21 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from handoverlib.errors import HandoverError
-from handoverlib.frames.extract import (Detector, ExtractionSettings, FrameAnalysis, FrameResult, Observation,
-                                        RejectionReason, analyse_frame, extract_frame)
+from handoverlib.frames.extract import (Detector, ExtractionSettings, FrameAnalysis, FrameResult, GraspMeasurement,
+                                        RejectionReason, analyse_frame, extract_frame, measure_grasp)
 from handoverlib.frames.features import RAW_FEATURES, handover_features
 from handoverlib.frames.grasp import Grasp, SkinRange, mask_regions, segment_skin
-from handoverlib.frames.objects import ObjectLibrary
-from handoverlib.engine import map_tasks
+from handoverlib.frames.objects import ObjectLibrary, ReferenceObject
+from handoverlib.engine import Engine
 from handoverlib.study.skin import calibrate_skin, occluder_pixels
 from handoverlib.imageio import MAX_FILE_BYTES, check_output_folder
 from handoverlib.study.sources import VIDEO_SUFFIXES, frame_names, read_frame, read_frames, session_source
 from handoverlib.study.layout import Session, Study, StudyError
-from handoverlib.frames.tags import TagDetector
+from handoverlib.frames.tags import TagDetection, TagDetector
 
 log = logging.getLogger(__name__)
 
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -92,38 +99,126 @@ def frame_row(analysis: FrameAnalysis, settings: ExtractionSettings, rng: np.ran
             row.update(tag_id=result.tag.tag_id, tag_cx=result.tag.centre[0], tag_cy=result.tag.centre[1])
         return row, np.zeros((0, 3), np.uint8)
     pixels = occluder_pixels(analysis.object_image, obj.image, obj.mask, rng)
-    row = {"tag_id": obj.tag_id, "object": obj.name, "tag_cx": pose.tag.centre[0], "tag_cy": pose.tag.centre[1],
-           "rotation_deg": float(np.degrees(pose.rotation)),
-           **{f"tag_{a}{i}": float(pose.tag.corners[i, j]) for i in range(4) for j, a in enumerate("xy")}}
-    if not isinstance(result, Observation):
-        row.update(status="rejected", reason=result.reason.value)
-        return row, pixels
-    areas = [cv2.contourArea(c) for c in _hand_regions(analysis, settings, receiver_skin)]
-    row.update(status="observation", reason="", grasp_cx=result.grasp.centre[0], grasp_cy=result.grasp.centre[1],
+    measured = GraspMeasurement(analysis.skin_regions, getattr(result, "grasp", None), getattr(result, "features", None))
+    return located_row(pose.tag, obj, pose.rotation, analysis.object_image, settings, receiver_skin, measured), pixels
+
+
+def located_row(tag: TagDetection, obj: ReferenceObject, rotation: float, object_image: np.ndarray,
+                settings: ExtractionSettings, receiver_skin: SkinRange | None = None,
+                measured: GraspMeasurement | None = None) -> dict:
+    """The row of a frame whose object was located: its pose, then its grasp (or ``no-skin``).
+
+    ``measured`` is :func:`~handoverlib.frames.extract.measure_grasp` of ``object_image`` with
+    ``settings``, computed here when not given (the second pass, on a first pass's object image).
+    """
+    measured = measured or measure_grasp(object_image, obj, rotation, settings)
+    row = {"tag_id": obj.tag_id, "object": obj.name, "tag_cx": tag.centre[0], "tag_cy": tag.centre[1],
+           "rotation_deg": float(np.degrees(rotation)),
+           **{f"tag_{a}{i}": float(tag.corners[i, j]) for i in range(4) for j, a in enumerate("xy")}}
+    if measured.grasp is None:
+        row.update(status="rejected", reason=RejectionReason.NO_SKIN.value)
+        return row
+    areas = [cv2.contourArea(c) for c in _hand_regions(object_image, measured.regions, settings, receiver_skin)]
+    grasp, features = measured.grasp, measured.features
+    row.update(status="observation", reason="", grasp_cx=grasp.centre[0], grasp_cy=grasp.centre[1],
                skin_regions=len(areas), second_region_ratio=float(areas[1] / areas[0]) if len(areas) > 1 else 0.0,
-               **{n: getattr(result.features, n) for n in RAW_FEATURES if n != "tag_id"})
-    return row, pixels
+               **{n: getattr(features, n) for n in RAW_FEATURES if n != "tag_id"})
+    return row
 
 
-def _hand_regions(analysis: FrameAnalysis, settings: ExtractionSettings,
+def _hand_regions(object_image: np.ndarray, regions: tuple[np.ndarray, ...], settings: ExtractionSettings,
                   receiver_skin: SkinRange | None) -> list[np.ndarray]:
-    """The skin regions on the object of the giver's or the receiver's skin, largest first."""
+    """The skin regions on the object of the giver's or the receiver's skin, largest first
+    (``regions``: the giver's)."""
     if receiver_skin is None or receiver_skin == settings.skin:
-        return list(analysis.skin_regions)
-    both = cv2.bitwise_or(segment_skin(analysis.object_image, settings.skin, settings.convention),
-                          segment_skin(analysis.object_image, receiver_skin, settings.convention))
+        return list(regions)
+    both = cv2.bitwise_or(segment_skin(object_image, settings.skin, settings.convention),
+                          segment_skin(object_image, receiver_skin, settings.convention))
     return mask_regions(both, settings.min_grasp_area)
+
+
+# ----------------------------------------------------------------------------- the first pass's object images
+# The second pass (calibrated skin) needs of a located frame only its pose and the object seen in
+# reference pose: the first pass keeps those, so no frame is decoded or searched for its tag twice.
+# Kept as the non-black bounding box of the object image with a pose vector, one pair of arrays per
+# frame in one .npz per session (read lazily, a chunk's frames at a time).
+_POSE_FIELDS = 14          # rotation (rad), box x0, y0, tag centre x, y, 4 corners x, y, tag id
+
+
+def kept_object(analysis: FrameAnalysis) -> tuple[np.ndarray, np.ndarray]:
+    """``(pose vector, box of the object image)`` of a located frame, for :func:`restore_object`."""
+    image, tag = analysis.object_image, analysis.pose.tag
+    rows, cols = image.shape[:2]
+    # the box of the non-zero bytes with the 3 channels side by side, then in whole pixels
+    x3, y, w3, h = cv2.boundingRect(image.reshape(rows, cols * 3))
+    x, w = x3 // 3, (-(-(x3 + w3) // 3) - x3 // 3) if w3 else 0
+    vector = np.array([analysis.pose.rotation, x, y, *tag.centre, *tag.corners.ravel(), tag.tag_id], np.float64)
+    return vector, np.ascontiguousarray(image[y:y + h, x:x + w])
+
+
+def restore_object(vector: np.ndarray, box: np.ndarray, objects: ObjectLibrary
+                   ) -> tuple[TagDetection, ReferenceObject, float, np.ndarray]:
+    """The tag, reference object, rotation and full object image that :func:`kept_object` kept.
+
+    Raises
+    ------
+    ValueError
+        The arrays are not what :func:`kept_object` writes (damaged file).
+    """
+    if vector.shape != (_POSE_FIELDS,) or not np.isfinite(vector).all() or box.dtype != np.uint8 or box.ndim != 3:
+        raise ValueError("not a kept object")
+    tag_id, (x, y) = int(vector[13]), vector[1:3].astype(int)
+    if tag_id not in objects:
+        raise ValueError(f"tag {tag_id} is not in the objects db")
+    obj = objects[tag_id]
+    image = np.zeros(obj.mask.shape[:2] + (3,), np.uint8)
+    if x < 0 or y < 0 or image[y:y + box.shape[0], x:x + box.shape[1]].shape != box.shape:
+        raise ValueError("the kept box does not fit the reference image")
+    image[y:y + box.shape[0], x:x + box.shape[1]] = box
+    tag = TagDetection(tag_id, vector[5:13].reshape(4, 2).copy(), vector[3:5].copy())
+    return tag, obj, float(vector[0]), image
+
+
+def _write_kept_objects(path: Path, kept: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    arrays = {}
+    for name, (vector, box) in kept.items():
+        arrays[f"pose:{name}"], arrays[f"box:{name}"] = vector, box
+    with tmp.open("wb") as f:
+        np.savez(f, **arrays)
+    os.replace(tmp, path)
+
+
+def _read_kept_objects(path: str, names: tuple[str, ...], objects: ObjectLibrary) -> dict:
+    """The kept objects of ``names`` found in the file (restored); {} when it cannot be read."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            present = set(archive.files)
+            return {name: restore_object(archive[f"pose:{name}"], archive[f"box:{name}"], objects)
+                    for name in names if f"pose:{name}" in present and f"box:{name}" in present}
+    except Exception as exc:      # absent here (another machine's disk) or damaged: decode the frames again
+        log.warning("kept objects %s unusable (%s: %s); decoding those frames again", path, type(exc).__name__, exc)
+        return {}
 
 
 # ----------------------------------------------------------------------------- workers
 @dataclass(frozen=True)
 class Chunk:
+    """Frames of one session for one task.
+
+    ``keep_objects``: the first pass, which returns the located objects for the second;
+    ``kept_objects``: the second pass's file of them (frames not in it are decoded again).
+    """
+
     session: str
     source: str
     names: tuple[str, ...] | None       # None: every frame of a video
     skin: SkinRange
     index: int
     receiver_skin: SkinRange | None = None
+    keep_objects: bool = False
+    kept_objects: str | None = None
 
 
 class _Worker:
@@ -141,12 +236,18 @@ def _init(objects_dir: str, names: dict, settings: StudyExtractionSettings) -> N
     _W.objects, _W.detector, _W.settings = load_objects(objects_dir, names), TagDetector(), settings
 
 
-def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray]:
+def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, dict]:
     settings = replace(_W.settings.frame, skin=chunk.skin)
     rng = np.random.default_rng([zlib.crc32(chunk.session.encode()), chunk.index])   # same in every process
-    rows, pools = [], []
-    frames = read_frames(Path(chunk.source), list(chunk.names) if chunk.names is not None else None,
-                         mirrored=_W.settings.mirrored)
+    rows, pools, kept = {}, [], {}
+    restored = _read_kept_objects(chunk.kept_objects, chunk.names, _W.objects) if chunk.kept_objects else {}
+    for name, (tag, obj, rotation, image) in restored.items():
+        rows[name] = {"session": chunk.session, "frame": name,
+                      **located_row(tag, obj, rotation, image, settings, chunk.receiver_skin)}
+    todo = None if chunk.names is None else [n for n in chunk.names if n not in restored]
+    frames = (read_frames(Path(chunk.source), todo, mirrored=_W.settings.mirrored, flip_view=True)
+              if todo != [] else iter(()))
+    extra = []
     try:
         for name, frame in frames:
             if isinstance(frame, Exception):
@@ -154,13 +255,16 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray]:
             else:
                 analysis = analyse_frame(frame, _W.objects, _W.detector, settings)
                 row, pixels = frame_row(analysis, settings, rng, chunk.receiver_skin)
-            rows.append({"session": chunk.session, "frame": name, **row})
+                if chunk.keep_objects and analysis.pose is not None:
+                    kept[name] = kept_object(analysis)
+            rows[name] = {"session": chunk.session, "frame": name, **row}
             if pixels is not None and len(pixels):
                 pools.append(pixels)
     except HandoverError as exc:       # a video OpenCV cannot open: the session's one row says so
-        rows.append({"session": chunk.session, "frame": "", "status": "rejected",
-                     "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(exc)})
-    return chunk, rows, np.concatenate(pools) if pools else np.zeros((0, 3), np.uint8)
+        extra.append({"session": chunk.session, "frame": "", "status": "rejected",
+                      "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(exc)})
+    ordered = [rows[n] for n in chunk.names if n in rows] if chunk.names is not None else list(rows.values())
+    return chunk, ordered + extra, np.concatenate(pools) if pools else np.zeros((0, 3), np.uint8), kept
 
 
 # ----------------------------------------------------------------------------- caching
@@ -245,12 +349,18 @@ def _read_cache(path: Path) -> tuple[pd.DataFrame, np.ndarray] | None:
 
 # ----------------------------------------------------------------------------- passes
 def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]], study: Study, out: Path,
-          settings: StudyExtractionSettings, workers: int, label: str, progress: bool,
-          only: dict[str, list[str]] | None = None, scheduler: str | None = None,
-          listings: dict[str, list] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
+          settings: StudyExtractionSettings, engine: Engine, label: str, progress: bool,
+          only: dict[str, list[str]] | None = None,
+          listings: dict[str, list] | None = None, keep_objects: bool = False,
+          kept: dict[str, Path] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
     """Analyse the sessions' frames (``only``: just these frames of a session) with each
     session's skin range; cached per session. ``listings`` keeps each session's hashed file
-    listing between the passes (each frame is hashed once a run)."""
+    listing between the passes (each frame is hashed once a run).
+
+    ``keep_objects`` (the first pass): each computed session's located objects are written next
+    to its cache and their files put in ``kept`` (session -> path; a cached session's file too,
+    when it is still there); the second pass, given ``kept``, measures those frames from them.
+    """
     listings = {} if listings is None else listings
     objects_key = _objects_key(study)
     results, chunks, keys = {}, [], {}
@@ -265,40 +375,83 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
             key = _digest(key, only.get(s.name, []))
         keys[s.name] = out / "cache" / f"{s.name}.{key}.parquet"
         cached = _read_cache(keys[s.name])
+        if keep_objects and kept is not None and _kept_path(keys[s.name]).is_file():
+            kept[s.name] = _kept_path(keys[s.name])
         if cached is not None:
             results[s.name] = cached
             continue
         names = frame_names(source) if source.is_dir() or not source.exists() else None
         if only is not None and names is not None:
             names = [n for n in names if n in set(only.get(s.name, []))]
+        kept_file = str(kept[s.name]) if not keep_objects and kept and s.name in kept else None
         if names is None:
-            chunks.append(Chunk(s.name, str(source), None, skins[s.name][0], 0, skins[s.name][1]))
+            chunks.append(Chunk(s.name, str(source), None, skins[s.name][0], 0, skins[s.name][1], keep_objects))
         else:
             for i in range(0, max(len(names), 1), settings.chunk_size):
                 chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]),
-                                    skins[s.name][0], i, skins[s.name][1]))
+                                    skins[s.name][0], i, skins[s.name][1], keep_objects, kept_file))
     expected = {s.name: sum(c.session == s.name for c in chunks) for s in sessions}
     pending: dict[str, list] = {name: [] for name in expected}
     total = sum(len(c.names) if c.names is not None else 1 for c in chunks)
     bar = tqdm(total=total, desc=label, unit="frame", disable=not progress or not chunks)
     args = (str(study.root / "objects"), {o.tag_id: o.name for o in study.objects.values()}, settings)
 
-    def collect(chunk, rows, pixels):
-        pending[chunk.session].append((chunk.index, rows, pixels))
+    def collect(chunk, rows, pixels, objects):
+        pending[chunk.session].append((chunk.index, rows, pixels, objects))
         bar.update(len(rows) if chunk.names is not None else 1)
         if len(pending[chunk.session]) == expected[chunk.session]:
             parts = sorted(pending.pop(chunk.session), key=lambda p: p[0])
-            table = pd.DataFrame([r for _, rows_, _ in parts for r in rows_])
-            pool = np.concatenate([p for _, _, p in parts]) if parts else np.zeros((0, 3), np.uint8)
+            table = pd.DataFrame([r for part in parts for r in part[1]])
+            pool = np.concatenate([part[2] for part in parts]) if parts else np.zeros((0, 3), np.uint8)
+            if keep_objects and kept is not None:
+                kept[chunk.session] = _kept_path(keys[chunk.session])
+                _write_kept_objects(kept[chunk.session], {n: o for part in parts for n, o in part[3].items()})
             _write_atomically(keys[chunk.session], table, pool)
             results[chunk.session] = (table, pool)
 
-    for result in map_tasks(_run_chunk, chunks, _init, args, workers=workers, scheduler=scheduler):
+    for result in engine.map(_run_chunk, chunks, _init, args):
         collect(*result)
     bar.close()
     for s in sessions:            # sessions without frames
         results.setdefault(s.name, (pd.DataFrame(), np.zeros((0, 3), np.uint8)))
     return results
+
+
+def _kept_path(cache: Path) -> Path:
+    """The located objects a first-pass session cache keeps for the second pass."""
+    return cache.with_suffix(".objects.npz")
+
+
+def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Path, settings: StudyExtractionSettings,
+                     engine: Engine, progress: bool, listings: dict, kept: dict[str, Path]) -> tuple[dict, list[dict]]:
+    """Each giver's skin range from the first pass's occluder pixels, and the located frames
+    measured again with it (from the kept objects): the sessions' tables and the skin rows."""
+    fixed = settings.frame.skin
+    person_skin, skin_rows = {}, []
+    for giver in sorted({s.giver for s in sessions}):
+        own = [s for s in sessions if s.giver == giver]
+        pixels = np.concatenate([first[s.name][1] for s in own]) if own else np.zeros((0, 3))
+        skin, calibrated = calibrate_skin(pixels, fixed)
+        skin_rows.append({"giver": giver, "calibrated": calibrated, "pixels": len(pixels),
+                          "ycrcb_min": list(skin.ycrcb_min), "ycrcb_max": list(skin.ycrcb_max)})
+        person_skin[giver] = skin
+    skins = {s.name: (person_skin[s.giver], person_skin.get(s.receiver, fixed)) for s in sessions}
+    # only frames whose object was located can change with the skin range
+    located = {s.name: first[s.name][0].loc[first[s.name][0]["rotation_deg"].notna(), "frame"].tolist()
+               if "rotation_deg" in first[s.name][0] else [] for s in sessions}
+    again = _pass(sessions, skins, study, out, settings, engine, "frames (calibrated skin)", progress,
+                  only=located, listings=listings, kept=kept)
+    for path in kept.values():                  # the second pass is cached now
+        path.unlink(missing_ok=True)
+    second = {}
+    for s in sessions:
+        table = first[s.name][0]
+        if len(again[s.name][0]):
+            redone = again[s.name][0].set_index("frame")
+            table = pd.concat([table[~table["frame"].isin(redone.index)], redone.reset_index()])
+            table = table.sort_values("frame", kind="stable").reset_index(drop=True)
+        second[s.name] = (table, first[s.name][1])
+    return second, skin_rows
 
 
 # ----------------------------------------------------------------------------- the filter
@@ -378,34 +531,13 @@ def extract_study(study: Study | str | Path, out: str | Path,
     sessions = study.sessions
     fixed = settings.frame.skin
     listings: dict[str, list] = {}
-    first = _pass(sessions, {s.name: (fixed, fixed) for s in sessions}, study, out, settings, workers,
-                  "frames (fixed skin range)", progress, scheduler=scheduler, listings=listings)
-    skin_rows = []
-    if settings.calibration == "per-giver":
-        person_skin = {}
-        for giver in sorted({s.giver for s in sessions}):
-            own = [s for s in sessions if s.giver == giver]
-            pixels = np.concatenate([first[s.name][1] for s in own]) if own else np.zeros((0, 3))
-            skin, calibrated = calibrate_skin(pixels, fixed)
-            skin_rows.append({"giver": giver, "calibrated": calibrated, "pixels": len(pixels),
-                              "ycrcb_min": list(skin.ycrcb_min), "ycrcb_max": list(skin.ycrcb_max)})
-            person_skin[giver] = skin
-        skins = {s.name: (person_skin[s.giver], person_skin.get(s.receiver, fixed)) for s in sessions}
-        # only frames whose object was located can change with the skin range
-        located = {s.name: first[s.name][0].loc[first[s.name][0]["tag_id"].notna() & (first[s.name][0]["reason"] != RejectionReason.UNKNOWN_TAG.value), "frame"].tolist()
-                   if len(first[s.name][0]) and "tag_id" in first[s.name][0] else [] for s in sessions}
-        again = _pass(sessions, skins, study, out, settings, workers, "frames (calibrated skin)", progress,
-                      only=located, scheduler=scheduler, listings=listings)
-        second = {}
-        for s in sessions:
-            table = first[s.name][0]
-            if len(again[s.name][0]):
-                redone = again[s.name][0].set_index("frame")
-                table = pd.concat([table[~table["frame"].isin(redone.index)], redone.reset_index()])
-                table = table.sort_values("frame", kind="stable").reset_index(drop=True)
-            second[s.name] = (table, first[s.name][1])
-    else:
-        second = first
+    kept: dict[str, Path] = {}
+    per_giver = settings.calibration == "per-giver"
+    with Engine(workers, scheduler) as engine:
+        first = _pass(sessions, {s.name: (fixed, fixed) for s in sessions}, study, out, settings, engine,
+                      "frames (fixed skin range)", progress, listings=listings, keep_objects=per_giver, kept=kept)
+        second, skin_rows = (_calibrated_pass(first, sessions, study, out, settings, engine, progress, listings, kept)
+                             if per_giver else (first, []))
     tables = [second[s.name][0].assign(giver=s.giver, receiver=s.receiver) for s in sessions if len(second[s.name][0])]
     frames = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(
         columns=["session", "frame", "status", "reason", "giver", "receiver"])

@@ -22,17 +22,21 @@ def occluder_pixels(observed: np.ndarray, reference: np.ndarray, mask: np.ndarra
     Both images are the object in reference pose (BGR); ``mask`` is the object's. The observed
     picture's brightness is matched to the reference's by the median ratio over the object.
     """
-    # away from the outline, where the resampled edge mixes in the background
-    inside = (cv2.erode(mask, np.ones((9, 9), np.uint8)) > 0) & (observed.sum(axis=2) > 0)
-    if inside.sum() < 50:
+    # away from the outline, where the resampled edge mixes in the background; the pixels are
+    # taken out first (a few percent of the image), then tested
+    inner = cv2.erode(mask, np.ones((9, 9), np.uint8)) > 0
+    observed, reference = observed[inner], reference[inner]
+    seen = observed.any(axis=1)
+    if seen.sum() < 50:
         return np.zeros((0, 3), np.uint8)
-    obs, ref = observed[inside].astype(np.float32), reference[inside].astype(np.float32)
+    observed, reference = observed[seen], reference[seen]
+    obs, ref = observed.astype(np.float32), reference.astype(np.float32)
     gain = np.median(obs.sum(axis=1) + 1) / np.median(ref.sum(axis=1) + 1)
     difference = np.abs(obs - ref * gain).max(axis=1)
     occluded = difference > OCCLUSION_THRESHOLD
     if occluded.mean() > max_fraction:
         return np.zeros((0, 3), np.uint8)     # see-through (glass) or a wrong pose: not a hand
-    occluding = observed[inside][occluded]
+    occluding = observed[occluded]
     if len(occluding) > max_pixels:
         occluding = occluding[rng.choice(len(occluding), max_pixels, replace=False)]
     return cv2.cvtColor(occluding.reshape(-1, 1, 3), cv2.COLOR_BGR2YCrCb).reshape(-1, 3)

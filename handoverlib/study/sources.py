@@ -35,19 +35,23 @@ def frame_names(source: Path) -> list[str]:
     return []
 
 
-def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool = True
+def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool = True, flip_view: bool = False
                 ) -> Iterator[tuple[str, np.ndarray | UnreadableImageError]]:
     """Yield ``(name, flipped BGR frame)``, or ``(name, error)`` for a frame that cannot be read.
 
     ``names`` selects frames (None: every frame); a video's frames are named ``"%05d"``, their
-    index.
+    index. ``flip_view``: a mirrored frame comes as a read-only view flipped by its strides
+    instead of a flipped copy (the same pixels; the extraction reads a few regions of each frame
+    and so skips copying all of it).
     """
     if source.is_dir() or not source.exists():
         for name in names if names is not None else frame_names(source):
             try:
-                yield name, read_image(source / name, mirrored=mirrored)
+                frame = read_image(source / name, mirrored=mirrored and not flip_view)
             except UnreadableImageError as exc:
                 yield name, exc
+                continue
+            yield name, _flipped_view(frame) if mirrored and flip_view else frame
         return
     capture = cv2.VideoCapture(str(source))
     if not capture.isOpened():
@@ -58,6 +62,12 @@ def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool 
             yield name, frame if isinstance(frame, Exception) or not mirrored else cv2.flip(frame, 1)
     finally:
         capture.release()
+
+
+def _flipped_view(image: np.ndarray) -> np.ndarray:
+    view = image[:, ::-1]
+    view.setflags(write=False)
+    return view
 
 
 def read_frame(source: Path, name: str, *, mirrored: bool = True) -> np.ndarray:
