@@ -453,6 +453,19 @@ def plot_image_grid(images: list[np.ndarray], titles: list[str], ncols: int = 6,
     return fig
 
 
+def plot_predictions(images: list[np.ndarray], table, ncols: int = 7) -> plt.Figure:
+    """Each RG-D image with its object, true and predicted class and probability; the title green
+    when right, red when wrong (``table``: columns object, class, predicted, probability)."""
+    fig, axes = _grid(max(len(images), 1), ncols, size=1.9)
+    columns = zip(table["object"], table["class"], table["predicted"], table["probability"])
+    for ax, image, (obj, true, predicted, probability) in zip(axes, images, columns):
+        ax.imshow(rgd_to_rgb(image))
+        ax.set_title(f"{obj}: {true} -> {predicted} ({probability:.2f})", fontsize=6.5,
+                     color="tab:green" if true == predicted else "tab:red")
+    fig.tight_layout()
+    return fig
+
+
 def plot_training_curves(curves) -> plt.Figure:
     """Fig 4.7: loss and accuracy per epoch, training / validation / test, one line per fold."""
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))

@@ -110,6 +110,33 @@ print(f"validation accuracy: leakage-free {t44.loc['validation', 'mean']:.3f}, "
 table44.round(3)
 
 # %% [markdown]
+# ## The learners side by side (same leakage-free folds, same images)
+#
+# The profile's learner (`classification.learner`) is chosen by the validation accuracy on the
+# twin's folds. Beside it: the compact CNN trained whole, the thesis's AlexNet from scratch (its fc
+# layers on frozen random conv features), a linear probe on those frozen features, and the linear
+# model on the object's shape descriptors. The real thesis test images are scored, never trained
+# on and never used to choose anything.
+
+# %%
+from handoverlib.classification.classes import glass_objects
+from handoverlib.classification.methods import RealImages, compare_methods
+from handoverlib.classification.rgbd import read_prepared_folder
+real_dir = nb.workspace.thesis_data / "test-images-sample"
+real = None
+if (real_dir / "labels.csv").is_file():
+    real_table, real_images = read_prepared_folder(real_dir)
+    keep = real_table["class"].isin(data.classes).to_numpy()
+    real = RealImages(real_images[keep], real_table["class"].to_numpy()[keep])
+started = time.perf_counter()
+methods = compare_methods(data, config, real=real, glass=tuple(glass_objects(study)))
+timings["methods side by side"] = time.perf_counter() - started
+nb.table("methods", methods)
+nb.record(methods=methods.drop(columns="description").to_dict(orient="index"), learner=config.learner)
+print(f"profile's learner: {config.learner}; best validation accuracy: {methods['validation'].idxmax()}")
+methods.drop(columns="description").round(3)
+
+# %% [markdown]
 # ## Fig 4.7: loss and accuracy per epoch, every fold
 
 # %%
@@ -179,13 +206,31 @@ model, history = train_final(data, config, inputs=inputs)
 path = save_trained(nb.path("model.pt"), model, data, config)
 timings["final model"] = time.perf_counter() - started
 print(f"model written to {path}")
-real = nb.workspace.thesis_data / "test-images-sample"
-if (real / "labels.csv").is_file():
-    sim_to_real = evaluate_prepared(model, data.classes, real)
+if real is not None:
+    sim_to_real = evaluate_prepared(model, data.classes, real_dir)
     nb.table("real_test_images", sim_to_real, index=False)
-    nb.record(real_test_images_accuracy=float(sim_to_real["correct"].mean()), real_test_images=len(sim_to_real))
-    print(f"accuracy on the {len(sim_to_real)} real thesis test images: {sim_to_real['correct'].mean():.3f}")
+    balanced = metrics.balanced_accuracy(sim_to_real["class"], sim_to_real["predicted"])
+    nb.record(real_test_images_accuracy=float(sim_to_real["correct"].mean()), real_test_images=len(sim_to_real),
+              real_test_images_balanced_accuracy=balanced)
+    print(f"the {len(sim_to_real)} real thesis test images: accuracy {sim_to_real['correct'].mean():.3f}, "
+          f"balanced accuracy {balanced:.3f} (chance 0.5)")
     display(sim_to_real)
+
+# %% [markdown]
+# ## Sim-to-real: every real test image with the final model's prediction, and the confusion matrix
+#
+# These are the thesis's own hard cases (its appendix A: images its network got wrong), mostly
+# glass. Green title: right; red: wrong.
+
+# %%
+if real is not None:
+    real_confusion = metrics.confusion_matrix(sim_to_real["class"], sim_to_real["predicted"], data.classes)
+    fig = figures.plot_predictions(list(real.images), sim_to_real)
+    nb.figure("real_test_images_pictures", fig)
+    display(fig)
+    fig = figures.plot_confusion(real_confusion, f"Real thesis test images (balanced accuracy {balanced:.2f})")
+    nb.figure("real_test_images_confusion", fig, data=real_confusion)
+    fig
 
 # %% [markdown]
 # ## Run time of each stage

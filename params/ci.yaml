@@ -11,5 +11,6 @@ classification:              # tiny: every code path, not a meaningful accuracy
   folds: 2
   batch_size: 16
   epochs: 2
+  compact_epochs: 2
   trainable: [fc8, head]
   impact_steps: [1, 2]

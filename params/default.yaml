@@ -20,11 +20,15 @@ clustering:                  # ClusteringSettings in handoverlib/clustering/sett
   n_init: 10
   rule: plurality            # the thesis's exception: objects without a majority take their largest cluster
 classification:              # ClassificationConfig (+ classes, prepared_test); sized for 2 cores (< 8 min)
+  learner: descriptors       # the winner on the twin's validation folds (methods table: compact CNN, AlexNet, linear probe)
+  compact_epochs: 15
+  compact_learning_rate: 0.003
   classes: clustering        # the labels the network learns: our clustering (or thesis: Table 4.2)
   copies_per_photo: 4        # augmented images per photograph (thesis: ~93)
+  jpeg_quality: [70, 95]     # JPEG round trip of every prepared image (thesis: its files, quality 95)
   folds: 3                   # thesis: 5
   batch_size: 32             # thesis: 128
-  learning_rate: 0.00003     # thesis: 1e-4 (fine-tuning pretrained weights; here from scratch)
+  learning_rate: 0.00003     # AlexNet's; thesis: 1e-4 (fine-tuning pretrained weights; here from scratch)
   epochs: 8                  # thesis: 20
   dropout: 0.2               # thesis: 0.5, too strong on random conv features
   trainable: [fc7, fc8, head]  # thesis: fc6 too; from scratch the conv layers are frozen random features

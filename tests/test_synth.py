@@ -92,7 +92,7 @@ def test_rgbd_captures_look_like_kinect_ones(ci_study):
     assert depth.size == 512 * 424
     depth = depth.reshape(424, 512)
     valid = depth[depth > 0]
-    assert 500 < np.median(valid) < 1600 and 0.02 < (depth == 0).mean() < 0.5
+    assert 500 < np.median(valid) < 1600 and 0.01 < (depth == 0).mean() < 0.5
     assert len(ci_study.captures("test")) == 12
 
 

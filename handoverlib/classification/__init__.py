@@ -7,7 +7,9 @@ Submodules, in the order the data flows:
                   (:func:`locate_in_capture`), the R,G,Depth image (:func:`rgd_image`), prepared images
 ``augment``       flips, rotations and shifts of the RG-D crops
 ``dataset``       augmented image sets of a study, balancing, leakage-free folds
-``alexnet``       the network (:class:`AlexNet`, :func:`build_alexnet`, :func:`set_trainable`)
+``alexnet``       the thesis's network (:class:`AlexNet`, :func:`build_alexnet`, :func:`set_trainable`)
+``compact``       a small CNN trained whole with on-the-fly augmentation (:class:`CompactNet`)
+``descriptors``   the object's shape descriptors and a linear model on them (:class:`DescriptorNet`)
 ``weights``       pretrained weight files (:func:`load_weights`, :func:`read_npy_weights`)
 ``devices``       devices and bfloat16 autocast
 ``inference``     conv features, the inputs of the trainable part (:func:`network_inputs`), predictions
@@ -16,23 +18,27 @@ Submodules, in the order the data flows:
 ``metrics``       accuracies, confusion matrices, fold summaries
 ``experiments``   the stage end to end: data, cross-validation, object impact, the final model,
                   predicting files
+``methods``       the learners side by side on the same folds (:func:`compare_methods`)
 ================  ===================================================================================
 
 The package exports the names a user needs (``__all__``); everything else is imported from its
 submodule.
 """
 from handoverlib.classification.alexnet import AlexNet, build_alexnet, set_trainable
+from handoverlib.classification.compact import CompactNet
+from handoverlib.classification.descriptors import DescriptorNet, shape_descriptors
 from handoverlib.classification.experiments import (ClassificationConfig, ClassificationData, CrossValidation,
                                                     ExperimentInputs, cross_validate, experiment_inputs,
                                                     leave_one_object_out, object_impact, predict_files,
                                                     prepare_data, save_trained, train_final)
+from handoverlib.classification.methods import compare_methods
 from handoverlib.classification.inference import NetworkInputs, extract_features, network_inputs, predict, predict_proba
 from handoverlib.classification.model_files import SavedModel, load_model, save_model
 from handoverlib.classification.rgbd import RGBDCapture, locate_in_capture, read_capture, read_prepared, rgd_image
 from handoverlib.classification.training import History, TrainConfig, train
 from handoverlib.classification.weights import load_weights
 
-__all__ = ["AlexNet", "ClassificationConfig", "ClassificationData", "CrossValidation", "ExperimentInputs", "History",
+__all__ = ["AlexNet", "ClassificationConfig", "CompactNet", "DescriptorNet", "compare_methods", "shape_descriptors", "ClassificationData", "CrossValidation", "ExperimentInputs", "History",
            "NetworkInputs", "RGBDCapture", "SavedModel", "TrainConfig", "build_alexnet", "cross_validate",
            "experiment_inputs", "extract_features", "leave_one_object_out", "load_model", "load_weights",
            "locate_in_capture", "network_inputs", "object_impact", "predict", "predict_files", "predict_proba",

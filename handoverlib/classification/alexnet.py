@@ -270,7 +270,13 @@ def set_trainable(model: nn.Module, layers: Iterable[str] | str = THESIS_TRAINAB
 
 
 def features_frozen(model: nn.Module) -> bool:
-    """True when no convolutional parameter of ``model`` requires a gradient."""
+    """True when the features ``model`` computes before its head do not learn: an AlexNet none of
+    whose convolutional parameters requires a gradient, or a model with fixed features (the
+    descriptor model's ``fixed_features``)."""
+    if getattr(model, "fixed_features", False):
+        return True
+    if not all(hasattr(model, name) for name in CONV_LAYERS):
+        return False
     return all(not p.requires_grad for name in CONV_LAYERS for p in getattr(model, name).parameters())
 
 

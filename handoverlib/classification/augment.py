@@ -54,6 +54,11 @@ class AugmentConfig:
         the source is too small); ``"reflect"`` keeps the window where it was drawn and reflects.
     interpolation : {"linear", "nearest"}
         Resampling; ``"nearest"`` keeps depth values and no-reading zeros unmixed.
+    jpeg_quality : (int, int) or None
+        Every image (copy 0 too) goes through a JPEG round trip at a quality drawn from this
+        range, as the thesis's prepared images are JPEG files (``cv2.imwrite``, quality 95,
+        4:2:0 chroma: the depth in the blue channel comes out blocky and noisy). None: no round
+        trip (the default; the classification stage passes its ``jpeg_quality``).
     """
 
     copies: int = 10
@@ -63,6 +68,7 @@ class AugmentConfig:
     include_original: bool = True
     border: str = "shift"
     interpolation: str = "linear"
+    jpeg_quality: tuple[int, int] | None = None
 
     def __post_init__(self):
         if self.copies < 1:
@@ -78,6 +84,8 @@ class AugmentConfig:
             raise ValueError(f"unknown border {self.border!r}: use 'shift' or 'reflect'")
         if self.interpolation not in ("linear", "nearest"):
             raise ValueError(f"unknown interpolation {self.interpolation!r}")
+        if self.jpeg_quality is not None and not 1 <= self.jpeg_quality[0] <= self.jpeg_quality[1] <= 100:
+            raise ValueError(f"jpeg_quality {self.jpeg_quality}: a range within 1..100")
 
     @classmethod
     def thesis(cls) -> AugmentConfig:
@@ -88,12 +96,14 @@ class AugmentConfig:
 
 @dataclass(frozen=True)
 class AugmentParams:
-    """One augmentation: flip, rotation (degrees, clockwise as shown) and crop offset (px)."""
+    """One augmentation: flip, rotation (degrees, clockwise as shown), crop offset (px) and the
+    quality of the JPEG round trip (0: none)."""
 
     flip: str = "none"
     angle_deg: float = 0.0
     dx: int = 0
     dy: int = 0
+    jpeg_quality: int = 0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -104,14 +114,23 @@ def sample_params(n: int, rng: np.random.Generator, config: AugmentConfig = Augm
     """``n`` augmentations drawn from ``rng`` (deterministic for a seeded generator)."""
     out = []
     for i in range(n):
+        quality = 0 if config.jpeg_quality is None else int(rng.integers(config.jpeg_quality[0], config.jpeg_quality[1] + 1))
         if i == 0 and config.include_original:
-            out.append(AugmentParams())
+            out.append(AugmentParams(jpeg_quality=quality))
             continue
         angle = float(rng.uniform(*config.rotation_deg))
         j = config.crop_jitter_px
         dx, dy = (int(v) for v in rng.integers(-j, j + 1, size=2))
-        out.append(AugmentParams(config.flips[i % len(config.flips)], angle, dx, dy))
+        out.append(AugmentParams(config.flips[i % len(config.flips)], angle, dx, dy, quality))
     return out
+
+
+def jpeg_round_trip(image: np.ndarray, quality: int) -> np.ndarray:
+    """``image`` written as a JPEG at ``quality`` (OpenCV, 4:2:0) and read back."""
+    ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise ValueError("OpenCV could not encode the image as JPEG")
+    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
 
 
 def _half_extent(size: int, angle_deg: float) -> float:
@@ -163,7 +182,8 @@ def apply(source: np.ndarray, centre: Sequence[float], params: AugmentParams, si
     # an axis-aligned window inside the source samples whole pixels: take them exactly
     if params.angle_deg % 360 == 0 and np.allclose(M[:, 2], np.round(M[:, 2])):
         flags = cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
-    return cv2.warpAffine(source, M, (size, size), flags=flags, borderMode=cv2.BORDER_REFLECT_101)
+    out = cv2.warpAffine(source, M, (size, size), flags=flags, borderMode=cv2.BORDER_REFLECT_101)
+    return jpeg_round_trip(out, params.jpeg_quality) if params.jpeg_quality else out
 
 
 def augment(source: np.ndarray, n: int | None = None, rng: np.random.Generator | int | None = None,

@@ -25,6 +25,17 @@ def true_classes(study: Study) -> dict[str, str] | None:
     return dict(zip(truth["object"], truth["class"].astype(str)))
 
 
+def glass_objects(study: Study) -> list[str]:
+    """Objects made of glass in a synthetic study's truth (empty for recorded studies)."""
+    try:
+        truth = study.truth("objects")
+    except StudyError:
+        return []
+    if "glass" not in truth.columns:
+        return []
+    return sorted(truth.loc[truth["glass"].astype(str).str.lower() == "true", "object"].astype(str))
+
+
 def labels_of_test_objects(study: Study) -> dict[str, str]:
     """Test object -> class label, from the study's ``test_objects`` (id: [name, class])."""
     entries = study.description.get("test_objects") or {}

@@ -9,7 +9,7 @@ An image set is a table with one row per image and a parallel ``uint8`` array
 ``class``   handover class (from the clustering, or the labels of the test objects)
 ``copy``    augmentation index within the photograph (0 = the plain crop by default)
 plus how it was made: ``method`` (tag or depth location), ``centre_x``, ``centre_y`` (unmirrored
-capture px), ``flip``, ``angle_deg``, ``dx``, ``dy``.
+capture px), ``flip``, ``angle_deg``, ``dx``, ``dy``, ``jpeg_quality`` (0: no JPEG round trip).
 
 Row indices returned by :func:`balance` and :func:`split_folds` are **positions** (for
 ``table.iloc`` / ``images[...]``), not index labels.
@@ -47,7 +47,8 @@ log = logging.getLogger(__name__)
 
 BalanceBy = Literal["class_and_object", "objects"]
 CaptureSource = Study | Mapping[str, Sequence[tuple[Path, Path] | RGBDCapture]]
-COLUMNS = ("photo", "object", "class", "copy", "method", "centre_x", "centre_y", "flip", "angle_deg", "dx", "dy")
+COLUMNS = ("photo", "object", "class", "copy", "method", "centre_x", "centre_y", "flip", "angle_deg", "dx", "dy",
+           "jpeg_quality")
 
 
 @dataclass(frozen=True)

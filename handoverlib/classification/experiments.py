@@ -39,6 +39,8 @@ import torch
 from handoverlib.classification import metrics
 from handoverlib.classification.alexnet import BVLC_MEAN_BGR, LAYERS, THESIS_TRAINABLE, build_alexnet, scale_to_unit_variance
 from handoverlib.classification.augment import AugmentConfig
+from handoverlib.classification.compact import augment_batch, build_compact
+from handoverlib.classification.descriptors import DescriptorNet
 from handoverlib.classification.dataset import ImageSet, balance, build_image_set, split_folds
 from handoverlib.classification.devices import resolve_device
 from handoverlib.classification.inference import NetworkInputs, network_inputs, predict_proba
@@ -93,6 +95,17 @@ class ClassificationConfig:
     leave_one_object_out: bool = field(default=True, metadata={
         "doc": "also score each training object with a network trained without it"})
     seed: int = field(default=0, metadata={"doc": "seed of the folds, augmentation and training (default: the profile's)"})
+    learner: Literal["alexnet", "compact", "descriptors"] = field(default="alexnet", metadata={
+        "doc": "alexnet (the thesis's network), compact (a small CNN trained whole, on-the-fly augmentation) "
+               "or descriptors (a linear model on the object's shape descriptors)"})
+    compact_epochs: int = field(default=15, metadata={"min": 1, "doc": "epochs of the compact network"})
+    compact_learning_rate: float = field(default=0.003, metadata={"above": 0,
+        "doc": "peak learning rate of the compact network (one-cycle schedule)"})
+    compact_dropout: float = field(default=0.3, metadata={"min": 0, "below": 1, "doc": "dropout of the compact network"})
+    compact_input_size: int = field(default=96, metadata={"min": 16, "max": 512,
+        "doc": "side the compact network resizes each 227 px image to"})
+    jpeg_quality: tuple[int, int] = field(default=(95, 95), metadata={"min": 1, "max": 100,
+        "doc": "[lowest, highest] quality of the JPEG round trip of every prepared image (thesis: cv2.imwrite's 95)"})
 
     def __post_init__(self):
         if self.trainable != "all":
@@ -101,9 +114,20 @@ class ClassificationConfig:
                 raise ProfileError(f"classification.trainable: unknown layers {unknown} (layers: {', '.join(LAYERS)})")
 
     def train_config(self, seed_offset: int = 0) -> TrainConfig:
+        if self.learner == "compact":
+            return TrainConfig(batch_size=self.batch_size, learning_rate=self.compact_learning_rate,
+                               epochs=self.compact_epochs, dropout=self.compact_dropout, seed=self.seed + seed_offset,
+                               device=self.device, trainable="all", autocast=self.autocast, schedule="one-cycle")
+        if self.learner == "descriptors":
+            return TrainConfig(batch_size=self.batch_size, learning_rate=0.02, epochs=150, dropout=0.0,
+                               seed=self.seed + seed_offset, device=self.device, trainable="all", autocast="off")
         return TrainConfig(batch_size=self.batch_size, learning_rate=self.learning_rate, epochs=self.epochs,
                            dropout=self.dropout, seed=self.seed + seed_offset, device=self.device,
                            trainable=self.trainable, autocast=self.autocast)
+
+    def augment_fn(self):
+        """The on-the-fly augmentation of the learner (the compact network's), or None."""
+        return augment_batch if self.learner == "compact" else None
 
 
 # ----------------------------------------------------------------------------- classes
@@ -193,7 +217,7 @@ def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[st
         needs none).
     """
     classes = sorted(set(object_class.values()))
-    augment = AugmentConfig(copies=config.copies_per_photo)
+    augment = AugmentConfig(copies=config.copies_per_photo, jpeg_quality=tuple(config.jpeg_quality))
     images = build_image_set(study, object_class, augment, config.seed, detector=detector, progress=progress)
     rows = balance(images.table, config.balance, config.seed, classes=classes)
     train_set = images.subset(rows)
@@ -254,9 +278,16 @@ class ExperimentInputs:
 
 
 def starting_network(data: ClassificationData, config: ClassificationConfig) -> torch.nn.Module:
-    """AlexNet with the pretrained weights (when given) or, from scratch, He-initialised and
-    rescaled to unit variance on a sample of the training images
+    """The compact network (``config.learner == "compact"``, freshly initialised), or AlexNet with
+    the pretrained weights (when given) or, from scratch, He-initialised and rescaled to unit
+    variance on a sample of the training images
     (:func:`~handoverlib.classification.alexnet.scale_to_unit_variance`)."""
+    if config.learner == "compact":
+        return build_compact(len(data.classes), dropout=config.compact_dropout, seed=config.seed,
+                             input_size=config.compact_input_size)
+    if config.learner == "descriptors":
+        # standardised over every training image: their descriptors' spread, no label
+        return DescriptorNet(len(data.classes), seed=config.seed).fit_scaler(data.train.images)
     network = build_alexnet(len(data.classes), config.weights, trainable=config.trainable, dropout=config.dropout,
                             seed=config.seed, init=config.init)
     if config.weights is None:
@@ -361,7 +392,7 @@ def _fit_one(data: ClassificationData, train_rows: np.ndarray, val_rows: np.ndar
     model = inputs.fresh_network()
     y = data.labels(data.train.table)
     history = train(model, inputs.train[train_rows], y[train_rows], inputs.train[val_rows], y[val_rows],
-                    config.train_config(seed_offset), test_images=inputs.test,
+                    config.train_config(seed_offset), config.augment_fn(), test_images=inputs.test,
                     test_labels=data.labels(data.test.table), progress=progress)
     return history, model
 
@@ -483,7 +514,7 @@ def train_final(data: ClassificationData, config: ClassificationConfig, *, input
     inputs = inputs or experiment_inputs(data, config, progress)
     model = inputs.fresh_network()
     history = train(model, inputs.train, data.labels(data.train.table), None, None, config.train_config(),
-                    progress=progress)
+                    config.augment_fn(), progress=progress)
     return model, history
 
 

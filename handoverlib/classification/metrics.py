@@ -30,6 +30,13 @@ def accuracy(y_true, y_pred) -> float:
     return float(np.mean(y_true == y_pred)) if len(y_true) else float("nan")
 
 
+def balanced_accuracy(y_true, y_pred) -> float:
+    """Mean over the true classes of each class's recall (chance: 1 / number of classes)."""
+    y_true, y_pred = _pair(y_true, y_pred)
+    recalls = [float(np.mean(y_pred[y_true == c] == c)) for c in np.unique(y_true)]
+    return float(np.mean(recalls)) if recalls else float("nan")
+
+
 def confusion_matrix(y_true, y_pred, labels: Sequence, names: Sequence[str] | None = None) -> pd.DataFrame:
     """Counts of (true, predicted) pairs in the given label order (:func:`sklearn.metrics.confusion_matrix`).
 

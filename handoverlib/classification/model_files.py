@@ -21,11 +21,20 @@ from pathlib import Path
 import torch
 
 from handoverlib.classification.alexnet import INPUT_SIZE, AlexNet
+from handoverlib.classification.compact import MAX_INPUT_SIZE, MAX_WIDTH, CompactNet
+from handoverlib.classification.compact import state_dict_shapes as compact_shapes
+from handoverlib.classification.descriptors import DESCRIPTORS, DescriptorNet
 from handoverlib.classification.weights import check_state_dict, state_dict_shapes
 from handoverlib.errors import WeightsError
 
 MODEL_FORMAT = "handoverlib.classification.alexnet/1"
-"""The ``format`` tag of a model file (kept as written by earlier versions)."""
+"""The ``format`` tag of an AlexNet model file (kept as written by earlier versions)."""
+
+COMPACT_FORMAT = "handoverlib.classification.compact/1"
+"""The ``format`` tag of a :class:`~handoverlib.classification.compact.CompactNet` model file."""
+
+DESCRIPTOR_FORMAT = "handoverlib.classification.descriptors/1"
+"""The ``format`` tag of a :class:`~handoverlib.classification.descriptors.DescriptorNet` model file."""
 
 
 def atomic_torch_save(obj, path: str | Path) -> Path:
@@ -79,6 +88,10 @@ MAX_FC_SIZE = 16_384
 _ACTIVATIONS = ("relu", "softmax", "none")
 _KEYS = ("format", "state_dict", "n_classes", "fc_sizes", "fc8_activation", "dropout", "classes", "class_objects",
          "preprocessing")
+_COMPACT_KEYS = ("format", "state_dict", "n_classes", "widths", "input_size", "dropout", "classes", "class_objects",
+                 "preprocessing")
+_DESCRIPTOR_KEYS = ("format", "state_dict", "n_classes", "descriptors", "classes", "class_objects", "preprocessing")
+_UNSAVED = "num_batches_tracked"      # batch-norm step counters: not needed to predict, not float
 
 
 class _Bad(ValueError):
@@ -199,16 +212,31 @@ def _check_architecture(payload: dict) -> tuple[int, tuple[int, int, int], str, 
     return n_classes, tuple(fc_sizes), payload["fc8_activation"], float(dropout)
 
 
-def _check_keys(payload: dict) -> None:
-    missing = [k for k in _KEYS if k not in payload]
+def _check_compact_architecture(payload: dict) -> tuple[int, tuple[int, ...], int, float]:
+    """``n_classes``, ``widths``, ``input_size`` and ``dropout`` of a compact model file, typed and bounded."""
+    n_classes, widths, size, dropout = (payload[k] for k in ("n_classes", "widths", "input_size", "dropout"))
+    if not _is_int(n_classes) or not 1 <= n_classes <= MAX_CLASSES:
+        raise _bad("n_classes", f"an int from 1 to {MAX_CLASSES}", n_classes)
+    if (not isinstance(widths, (list, tuple)) or not 1 <= len(widths) <= 8
+            or not all(_is_int(w) and 1 <= w <= MAX_WIDTH for w in widths)):
+        raise _bad("widths", f"a list of 1 to 8 ints from 1 to {MAX_WIDTH}", widths)
+    if not _is_int(size) or not 16 <= size <= MAX_INPUT_SIZE:
+        raise _bad("input_size", f"an int from 16 to {MAX_INPUT_SIZE}", size)
+    if not _is_number(dropout) or not 0 <= dropout <= 1:
+        raise _bad("dropout", "a number from 0 to 1", dropout)
+    return n_classes, tuple(widths), size, float(dropout)
+
+
+def _check_keys(payload: dict, keys: tuple[str, ...] = _KEYS) -> None:
+    missing = [k for k in keys if k not in payload]
     if missing:
-        raise _Bad(f"key {missing[0]!r} is missing (a model file has the keys {', '.join(_KEYS)})")
-    unknown = [k for k in payload if not isinstance(k, str) or k not in _KEYS]
+        raise _Bad(f"key {missing[0]!r} is missing (a model file has the keys {', '.join(keys)})")
+    unknown = [k for k in payload if not isinstance(k, str) or k not in keys]
     if unknown:
-        raise _Bad(f"unknown key {reprlib.repr(unknown[0])} (a model file has the keys {', '.join(_KEYS)})")
+        raise _Bad(f"unknown key {reprlib.repr(unknown[0])} (a model file has the keys {', '.join(keys)})")
 
 
-def save_model(path: str | Path, model: AlexNet, classes: Sequence[str], class_objects: Mapping[str, Sequence[str]],
+def save_model(path: str | Path, model: AlexNet | CompactNet, classes: Sequence[str], class_objects: Mapping[str, Sequence[str]],
                preprocessing: Mapping) -> Path:
     """Write a trained model as plain data (state dict, lists, dicts, strings), atomically.
 
@@ -216,7 +244,7 @@ def save_model(path: str | Path, model: AlexNet, classes: Sequence[str], class_o
     ----------
     path : path
         The file to write (``torch.save`` format).
-    model : AlexNet
+    model : AlexNet or CompactNet
         The network; its architecture settings are stored beside the weights.
     classes : sequence of str
         Class name of every output, in output order (distinct).
@@ -246,12 +274,17 @@ def save_model(path: str | Path, model: AlexNet, classes: Sequence[str], class_o
         preprocessing = check_preprocessing(dict(preprocessing))
     except _Bad as exc:
         raise ValueError(str(exc)) from None
-    payload = {
-        "format": MODEL_FORMAT, "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
-        "n_classes": model.n_classes, "fc_sizes": list(model.fc_sizes), "fc8_activation": model.fc8_activation,
-        "dropout": float(model.drop6.p), "classes": classes, "class_objects": class_objects,
-        "preprocessing": preprocessing,
-    }
+    state = {k: v.detach().cpu() for k, v in model.state_dict().items() if not k.endswith(_UNSAVED)}
+    common = {"state_dict": state, "n_classes": model.n_classes, "classes": classes, "class_objects": class_objects,
+              "preprocessing": preprocessing}
+    if isinstance(model, DescriptorNet):
+        payload = {"format": DESCRIPTOR_FORMAT, **common, "descriptors": list(DESCRIPTORS)}
+    elif isinstance(model, CompactNet):
+        payload = {"format": COMPACT_FORMAT, **common, "widths": list(model.widths), "input_size": model.input_size,
+                   "dropout": float(model.drop.p)}
+    else:
+        payload = {"format": MODEL_FORMAT, **common, "fc_sizes": list(model.fc_sizes),
+                   "fc8_activation": model.fc8_activation, "dropout": float(model.drop6.p)}
     atomic_torch_save(payload, path)
     return Path(path)
 
@@ -267,8 +300,9 @@ def _read_payload(path: Path) -> dict:
     except Exception as exc:  # noqa: BLE001 - torch raises many types; all mean "not loadable safely"
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise WeightsError(f"{path}: cannot load the model file safely ({reason[:200]})") from exc
-    if not isinstance(payload, dict) or not isinstance(payload.get("format"), str) or payload["format"] != MODEL_FORMAT:
-        raise WeightsError(f"{path}: not a handoverlib model file (format {MODEL_FORMAT})")
+    if (not isinstance(payload, dict) or not isinstance(payload.get("format"), str)
+            or payload["format"] not in FORMATS):
+        raise WeightsError(f"{path}: not a handoverlib model file (format {', '.join(FORMATS)})")
     return payload
 
 
@@ -290,6 +324,10 @@ def load_model(path: str | Path) -> SavedModel:
     """
     path = Path(path)
     payload = _read_payload(path)
+    if payload["format"] == COMPACT_FORMAT:
+        return _load_compact(path, payload)
+    if payload["format"] == DESCRIPTOR_FORMAT:
+        return _load_descriptors(path, payload)
     try:
         _check_keys(payload)
         n_classes, fc_sizes, fc8_activation, dropout = _check_architecture(payload)
@@ -309,5 +347,49 @@ def load_model(path: str | Path) -> SavedModel:
     return SavedModel(model, classes, class_objects, preprocessing)
 
 
-__all__ = ["MAX_CLASSES", "MAX_FC_SIZE", "MODEL_FORMAT", "PREPROCESSING_SCHEMA", "SavedModel", "atomic_torch_save",
+def _load_descriptors(path: Path, payload: dict) -> SavedModel:
+    """:func:`load_model` for a descriptor model's file: its descriptors must be this version's."""
+    try:
+        _check_keys(payload, _DESCRIPTOR_KEYS)
+        n_classes = payload["n_classes"]
+        if not _is_int(n_classes) or not 1 <= n_classes <= MAX_CLASSES:
+            raise _bad("n_classes", f"an int from 1 to {MAX_CLASSES}", n_classes)
+        if payload["descriptors"] != list(DESCRIPTORS):
+            raise _bad("descriptors", f"this version's list {list(DESCRIPTORS)}", payload["descriptors"])
+        classes = _check_classes(payload["classes"], n_classes)
+        class_objects = _check_class_objects(payload["class_objects"])
+        preprocessing = check_preprocessing(payload["preprocessing"])
+    except _Bad as exc:
+        raise WeightsError(f"{path}: {exc}") from None
+    model = DescriptorNet(n_classes, seed=None)
+    check_state_dict(payload["state_dict"], {k: tuple(v.shape) for k, v in model.state_dict().items()}, path,
+                     complete=True)
+    model.load_state_dict(payload["state_dict"])
+    model.eval()
+    return SavedModel(model, classes, class_objects, preprocessing)
+
+
+def _load_compact(path: Path, payload: dict) -> SavedModel:
+    """:func:`load_model` for a compact network's file: the same checks, its own architecture keys."""
+    try:
+        _check_keys(payload, _COMPACT_KEYS)
+        n_classes, widths, size, dropout = _check_compact_architecture(payload)
+        classes = _check_classes(payload["classes"], n_classes)
+        class_objects = _check_class_objects(payload["class_objects"])
+        preprocessing = check_preprocessing(payload["preprocessing"])
+    except _Bad as exc:
+        raise WeightsError(f"{path}: {exc}") from None
+    expected = {k: v for k, v in compact_shapes(n_classes, widths).items() if not k.endswith(_UNSAVED)}
+    check_state_dict(payload["state_dict"], expected, path, complete=True)
+    model = CompactNet(n_classes, dropout, widths=widths, input_size=size, seed=None)
+    missing, _ = model.load_state_dict(payload["state_dict"], strict=False)
+    if any(not k.endswith(_UNSAVED) for k in missing):
+        raise WeightsError(f"{path}: weights do not fit the stored architecture (missing {missing[:3]})")
+    model.eval()
+    return SavedModel(model, classes, class_objects, preprocessing)
+
+
+FORMATS = (MODEL_FORMAT, COMPACT_FORMAT, DESCRIPTOR_FORMAT)
+
+__all__ = ["COMPACT_FORMAT", "DESCRIPTOR_FORMAT", "FORMATS", "MAX_CLASSES", "MAX_FC_SIZE", "MODEL_FORMAT", "PREPROCESSING_SCHEMA", "SavedModel", "atomic_torch_save",
            "check_preprocessing", "load_model", "save_model"]

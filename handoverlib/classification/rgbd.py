@@ -170,6 +170,17 @@ class DepthSegmentation:
         Side of that square, px.
     min_area_px : int
         Smallest region accepted as an object.
+    colour_contrast : float
+        Also take as object the pixels whose colour differs by more than this (grey levels, any
+        channel) from the local background, a median of the colour over ``background_px``
+        (glass and thin tools barely stand out of the table in depth; the median keeps the
+        straight edges of sunlit and shadow bands, so they do not count). 0 turns it off (depth
+        only, the package before issue 16).
+    background_px : int
+        Side of that median's window, px: wider than the objects' parts, narrower than the
+        light's patches.
+    fill : bool
+        Fill the holes of the region (a glass seen by its rim).
     """
 
     min_height_mm: float = 6.0
@@ -179,6 +190,9 @@ class DepthSegmentation:
     hole_density: float = 0.5
     hole_window: int = 7
     min_area_px: int = 40
+    colour_contrast: float = 28.0
+    background_px: int = 81
+    fill: bool = True
 
 
 def _rect(mask: np.ndarray) -> tuple[float, tuple[float, float]] | None:
@@ -280,13 +294,72 @@ def _table_area(table: np.ndarray) -> np.ndarray:
     return area > 0
 
 
-def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation()) -> np.ndarray:
-    """0/255 mask of the largest region on the table standing out of its surface (plus dense holes).
+def colour_contrast(colour: np.ndarray, window: int = 81) -> np.ndarray:
+    """Largest per-channel difference (grey levels) of every pixel from its local background.
 
-    The table surface is :func:`table_plane`; holes count only inside the convex hull of its
-    largest region. Measured on the twin: centre within ~1 px for most objects, 5-18 px where thin
-    parts (a 4 mm fork, a 1 px screwdriver shaft) do not stand out. On the thesis's real captures
-    the cutting mat's raised border can come out larger than the object: use the tag there.
+    The background is the median of the colour over a ``window`` px square, computed at a
+    quarter of the resolution: parts narrower than half the window vanish from it, while the
+    straight edge of a sunlit band or a shadow survives a median, so such edges score ~0.
+    """
+    rows, cols = colour.shape[:2]
+    small = cv2.resize(colour, (cols // 4, rows // 4), interpolation=cv2.INTER_AREA)
+    k = max(3, (window // 4) | 1)
+    background = cv2.resize(cv2.medianBlur(small, k), (cols, rows), interpolation=cv2.INTER_LINEAR)
+    return np.abs(colour.astype(np.int16) - background.astype(np.int16)).max(axis=2).astype(np.float32)
+
+
+def _filled(mask: np.ndarray) -> np.ndarray:
+    """``mask`` (0/1 uint8) with the holes of its regions filled."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    out = np.zeros_like(mask)
+    cv2.drawContours(out, contours, -1, 1, cv2.FILLED)
+    return out
+
+
+def _largest(mask: np.ndarray, min_area: int) -> np.ndarray:
+    """The largest 8-connected region of a 0/1 ``mask`` (bool), empty when under ``min_area``."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n < 2:
+        return np.zeros(mask.shape, bool)
+    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[best, cv2.CC_STAT_AREA] < min_area:
+        return np.zeros(mask.shape, bool)
+    return labels == best
+
+
+def _central(mask: np.ndarray, min_area: int, max_area: int) -> np.ndarray:
+    """The region of a 0/1 ``mask`` that is large and near the image centre (by ``sqrt(area)``
+    over one plus its distance to the centre in units of 50 px), of ``min_area`` to ``max_area``
+    px (larger is the background itself); empty when there is none."""
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n < 2:
+        return np.zeros(mask.shape, bool)
+    areas = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
+    distance = np.linalg.norm(centroids[1:] - np.array(mask.shape[::-1]) / 2, axis=1)
+    score = np.where((areas >= min_area) & (areas <= max_area), np.sqrt(areas) / (1 + distance / 50), -1)
+    best = int(np.argmax(score))
+    return labels == best + 1 if score[best] > 0 else np.zeros(mask.shape, bool)
+
+
+def _cleaned(mask: np.ndarray) -> np.ndarray:
+    # close first: the Kinect drops most edge pixels, which would cut thin parts (shafts, tines)
+    # into specks that an opening removes; the opening then takes isolated noise away
+    mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+
+
+def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
+                     colour: np.ndarray | None = None) -> np.ndarray:
+    """0/255 mask of the object lying on the table.
+
+    First from depth: the largest region standing out of the table's surface
+    (:func:`table_plane`), with the dense holes and edge dropouts the Kinect leaves on and
+    around objects (glass returns almost nothing), inside the convex hull of the table. Then,
+    given ``colour``, grown by what differs in colour from the local background
+    (:func:`colour_contrast`) within ``background_px / 4`` of that region's convex hull, and its holes filled: a
+    glass seen by its rim. Colour far from the depth's region (paper corners, a crease, a
+    shadow's edge) never counts, unless depth found nothing of the object's size: a fork too
+    thin to stand out is then the contrasting region nearest the middle of the picture.
     """
     plane, table = table_plane(depth, config.plane_tol_mm)
     height = plane - depth
@@ -296,22 +369,29 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     if config.holes_as_object:
         density = cv2.blur((~valid).astype(np.float32), (config.hole_window,) * 2)
         candidate |= (density > config.hole_density) & on_table
-    # close first: the Kinect drops most edge pixels, which would cut thin parts (shafts, tines)
-    # into specks that an opening removes; the opening then takes isolated noise away
-    candidate = cv2.morphologyEx(candidate.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
-    candidate = cv2.morphologyEx(candidate, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(candidate, connectivity=8)
-    if n < 2:
-        return np.zeros(depth.shape, np.uint8)
-    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    if stats[best, cv2.CC_STAT_AREA] < config.min_area_px:
-        return np.zeros(depth.shape, np.uint8)
-    return np.where(labels == best, 255, 0).astype(np.uint8)
+        # the dropouts along an object's outline: several missing readings close together
+        candidate |= (cv2.blur((~valid).astype(np.float32), (5, 5)) > 0.15) & on_table
+    region = _largest(_cleaned(candidate), config.min_area_px)
+    if colour is not None and config.colour_contrast > 0:
+        seen = cv2.erode(colour.any(axis=2).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+        contrast = (colour_contrast(colour, config.background_px) > config.colour_contrast) & on_table & seen
+        if region.sum() < 4 * config.min_area_px:
+            # too thin or too flat to stand out in depth: the contrasting region nearest the middle
+            region = _central(_cleaned(contrast | region), config.min_area_px, max_area=region.size // 8)
+        if region.any():
+            hull = np.zeros(region.shape, np.uint8)
+            points = cv2.findNonZero(region.astype(np.uint8))
+            cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
+            reach = max(3, config.background_px // 4)
+            near = cv2.dilate(hull, np.ones((2 * reach + 1,) * 2, np.uint8)) > 0
+            region = _largest(_cleaned(region | (contrast & near)), config.min_area_px)
+    return np.where(region, 255, 0).astype(np.uint8)
 
 
 def locate_by_depth(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentation()) -> ObjectLocation | None:
-    """Locate the object as the largest region standing out of the table plane; ``None`` if none."""
-    mask = segment_by_depth(capture.depth, config)
+    """Locate the object as the largest region standing out of the table plane or its colour
+    (:func:`segment_by_depth`); ``None`` if none."""
+    mask = segment_by_depth(capture.depth, config, colour=capture.colour)
     if not mask.any():
         return None
     angle, extent = _rect(mask)

@@ -44,6 +44,7 @@ from handoverlib.errors import DatasetError, WeightsError
 log = logging.getLogger(__name__)
 
 CHECKPOINT_NAME = "checkpoint.pt"
+SCHEDULES = ("constant", "one-cycle")
 
 Images = np.ndarray | NetworkInputs
 """A set to train or evaluate on: uint8 RG-D images (N, H, W, 3) or their network inputs."""
@@ -84,6 +85,9 @@ class TrainConfig:
         Per-channel mean subtracted from the images (:func:`~handoverlib.classification.alexnet.images_to_tensor`).
     eval_batch_size : int
         Batch size of feature extraction and evaluation (no gradients, so it may be larger).
+    schedule : {"constant", "one-cycle"}
+        The learning rate: constant (the thesis), or one cycle (warm up to ``learning_rate``
+        over the first 30% of the steps, then cosine annealing to ~0; the compact network's).
     """
 
     batch_size: int = 128
@@ -99,12 +103,15 @@ class TrainConfig:
     drop_last: bool = False
     mean: tuple[float, float, float] | None = BVLC_MEAN_BGR
     eval_batch_size: int = 64
+    schedule: str = "constant"
 
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.eval_batch_size < 1 or self.epochs < 0:
             raise ValueError("batch sizes must be positive and epochs non-negative")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
         if self.autocast not in AUTOCAST_MODES:
             raise ValueError(f"autocast must be 'off', 'bfloat16' or 'auto', got {self.autocast!r}")
         if not isinstance(self.trainable, str):
@@ -231,7 +238,8 @@ def train(model: AlexNet, train_images: Images, train_labels: np.ndarray, val_im
         _check_set(title, images, labels, model.n_classes, name == "train")
     device = resolve_device(config.device)
     model.to(device)
-    set_trainable(model, config.trainable)
+    if isinstance(model, AlexNet):             # another network (the compact one) trains whole
+        set_trainable(model, config.trainable)
     set_dropout(model, config.dropout)
     fast = _uses_features(model, sets, config, augment_fn)
     dtype = resolve_autocast(config.autocast, device, full_network=not fast)
@@ -239,13 +247,16 @@ def train(model: AlexNet, train_images: Images, train_labels: np.ndarray, val_im
     if not params:
         raise ValueError("no trainable parameters: check config.trainable")
     optimizer = torch.optim.Adam(params, lr=config.learning_rate)
+    steps = config.epochs * _batches(len(train_images), config)
+    scheduler = (torch.optim.lr_scheduler.OneCycleLR(optimizer, config.learning_rate, total_steps=max(steps, 1))
+                 if config.schedule == "one-cycle" else None)
     history = History(fast_path=fast, autocast="bfloat16" if dtype is not None else "off", device=str(device))
     shuffle = torch.Generator().manual_seed(config.seed)
     augment_rng = np.random.default_rng(config.seed)
     rng_devices = [device.index or 0] if device.type == "cuda" else []
     with torch.random.fork_rng(devices=rng_devices):
         torch.manual_seed(config.seed)
-        start_epoch = _resume(config, model, optimizer, shuffle, augment_rng, history)
+        start_epoch = _resume(config, model, optimizer, shuffle, augment_rng, history, scheduler)
         if start_epoch >= config.epochs:
             model.eval()
             return history
@@ -260,7 +271,7 @@ def train(model: AlexNet, train_images: Images, train_labels: np.ndarray, val_im
             started = time.perf_counter()
             order = torch.randperm(len(inputs["train"][1]), generator=shuffle)
             loss, acc = _train_epoch(model, optimizer, *inputs["train"], order, config, augment_fn, augment_rng,
-                                     device, dtype, f"epoch {epoch + 1}/{config.epochs}", progress)
+                                     device, dtype, f"epoch {epoch + 1}/{config.epochs}", progress, scheduler)
             history.train_loss.append(loss)
             history.train_acc.append(acc)
             _evaluate_sets(model, inputs, config, device, dtype, history)
@@ -269,9 +280,14 @@ def train(model: AlexNet, train_images: Images, train_labels: np.ndarray, val_im
                      config.epochs, loss, acc, history.val_loss[-1] if history.val_loss else math.nan,
                      history.val_acc[-1] if history.val_acc else math.nan, history.epoch_seconds[-1])
             if config.checkpoint_dir is not None:
-                _write_checkpoint(config, model, optimizer, shuffle, history, epoch + 1, augment_rng)
+                _write_checkpoint(config, model, optimizer, shuffle, history, epoch + 1, augment_rng, scheduler)
     model.eval()
     return history
+
+
+def _batches(n: int, config: TrainConfig) -> int:
+    """Optimisation steps of one epoch over ``n`` images."""
+    return n // config.batch_size if config.drop_last else math.ceil(n / config.batch_size)
 
 
 def _prepare(model, images: Images | None, labels, fast: bool, config: TrainConfig, device: torch.device,
@@ -285,7 +301,7 @@ def _prepare(model, images: Images | None, labels, fast: bool, config: TrainConf
 
 
 def _train_epoch(model, optimizer, inputs: NetworkInputs, labels: torch.Tensor, order: torch.Tensor, config,
-                 augment_fn, augment_rng, device, dtype, desc, progress) -> tuple[float, float]:
+                 augment_fn, augment_rng, device, dtype, desc, progress, scheduler=None) -> tuple[float, float]:
     model.train()
     total_loss, correct, seen = 0.0, 0, 0
     n = len(order) - len(order) % config.batch_size if config.drop_last else len(order)
@@ -299,6 +315,8 @@ def _train_epoch(model, optimizer, inputs: NetworkInputs, labels: torch.Tensor, 
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
+            if scheduler is not None:
+                scheduler.step()
             total_loss += loss.item() * len(index)
             correct += int((logits.argmax(1) == y).sum())
             seen += len(index)
@@ -336,8 +354,9 @@ def _config_key(config: TrainConfig) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in key.items()}
 
 
-def _write_checkpoint(config, model, optimizer, shuffle, history, epochs_done, augment_rng) -> None:
+def _write_checkpoint(config, model, optimizer, shuffle, history, epochs_done, augment_rng, scheduler=None) -> None:
     state = {
+        "scheduler": scheduler.state_dict() if scheduler is not None else {},
         "format": "handoverlib.checkpoint/1", "epochs_done": epochs_done, "config": _config_key(config),
         "model": model.state_dict(), "optimizer": optimizer.state_dict(),
         "torch_rng": torch.get_rng_state(), "shuffle_rng": shuffle.get_state(),
@@ -356,7 +375,7 @@ def _plain(value):
     return value
 
 
-def _resume(config, model, optimizer, shuffle, augment_rng, history) -> int:
+def _resume(config, model, optimizer, shuffle, augment_rng, history, scheduler=None) -> int:
     if config.checkpoint_dir is None or not (config.checkpoint_dir / CHECKPOINT_NAME).is_file():
         return 0
     path = config.checkpoint_dir / CHECKPOINT_NAME
@@ -368,6 +387,8 @@ def _resume(config, model, optimizer, shuffle, augment_rng, history) -> int:
         raise WeightsError(f"{path}: the checkpoint was written with other settings; use another checkpoint_dir")
     model.load_state_dict(state["model"])
     optimizer.load_state_dict(state["optimizer"])
+    if scheduler is not None and state.get("scheduler"):
+        scheduler.load_state_dict(state["scheduler"])
     torch.set_rng_state(state["torch_rng"])
     shuffle.set_state(state["shuffle_rng"])
     augment_rng.bit_generator.state = state["augment_rng"]

@@ -5,7 +5,7 @@ reference, like the thesis's) centred in a black square, the tag on a white labe
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -30,6 +30,9 @@ class RenderedObject:
     origin_px: tuple[float, float]       # pixel of the object's (0, 0) mm point
     tag_centre_px: tuple[float, float]   # centre of the tag in the reference image
     tag_side_px: float                   # side of the tag's black square, px
+    #: image, mask and alpha without the tag's label (a modelled object photographed untagged);
+    #: None for a real reference photograph, whose tag cannot be taken off
+    untagged: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
 
 
 def _part_mask(part: Part, to_px, size: int, s: float) -> np.ndarray:
@@ -102,6 +105,7 @@ def render_object(spec: ObjectSpec, px_per_mm: float = REFERENCE_PX_PER_MM,
             opacity = np.maximum(0.45, 0.9 * edge)
         alpha = alpha * (1 - a[..., 0]) + 255 * opacity * a[..., 0]
         mask = np.maximum(mask, pm)
+    untagged = _finished(image, mask, alpha)
     # the tag on its white label (opaque, part of the object)
     tag_px = max(24, int(round(spec.tag_mm * s / 8)) * 8)
     cell = tag_px // 8
@@ -113,12 +117,19 @@ def render_object(spec: ObjectSpec, px_per_mm: float = REFERENCE_PX_PER_MM,
     image[ty:ty + tag_px, tx:tx + tag_px] = tag_marker(spec.tag_id, tag_px)[..., None].astype(np.float32) * 0.92 + 10
     mask[ly:ly + label, lx:lx + label] = 255
     alpha[ly:ly + label, lx:lx + label] = 255
+    image, mask, alpha = _finished(image, mask, alpha)
+    return RenderedObject(spec, image, mask, alpha, s, origin,
+                          (tx + tag_px / 2 - 0.5, ty + tag_px / 2 - 0.5), float(tag_px), untagged)
+
+
+def _finished(image: np.ndarray, mask: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """uint8 image, 0/255 mask and uint8 alpha, black and transparent outside the mask."""
     mask = np.where(mask > 127, 255, 0).astype(np.uint8)
     image = np.clip(image, 0, 255).astype(np.uint8)
     image[mask == 0] = 0
+    alpha = np.clip(alpha, 0, 255).astype(np.uint8)
     alpha[mask == 0] = 0
-    return RenderedObject(spec, image, mask, np.clip(alpha, 0, 255).astype(np.uint8), s, origin,
-                          (tx + tag_px / 2 - 0.5, ty + tag_px / 2 - 0.5), float(tag_px))
+    return image, mask, alpha
 
 
 def from_reference(spec: ObjectSpec, image: np.ndarray, mask: np.ndarray, tag_corners: np.ndarray) -> RenderedObject:

@@ -40,7 +40,7 @@ from handoverlib.synth.render import encode_jpeg
 from handoverlib.frames.tags import Roi, TagDetector
 from handoverlib.synth.behaviour import (BEHAVIOURS, ObjectGeometry, Participant, TrueGrasp, make_participants,
                                         sample_handover)
-from handoverlib.synth.captures import render_capture
+from handoverlib.synth.captures import CaptureRig, render_capture
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
 from handoverlib.synth.drawing import RenderedObject, from_reference, render_object
 from handoverlib.synth.scene import PHASES, FramePose, SessionScene, hand_polygon, render_frame, session_scene
@@ -73,6 +73,12 @@ class SynthConfig:
     objects_source : str
         "modelled" (drawn from primitives) or "real" (the thesis's reference photographs where
         they exist, modelled otherwise).
+    capture_rig : str
+        "thesis" (top-down on white paper, randomised: :class:`~handoverlib.synth.captures.CaptureRig`)
+        or "dark-mat" (the author's published setting only, fixed: the twin before issue 16).
+    capture_fixed : list of str
+        Randomisations of the thesis rig held fixed (ablations): background, light, camera,
+        depth, glass, colour, registration, jpeg (:meth:`~handoverlib.synth.captures.CaptureRig.without`).
     """
 
     seed: int = field(default=0, metadata={"doc": "seed of the twin (default: the profile's)"})
@@ -91,6 +97,10 @@ class SynthConfig:
     jpeg_quality: int = field(default=90, metadata={"min": 1, "max": 100, "doc": "JPEG quality of the frames"})
     objects_source: Literal["modelled", "real"] = field(default="modelled", metadata={
         "doc": "modelled (drawn from primitives) or real (the thesis's reference photographs for the 15 objects)"})
+    capture_rig: Literal["thesis", "dark-mat"] = field(default="thesis", metadata={
+        "doc": "RGB-D captures: thesis (top-down on white paper, randomised) or dark-mat (the author's published shots)"})
+    capture_fixed: list[str] = field(default_factory=list, metadata={
+        "doc": "randomisations of the thesis rig held fixed: background, light, camera, depth, glass, colour, registration, jpeg"})
 
     def __post_init__(self):
         if set(self.frames_per_phase) != set(PHASES) or min(self.frames_per_phase.values()) < 1:
@@ -99,6 +109,16 @@ class SynthConfig:
             raise ProfileError("study.participants must be at least 2 (a giver and a receiver)")
         if len(self.frame_size) != 2 or len(self.tag_px) != 2 or self.tag_px[0] > self.tag_px[1]:
             raise ProfileError("study.frame_size and study.tag_px are [width, height] and [smallest, largest]")
+        try:
+            self.rig()
+        except ValueError as exc:
+            raise ProfileError(f"study.capture_fixed: {exc}") from None
+
+    def rig(self) -> CaptureRig:
+        """The capture rig these settings describe."""
+        if self.capture_rig == "dark-mat":
+            return CaptureRig.dark_mat()
+        return CaptureRig().without(*self.capture_fixed)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None, where: str = "study") -> "SynthConfig":
@@ -111,7 +131,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 5
+GENERATOR_VERSION = 6
 
 
 # ----------------------------------------------------------------------------- objects
@@ -289,20 +309,31 @@ def _tag_corners(obj: RenderedObject) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- captures
+def _silhouette_truth(mask: np.ndarray) -> dict[str, float]:
+    """Centroid (unmirrored capture px) and area (px) of a capture's true object silhouette."""
+    m = cv2.moments(mask.astype(np.uint8), binaryImage=True)
+    if m["m00"] == 0:
+        return {"mask_cx": float("nan"), "mask_cy": float("nan"), "mask_area": 0}
+    return {"mask_cx": round(m["m10"] / m["m00"], 2), "mask_cy": round(m["m01"] / m["m00"], 2),
+            "mask_area": int(m["m00"])}
+
+
 def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthConfig) -> list[dict]:
     rows = []
+    rig = config.rig()
     for spec in TRAINING + TEST:
         split, n = ("captures", config.captures_per_object) if spec.training else ("test-captures", config.test_captures_per_object)
         folder = out / split / spec.name.replace(" ", "-")
         (folder / "registered").mkdir(parents=True, exist_ok=True)
         (folder / "depth").mkdir(parents=True, exist_ok=True)
         for k in range(n):
-            cap = render_capture(objects[spec.tag_id], np.random.default_rng([config.seed, 2, spec.tag_id, k]))
-            (folder / "registered" / f"{k}.jpg").write_bytes(encode_jpeg(cv2.flip(cap.colour, 1), 95))
+            cap = render_capture(objects[spec.tag_id], np.random.default_rng([config.seed, 2, spec.tag_id, k]), rig)
+            (folder / "registered" / f"{k}.jpg").write_bytes(encode_jpeg(cv2.flip(cap.colour, 1), cap.jpeg_quality))
             np.ascontiguousarray(cv2.flip(cap.depth, 1)).astype("<f4").tofile(folder / "depth" / str(k))
             rows.append({"split": "train" if spec.training else "test", "object": spec.name, "tag_id": spec.tag_id,
                          "capture": k, "centre_x": round(cap.centre[0], 2), "centre_y": round(cap.centre[1], 2),
-                         "rotation_deg": round(cap.rotation, 3), "class": spec.handover_class})
+                         "rotation_deg": round(cap.rotation, 3), "class": spec.handover_class,
+                         **_silhouette_truth(cap.mask), "background": cap.background, "tagged": cap.tagged, "jpeg_quality": cap.jpeg_quality})
     return rows
 
 

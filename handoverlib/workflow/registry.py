@@ -89,6 +89,8 @@ ITEMS: tuple[ReportItem, ...] = (
     ReportItem("classification", "fig3_9_rgbd", "Fig 3.9: colour, depth and the RG-D image the network sees"),
     ReportItem("classification", "table4_3_test_objects", "Table 4.3: the objects never handed over", "table"),
     ReportItem("classification", "table4_4_accuracy", "Table 4.4: validation and test accuracy over the folds", "table"),
+    ReportItem("classification", "methods", "The learners side by side on the same folds: twin validation and "
+               "test accuracy, worst object, glass objects, real test images (balanced accuracy), time", "table"),
     ReportItem("classification", "fig4_7_curves", "Fig 4.7: loss and accuracy per epoch, every fold",
                thesis=("loss", "val", "test")),
     ReportItem("classification", "table4_5_per_object", "Table 4.5: test accuracy per new object", "table"),
@@ -98,6 +100,10 @@ ITEMS: tuple[ReportItem, ...] = (
     ReportItem("classification", "leave_one_object_out", "Leave one training object out", "table"),
     ReportItem("classification", "real_test_images", "Sim-to-real: the final model on the real thesis test images",
                "table"),
+    ReportItem("classification", "real_test_images_pictures", "Sim-to-real: every real test image with its "
+               "prediction (green right, red wrong)"),
+    ReportItem("classification", "real_test_images_confusion", "Sim-to-real: confusion matrix on the real test "
+               "images, with the balanced accuracy"),
     ReportItem("classification", "classification_vs_thesis", "Every number of section 4.2 next to the thesis's",
                "table"),
     ReportItem("object_impact", "table4_7_pairs", "Table 4.7: the object pairs in the order they are added", "table"),

@@ -1,0 +1,171 @@
+"""Shape descriptors of an object in a prepared RG-D image, and a small model on them (a baseline).
+
+A reviewer's first question to a network that predicts the handover class from a photograph:
+does it beat the object's plain geometry? :func:`shape_descriptors` segments the object in a
+227x227 RG-D image (what differs from the local background in colour or in depth, no-reading
+holes included, the region nearest the centre, its holes filled) and measures its silhouette and
+height profile; :class:`DescriptorNet` is a linear classifier on them, standardised, that trains,
+saves and predicts like the networks (``classification.learner: descriptors``).
+
+Units: px of the prepared image (0.5 px/mm at the thesis's camera height) and grey levels of its
+depth channel (the thesis's ``max`` normalisation: nearer is darker, 0 = no reading).
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pandas as pd
+import torch
+from torch import nn
+
+from handoverlib.classification.alexnet import BVLC_MEAN_BGR
+
+DESCRIPTORS = ("area", "length", "width", "elongation", "solidity", "rect_fill", "width_ratio", "holes",
+               "height_mean", "height_max", "contrast")
+
+
+def _median_background(channel: np.ndarray, window: int = 41) -> np.ndarray:
+    small = cv2.resize(channel, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+    k = max(3, (window // 2) | 1)
+    return cv2.resize(cv2.medianBlur(small, k), channel.shape[::-1], interpolation=cv2.INTER_LINEAR)
+
+
+def object_mask(image: np.ndarray, *, colour_threshold: float = 24.0, depth_threshold: float = 3.0) -> np.ndarray:
+    """0/1 ``uint8`` mask of the object in a prepared RG-D image (channel 0 = depth).
+
+    A pixel is object when its green or red differs from the local background (a median over
+    ~40 px) by more than ``colour_threshold`` grey levels, its depth is nearer than the local
+    table by more than ``depth_threshold`` levels, or it has no depth reading next to other such
+    pixels. The region nearest the image centre (by its distance to it, weighted by its size)
+    is kept and its holes filled. All zeros when nothing stands out.
+    """
+    depth = image[..., 0]
+    colour = image[..., 1:]
+    contrast = np.max(np.abs(colour.astype(np.int16) - np.dstack([_median_background(colour[..., c])
+                                                                      for c in range(2)]).astype(np.int16)), axis=2)
+    table = _median_background(depth)
+    nearer = (table.astype(np.int16) - depth.astype(np.int16)) > depth_threshold
+    holes = (depth == 0) & (cv2.blur((depth == 0).astype(np.float32), (5, 5)) > 0.15)
+    candidate = ((contrast > colour_threshold) | (nearer & (depth > 0)) | holes).astype(np.uint8)
+    candidate = cv2.morphologyEx(candidate, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    candidate = cv2.morphologyEx(candidate, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(candidate, connectivity=8)
+    if n < 2:
+        return np.zeros(depth.shape, np.uint8)
+    centre = np.array(depth.shape[::-1], np.float64) / 2
+    distance = np.linalg.norm(centroids[1:] - centre, axis=1)
+    best = 1 + int(np.argmax(np.sqrt(stats[1:, cv2.CC_STAT_AREA]) / (1 + distance / 20)))
+    contours, _ = cv2.findContours((labels == best).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    mask = np.zeros(depth.shape, np.uint8)
+    cv2.drawContours(mask, contours, -1, 1, cv2.FILLED)
+    return mask
+
+
+def shape_descriptors(image: np.ndarray) -> dict[str, float]:
+    """The :data:`DESCRIPTORS` of the object in one prepared RG-D image (px, grey levels).
+
+    ``area`` px; ``length``, ``width`` the sides of its minimum-area rectangle; ``elongation``
+    their ratio; ``solidity`` area over its convex hull's; ``rect_fill`` area over the
+    rectangle's; ``width_ratio`` the widest cross-section over the median one along the long
+    axis (a head, a bowl, a neck); ``holes`` the share of its pixels without depth;
+    ``height_mean``, ``height_max`` how much nearer than the table it is (depth levels);
+    ``contrast`` its mean colour difference from the background (glass is faint). All 0 when
+    no object is found.
+    """
+    mask = object_mask(image)
+    ys, xs = np.nonzero(mask)
+    if len(xs) < 5:
+        return dict.fromkeys(DESCRIPTORS, 0.0)
+    points = np.column_stack([xs, ys]).astype(np.float32)
+    (_, _), (w, h), angle = cv2.minAreaRect(points)
+    length, width = max(w, h), max(min(w, h), 1.0)
+    hull = cv2.convexHull(points)
+    area = float(len(xs))
+    axis = np.radians(angle if w >= h else angle + 90)
+    along = (xs - xs.mean()) * np.cos(axis) + (ys - ys.mean()) * np.sin(axis)
+    bins = np.bincount(np.clip((along - along.min()).astype(int), 0, None))
+    profile = bins[bins > 0]
+    depth = image[..., 0].astype(np.float32)
+    table = _median_background(image[..., 0]).astype(np.float32)
+    inside = mask > 0
+    read = inside & (depth > 0)
+    height = (table - depth)[read] if read.any() else np.zeros(1, np.float32)
+    colour = image[..., 1:].astype(np.float32)
+    background = np.dstack([_median_background(image[..., c]) for c in (1, 2)]).astype(np.float32)
+    return {"area": area, "length": float(length), "width": float(width), "elongation": float(length / width),
+            "solidity": float(area / max(cv2.contourArea(hull), 1.0)), "rect_fill": float(area / max(length * width, 1.0)),
+            "width_ratio": float(profile.max() / max(np.median(profile), 1.0)),
+            "holes": float(1 - read.sum() / inside.sum()), "height_mean": float(np.mean(height)),
+            "height_max": float(np.percentile(height, 95)),
+            "contrast": float(np.abs(colour - background)[inside].max(axis=1).mean())}
+
+
+def descriptor_table(images: np.ndarray) -> pd.DataFrame:
+    """:func:`shape_descriptors` of every image of a stack (N, 227, 227, 3): one row each."""
+    return pd.DataFrame([shape_descriptors(image) for image in images], columns=list(DESCRIPTORS))
+
+
+def _signed_log(values: np.ndarray) -> np.ndarray:
+    """``sign(v) * log(1 + |v|)``: areas of thousands of px and ratios near 1 on one scale."""
+    return np.sign(values) * np.log1p(np.abs(values))
+
+
+class DescriptorNet(nn.Module):
+    """A linear classifier on standardised shape descriptors, as a network the training loop,
+    the model files and ``handover predict`` take like the others.
+
+    :meth:`forward_features` turns images into their descriptors (:func:`shape_descriptors`,
+    then ``sign * log1p``; fixed, nothing learns there, so the training loop computes them once);
+    :meth:`forward_head` standardises them (:meth:`fit_scaler`) and applies one linear layer.
+
+    Parameters
+    ----------
+    n_classes : int
+    mean : tuple of 3 floats or None
+        The per-channel mean the images arrive with subtracted
+        (:func:`~handoverlib.classification.alexnet.images_to_tensor`); added back to get the
+        ``uint8`` image the descriptors are measured on.
+    seed : int, optional
+        Seeds the linear layer's initialisation.
+    """
+
+    fixed_features = True      # the descriptors are computed, not learned: cache them
+
+    def __init__(self, n_classes: int, mean=BVLC_MEAN_BGR, *, seed: int | None = 0):
+        super().__init__()
+        self.n_classes = int(n_classes)
+        with torch.random.fork_rng(devices=[]):
+            if seed is not None:
+                torch.manual_seed(seed)
+            self.linear = nn.Linear(len(DESCRIPTORS), self.n_classes)
+        self.register_buffer("image_mean", torch.tensor(mean if mean is not None else (0.0, 0.0, 0.0),
+                                                        dtype=torch.float32))
+        self.register_buffer("centre", torch.zeros(len(DESCRIPTORS)))
+        self.register_buffer("scale", torch.ones(len(DESCRIPTORS)))
+
+    def descriptors(self, images: np.ndarray) -> torch.Tensor:
+        """(N, len(DESCRIPTORS)) float32 signed-log descriptors of uint8 images (N, H, W, 3)."""
+        return torch.from_numpy(_signed_log(descriptor_table(images).to_numpy(np.float64)).astype(np.float32))
+
+    def fit_scaler(self, images: np.ndarray) -> DescriptorNet:
+        """Set the standardisation to the descriptors' mean and std over ``images`` (uint8)."""
+        values = self.descriptors(images)
+        self.centre.copy_(values.mean(0))
+        self.scale.copy_(values.std(0).clamp_min(1e-3))
+        return self
+
+    def forward_features(self, x: torch.Tensor) -> torch.Tensor:
+        """Descriptors of images (N, 3, H, W), float with ``mean`` subtracted."""
+        images = (x.detach().float().cpu() + self.image_mean.cpu().view(1, 3, 1, 1)).round().clamp(0, 255)
+        images = images.to(torch.uint8).permute(0, 2, 3, 1).numpy()
+        return self.descriptors(images).to(x.device)
+
+    def forward_head(self, features: torch.Tensor) -> torch.Tensor:
+        """Logits (N, n_classes) of descriptors (N, len(DESCRIPTORS))."""
+        return self.linear((features - self.centre) / self.scale)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.forward_head(self.forward_features(x))
+
+
+__all__ = ["DESCRIPTORS", "DescriptorNet", "descriptor_table", "object_mask", "shape_descriptors"]

@@ -1,0 +1,171 @@
+"""Issue 16: captures shot like the thesis's, the learners beside AlexNet, their model files."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from handoverlib.classification import metrics
+from handoverlib.classification.augment import AugmentConfig, augment
+from handoverlib.classification.compact import CompactNet, augment_batch
+from handoverlib.classification.descriptors import DESCRIPTORS, DescriptorNet, object_mask, shape_descriptors
+from handoverlib.classification.inference import predict_proba
+from handoverlib.classification.model_files import load_model, save_model
+from handoverlib.classification.training import TrainConfig, train
+from handoverlib.errors import ProfileError, WeightsError
+from handoverlib.synth.captures import CaptureRig, render_capture
+from handoverlib.synth.catalogue import CATALOGUE
+from handoverlib.synth.drawing import render_object
+from handoverlib.synth.study import SynthConfig
+
+
+@pytest.fixture(scope="module")
+def objects():
+    return {tag: render_object(CATALOGUE[tag]) for tag in (2, 20, 100, 108)}   # hammer, glass, beer glass, spatula
+
+
+# ----------------------------------------------------------------------------- the capture rig
+def test_rig_ranges_and_names_are_checked():
+    with pytest.raises(ValueError, match="runs backwards"):
+        CaptureRig(paper_tone=(220.0, 180.0))
+    with pytest.raises(ValueError, match="backgrounds"):
+        CaptureRig(backgrounds=(("carpet", 1.0),))
+    with pytest.raises(ValueError, match="unknown randomisations"):
+        CaptureRig().without("weather")
+    with pytest.raises(ProfileError, match="capture_fixed"):
+        SynthConfig.from_dict({"capture_fixed": ["weather"]})
+    assert SynthConfig.from_dict({"capture_rig": "dark-mat"}).rig() == CaptureRig.dark_mat()
+    assert CaptureRig().without("camera").camera_height_mm == (670.0, 670.0)
+
+
+def test_registered_colour_is_black_where_depth_has_no_reading(objects):
+    for k in range(3):
+        cap = render_capture(objects[20], np.random.default_rng([3, k]))
+        holes = cap.depth <= 0
+        assert holes.any() and (cap.colour[holes] == 0).all()
+    off = render_capture(objects[20], np.random.default_rng([3, 0]), CaptureRig().without("registration"))
+    assert (off.colour[(off.depth <= 0) & off.mask].max(axis=1) > 0).mean() > 0.5
+
+
+def test_glass_reads_the_table_behind_it_and_opaque_objects_stand_out(objects):
+    rig = CaptureRig().without("camera")
+    glass = render_capture(objects[100], np.random.default_rng(5), rig)
+    hammer = render_capture(objects[2], np.random.default_rng(5), rig)
+    table = np.median(glass.depth[~glass.mask & (glass.depth > 0)])
+    inside = glass.depth[glass.mask]
+    assert 0.02 <= (inside == 0).mean() <= 0.45                        # holes, in clumps
+    read = inside[inside > 0]
+    assert abs(np.median(read) - table) < 25                          # the table seen through it
+    solid = hammer.depth[cv2.erode(hammer.mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0]
+    assert np.median(solid[solid > 0]) < np.median(hammer.depth[~hammer.mask & (hammer.depth > 0)]) - 15
+
+
+def test_new_objects_carry_no_tag_and_training_objects_may(objects, detector):
+    from handoverlib.classification.rgbd import detect_tags
+    rig = CaptureRig().without("camera")
+    untagged = render_capture(objects[108], np.random.default_rng(1), rig)
+    assert not untagged.tagged and not detect_tags(detector, untagged.colour, (1, 2))
+    tagged = render_capture(objects[2], np.random.default_rng(1), rig, tagged=True)
+    assert [d.tag_id for d in detect_tags(detector, tagged.colour, (1, 2))] == [2]
+    shares = [render_capture(objects[2], np.random.default_rng([9, k]), rig).tagged for k in range(40)]
+    assert 0.25 < np.mean(shares) < 0.75                              # tag_share 0.5
+
+
+def test_backgrounds_follow_their_probabilities(objects):
+    kinds = [render_capture(objects[108], np.random.default_rng([4, k])).background for k in range(60)]
+    assert kinds.count("paper") > 30 and {"mat", "wood"} & set(kinds)
+    assert render_capture(objects[108], np.random.default_rng(0), CaptureRig.dark_mat()).background == "mat"
+
+
+# ----------------------------------------------------------------------------- prepared images
+def test_jpeg_round_trip_is_recorded_and_changes_little():
+    rng = np.random.default_rng(0)
+    source = cv2.GaussianBlur(rng.integers(0, 255, (300, 300, 3), dtype=np.uint8), (0, 0), 3)
+    plain = augment(source, 2, 0, AugmentConfig(copies=2))
+    jpeg = augment(source, 2, 0, AugmentConfig(copies=2, jpeg_quality=(90, 90)))
+    assert not np.array_equal(plain, jpeg) and np.abs(plain.astype(int) - jpeg.astype(int)).mean() < 3
+    with pytest.raises(ValueError, match="jpeg_quality"):
+        AugmentConfig(jpeg_quality=(95, 120))
+
+
+def _bar_image(length=120, width=14, angle=30.0, holes=False):
+    image = np.empty((227, 227, 3), np.uint8)
+    image[..., 0], image[..., 1:] = 150, 200                          # table depth level, white paper
+    box = cv2.boxPoints(((113.0, 113.0), (length, width), angle)).astype(np.int32)
+    cv2.fillConvexPoly(image, box, (140, 60, 60))                     # nearer and dark
+    if holes:
+        inside = np.zeros((227, 227), np.uint8)
+        cv2.fillConvexPoly(inside, box, 1)
+        image[(inside > 0) & (np.random.default_rng(0).random((227, 227)) < 0.3)] = 0
+    return image
+
+
+def test_shape_descriptors_measure_a_bar():
+    d = shape_descriptors(_bar_image())
+    assert abs(d["length"] - 120) < 6 and abs(d["width"] - 14) < 4 and 7 < d["elongation"] < 10
+    assert d["solidity"] > 0.9 and d["holes"] < 0.05 and d["height_mean"] > 5 and d["contrast"] > 100
+    assert shape_descriptors(_bar_image(holes=True))["holes"] > 0.2
+    blank = np.full((227, 227, 3), 180, np.uint8)
+    assert not object_mask(blank).any() and set(shape_descriptors(blank).values()) == {0.0}
+
+
+def test_balanced_accuracy_weighs_classes_alike():
+    assert metrics.balanced_accuracy(["A", "A", "A", "B"], ["A", "A", "A", "A"]) == 0.5
+    assert metrics.balanced_accuracy([0, 1, 1], [0, 1, 0]) == 0.75
+
+
+# ----------------------------------------------------------------------------- the learners
+def _toy_set(n=24):
+    images = np.stack([_bar_image(length=130 if i % 2 == 0 else 50, width=12 if i % 2 == 0 else 45,
+                                  angle=15 * i) for i in range(n)])
+    return images, np.arange(n) % 2
+
+
+def test_descriptor_model_learns_thin_from_wide_and_round_trips(tmp_path):
+    images, labels = _toy_set()
+    model = DescriptorNet(2, seed=0).fit_scaler(images)
+    history = train(model, images, labels, None, None, TrainConfig(batch_size=8, learning_rate=0.05, epochs=40,
+                                                                     dropout=0.0, trainable="all"), progress=False)
+    assert history.fast_path and history.train_acc[-1] == 1.0
+    path = save_model(tmp_path / "d.pt", model, ["thin", "wide"], {"thin": ["a"], "wide": ["b"]}, {"size": 227})
+    saved = load_model(path)
+    np.testing.assert_allclose(predict_proba(saved.model, images), predict_proba(model, images), atol=1e-6)
+    payload = torch.load(path, weights_only=True)
+    payload["descriptors"] = list(DESCRIPTORS)[::-1]
+    torch.save(payload, tmp_path / "bad.pt")
+    with pytest.raises(WeightsError, match="descriptors must be"):
+        load_model(tmp_path / "bad.pt")
+
+
+def test_compact_network_trains_whole_with_augmentation_and_round_trips(tmp_path):
+    images, labels = _toy_set(16)
+    model = CompactNet(2, widths=(8, 8, 8, 8), input_size=48, seed=0)
+    before = [p.detach().clone() for p in model.parameters()]
+    history = train(model, images, labels, images[:4], labels[:4],
+                    TrainConfig(batch_size=8, learning_rate=0.01, epochs=2, dropout=0.1, trainable="all",
+                                schedule="one-cycle"), augment_batch, progress=False)
+    assert not history.fast_path and len(history.train_loss) == 2 and np.isfinite(history.val_loss).all()
+    assert all(not torch.equal(a, b) for a, b in zip(before, model.parameters()))   # every layer learned
+    path = save_model(tmp_path / "c.pt", model, ["thin", "wide"], {}, {"size": 227})
+    np.testing.assert_allclose(predict_proba(load_model(path).model, images), predict_proba(model, images), atol=1e-5)
+    payload = torch.load(path, weights_only=True)
+    payload["widths"] = [8, "8"]
+    torch.save(payload, tmp_path / "bad.pt")
+    with pytest.raises(WeightsError, match="widths must be"):
+        load_model(tmp_path / "bad.pt")
+    payload["widths"] = [8, 8, 8, 16]
+    torch.save(payload, tmp_path / "bad.pt")
+    with pytest.raises(WeightsError, match="shape"):
+        load_model(tmp_path / "bad.pt")
+
+
+def test_augment_batch_keeps_depth_in_channel_zero_and_never_black_corners():
+    images = np.empty((6, 227, 227, 3), np.uint8)
+    images[..., 0], images[..., 1], images[..., 2] = 150, 220, 90      # depth, green, red
+    out = augment_batch(images, np.random.default_rng(0))
+    assert out.shape == images.shape and out.dtype == np.uint8
+    assert out.min() > 30                                           # rotated corners reflected, not black
+    depth = out[..., 0].reshape(6, -1).mean(axis=1)
+    assert ((150 * 0.75 - 31 < depth) & (depth < 150 * 1.25 + 31)).all()
+    assert len({tuple(np.round(o[..., 1:].reshape(-1, 2).mean(0), -1)) for o in out}) > 1
