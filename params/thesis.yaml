@@ -7,6 +7,8 @@ study:
   captures_per_object: 40
   test_captures_per_object: 20
 classification:              # the thesis's settings
+  learner: alexnet           # the thesis's network (default.yaml's learner is the descriptor model)
+  jpeg_quality: [95, 95]     # its prepared images: cv2.imwrite's JPEG
   copies_per_photo: 93       # augmented images per photograph
   folds: 5
   batch_size: 128

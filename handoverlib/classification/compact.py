@@ -90,14 +90,19 @@ class CompactNet(nn.Module):
         return self.head(self.drop(torch.cat([h.amax(dim=(2, 3)), h.mean(dim=(2, 3))], dim=1)))
 
 
-def augment_batch(batch: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def augment_batch(batch: np.ndarray, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
     """On-the-fly augmentation of a batch of RG-D images (``uint8`` (N, H, W, 3), channel 0 = depth).
+
+    With ``size``, each image is first resized to ``size`` x ``size`` (area averaging, as the
+    network does to its input), so the augmentation works on the pixels the network sees.
 
     Per image: a rotation (any angle), a flip, a scale of 0.85-1.15 and a shift of up to 10% of
     the side (the corners filled by reflection, never black), then the green and red channels
     swapped (half the images) or both replaced by their mean (30%), a gain of 0.75-1.25 and an
     offset of +-30 grey levels per channel, and Gaussian noise (std 4). Depth stays channel 0.
     """
+    if size is not None and batch.shape[1:3] != (size, size):
+        batch = np.stack([cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA) for image in batch])
     out = np.empty_like(batch)
     n, rows, cols = batch.shape[:3]
     for i in range(n):

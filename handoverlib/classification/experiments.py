@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import copy
 import logging
+from functools import partial
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -127,7 +128,7 @@ class ClassificationConfig:
 
     def augment_fn(self):
         """The on-the-fly augmentation of the learner (the compact network's), or None."""
-        return augment_batch if self.learner == "compact" else None
+        return partial(augment_batch, size=self.compact_input_size) if self.learner == "compact" else None
 
 
 # ----------------------------------------------------------------------------- classes

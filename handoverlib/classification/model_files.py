@@ -328,14 +328,8 @@ def load_model(path: str | Path) -> SavedModel:
         return _load_compact(path, payload)
     if payload["format"] == DESCRIPTOR_FORMAT:
         return _load_descriptors(path, payload)
-    try:
-        _check_keys(payload)
-        n_classes, fc_sizes, fc8_activation, dropout = _check_architecture(payload)
-        classes = _check_classes(payload["classes"], n_classes)
-        class_objects = _check_class_objects(payload["class_objects"])
-        preprocessing = check_preprocessing(payload["preprocessing"])
-    except _Bad as exc:
-        raise WeightsError(f"{path}: {exc}") from None
+    (n_classes, fc_sizes, fc8_activation, dropout), (classes, class_objects, preprocessing) = _checked(
+        path, payload, _KEYS, _check_architecture)
     check_state_dict(payload["state_dict"], state_dict_shapes(n_classes, fc_sizes), path, complete=True)
     model = AlexNet(n_classes, dropout, fc_sizes=fc_sizes, fc8_activation=fc8_activation, seed=0)
     try:
@@ -347,20 +341,33 @@ def load_model(path: str | Path) -> SavedModel:
     return SavedModel(model, classes, class_objects, preprocessing)
 
 
-def _load_descriptors(path: Path, payload: dict) -> SavedModel:
-    """:func:`load_model` for a descriptor model's file: its descriptors must be this version's."""
+def _checked(path: Path, payload: dict, keys: tuple[str, ...], architecture) -> tuple[tuple, tuple]:
+    """The architecture values (``architecture(payload)``, its first one ``n_classes``) and the
+    classes, class objects and preprocessing of a model file, each checked; a WeightsError naming
+    the file and the key otherwise."""
     try:
-        _check_keys(payload, _DESCRIPTOR_KEYS)
-        n_classes = payload["n_classes"]
-        if not _is_int(n_classes) or not 1 <= n_classes <= MAX_CLASSES:
-            raise _bad("n_classes", f"an int from 1 to {MAX_CLASSES}", n_classes)
-        if payload["descriptors"] != list(DESCRIPTORS):
-            raise _bad("descriptors", f"this version's list {list(DESCRIPTORS)}", payload["descriptors"])
-        classes = _check_classes(payload["classes"], n_classes)
-        class_objects = _check_class_objects(payload["class_objects"])
-        preprocessing = check_preprocessing(payload["preprocessing"])
+        _check_keys(payload, keys)
+        values = architecture(payload)
+        return values, (_check_classes(payload["classes"], values[0]), _check_class_objects(payload["class_objects"]),
+                        check_preprocessing(payload["preprocessing"]))
     except _Bad as exc:
         raise WeightsError(f"{path}: {exc}") from None
+
+
+def _check_descriptor_architecture(payload: dict) -> tuple[int]:
+    """``n_classes`` of a descriptor model file; its descriptors must be this version's."""
+    n_classes = payload["n_classes"]
+    if not _is_int(n_classes) or not 1 <= n_classes <= MAX_CLASSES:
+        raise _bad("n_classes", f"an int from 1 to {MAX_CLASSES}", n_classes)
+    if payload["descriptors"] != list(DESCRIPTORS):
+        raise _bad("descriptors", f"this version's list {list(DESCRIPTORS)}", payload["descriptors"])
+    return (n_classes,)
+
+
+def _load_descriptors(path: Path, payload: dict) -> SavedModel:
+    """:func:`load_model` for a descriptor model's file: its descriptors must be this version's."""
+    (n_classes,), (classes, class_objects, preprocessing) = _checked(path, payload, _DESCRIPTOR_KEYS,
+                                                                     _check_descriptor_architecture)
     model = DescriptorNet(n_classes, seed=None)
     check_state_dict(payload["state_dict"], {k: tuple(v.shape) for k, v in model.state_dict().items()}, path,
                      complete=True)
@@ -371,14 +378,8 @@ def _load_descriptors(path: Path, payload: dict) -> SavedModel:
 
 def _load_compact(path: Path, payload: dict) -> SavedModel:
     """:func:`load_model` for a compact network's file: the same checks, its own architecture keys."""
-    try:
-        _check_keys(payload, _COMPACT_KEYS)
-        n_classes, widths, size, dropout = _check_compact_architecture(payload)
-        classes = _check_classes(payload["classes"], n_classes)
-        class_objects = _check_class_objects(payload["class_objects"])
-        preprocessing = check_preprocessing(payload["preprocessing"])
-    except _Bad as exc:
-        raise WeightsError(f"{path}: {exc}") from None
+    (n_classes, widths, size, dropout), (classes, class_objects, preprocessing) = _checked(
+        path, payload, _COMPACT_KEYS, _check_compact_architecture)
     expected = {k: v for k, v in compact_shapes(n_classes, widths).items() if not k.endswith(_UNSAVED)}
     check_state_dict(payload["state_dict"], expected, path, complete=True)
     model = CompactNet(n_classes, dropout, widths=widths, input_size=size, seed=None)
@@ -391,5 +392,5 @@ def _load_compact(path: Path, payload: dict) -> SavedModel:
 
 FORMATS = (MODEL_FORMAT, COMPACT_FORMAT, DESCRIPTOR_FORMAT)
 
-__all__ = ["COMPACT_FORMAT", "DESCRIPTOR_FORMAT", "FORMATS", "MAX_CLASSES", "MAX_FC_SIZE", "MODEL_FORMAT", "PREPROCESSING_SCHEMA", "SavedModel", "atomic_torch_save",
-           "check_preprocessing", "load_model", "save_model"]
+__all__ = ["COMPACT_FORMAT", "DESCRIPTOR_FORMAT", "FORMATS", "MAX_CLASSES", "MAX_FC_SIZE", "MODEL_FORMAT",
+           "PREPROCESSING_SCHEMA", "SavedModel", "atomic_torch_save", "check_preprocessing", "load_model", "save_model"]
