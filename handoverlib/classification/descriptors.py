@@ -30,20 +30,26 @@ def _median_background(channel: np.ndarray, window: int = 41) -> np.ndarray:
     return cv2.resize(cv2.medianBlur(small, k), channel.shape[::-1], interpolation=cv2.INTER_LINEAR)
 
 
-def object_mask(image: np.ndarray, *, colour_threshold: float = 24.0, depth_threshold: float = 3.0) -> np.ndarray:
+def backgrounds(image: np.ndarray) -> np.ndarray:
+    """The local background of every channel of a prepared image (a median over ~40 px), uint8."""
+    return np.dstack([_median_background(np.ascontiguousarray(image[..., c])) for c in range(image.shape[2])])
+
+
+def object_mask(image: np.ndarray, *, colour_threshold: float = 24.0, depth_threshold: float = 3.0,
+                background: np.ndarray | None = None) -> np.ndarray:
     """0/1 ``uint8`` mask of the object in a prepared RG-D image (channel 0 = depth).
 
     A pixel is object when its green or red differs from the local background (a median over
     ~40 px) by more than ``colour_threshold`` grey levels, its depth is nearer than the local
     table by more than ``depth_threshold`` levels, or it has no depth reading next to other such
     pixels. The region nearest the image centre (by its distance to it, weighted by its size)
-    is kept and its holes filled. All zeros when nothing stands out.
+    is kept and its holes filled. All zeros when nothing stands out. ``background``: the image's
+    :func:`backgrounds`, when already computed.
     """
+    background = backgrounds(image) if background is None else background
     depth = image[..., 0]
-    colour = image[..., 1:]
-    contrast = np.max(np.abs(colour.astype(np.int16) - np.dstack([_median_background(colour[..., c])
-                                                                      for c in range(2)]).astype(np.int16)), axis=2)
-    table = _median_background(depth)
+    contrast = np.max(np.abs(image[..., 1:].astype(np.int16) - background[..., 1:].astype(np.int16)), axis=2)
+    table = background[..., 0]
     nearer = (table.astype(np.int16) - depth.astype(np.int16)) > depth_threshold
     holes = (depth == 0) & (cv2.blur((depth == 0).astype(np.float32), (5, 5)) > 0.15)
     candidate = ((contrast > colour_threshold) | (nearer & (depth > 0)) | holes).astype(np.uint8)
@@ -72,7 +78,8 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
     ``contrast`` its mean colour difference from the background (glass is faint). All 0 when
     no object is found.
     """
-    mask = object_mask(image)
+    background = backgrounds(image)
+    mask = object_mask(image, background=background)
     ys, xs = np.nonzero(mask)
     if len(xs) < 5:
         return dict.fromkeys(DESCRIPTORS, 0.0)
@@ -86,18 +93,17 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
     bins = np.bincount(np.clip((along - along.min()).astype(int), 0, None))
     profile = bins[bins > 0]
     depth = image[..., 0].astype(np.float32)
-    table = _median_background(image[..., 0]).astype(np.float32)
+    table = background[..., 0].astype(np.float32)
     inside = mask > 0
     read = inside & (depth > 0)
     height = (table - depth)[read] if read.any() else np.zeros(1, np.float32)
     colour = image[..., 1:].astype(np.float32)
-    background = np.dstack([_median_background(image[..., c]) for c in (1, 2)]).astype(np.float32)
     return {"area": area, "length": float(length), "width": float(width), "elongation": float(length / width),
             "solidity": float(area / max(cv2.contourArea(hull), 1.0)), "rect_fill": float(area / max(length * width, 1.0)),
             "width_ratio": float(profile.max() / max(np.median(profile), 1.0)),
             "holes": float(1 - read.sum() / inside.sum()), "height_mean": float(np.mean(height)),
             "height_max": float(np.percentile(height, 95)),
-            "contrast": float(np.abs(colour - background)[inside].max(axis=1).mean())}
+            "contrast": float(np.abs(colour - background[..., 1:])[inside].max(axis=1).mean())}
 
 
 def descriptor_table(images: np.ndarray) -> pd.DataFrame:

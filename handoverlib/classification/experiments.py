@@ -120,7 +120,8 @@ class ClassificationConfig:
                                epochs=self.compact_epochs, dropout=self.compact_dropout, seed=self.seed + seed_offset,
                                device=self.device, trainable="all", autocast=self.autocast, schedule="one-cycle")
         if self.learner == "descriptors":
-            return TrainConfig(batch_size=self.batch_size, learning_rate=0.02, epochs=150, dropout=0.0,
+            # a linear model on 11 numbers: large batches, few epochs
+            return TrainConfig(batch_size=max(self.batch_size, 128), learning_rate=0.1, epochs=80, dropout=0.0,
                                seed=self.seed + seed_offset, device=self.device, trainable="all", autocast="off")
         return TrainConfig(batch_size=self.batch_size, learning_rate=self.learning_rate, epochs=self.epochs,
                            dropout=self.dropout, seed=self.seed + seed_offset, device=self.device,
