@@ -129,7 +129,7 @@ if (real_dir / "labels.csv").is_file():
     keep = real_table["class"].isin(data.classes).to_numpy()
     real = RealImages(real_images[keep], real_table["class"].to_numpy()[keep])
 started = time.perf_counter()
-methods = compare_methods(data, config, real=real, glass=tuple(glass_objects(study)))
+methods = compare_methods(data, config, real=real, glass=tuple(glass_objects(study)), methods=tuple(config.methods))
 timings["methods side by side"] = time.perf_counter() - started
 nb.table("methods", methods)
 nb.record(methods=methods.drop(columns="description").to_dict(orient="index"), learner=config.learner)

@@ -67,7 +67,7 @@ NOTEBOOKS = notebook_files(REPO / "notebooks")
 def test_each_notebook_has_one_source():
     folder = REPO / "notebooks"
     assert [p.name for p in NOTEBOOKS] == sorted(p.name for p in folder.iterdir() if p.suffix in (".py", ".ipynb"))
-    assert len(NOTEBOOKS) == 8 and not list(folder.glob("*.ipynb"))
+    assert len(NOTEBOOKS) == 9 and not list(folder.glob("*.ipynb"))
     assert not (REPO / "tools" / "make_notebooks.py").exists()
 
 
@@ -162,10 +162,12 @@ def test_a_notebook_reruns_for_the_profile_keys_it_reads_and_no_others():
 
     names = set(to_mapping(load_profile("default", Workspace.at(REPO)).settings))
     reads = {p.stem: parameters_read(read_notebook(p), names) for p in NOTEBOOKS}
-    assert {stem for stem, keys in reads.items() if "classification" in keys} == {"03_classification",
-                                                                                  "04_object_impact"}
+    assert {stem for stem, keys in reads.items() if "classification" in keys} == {
+        "03_classification", "04_object_impact", "07_new_object_settings"}
     assert {stem for stem, keys in reads.items() if "clustering" in keys} == {
-        "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters", "06_text_vs_code"}
+        "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters", "06_text_vs_code",
+        "07_new_object_settings"}
+    assert {stem for stem, keys in reads.items() if "new_objects" in keys} == {"07_new_object_settings"}
     assert "objects_dir" in reads["00_reference_objects"] and "convention" in reads["01_extraction"]
 
 

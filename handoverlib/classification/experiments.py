@@ -107,6 +107,9 @@ class ClassificationConfig:
         "doc": "side the compact network resizes each 227 px image to"})
     jpeg_quality: tuple[int, int] = field(default=(95, 95), metadata={"min": 1, "max": 100,
         "doc": "[lowest, highest] quality of the JPEG round trip of every prepared image (thesis: cv2.imwrite's 95)"})
+    methods: tuple[Literal["compact", "alexnet", "linear-probe", "descriptors"], ...] = field(
+        default=("compact", "alexnet", "linear-probe", "descriptors"), metadata={
+            "doc": "the learners the methods table compares side by side (notebook 03)"})
 
     def __post_init__(self):
         if self.trainable != "all":

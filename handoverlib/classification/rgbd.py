@@ -348,6 +348,50 @@ def _cleaned(mask: np.ndarray) -> np.ndarray:
     return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
 
 
+def _depth_candidate(depth: np.ndarray, config: DepthSegmentation, holes: bool | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """What stands out of the table in depth (cleaned, 0/1) and the table's area (bool); with
+    ``holes`` (default ``config.holes_as_object``) the dense no-reading regions count too."""
+    plane, table = table_plane(depth, config.plane_tol_mm)
+    height = plane - depth
+    valid = depth > 0
+    on_table = _table_area(table)
+    candidate = valid & (height > config.min_height_mm) & (height < config.max_height_mm)
+    if config.holes_as_object if holes is None else holes:
+        density = cv2.blur((~valid).astype(np.float32), (config.hole_window,) * 2)
+        candidate |= (density > config.hole_density) & on_table
+        # the dropouts along an object's outline: several missing readings close together
+        candidate |= (cv2.blur((~valid).astype(np.float32), (5, 5)) > 0.15) & on_table
+    return _cleaned(candidate), on_table
+
+
+def standing_regions(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
+                     min_share: float = 0.5, gap_px: int = 40) -> list[int]:
+    """Areas (px, largest first) of the separate things standing out of the table in depth: the
+    regions of at least ``min_share`` of the largest one's area (and 8 x ``min_area_px``) that lie
+    more than ``gap_px`` from every larger one. Only readings count, not holes (the Kinect's
+    holes at a mat's edge or under a glass are not objects). Two entries or more: more than one
+    object in the picture."""
+    candidate, _ = _depth_candidate(depth, config, holes=False)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(candidate, connectivity=8)
+    order = sorted(range(1, n), key=lambda i: -stats[i, cv2.CC_STAT_AREA])
+    if not order:
+        return []
+    largest = stats[order[0], cv2.CC_STAT_AREA]
+    kept, reach = [order[0]], np.zeros(candidate.shape, np.uint8)
+    kernel = np.ones((2 * gap_px + 1,) * 2, np.uint8)
+    reach |= cv2.dilate((labels == order[0]).astype(np.uint8), kernel)
+    for i in order[1:]:
+        area = stats[i, cv2.CC_STAT_AREA]
+        if area < max(min_share * largest, 8 * config.min_area_px):
+            break
+        region = labels == i
+        if not (reach[region] > 0).any():
+            kept.append(i)
+        reach |= cv2.dilate(region.astype(np.uint8), kernel)
+    return [int(stats[i, cv2.CC_STAT_AREA]) for i in kept]
+
+
 def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
                      colour: np.ndarray | None = None) -> np.ndarray:
     """0/255 mask of the object lying on the table.
@@ -361,17 +405,8 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     shadow's edge) never counts, unless depth found nothing of the object's size: a fork too
     thin to stand out is then the contrasting region nearest the middle of the picture.
     """
-    plane, table = table_plane(depth, config.plane_tol_mm)
-    height = plane - depth
-    valid = depth > 0
-    on_table = _table_area(table)
-    candidate = valid & (height > config.min_height_mm) & (height < config.max_height_mm)
-    if config.holes_as_object:
-        density = cv2.blur((~valid).astype(np.float32), (config.hole_window,) * 2)
-        candidate |= (density > config.hole_density) & on_table
-        # the dropouts along an object's outline: several missing readings close together
-        candidate |= (cv2.blur((~valid).astype(np.float32), (5, 5)) > 0.15) & on_table
-    region = _largest(_cleaned(candidate), config.min_area_px)
+    candidate, on_table = _depth_candidate(depth, config)
+    region = _largest(candidate, config.min_area_px)
     if colour is not None and config.colour_contrast > 0:
         seen = cv2.erode(colour.any(axis=2).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
         contrast = (colour_contrast(colour, config.background_px) > config.colour_contrast) & on_table & seen

@@ -11,7 +11,7 @@ Per object a behaviour (means and spreads), per participant a bias, per handover
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -164,6 +164,38 @@ class ObjectGeometry:
         return (2 * half + 1) / n
 
 
+def mean_grasp(behaviour: Behaviour, geometry: ObjectGeometry | None = None) -> TrueGrasp:
+    """The grasp of ``behaviour`` before any person's bias or noise (hand scale 1): where it sits
+    on an object of ``geometry`` when the behaviour adapts to the object (``from_centre``,
+    ``cover_area``)."""
+    u, t, cover_t = behaviour.u, behaviour.t, behaviour.cover_t
+    if geometry is not None and behaviour.from_centre is not None:
+        u, t = geometry.grasp_position(behaviour.from_centre, behaviour.towards)
+    if geometry is not None and behaviour.cover_area is not None:
+        cover_t = geometry.band_height(t, behaviour.cover_area)
+    return TrueGrasp(u=float(u), t=float(t), cover_u=float(behaviour.cover_u), cover_t=float(cover_t))
+
+
+def receiver_grasp(behaviour: Behaviour, giver: TrueGrasp) -> TrueGrasp:
+    """Where the receiver takes the object the giver holds at ``giver``: the other side of an
+    object held at its side (the box), else the far end of its length, well clear of the
+    giver's hand, with a grip like the giver's."""
+    if behaviour.receiver_side:
+        return TrueGrasp(u=-giver.u, t=giver.t, cover_u=giver.cover_u, cover_t=giver.cover_t)
+    far = 1 - giver.t if abs(1 - 2 * giver.t) >= 0.4 else (0.88 if giver.t < 0.5 else 0.12)
+    return TrueGrasp(u=0.0, t=float(np.clip(far, 0.1, 0.9)), cover_u=max(1.3, giver.cover_u),
+                     cover_t=max(0.22, giver.cover_t))
+
+
+def true_setting(behaviour: Behaviour, geometry: ObjectGeometry | None = None) -> Handover:
+    """The true handover setting of an object: its behaviour's main style with no person's bias
+    and no noise (what the twin scores a predicted setting against)."""
+    giver = mean_grasp(behaviour, geometry)
+    giver = replace(giver, t=float(np.clip(giver.t, 0.05, 0.95)))
+    return Handover(rotation=float((behaviour.rotation + 180) % 360 - 180), giver_grasp=giver,
+                    receiver_grasp=receiver_grasp(behaviour, giver), style="main")
+
+
 def sample_handover(behaviour: Behaviour, giver: Participant, rng: np.random.Generator,
                     geometry: ObjectGeometry | None = None) -> Handover:
     """Draw one handover of an object with ``behaviour`` by ``giver``.
@@ -173,25 +205,13 @@ def sample_handover(behaviour: Behaviour, giver: Participant, rng: np.random.Gen
     style = "main"
     if behaviour.alternative is not None and rng.random() < behaviour.alternative_p:
         behaviour, style = behaviour.alternative, "alternative"
-    u, t, cover_t = behaviour.u, behaviour.t, behaviour.cover_t
-    if geometry is not None and behaviour.from_centre is not None:
-        u, t = geometry.grasp_position(behaviour.from_centre, behaviour.towards)
-    if geometry is not None and behaviour.cover_area is not None:
-        cover_t = geometry.band_height(t, behaviour.cover_area)
+    mean = mean_grasp(behaviour, geometry)
     sd = behaviour.position_sd
     rotation = behaviour.rotation + giver.rotation_bias + rng.normal(0, behaviour.rotation_sd)
     scale = giver.hand_scale
-    giver_grasp = TrueGrasp(u=float(u + rng.normal(0, sd)),
-                        t=float(np.clip(t + giver.t_bias + rng.normal(0, sd), 0.05, 0.95)),
-                        cover_u=float(behaviour.cover_u * scale), cover_t=float(cover_t * scale * np.exp(rng.normal(0, behaviour.cover_sd))))
-    # the receiver takes the part the giver left free: the other side of an object held at its
-    # side (the box), else the far end of its length, well clear of the giver's hand
-    if behaviour.receiver_side:
-        receiver = TrueGrasp(u=-giver_grasp.u, t=giver_grasp.t, cover_u=giver_grasp.cover_u,
-                             cover_t=giver_grasp.cover_t)
-    else:
-        far = 1 - giver_grasp.t if abs(1 - 2 * giver_grasp.t) >= 0.4 else (0.88 if giver_grasp.t < 0.5 else 0.12)
-        receiver = TrueGrasp(u=0.0, t=float(np.clip(far, 0.1, 0.9)), cover_u=max(1.3, giver_grasp.cover_u),
-                         cover_t=max(0.22, giver_grasp.cover_t))          # a grip like the giver's
+    giver_grasp = TrueGrasp(u=float(mean.u + rng.normal(0, sd)),
+                            t=float(np.clip(mean.t + giver.t_bias + rng.normal(0, sd), 0.05, 0.95)),
+                            cover_u=float(mean.cover_u * scale),
+                            cover_t=float(mean.cover_t * scale * np.exp(rng.normal(0, behaviour.cover_sd))))
     return Handover(rotation=float((rotation + 180) % 360 - 180), giver_grasp=giver_grasp,
-                    receiver_grasp=receiver, style=style)
+                    receiver_grasp=receiver_grasp(behaviour, giver_grasp), style=style)

@@ -69,8 +69,10 @@ def session_scene(giver: Participant, receiver: Participant, size: tuple[int, in
     return SessionScene(background, (int(w * 0.1), int(h * 0.62)), (int(w * 0.9), int(h * 0.6)), gain)
 
 
-def grasp_rectangle(obj: RenderedObject, grasp: TrueGrasp, tag_margin_px: float = 6) -> np.ndarray:
-    """The hand band of ``grasp`` in reference-pose pixels, 4 corners, kept off the tag label.
+def grasp_rectangle(obj: RenderedObject, grasp: TrueGrasp, tag_margin_px: float = 6, *,
+                    avoid_label: bool = True) -> np.ndarray:
+    """The hand band of ``grasp`` in reference-pose pixels, 4 corners, kept off the tag label
+    (``avoid_label``; an untagged object has none to keep off).
 
     The label is cut away along whichever axis keeps more of the band: people held objects
     without covering the tag.
@@ -84,16 +86,17 @@ def grasp_rectangle(obj: RenderedObject, grasp: TrueGrasp, tag_margin_px: float 
     label = obj.tag_side_px * 1.25 / 2 + tag_margin_px
     tx, ty = obj.tag_centre_px
     lx0, lx1, ly0, ly1 = tx - label, tx + label, ty - label, ty + label
-    if x0 < lx1 and x1 > lx0 and y0 < ly1 and y1 > ly0:
+    if avoid_label and x0 < lx1 and x1 > lx0 and y0 < ly1 and y1 > ly0:
         options = [(x0, x1, y0, min(y1, ly0)), (x0, x1, max(y0, ly1), y1),
                    (x0, min(x1, lx0), y0, y1), (max(x0, lx1), x1, y0, y1)]
         x0, x1, y0, y1 = max(options, key=lambda r: max(0, r[1] - r[0]) * max(0, r[3] - r[2]))
     return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], np.float64)
 
 
-def hand_polygon(obj: RenderedObject, grasp: TrueGrasp, points: int = 24) -> np.ndarray:
+def hand_polygon(obj: RenderedObject, grasp: TrueGrasp, points: int = 24, *,
+                 avoid_label: bool = True) -> np.ndarray:
     """The hand as seen from the side: the ellipse inscribed in the grasp band, reference px."""
-    (x0, y0), _, (x1, y1), _ = grasp_rectangle(obj, grasp)
+    (x0, y0), _, (x1, y1), _ = grasp_rectangle(obj, grasp, avoid_label=avoid_label)
     t = np.linspace(0, 2 * np.pi, points, endpoint=False)
     return np.column_stack([(x0 + x1) / 2 + (x1 - x0) / 2 * np.cos(t), (y0 + y1) / 2 + (y1 - y0) / 2 * np.sin(t)])
 

@@ -39,7 +39,7 @@ from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import encode_jpeg
 from handoverlib.frames.tags import Roi, TagDetector
 from handoverlib.synth.behaviour import (BEHAVIOURS, ObjectGeometry, Participant, TrueGrasp, make_participants,
-                                        sample_handover)
+                                        sample_handover, true_setting)
 from handoverlib.synth.captures import CaptureRig, render_capture
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
 from handoverlib.synth.drawing import RenderedObject, from_reference, render_object
@@ -131,7 +131,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 6
+GENERATOR_VERSION = 7
 
 
 # ----------------------------------------------------------------------------- objects
@@ -232,16 +232,30 @@ def object_geometry(obj: RenderedObject) -> ObjectGeometry:
                           rows / rows.sum())
 
 
+def hand_on_object(obj: RenderedObject, grasp: TrueGrasp, *, avoid_label: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The hand's outline (reference px) and the object pixels under it (0/1 mask)."""
+    polygon = hand_polygon(obj, grasp, avoid_label=avoid_label)
+    band = np.zeros_like(obj.mask)
+    cv2.fillPoly(band, [np.round(polygon).astype(np.int32)], 255)
+    return polygon, ((band > 0) & (obj.mask > 0)).astype(np.uint8)
+
+
+def grasp_box(on_object: np.ndarray) -> np.ndarray | None:
+    """The corners (4, 2) of the rotated rectangle OpenCV fits to the hand pixels on the object
+    (what a perfect skin segmentation would report), or None when the hand misses the object."""
+    ys, xs = np.nonzero(on_object)
+    if not xs.size:
+        return None
+    return cv2.boxPoints(cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))).astype(np.float64)
+
+
 def _grasp_truth(obj: RenderedObject, grasp: TrueGrasp) -> dict[str, float]:
     """The true grasp in reference pose: the hand clipped to the object.
 
     ``grasp_polygon``: the hand's outline (x y pairs, reference px); ``grasp_cx/cy``: centroid of
     the hand pixels on the object; ``grasp_area``: their count; ``grasp_rect_*``: the rotated
     rectangle OpenCV fits to them, what a perfect skin segmentation would report."""
-    polygon = hand_polygon(obj, grasp)
-    band = np.zeros_like(obj.mask)
-    cv2.fillPoly(band, [np.round(polygon).astype(np.int32)], 255)
-    on_object = ((band > 0) & (obj.mask > 0)).astype(np.uint8)
+    polygon, on_object = hand_on_object(obj, grasp)
     ys, xs = np.nonzero(on_object)
     out = {"grasp_polygon": " ".join(f"{v:.1f}" for v in polygon.ravel())}
     if xs.size:
@@ -252,6 +266,33 @@ def _grasp_truth(obj: RenderedObject, grasp: TrueGrasp) -> dict[str, float]:
         out.update(grasp_cx=float("nan"), grasp_cy=float("nan"), grasp_area=0,
                    grasp_rect_cx=float("nan"), grasp_rect_cy=float("nan"), grasp_rect_area=0.0)
     return out
+
+
+def _points(points: np.ndarray) -> str:
+    return " ".join(f"{v:.2f}" for v in np.asarray(points).ravel())
+
+
+def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float) -> dict[str, Any]:
+    """The object's true handover setting (:func:`~handoverlib.synth.behaviour.true_setting`)
+    in a capture that shows it through ``H`` (reference px -> unmirrored capture px) at
+    ``rotation`` degrees from its reference pose.
+
+    ``true_rotation_deg``: the presented rotation from the reference pose; ``apply_rotation_deg``:
+    the rotation that brings the capture's pose to it (degrees, clockwise on screen, in
+    (-180, 180]); ``grasp_box``: the giver's true grasp rectangle (:func:`grasp_box`, label
+    ignored when the object is photographed untagged), capture px; ``diagonal_px``: the diagonal
+    of the object's bounding box in its reference pose, in capture px."""
+    setting = true_setting(BEHAVIOURS[obj.spec.behaviour], object_geometry(obj))
+    _, on_object = hand_on_object(obj, setting.giver_grasp, avoid_label=obj.spec.training)
+    box = grasp_box(on_object)
+    box = cv2.perspectiveTransform(box[None], H)[0] if box is not None else np.full((4, 2), np.nan)
+    _, _, w, h = cv2.boundingRect(obj.mask)
+    scale = float(np.sqrt(abs(np.linalg.det(H[:2, :2]))))
+    apply = (setting.rotation - rotation + 180) % 360 - 180
+    return {"homography": " ".join(f"{v:.9g}" for v in (H / H[2, 2]).ravel()),
+            "true_rotation_deg": round(setting.rotation, 3), "apply_rotation_deg": round(apply if apply != -180 else 180.0, 3),
+            "grasp_cx": round(float(box[:, 0].mean()), 2), "grasp_cy": round(float(box[:, 1].mean()), 2),
+            "grasp_box": _points(box), "diagonal_px": round(float(np.hypot(w, h)) * scale, 2)}
 
 
 def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:
@@ -333,7 +374,8 @@ def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthC
             rows.append({"split": "train" if spec.training else "test", "object": spec.name, "tag_id": spec.tag_id,
                          "capture": k, "centre_x": round(cap.centre[0], 2), "centre_y": round(cap.centre[1], 2),
                          "rotation_deg": round(cap.rotation, 3), "class": spec.handover_class,
-                         **_silhouette_truth(cap.mask), "background": cap.background, "tagged": cap.tagged, "jpeg_quality": cap.jpeg_quality})
+                         **_silhouette_truth(cap.mask), "background": cap.background, "tagged": cap.tagged,
+                         "jpeg_quality": cap.jpeg_quality, **capture_setting_truth(objects[spec.tag_id], cap.homography, cap.rotation)})
     return rows
 
 

@@ -14,6 +14,11 @@
     its preprocessing (default ``reports/<profile>/classification/model.pt``).
 ``handover predict --model FILE IMAGE...``
     One line per image: path, predicted class, the training objects of that class, probability.
+``handover settings --model FILE [--settings FILE] [--draw DIR] CAPTURE...``
+    One JSON line per registered RGB-D capture: the object's class, the rotation to present it in,
+    the grasp rectangle and the receiver's part (capture px and object frame), the end's
+    confidence; a rejected capture (no depth, no object, two objects) is a line with the reason.
+    ``--draw`` writes each capture with its setting drawn.
 ``handover figures --profile NAME``
     Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
 ``handover explore --profile NAME [--port 8866] [--prepare-only]``
@@ -197,6 +202,11 @@ def _train(args: argparse.Namespace) -> int:
     model, history = train_final(data, config)
     out = args.out or profile.report_dir / "classification" / "model.pt"
     save_trained(out, model, data, config)
+    from handoverlib.workflow.pipeline import learn_profile_settings
+
+    settings = learn_profile_settings(Study.open(prepare_study(profile)), profile, data.class_objects)
+    if settings is not None:
+        print(f"{settings.save(Path(out).with_name(SETTINGS_FILE))}: handover settings of {len(settings.classes)} classes")
     accuracy = f", final training accuracy {history.train_acc[-1]:.3f}" if history.train_acc else ""
     print(f"{out}: classes {', '.join(f'{c} ({len(o)} objects)' for c, o in data.class_objects.items())}; "
           f"{len(data.train.table)} training images{accuracy}")
@@ -216,6 +226,49 @@ def _predict(args: argparse.Namespace) -> int:
         else:
             print(f"{row['path']}\t{row['class']}\t{row['objects']}\t{row['probability']:.3f}")
     return 1 if failed else 0
+
+
+#: The settings file `handover train` writes beside the model, and `handover settings` reads by default.
+SETTINGS_FILE = "settings.json"
+
+
+def _safe_name(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def _settings(args: argparse.Namespace) -> int:
+    from handoverlib.classification import load_model
+    from handoverlib.classification.rgbd import read_capture
+    from handoverlib.errors import HandoverError
+    from handoverlib.transfer import load_settings, predict_settings
+
+    saved = load_model(args.model)
+    settings = load_settings(args.settings or args.model.with_name(SETTINGS_FILE))
+    captures, failed = [], 0
+    for path in args.captures:
+        depth = path.parent.parent / "depth" / path.stem
+        try:
+            captures.append(read_capture(path, depth, name=str(path)))
+        except HandoverError as exc:
+            failed += 1
+            print(json.dumps({"capture": str(path), "rejected": type(exc).__name__, "reason": str(exc)}))
+    predictions, rejections = predict_settings(saved, settings, captures)
+    for r in rejections:
+        print(json.dumps({"capture": r.capture, "rejected": r.error, "reason": r.reason}))
+    by_name = {c.name: c for c in captures}
+    for prediction in predictions:
+        print(json.dumps(prediction.to_dict()))
+        if args.draw is not None:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            from handoverlib import figures
+
+            args.draw.mkdir(parents=True, exist_ok=True)
+            fig = figures.plot_setting(by_name[prediction.capture], prediction)
+            figures.save_figure(fig, args.draw, _safe_name(prediction.capture), formats=("png",))
+            figures.plt.close(fig)
+    return 1 if failed or rejections else 0
 
 
 def _positive(text: str) -> int:
@@ -309,6 +362,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("images", nargs="+", type=Path,
                    help="prepared 227x227 RG-D images, or registered captures with their depth in ../depth/")
     p.set_defaults(run=_predict)
+
+    p = sub.add_parser("settings", help="the handover setting (rotation, grasp) of new objects from registered "
+                                        "RGB-D captures, as JSON lines")
+    p.add_argument("--model", type=Path, required=True, help="a model.pt written by `handover train`")
+    p.add_argument("--settings", type=Path, help=f"the learned settings (default: {SETTINGS_FILE} beside the model)")
+    p.add_argument("--draw", type=Path, metavar="DIR", help="also write each capture with its setting drawn, DIR/<capture>.png")
+    p.add_argument("captures", nargs="+", type=Path, help="registered colour images with their depth in ../depth/<name>")
+    p.set_defaults(run=_settings)
 
     p = sub.add_parser("figures", help="run every notebook headless for a profile -> reports/<profile>/")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")

@@ -96,3 +96,21 @@ def prepare_classification(study: Study, profile, *, require_test: bool = True, 
                             prepared_test=classes.prepared_test, require_test=require_test)
     network_inputs = experiment_inputs(data, config) if inputs else None
     return PreparedClassification(config, classes, data, network_inputs, time.perf_counter() - started)
+
+
+def learn_profile_settings(study: Study, profile, class_objects, progress: bool = True, **learn):
+    """The handover settings of a profile's classes (:func:`~handoverlib.transfer.learn.learn_settings`)
+    from its study's samples (the extraction, cached) and reference objects; ``class_objects``:
+    class -> its training objects (a trained model's). ``None`` for a study with no recordings
+    (only the thesis's published assets): there is nothing to learn settings from. ``learn``: keywords
+    of :func:`~handoverlib.transfer.learn.learn_settings` over the profile's ``new_objects``."""
+    from handoverlib.transfer.learn import learn_settings
+
+    if not study.sessions:
+        log.warning("%s has no recordings: no handover settings learned", study.root)
+        return None
+    samples = study_extraction(study, profile.extraction_dir(), profile.settings.convention, progress,
+                               profile.settings.scheduler).samples
+    masks = {o.name: o.mask for o in study.objects.values()}
+    object_class = {o: c for c, objects in class_objects.items() for o in objects}
+    return learn_settings(samples, masks, object_class, **{**profile.settings.new_objects.learn_params(), **learn})

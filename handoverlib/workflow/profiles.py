@@ -25,6 +25,7 @@ from handoverlib.clustering.settings import ClusteringSettings
 from handoverlib.config import from_mapping, read_yaml_mapping, to_mapping
 from handoverlib.errors import ProfileError
 from handoverlib.synth.study import SynthConfig
+from handoverlib.transfer.learn import TransferSettings
 from handoverlib.workflow.workspace import Workspace
 
 
@@ -73,6 +74,8 @@ class ProfileSettings:
         "doc": "the clustering stage"})
     classification: ClassificationSection = field(default_factory=ClassificationSection, metadata={
         "doc": "the classification stage"})
+    new_objects: TransferSettings = field(default_factory=TransferSettings, metadata={
+        "doc": "handover settings for new objects (`handover settings`, notebook 07)"})
 
     def __post_init__(self):
         if self.assets_dir is not None and self.study_dir is not None:
@@ -80,7 +83,8 @@ class ProfileSettings:
 
 
 #: The schema's sections, for the generated documentation.
-SECTIONS = {"study": SynthConfig, "clustering": ClusteringSettings, "classification": ClassificationSection}
+SECTIONS = {"study": SynthConfig, "clustering": ClusteringSettings, "classification": ClassificationSection,
+            "new_objects": TransferSettings}
 
 
 @dataclass(frozen=True)

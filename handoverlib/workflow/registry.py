@@ -121,6 +121,22 @@ ITEMS: tuple[ReportItem, ...] = (
                "table"),
     ReportItem("text_vs_code", "conventions_errors", "Text vs code: rotation and grasp-centre errors against the "
                "truth under each convention", "table"),
+    ReportItem("new_object_settings", "class_settings", "New objects: each class's handover setting learned from "
+               "the observed handovers, in the objects' own frames", "table"),
+    ReportItem("new_object_settings", "class_settings_on_objects", "New objects: each class's setting drawn on its "
+               "training objects (red: grasp; white: the object's up, red arrow: where it points when presented)"),
+    ReportItem("new_object_settings", "settings_on_test_captures", "New objects: the setting predicted for every "
+               "twin test capture (red: ours, green: the truth's grasp, green dashed: the receiver's part)"),
+    ReportItem("new_object_settings", "settings_on_real_images", "New objects: the setting predicted for the real "
+               "thesis shots and test images (no truth: for a person to judge)"),
+    ReportItem("new_object_settings", "errors_summary", "New objects: rotation, grasp-centre and grasp IoU errors "
+               "against the twin's truth, ours and the two baselines", "table"),
+    ReportItem("new_object_settings", "errors_per_object", "New objects: the errors per test object", "table"),
+    ReportItem("new_object_settings", "error_distributions", "New objects: the distributions of the errors, ours "
+               "against the baselines"),
+    ReportItem("new_object_settings", "estimators", "New objects: the robust estimator against the circular mean "
+               "(the same frames, the errors on the twin's test captures)", "table"),
+    ReportItem("new_object_settings", "errors", "New objects: every test capture's errors by method", "table"),
 )
 
 

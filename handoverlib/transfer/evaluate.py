@@ -1,0 +1,136 @@
+"""Predicted settings scored against the twin's truth (``truth/captures.csv``).
+
+Per capture and method: the rotation error (degrees, circular, of the rotation to apply), the
+grasp-centre error (px over the object's diagonal) and the grasp rectangles' IoU. The twin's
+truth of an object is its behaviour's main style applied to its geometry, with no person's bias
+(:func:`handoverlib.synth.study.capture_setting_truth`).
+"""
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from handoverlib.classification.rgbd import DepthSegmentation, read_capture
+from handoverlib.errors import HandoverError
+from handoverlib.transfer.estimators import angular_difference
+from handoverlib.transfer.learn import SettingsModel
+from handoverlib.transfer.place import PlacedSetting, box_iou
+from handoverlib.transfer.predict import Rejection, SettingPrediction, predict_settings
+
+log = logging.getLogger(__name__)
+
+METHODS: tuple[str, ...] = ("ours", "thesis-class-mean", "nearest-object")
+ERROR_COLUMNS: tuple[str, ...] = ("object", "method", "rotation_error_deg", "grasp_error_diag", "grasp_iou")
+TRUTH_COLUMNS = ("object", "capture", "apply_rotation_deg", "grasp_box", "diagonal_px")
+
+
+def read_setting_truth(study, split: str = "test") -> pd.DataFrame:
+    """The true setting of every capture of ``split`` (``grasp_box``: a (4, 2) array, px).
+
+    Raises
+    ------
+    HandoverError
+        A study without the settings' truth (not a twin, or one generated before it had it).
+    """
+    table = study.truth("captures")
+    missing = [c for c in TRUTH_COLUMNS if c not in table.columns]
+    if missing:
+        raise HandoverError(f"{study.root}: truth/captures.csv has no {', '.join(missing)}: regenerate the twin "
+                            "(`handover synth`)")
+    table = table[table["split"] == split].reset_index(drop=True)
+    table["grasp_box"] = [np.array(str(b).split(), np.float64).reshape(4, 2) for b in table["grasp_box"]]
+    return table
+
+
+def setting_errors(placed: PlacedSetting, truth) -> dict[str, float]:
+    """Rotation error (degrees), grasp-centre error (over the diagonal) and grasp IoU of one
+    placed setting against one row of :func:`read_setting_truth`."""
+    true_box = truth["grasp_box"]
+    return {"rotation_error_deg": float(abs(angular_difference(placed.rotation_deg, truth["apply_rotation_deg"]))),
+            "grasp_error_diag": float(np.hypot(*(placed.grasp_centre - true_box.mean(axis=0))) / truth["diagonal_px"]),
+            "grasp_iou": box_iou(placed.grasp_box, true_box)}
+
+
+@dataclass
+class SettingsEvaluation:
+    """:func:`evaluate_settings`'s result.
+
+    Attributes
+    ----------
+    errors : DataFrame
+        :data:`ERROR_COLUMNS`, one row per capture and method.
+    captures : DataFrame
+        One row per capture: object, capture, the predicted class and probability, the most
+        similar training object, the end confidence, ours' errors.
+    predictions : list of SettingPrediction
+    rejections : list of Rejection
+    """
+
+    errors: pd.DataFrame
+    captures: pd.DataFrame
+    predictions: list[SettingPrediction]
+    rejections: list[Rejection]
+
+    def summary(self) -> pd.DataFrame:
+        """Per method: the median and mean of each error, the share of rotations within 15
+        degrees and of grasp centres within 0.10 of the diagonal."""
+        return summarise_errors(self.errors)
+
+
+def summarise_errors(errors: pd.DataFrame, by: Sequence[str] = ("method",)) -> pd.DataFrame:
+    """Medians, means and the shares within the acceptance bounds, grouped ``by``."""
+    grouped = errors.groupby(list(by), sort=False)
+    out = pd.DataFrame({
+        "captures": grouped.size(),
+        "median_rotation_error_deg": grouped["rotation_error_deg"].median(),
+        "mean_rotation_error_deg": grouped["rotation_error_deg"].mean(),
+        "within_15_deg": grouped["rotation_error_deg"].apply(lambda v: float((v <= 15).mean())),
+        "median_grasp_error_diag": grouped["grasp_error_diag"].median(),
+        "mean_grasp_error_diag": grouped["grasp_error_diag"].mean(),
+        "within_0_10_diag": grouped["grasp_error_diag"].apply(lambda v: float((v <= 0.10).mean())),
+        "median_grasp_iou": grouped["grasp_iou"].median()})
+    return out
+
+
+def study_captures(study, split: str = "test") -> list[tuple[str, int, Path, Path]]:
+    """(object, capture number, colour path, depth path) of every capture of ``split``."""
+    return [(obj, int(colour.stem), colour, depth) for obj, pairs in study.captures(split).items()
+            for colour, depth in pairs]
+
+
+def evaluate_settings(saved, settings: SettingsModel, study, *, split: str = "test",
+                      depth_config: DepthSegmentation = DepthSegmentation(), progress: bool = True) -> SettingsEvaluation:
+    """Predict the setting of every ``split`` capture of a twin ``study`` and score ours and the
+    two baselines (:data:`METHODS`) against its truth; a rejected capture scores as a miss for
+    every method (rotation error 180, grasp error 1, IoU 0)."""
+    truth = read_setting_truth(study, split).set_index(["object", "capture"])
+    items = study_captures(study, split)
+    captures = [read_capture(colour, depth, name=f"{obj}/{k}") for obj, k, colour, depth in
+                tqdm(items, desc="settings: captures", unit="capture", disable=not progress)]
+    predictions, rejections = predict_settings(saved, settings, captures, depth_config=depth_config)
+    by_name = {p.capture: p for p in predictions}
+    rows, details = [], []
+    for obj, k, _, _ in items:
+        true = truth.loc[(obj, k)]
+        prediction = by_name.get(f"{obj}/{k}")
+        for method in METHODS:
+            placed = None if prediction is None else (prediction.setting if method == "ours"
+                                                      else prediction.baselines.get(method))
+            scored = setting_errors(placed, true) if placed is not None else {
+                "rotation_error_deg": 180.0, "grasp_error_diag": 1.0, "grasp_iou": 0.0}
+            rows.append({"object": obj, "method": method, **scored})
+        if prediction is not None:
+            details.append({"object": obj, "capture": k, "true_class": true.get("class"), "class": prediction.cls,
+                            "probability": prediction.probability, "most_similar_object": prediction.alignment.match,
+                            "end_confidence": prediction.alignment.confidence, **rows[-len(METHODS)]})
+        else:
+            details.append({"object": obj, "capture": k, "true_class": true.get("class"), "class": None})
+    errors = pd.DataFrame(rows, columns=list(ERROR_COLUMNS))
+    detail = pd.DataFrame(details).drop(columns=["method"], errors="ignore")
+    return SettingsEvaluation(errors, detail, predictions, rejections)

@@ -1,0 +1,246 @@
+"""An object's own frame from its silhouette: centre, principal axis, which end is up.
+
+Conventions: image pixels, x to the right and y down (unmirrored images). An angle is in
+degrees, **clockwise on screen** from the image's up direction ``(0, -1)``, the package's sign
+convention for rotations. A frame's ``up`` is a unit vector along (or, for a squat object,
+across) the principal axis; its ``right`` is ``up`` turned a quarter clockwise. Offsets in a
+frame are ``along`` (towards ``up``) and ``across`` (towards ``right``), px.
+
+The principal axis is the major eigenvector of the silhouette's pixel covariance; it leaves
+four candidate frames (the axis or the one across it, either way up). A reference object's
+frame is the candidate nearest its reference pose's up (:func:`reference_frame`); a new
+object's is the candidate whose silhouette best matches one of its class's training objects
+in theirs (:func:`align_frame`): "which end is up" is decided by the shape, and said with a
+confidence.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from handoverlib.errors import HandoverError
+
+TEMPLATE_SIZE = 32          # side of a frame template, px
+
+
+class FrameError(HandoverError):
+    """A silhouette too small to give a frame."""
+
+
+def wrap_degrees(angle):
+    """Angles in degrees wrapped into (-180, 180]."""
+    wrapped = -((180.0 - np.asarray(angle, np.float64)) % 360.0) + 180.0
+    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+def angle_of(vector) -> float:
+    """The direction of ``vector`` (x, y px), degrees clockwise from the image's up."""
+    return wrap_degrees(np.degrees(np.arctan2(vector[0], -vector[1])))
+
+
+def direction(angle_deg: float) -> np.ndarray:
+    """The unit vector at ``angle_deg`` clockwise from the image's up (inverse of :func:`angle_of`)."""
+    a = np.radians(angle_deg)
+    return np.array([np.sin(a), -np.cos(a)])
+
+
+@dataclass(frozen=True)
+class ObjectFrame:
+    """An object's frame in an image.
+
+    Attributes
+    ----------
+    centre : ndarray, shape (2,)
+        Centroid of the silhouette, px (the object's balance point seen from above).
+    up : ndarray, shape (2,)
+        Unit vector of the frame's up.
+    along_range, across_range : (float, float)
+        Extent of the silhouette along ``up`` and ``right`` from ``centre``, px (min, max).
+    area : float
+        Silhouette area, px².
+    """
+
+    centre: np.ndarray
+    up: np.ndarray
+    along_range: tuple[float, float]
+    across_range: tuple[float, float]
+    area: float
+    points: np.ndarray = field(repr=False, compare=False, default=None)
+
+    @property
+    def right(self) -> np.ndarray:
+        return np.array([-self.up[1], self.up[0]])
+
+    @property
+    def angle_deg(self) -> float:
+        """The direction of ``up``, degrees clockwise from the image's up."""
+        return angle_of(self.up)
+
+    @property
+    def length(self) -> float:
+        return self.along_range[1] - self.along_range[0]
+
+    @property
+    def width(self) -> float:
+        return self.across_range[1] - self.across_range[0]
+
+    @property
+    def diagonal(self) -> float:
+        """Diagonal of the frame-aligned bounding box, px."""
+        return float(np.hypot(self.length, self.width))
+
+    def to_frame(self, points) -> np.ndarray:
+        """(along, across) of image points (n, 2) relative to the centre, px."""
+        d = np.atleast_2d(np.asarray(points, np.float64)) - self.centre
+        return np.column_stack([d @ self.up, d @ self.right])
+
+    def to_image(self, along_across) -> np.ndarray:
+        """Image points (n, 2) of frame offsets (n, 2) (along, across), px."""
+        a = np.atleast_2d(np.asarray(along_across, np.float64))
+        return self.centre + a[:, :1] * self.up + a[:, 1:2] * self.right
+
+    def turned(self, quarter_turns: int) -> ObjectFrame:
+        """The same silhouette's frame with ``up`` turned ``quarter_turns`` x 90 degrees clockwise."""
+        up = self.up
+        for _ in range(quarter_turns % 4):
+            up = np.array([-up[1], up[0]])
+        return _frame(self.centre, up, self.points, self.area)
+
+    def width_at(self, along: float, band: float | None = None) -> float:
+        """The silhouette's extent across the axis at ``along`` px from the centre (the object's
+        width there, px), measured over a band ``band`` px thick (default 4% of the length)."""
+        band = max(1.5, 0.02 * self.length) if band is None else band
+        coords = self.to_frame(self.points)
+        near = np.abs(coords[:, 0] - along) <= band
+        if not near.any():
+            return 0.0
+        return float(coords[near, 1].max() - coords[near, 1].min() + 1)
+
+
+def _frame(centre: np.ndarray, up: np.ndarray, points: np.ndarray, area: float) -> ObjectFrame:
+    up = np.asarray(up, np.float64) / np.hypot(*up)
+    right = np.array([-up[1], up[0]])
+    d = points - centre
+    along, across = d @ up, d @ right
+    return ObjectFrame(np.asarray(centre, np.float64), up, (float(along.min()) - 0.5, float(along.max()) + 0.5),
+                       (float(across.min()) - 0.5, float(across.max()) + 0.5), float(area), points)
+
+
+def principal_frame(mask: np.ndarray, min_area: int = 20) -> ObjectFrame:
+    """The frame of a 0/255 (or boolean) silhouette along its principal axis, ``up`` the axis
+    direction pointing up the image (an arbitrary choice :func:`align_frame` revisits).
+
+    Raises
+    ------
+    FrameError
+        Fewer than ``min_area`` object pixels.
+    """
+    ys, xs = np.nonzero(np.asarray(mask) > 0)
+    if xs.size < min_area:
+        raise FrameError(f"a silhouette of {xs.size} px: too small for an object frame (at least {min_area})")
+    points = np.column_stack([xs, ys]).astype(np.float64)
+    centre = points.mean(axis=0)
+    values, vectors = np.linalg.eigh(np.cov((points - centre).T))
+    up = vectors[:, int(np.argmax(values))]
+    if up[1] > 0 or (up[1] == 0 and up[0] < 0):
+        up = -up
+    return _frame(centre, up, points, float(xs.size))
+
+
+def candidate_frames(mask: np.ndarray) -> list[ObjectFrame]:
+    """The four frames a silhouette allows: its principal axis and the one across it, either way up."""
+    base = principal_frame(mask)
+    return [base.turned(k) for k in range(4)]
+
+
+def reference_frame(mask: np.ndarray, up=(0.0, -1.0)) -> ObjectFrame:
+    """A reference object's frame: of :func:`candidate_frames`, the one nearest its pose's ``up``."""
+    return max(candidate_frames(mask), key=lambda f: float(f.up @ np.asarray(up)))
+
+
+def frame_template(frame: ObjectFrame, size: int = TEMPLATE_SIZE) -> np.ndarray:
+    """The silhouette seen in its frame: ``up`` up, the longer side of its box filling a
+    ``size`` x ``size`` grid (aspect kept), values in [0, 1]. Scale- and pose-free: what
+    :func:`align_frame` compares."""
+    pts = frame.to_frame(frame.points)
+    side = max(frame.length, frame.width) * 1.05
+    mid_along, mid_across = np.mean(frame.along_range), np.mean(frame.across_range)
+    col = (pts[:, 1] - mid_across) / side * size + size / 2
+    row = (mid_along - pts[:, 0]) / side * size + size / 2
+    grid, _, _ = np.histogram2d(row, col, bins=size, range=[[0, size], [0, size]])
+    px_per_cell = (side / size) ** 2
+    return np.clip(cv2.GaussianBlur(grid / px_per_cell, (0, 0), 0.7), 0, 1).astype(np.float32)
+
+
+def similarity(a: np.ndarray, b: np.ndarray) -> float:
+    """Soft intersection over union of two templates, 0 (disjoint) to 1 (the same)."""
+    return float(np.minimum(a, b).sum() / max(np.maximum(a, b).sum(), 1e-9))
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """A new object's frame and how it was chosen (:func:`align_frame`).
+
+    Attributes
+    ----------
+    frame : ObjectFrame
+        The chosen candidate.
+    match : str
+        The template (training object) it matched best.
+    score : float
+        That match's similarity (0-1).
+    confidence : float
+        1 - (best score of any other candidate) / ``score``: 0 when another way up fits as well
+        (a symmetric object: the end cannot be told), towards 1 when only this one fits.
+    scores : dict
+        Candidate (quarter turns from the principal frame) -> its best similarity.
+    """
+
+    frame: ObjectFrame
+    match: str
+    score: float
+    confidence: float
+    scores: dict[int, float]
+
+    def decided(self, threshold: float) -> bool:
+        return self.confidence >= threshold
+
+
+def align_frame(mask: np.ndarray, templates: Mapping[str, np.ndarray], *, rule: str = "evidence",
+                power: float = 1.0) -> Alignment:
+    """The frame of a new object's silhouette among its :func:`candidate_frames`, from how it
+    compares with ``templates`` (name -> template of a training object in its
+    :func:`reference_frame`).
+
+    ``rule="best"``: the candidate most similar to any one template. ``rule="evidence"``
+    (default): the axis (the principal one or the one across it) of the best match, and the end
+    by the weighted evidence of every template: a template votes for "this way up" by how much
+    better it matches that way than turned half round, weighted by its similarity to the power
+    ``power``; a symmetric template (a can, a pen) matches both ways alike and so abstains.
+    The confidence is the evidence's share of the total weight (0 to 1).
+    """
+    if not templates:
+        raise FrameError("no templates to align the object's frame with")
+    candidates = candidate_frames(mask)
+    seen = [frame_template(f) for f in candidates]
+    table = np.array([[similarity(v, t) for t in templates.values()] for v in seen])   # candidate x template
+    names = list(templates)
+    best = {k: float(table[k].max()) for k in range(4)}
+    if rule == "best":
+        chosen = max(best, key=best.get)
+        others = max(v for k, v in best.items() if k != chosen)
+        confidence = float(max(0.0, 1 - others / best[chosen])) if best[chosen] > 0 else 0.0
+    elif rule == "evidence":
+        axis = max(range(2), key=lambda k: max(best[k], best[k + 2]))
+        weight = np.maximum(table[axis], table[axis + 2]) ** power
+        evidence = float((weight * (table[axis] - table[axis + 2])).sum())
+        total = float((weight * np.maximum(table[axis], table[axis + 2])).sum())
+        chosen = axis if evidence >= 0 else axis + 2
+        confidence = abs(evidence) / total if total > 0 else 0.0
+    else:
+        raise ValueError(f"unknown rule {rule!r}: use 'evidence' or 'best'")
+    match = names[int(np.argmax(table[chosen]))]
+    return Alignment(candidates[chosen], match, best[chosen], confidence, best)

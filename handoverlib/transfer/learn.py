@@ -1,0 +1,342 @@
+"""Handover settings learned from observed handovers, in the objects' own frames.
+
+Every sample of the extraction (:func:`~handoverlib.study.extraction.extract_study`) is put in
+its object's :func:`~handoverlib.transfer.frame.reference_frame`:
+
+* ``rotation_deg``: where the object's ``up`` pointed in the handover frame, degrees clockwise
+  from the image's up (the presented rotation ``rotation_deg`` of the sample plus the frame's
+  own angle in the reference pose);
+* ``along``, ``across``: the grasp centre's offset from the object centre along and across the
+  frame, in units of the object's size (``unit``: its frame-aligned diagonal, the default, or
+  its length);
+* ``area_share``: the grasp rectangle's area over the object's (contour) area;
+* ``across_fill``: the grasp's extent across the axis over the object's width there.
+
+A class's setting is the robust centre of its objects' samples (:mod:`~handoverlib.transfer.estimators`);
+each object's own setting is kept too (the nearest-object baseline), and so are the thesis's
+class means of its clustered features, for the thesis's baseline.
+"""
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from handoverlib.errors import HandoverError
+from handoverlib.transfer.estimators import Estimator, estimate_angle, location
+from handoverlib.transfer.frame import TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame
+
+Unit = Literal["diagonal", "length"]
+SETTINGS_FORMAT = "handoverlib-settings/1"
+OBSERVED_COLUMNS = ("object", "rotation_deg", "along", "across", "area_share", "across_fill")
+
+
+class SettingsFileError(HandoverError):
+    """A settings file that is missing, not JSON, or outside the schema (the key is named)."""
+
+
+def size_of(frame: ObjectFrame, unit: Unit) -> float:
+    """The object's size in ``unit``, px."""
+    if unit == "diagonal":
+        return frame.diagonal
+    if unit == "length":
+        return frame.length
+    raise ValueError(f"unknown unit {unit!r}: use 'diagonal' or 'length'")
+
+
+@dataclass(frozen=True)
+class TransferSettings:
+    """How settings are learned and placed (a profile's ``new_objects:`` section)."""
+
+    unit: Unit = field(default="diagonal", metadata={
+        "doc": "the size grasp offsets are measured in: the object's frame-aligned diagonal or its length"})
+    estimator: Estimator = field(default="robust", metadata={
+        "doc": "robust (consensus of the rotations, medians of their inliers) or circular-mean (means of all)"})
+    tolerance_deg: float = field(default=20.0, metadata={
+        "min": 1, "max": 90, "doc": "degrees within which a rotation agrees with the consensus (robust)"})
+    end_threshold: float = field(default=0.1, metadata={
+        "min": 0, "max": 1, "doc": "an end choice less confident than this is reported undecided"})
+
+    def learn_params(self) -> dict:
+        """The keywords of :func:`learn_settings`."""
+        return {"unit": self.unit, "estimator": self.estimator, "tolerance": self.tolerance_deg}
+
+
+@dataclass(frozen=True)
+class Setting:
+    """A handover setting in an object's own frame (see the module for each value's meaning).
+
+    The ``*_sd`` are the spreads of the samples the centre rests on (circular standard deviation
+    for the rotation, degrees; robust standard deviations for the rest); ``n`` their number and
+    ``inlier_share`` their share of all the samples.
+    """
+
+    rotation_deg: float
+    along: float
+    across: float
+    area_share: float
+    across_fill: float
+    rotation_sd: float = 0.0
+    along_sd: float = 0.0
+    across_sd: float = 0.0
+    area_share_sd: float = 0.0
+    n: int = 0
+    inlier_share: float = 1.0
+
+
+def fit_setting(observed: pd.DataFrame, estimator: Estimator = "robust", tolerance: float = 20.0) -> Setting:
+    """The central setting of observed settings (rows of :func:`observed_settings`)."""
+    angle = estimate_angle(observed["rotation_deg"], estimator, tolerance)
+    values = {name: location(observed[name], angle.inliers, estimator)
+              for name in ("along", "across", "area_share", "across_fill")}
+    return Setting(angle.angle, values["along"][0], values["across"][0], values["area_share"][0],
+                   values["across_fill"][0], angle.spread, values["along"][1], values["across"][1],
+                   values["area_share"][1], int(angle.inliers.sum()),
+                   float(angle.inliers.mean()) if len(angle.inliers) else 0.0)
+
+
+def _box(row) -> np.ndarray:
+    return cv2.boxPoints(((row.grasp_cx, row.grasp_cy), (row.grasp_width, row.grasp_height), row.grasp_angle))
+
+
+def observed_settings(samples: pd.DataFrame, frames: Mapping[str, ObjectFrame], unit: Unit = "diagonal") -> pd.DataFrame:
+    """Every sample's setting in its object's frame (:data:`OBSERVED_COLUMNS`).
+
+    Parameters
+    ----------
+    samples : DataFrame
+        A samples table (``object``, ``rotation_deg``, ``grasp_cx``, ``grasp_cy``,
+        ``grasp_width``, ``grasp_height``, ``grasp_angle``), reference-pose px.
+    frames : mapping
+        Object name -> its :func:`~handoverlib.transfer.frame.reference_frame`; samples of
+        other objects are left out.
+    """
+    rows = []
+    for row in samples.itertuples(index=False):
+        frame = frames.get(row.object)
+        if frame is None or not np.isfinite(row.grasp_cx):
+            continue
+        size = size_of(frame, unit)
+        (along, across), = frame.to_frame([row.grasp_cx, row.grasp_cy])
+        corners = frame.to_frame(_box(row))
+        width = frame.width_at(along)
+        rows.append({"object": row.object, "rotation_deg": float(row.rotation_deg) + frame.angle_deg,
+                     "along": along / size, "across": across / size,
+                     "area_share": row.grasp_width * row.grasp_height / frame.area,
+                     "across_fill": (np.ptp(corners[:, 1]) / width) if width > 0 else np.nan})
+    table = pd.DataFrame(rows, columns=list(OBSERVED_COLUMNS))
+    table["rotation_deg"] = (table["rotation_deg"] + 180) % 360 - 180
+    return table
+
+
+@dataclass(frozen=True)
+class ThesisMeans:
+    """A class's means of the thesis's features, as its clustering centroid holds them:
+    rotation (degrees, the arithmetic mean of the signed turns x 360), the grasp direction
+    (unit vector's mean, reference px) and distance over the diagonal, and the grasp
+    rectangle's width, height (reference px) and angle (degrees)."""
+
+    rotation_deg: float
+    direction_x: float
+    direction_y: float
+    distance_ratio: float
+    grasp_width: float
+    grasp_height: float
+    grasp_angle: float
+
+
+def thesis_means(samples: pd.DataFrame) -> ThesisMeans:
+    """The thesis's class means of a class's samples (the arithmetic means of its features)."""
+    return ThesisMeans(float((samples["rotation_z"] * 360).mean()) if "rotation_z" in samples else
+                       float(samples["rotation_deg"].mean()),
+                       *(float(samples[c].mean()) for c in ("direction_x", "direction_y", "distance_ratio",
+                                                            "grasp_width", "grasp_height", "grasp_angle")))
+
+
+@dataclass(frozen=True)
+class ReferenceGeometry:
+    """What the settings keep of a training object: its frame in its reference image (centre
+    px, angle of ``up`` in degrees, extents px, area px²), its reference bounding-box diagonal
+    (px, the thesis's ``distance_ratio`` unit) and its frame template."""
+
+    centre: tuple[float, float]
+    angle_deg: float
+    along_range: tuple[float, float]
+    across_range: tuple[float, float]
+    area: float
+    diagonal: float
+    template: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True)
+class SettingsModel:
+    """The learned settings: per class and per training object, and what placing them needs.
+
+    Attributes
+    ----------
+    classes : dict
+        Class -> its :class:`Setting`.
+    objects : dict
+        Training object -> its own :class:`Setting`.
+    object_class : dict
+        Training object -> class.
+    references : dict
+        Training object -> :class:`ReferenceGeometry`.
+    thesis : dict
+        Class -> :class:`ThesisMeans`.
+    unit : {"diagonal", "length"}
+        The size offsets are measured in.
+    estimator : {"robust", "circular-mean"}
+    """
+
+    classes: dict[str, Setting]
+    objects: dict[str, Setting]
+    object_class: dict[str, str]
+    references: dict[str, ReferenceGeometry]
+    thesis: dict[str, ThesisMeans]
+    unit: Unit = "diagonal"
+    estimator: Estimator = "robust"
+
+    def templates(self, cls: str | None = None) -> dict[str, np.ndarray]:
+        """The frame templates of the training objects of class ``cls`` (every object's: None)."""
+        return {o: r.template for o, r in self.references.items() if cls is None or self.object_class.get(o) == cls}
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model as JSON (written to a temporary file first, then renamed)."""
+        path = Path(path)
+        payload = {"format": SETTINGS_FORMAT, "unit": self.unit, "estimator": self.estimator,
+                   "object_class": self.object_class,
+                   "classes": {c: asdict(s) for c, s in self.classes.items()},
+                   "objects": {o: asdict(s) for o, s in self.objects.items()},
+                   "thesis": {c: asdict(m) for c, m in self.thesis.items()},
+                   "references": {o: {**{f.name: getattr(r, f.name) for f in fields(r) if f.name != "template"},
+                                      "template": np.round(r.template, 3).tolist()} for o, r in self.references.items()}}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(path.name + ".partial")
+        partial.write_text(json.dumps(payload, indent=1, default=float))
+        partial.replace(path)
+        return path
+
+
+def _numbers(where: str, mapping, names) -> dict:
+    if not isinstance(mapping, dict):
+        raise SettingsFileError(f"{where}: expected a mapping")
+    out = {}
+    for name in names:
+        value = mapping.get(name)
+        if isinstance(value, list):
+            if len(value) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+                raise SettingsFileError(f"{where}.{name}: expected two finite numbers")
+            out[name] = tuple(float(v) for v in value)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) and (math.isfinite(value) or name.endswith("_sd")):
+            out[name] = value
+        else:
+            raise SettingsFileError(f"{where}.{name}: expected a finite number, found {value!r}")
+    return out
+
+
+def load_settings(path: str | Path) -> SettingsModel:
+    """Read a :meth:`SettingsModel.save` file, every key checked.
+
+    Raises
+    ------
+    SettingsFileError
+        A missing or unreadable file, not JSON, another format, or a key outside the schema.
+    """
+    path = Path(path)
+    try:
+        payload = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise SettingsFileError(f"{path}: no settings file (`handover train` writes settings.json beside "
+                                f"model.pt)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SettingsFileError(f"{path}: not a settings file ({exc})") from None
+    if not isinstance(payload, dict) or payload.get("format") != SETTINGS_FORMAT:
+        raise SettingsFileError(f"{path}: format is not {SETTINGS_FORMAT!r}")
+    if payload.get("unit") not in ("diagonal", "length") or payload.get("estimator") not in ("robust", "circular-mean"):
+        raise SettingsFileError(f"{path}: unit or estimator outside the schema")
+    setting_names = [f.name for f in fields(Setting)]
+    object_class = payload.get("object_class")
+    if not isinstance(object_class, dict) or not all(isinstance(v, str) for v in object_class.values()):
+        raise SettingsFileError(f"{path}: object_class: expected object -> class names")
+    classes = {c: Setting(**_numbers(f"{path}: classes.{c}", s, setting_names))
+               for c, s in _mapping(path, payload, "classes").items()}
+    objects = {o: Setting(**_numbers(f"{path}: objects.{o}", s, setting_names))
+               for o, s in _mapping(path, payload, "objects").items()}
+    thesis = {c: ThesisMeans(**_numbers(f"{path}: thesis.{c}", m, [f.name for f in fields(ThesisMeans)]))
+              for c, m in _mapping(path, payload, "thesis").items()}
+    references = {}
+    geometry_names = [f.name for f in fields(ReferenceGeometry) if f.name != "template"]
+    for o, r in _mapping(path, payload, "references").items():
+        values = _numbers(f"{path}: references.{o}", r, geometry_names)
+        template = np.asarray(r.get("template"), dtype=object)
+        if template.shape != (TEMPLATE_SIZE, TEMPLATE_SIZE):
+            raise SettingsFileError(f"{path}: references.{o}.template: expected {TEMPLATE_SIZE}x{TEMPLATE_SIZE} numbers")
+        try:
+            template = template.astype(np.float32)
+        except (TypeError, ValueError):
+            raise SettingsFileError(f"{path}: references.{o}.template: expected numbers") from None
+        if not np.isfinite(template).all():
+            raise SettingsFileError(f"{path}: references.{o}.template: expected finite numbers")
+        references[o] = ReferenceGeometry(**values, template=template)
+    missing = set(object_class.values()) - set(classes)
+    if missing or set(references) != set(object_class) or set(thesis) != set(classes):
+        raise SettingsFileError(f"{path}: classes, objects and references do not match")
+    return SettingsModel(classes, objects, dict(object_class), references, thesis, payload["unit"], payload["estimator"])
+
+
+def _mapping(path: Path, payload: dict, key: str) -> dict:
+    value = payload.get(key)
+    if not isinstance(value, dict) or not value:
+        raise SettingsFileError(f"{path}: {key}: expected a non-empty mapping")
+    return value
+
+
+def reference_geometry(mask: np.ndarray, frame: ObjectFrame) -> ReferenceGeometry:
+    """What :class:`SettingsModel` keeps of a training object's reference ``mask`` and ``frame``."""
+    _, _, w, h = cv2.boundingRect((np.asarray(mask) > 0).astype(np.uint8))
+    return ReferenceGeometry((float(frame.centre[0]), float(frame.centre[1])), frame.angle_deg, frame.along_range,
+                             frame.across_range, frame.area, float(np.hypot(w, h)), frame_template(frame))
+
+
+def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], object_class: Mapping[str, str], *,
+                   unit: Unit = "diagonal", estimator: Estimator = "robust", tolerance: float = 20.0) -> SettingsModel:
+    """Learn the handover settings of each class from a samples table.
+
+    Parameters
+    ----------
+    samples : DataFrame
+        The study's samples (reference-pose px), each with its ``object``.
+    masks : mapping
+        Training object -> its reference mask (0/255, unmirrored, reference pose up).
+    object_class : mapping
+        Training object -> class (the clustering's, or the thesis's).
+    unit, estimator, tolerance
+        See :func:`observed_settings` and :func:`~handoverlib.transfer.estimators.estimate_angle`.
+
+    Raises
+    ------
+    HandoverError
+        A class none of whose objects has a sample.
+    """
+    frames = {o: reference_frame(masks[o]) for o in object_class if o in masks}
+    observed = observed_settings(samples, frames, unit)
+    classes, thesis = {}, {}
+    for cls in sorted(set(object_class.values())):
+        members = [o for o, c in object_class.items() if c == cls]
+        rows = observed[observed["object"].isin(members)]
+        if rows.empty:
+            raise HandoverError(f"class {cls}: no samples of its objects ({', '.join(members)})")
+        classes[cls] = fit_setting(rows, estimator, tolerance)
+        thesis[cls] = thesis_means(samples[samples["object"].isin(members)])
+    objects = {o: fit_setting(rows, estimator, tolerance) for o, rows in observed.groupby("object")}
+    references = {o: reference_geometry(masks[o], f) for o, f in frames.items()}
+    kept = {o: c for o, c in object_class.items() if o in references}
+    return SettingsModel(classes, objects, kept, references, thesis, unit, estimator)

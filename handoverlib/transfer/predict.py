@@ -1,0 +1,193 @@
+"""The handover setting of a new object from one registered RGB-D photograph.
+
+:func:`predict_settings`: segment the object (depth above the table, colour where depth is
+missing: :func:`~handoverlib.classification.rgbd.segment_by_depth`), name its class with the
+trained network, find its frame by matching its silhouette with its class's training objects
+(:func:`~handoverlib.transfer.frame.align_frame`), and place the class's learned setting on it
+(:func:`~handoverlib.transfer.place.place_setting`). A capture that cannot give a setting is a
+named rejection (:class:`NoDepthError`, :class:`NoObjectError`, :class:`TwoObjectsError`),
+recorded with its reason; the others go on.
+"""
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, rgd_image, segment_by_depth,
+                                             standing_regions)
+from handoverlib.errors import CaptureError, HandoverError
+from handoverlib.transfer.frame import Alignment, FrameError, align_frame
+from handoverlib.transfer.learn import SettingsModel
+from handoverlib.transfer.place import PlacedSetting, place_setting, place_thesis_mean
+
+log = logging.getLogger(__name__)
+
+#: Below this share of pixels with a depth reading a capture has no depth to segment.
+MIN_DEPTH_SHARE = 0.05
+#: An end choice with less confidence than this is reported as undecided.
+END_THRESHOLD = 0.1
+
+
+class NoDepthError(CaptureError):
+    """A capture with (almost) no depth readings."""
+
+
+class NoObjectError(CaptureError):
+    """Nothing on the table large enough to be an object."""
+
+
+class TwoObjectsError(CaptureError):
+    """More than one object in the picture: whose setting is meant is not known."""
+
+
+@dataclass(frozen=True)
+class SettingPrediction:
+    """The setting predicted for one capture (see :meth:`to_dict` for the JSON).
+
+    ``setting`` is ours (the class's learned setting); ``baselines`` the thesis's class mean
+    drawn in the frame of the class's most similar training object, and that object's own
+    setting.
+    """
+
+    capture: str
+    cls: str
+    probability: float
+    class_objects: tuple[str, ...]
+    alignment: Alignment = field(repr=False)
+    setting: PlacedSetting = field(repr=False)
+    baselines: dict[str, PlacedSetting] = field(repr=False)
+    mask: np.ndarray = field(repr=False)
+    end_threshold: float = END_THRESHOLD
+
+    def to_dict(self) -> dict:
+        """The prediction as JSON types: px in the unmirrored capture (x right, y down),
+        degrees clockwise on screen."""
+        frame, s = self.alignment.frame, self.setting
+        rounded = lambda a: np.round(np.asarray(a, np.float64), 2).tolist()   # noqa: E731
+        return {"capture": self.capture, "class": self.cls, "probability": round(self.probability, 4),
+                "class_objects": list(self.class_objects),
+                "rotation_deg": round(s.rotation_deg, 2), "presented_deg": round(s.presented_deg, 2),
+                "grasp": {"box_px": rounded(s.grasp_box), "centre_px": rounded(s.grasp_centre),
+                          **{k: round(float(v), 4) for k, v in s.grasp_frame.items()}},
+                "receiver_region": {"box_px": rounded(s.receiver_box) if s.receiver_box is not None else None},
+                "frame": {"centre_px": rounded(frame.centre), "up_deg": round(frame.angle_deg, 2),
+                          "length_px": round(frame.length, 1), "width_px": round(frame.width, 1)},
+                "end": {"confidence": round(self.alignment.confidence, 3),
+                        "decided": self.alignment.decided(self.end_threshold),
+                        "most_similar_object": self.alignment.match, "match_score": round(self.alignment.score, 3)},
+                "coordinates": "unmirrored capture px, x right, y down; degrees clockwise on screen"}
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """A capture that gave no setting, and why."""
+
+    capture: str
+    error: str
+    reason: str
+
+
+def object_mask(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentation()) -> np.ndarray:
+    """The one object's 0/255 mask in ``capture``.
+
+    Raises
+    ------
+    NoDepthError, TwoObjectsError, NoObjectError
+    """
+    valid = float((capture.depth > 0).mean())
+    if valid < MIN_DEPTH_SHARE:
+        raise NoDepthError(f"{capture.name}: {valid:.1%} of the pixels have a depth reading (at least "
+                           f"{MIN_DEPTH_SHARE:.0%} needed)")
+    regions = standing_regions(capture.depth, config)
+    if len(regions) > 1:
+        raise TwoObjectsError(f"{capture.name}: {len(regions)} separate objects stand out of the table "
+                              f"({', '.join(str(a) for a in regions)} px): photograph one at a time")
+    mask = segment_by_depth(capture.depth, config, colour=capture.colour)
+    if int((mask > 0).sum()) < 8 * config.min_area_px:
+        raise NoObjectError(f"{capture.name}: no object found on the table (nothing stands out in depth or colour)")
+    return mask
+
+
+def capture_from_prepared(image: np.ndarray, name: str = "", max_depth_mm: float = 2400.0) -> RGBDCapture:
+    """An approximate capture from a prepared RG-D image (B = depth as ``255 * depth / max``, G
+    and R = colour), for images whose raw capture was never published (the thesis's test
+    images): depth back in mm assuming the capture's farthest reading was ``max_depth_mm`` (the
+    floor beyond the table), blue taken as green. Good enough to segment and frame the object;
+    not a measurement."""
+    depth = image[..., 0].astype(np.float32) * (max_depth_mm / 255.0)
+    colour = np.dstack([image[..., 1], image[..., 1], image[..., 2]])
+    return RGBDCapture(np.ascontiguousarray(colour), depth, name)
+
+
+def _classify(saved, captures: Sequence[RGBDCapture], masks: Sequence[np.ndarray]) -> np.ndarray:
+    from handoverlib.classification.inference import predict_proba
+
+    size = saved.preprocessing.get("size", 227)
+    images = np.stack([rgd_image(c, np.argwhere(m > 0).mean(axis=0)[::-1], size) for c, m in zip(captures, masks)])
+    return predict_proba(saved.model, images, 32)
+
+
+def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapture], *,
+                     depth_config: DepthSegmentation = DepthSegmentation(),
+                     end_threshold: float = END_THRESHOLD,
+                     images: Sequence[np.ndarray] | None = None) -> tuple[list[SettingPrediction], list[Rejection]]:
+    """The handover setting of each capture's object (see the module).
+
+    Parameters
+    ----------
+    saved : SavedModel
+        The trained classifier (:func:`~handoverlib.classification.load_model`).
+    settings : SettingsModel
+        The learned settings (:func:`~handoverlib.transfer.learn.load_settings`), of the same classes.
+    captures : sequence of RGBDCapture
+        Unmirrored captures (:func:`~handoverlib.classification.rgbd.read_capture`).
+    images : sequence of ndarray, optional
+        The network's prepared input of each capture, when it is given rather than made from the
+        capture (the thesis's prepared test images, :func:`capture_from_prepared`).
+
+    Returns
+    -------
+    predictions, rejections
+        One :class:`SettingPrediction` per capture that gave one, one :class:`Rejection` per other.
+    """
+    unknown = set(saved.classes) - set(settings.classes)
+    if unknown:
+        raise HandoverError(f"the settings know no class {', '.join(sorted(unknown))} of the model: "
+                            "learn them from the same classes")
+    kept, masks, given, rejections = [], [], [], []
+    for i, capture in enumerate(captures):
+        try:
+            masks.append(object_mask(capture, depth_config))
+            kept.append(capture)
+            given.append(None if images is None else images[i])
+        except CaptureError as exc:
+            rejections.append(Rejection(capture.name, type(exc).__name__, str(exc)))
+            log.warning("%s", exc)
+    if not kept:
+        return [], rejections
+    if images is None:
+        proba = _classify(saved, kept, masks)
+    else:
+        from handoverlib.classification.inference import predict_proba
+
+        proba = predict_proba(saved.model, np.stack(given), 32)
+    out = []
+    for capture, mask, p in zip(kept, masks, proba):
+        cls = saved.classes[int(p.argmax())]
+        try:
+            alignment = align_frame(mask, settings.templates(cls))
+        except FrameError as exc:
+            rejections.append(Rejection(capture.name, "NoObjectError", str(exc)))
+            continue
+        frame = alignment.frame
+        baselines = {"thesis-class-mean": place_thesis_mean(settings.thesis[cls], settings.references[alignment.match],
+                                                            frame, settings.unit)}
+        if alignment.match in settings.objects:
+            baselines["nearest-object"] = place_setting(settings.objects[alignment.match], frame, settings.unit)
+        out.append(SettingPrediction(capture.name, cls, float(p.max()), tuple(saved.class_objects.get(cls, [])),
+                                     alignment, place_setting(settings.classes[cls], frame, settings.unit),
+                                     baselines, mask, end_threshold))
+    return out, rejections

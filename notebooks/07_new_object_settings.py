@@ -1,0 +1,160 @@
+# ---
+# jupyter:
+#   handover:
+#     reads:
+#     - classification
+#     - clustering
+#     - convention
+#     - new_objects
+#     - scheduler
+#   jupytext:
+#     cell_metadata_filter: tags,-all
+#     notebook_metadata_filter: handover,kernelspec,jupytext,-all
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.6
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Handover settings for new objects: how to turn it and where to hold it
+#
+# The thesis stops at a class: the network names the class of a new object and the class's mean
+# setting is drawn on the training objects (Fig 4.6). A robot needs the setting fitted to the
+# object in front of it. Here each class's setting is learned from the observed handovers in the
+# objects' own frames (the presented direction of the object's up, the grasp's offset along and
+# across its principal axis in units of its size, the grasp's share of its area), with a robust
+# estimator; a new object's frame is found from its photograph (segmented by depth and colour, its
+# end told by matching its silhouette with its class's training objects); the class's setting is
+# placed on it. On the twin, every test capture is scored against the truth, next to two
+# baselines: the thesis's (the class mean drawn in the frame of the class's most similar training
+# object) and the nearest training object's own setting.
+
+# %% tags=["parameters"]
+profile = "default"    # a profile of params/ (or a YAML file); the runner and papermill inject it
+reports_dir = None     # None: the repository's reports/; outputs go to <reports_dir>/<profile>/<section>/
+overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
+
+# %%
+from dataclasses import asdict
+import pandas as pd
+from handoverlib import figures
+from handoverlib.classification import load_model
+from handoverlib.classification.experiments import save_trained, train_final
+from handoverlib.transfer import evaluate_settings, read_setting_truth, summarise_errors
+from handoverlib.workflow.notebook import open_section
+from handoverlib.workflow.pipeline import learn_profile_settings, prepare_classification
+
+nb = open_section(profile, "new_object_settings", reports_dir=reports_dir, overrides=overrides)
+study = nb.study
+prepared = prepare_classification(study, nb.profile, require_test=False, inputs=False)
+model, _ = train_final(prepared.data, prepared.config)
+saved = load_model(save_trained(nb.path("model.pt"), model, prepared.data, prepared.config))
+settings = learn_profile_settings(study, nb.profile, saved.class_objects)
+settings.save(nb.path("settings.json"))
+print(prepared.summary())
+
+# %% [markdown]
+# ## The settings each class's handovers show, in the objects' own frames
+#
+# `rotation_deg`: where the object's up points when presented (degrees clockwise on screen, 0 =
+# upright, -90 = up towards the giver on the left); `along`/`across`: the grasp centre's offset
+# from the object's centre along its up and to its right, in units of its diagonal; `area_share`:
+# the grasp's share of the object's area; `across_fill`: the share of its width the hand covers;
+# the spreads and the share of samples the robust estimate rests on.
+
+# %%
+class_settings = pd.DataFrame({c: asdict(s) for c, s in settings.classes.items()}).T
+nb.table("class_settings", class_settings.round(4))
+references = {o.name: o for o in study.objects.values()}
+fig = figures.plot_class_settings(settings, references)
+nb.figure("class_settings_on_objects", fig)
+class_settings.round(3)
+
+# %% [markdown]
+# ## The twin's test objects: ours against the baselines
+
+# %%
+evaluation = evaluate_settings(saved, settings, study)
+errors = evaluation.errors
+nb.table("errors", errors, index=False)
+summary = evaluation.summary()
+nb.table("errors_summary", summary.round(4))
+per_object = summarise_errors(errors, ["object", "method"])
+nb.table("errors_per_object", per_object.round(4))
+nb.record(new_object_settings={m: {"median_rotation_error_deg": float(summary.loc[m, "median_rotation_error_deg"]),
+                                   "median_grasp_error_diag": float(summary.loc[m, "median_grasp_error_diag"]),
+                                   "median_grasp_iou": float(summary.loc[m, "median_grasp_iou"])} for m in summary.index},
+          rejected_test_captures=len(evaluation.rejections))
+print(f"{len(evaluation.rejections)} rejected: " + "; ".join(r.reason for r in evaluation.rejections))
+summary.round(3)
+
+# %%
+fig = figures.plot_setting_errors(errors)
+nb.figure("error_distributions", fig, data=errors)
+fig
+
+# %%
+per_object.round(3)
+
+# %% [markdown]
+# ## Every test capture with its setting (red) and the truth's grasp (green)
+
+# %%
+truth = read_setting_truth(study).set_index(["object", "capture"])
+captures = {f"{o}/{k}": (o, k) for o, k in truth.index}
+from handoverlib.classification.rgbd import read_capture
+from handoverlib.transfer.evaluate import study_captures
+
+colours = {f"{o}/{k}": read_capture(c, d).colour for o, k, c, d in study_captures(study)}
+items = [(colours[p.capture], p, truth.loc[captures[p.capture], "grasp_box"]) for p in evaluation.predictions]
+fig = figures.plot_settings_grid(items, ncols=8)
+nb.figure("settings_on_test_captures", fig)
+fig
+
+# %% [markdown]
+# ## The robust estimator against the circular mean
+#
+# The same frames and the same captures; only the estimate of each class's setting differs.
+
+# %%
+rows = {}
+for estimator in ("robust", "circular-mean"):
+    other = learn_profile_settings(study, nb.profile, saved.class_objects, estimator=estimator)
+    rows[estimator] = evaluate_settings(saved, other, study, progress=False).summary().loc["ours"]
+estimators = pd.DataFrame(rows).T
+nb.table("estimators", estimators.round(4))
+estimators.round(3)
+
+# %% [markdown]
+# ## Real pictures: the thesis's Kinect shots and its prepared test images
+#
+# No truth exists for these: the settings are drawn for a person to judge. The shots are
+# registered captures of the training objects; the test images are the prepared RG-D images of
+# new objects, turned back into approximate captures (depth from their blue channel).
+
+# %%
+from handoverlib.classification.rgbd import read_prepared_folder
+from handoverlib.transfer import predict_settings
+from handoverlib.transfer.predict import capture_from_prepared
+
+real = nb.workspace.thesis_data
+if real is not None and (real / "captures" / "registered").is_dir():
+    shots = sorted((real / "captures" / "registered").glob("*.jpg"))
+    shots = [read_capture(p, real / "captures" / "depth" / p.stem, name=f"shot {p.stem}") for p in shots]
+    shot_settings, shot_rejected = predict_settings(saved, settings, shots)
+    labels, images = read_prepared_folder(real / "test-images-sample")
+    pseudo = [capture_from_prepared(im, name=f"{row.object} ({row.image})") for im, row in zip(images, labels.itertuples())]
+    test_settings, test_rejected = predict_settings(saved, settings, pseudo, images=list(images))
+    by_name = {c.name: c for c in shots + pseudo}
+    fig = figures.plot_settings_grid([(by_name[p.capture].colour, p, None) for p in shot_settings + test_settings], ncols=8)
+    nb.figure("settings_on_real_images", fig)
+    print(f"rejected: {len(shot_rejected) + len(test_rejected)} of {len(shots) + len(pseudo)}: "
+          + "; ".join(r.reason for r in shot_rejected + test_rejected))
+else:
+    print("no thesis data: the real pictures are left out")

@@ -1,0 +1,220 @@
+"""Handover settings for new objects: frames, estimators, placing, the settings file, rejections,
+``handover settings`` on a twin test capture and a real capture."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from handoverlib.classification.rgbd import RGBDCapture
+from handoverlib.transfer import (NoDepthError, NoObjectError, Setting, SettingsFileError, TwoObjectsError,
+                                  align_frame, box_iou, circular_mean, estimate_angle, load_settings, object_mask,
+                                  place_setting, principal_frame, reference_frame)
+from handoverlib.transfer.estimators import angular_difference
+from handoverlib.transfer.frame import frame_template
+from handoverlib.transfer.learn import fit_setting
+
+
+def _shape(angle_deg: float, scale: float = 1.0, size: int = 400) -> np.ndarray:
+    """A hammer-like silhouette (a wide head on a long handle), head up, turned ``angle_deg``
+    clockwise about the image centre."""
+    mask = np.zeros((size, size), np.uint8)
+    c = size / 2
+    cv2.rectangle(mask, (int(c - 12 * scale), int(c - 80 * scale)), (int(c + 12 * scale), int(c + 90 * scale)), 255, -1)
+    cv2.rectangle(mask, (int(c - 50 * scale), int(c - 100 * scale)), (int(c + 50 * scale), int(c - 70 * scale)), 255, -1)
+    turn = cv2.getRotationMatrix2D((c, c), -angle_deg, 1.0)     # OpenCV turns counter-clockwise on screen
+    return cv2.warpAffine(mask, turn, (size, size), flags=cv2.INTER_NEAREST)
+
+
+def test_principal_frame_finds_the_axis_length_and_width_of_a_bar():
+    mask = np.zeros((300, 300), np.uint8)
+    box = cv2.boxPoints(((150, 150), (20, 160), 30.0)).astype(np.int32)
+    cv2.fillConvexPoly(mask, box, 255)
+    frame = principal_frame(mask)
+    assert abs(angular_difference(frame.angle_deg, 30.0)) < 2 or abs(angular_difference(frame.angle_deg, 210.0)) < 2
+    assert frame.length == pytest.approx(160, abs=4) and frame.width == pytest.approx(20, abs=4)
+    assert frame.width_at(0.0) == pytest.approx(20, abs=4)
+
+
+def test_reference_frame_is_the_candidate_nearest_the_pose_up():
+    assert abs(reference_frame(_shape(0)).angle_deg) < 2
+    squat = np.zeros((200, 200), np.uint8)
+    cv2.rectangle(squat, (40, 70), (160, 130), 255, -1)       # wider than tall: the axis is across
+    assert abs(reference_frame(squat).angle_deg) < 2
+
+
+@pytest.mark.parametrize("angle", [0.0, 120.0, -75.0, 180.0])
+def test_align_frame_tells_the_end_of_a_turned_scaled_shape(angle):
+    templates = {"hammer": frame_template(reference_frame(_shape(0)))}
+    alignment = align_frame(_shape(angle, scale=0.7), templates)
+    assert abs(angular_difference(alignment.frame.angle_deg, angle)) < 4
+    assert alignment.match == "hammer" and alignment.decided(0.1)
+
+
+def test_align_frame_says_it_cannot_decide_for_a_symmetric_object():
+    bar = np.zeros((300, 300), np.uint8)
+    cv2.rectangle(bar, (140, 60), (160, 240), 255, -1)
+    templates = {"pen": frame_template(reference_frame(bar))}
+    alignment = align_frame(bar, templates)
+    assert alignment.confidence < 0.05 and not alignment.decided(0.1)
+
+
+def test_circular_mean_wraps_and_the_robust_estimator_ignores_outliers(rng):
+    assert abs(angular_difference(circular_mean([179.0, -179.0, 177.0]), 179.0)) < 1
+    good = rng.normal(-90, 5, 80)
+    outliers = rng.normal(-30, 5, 25)            # a second style, 60 degrees off
+    angles = np.concatenate([good, outliers])
+    robust = estimate_angle(angles, "robust")
+    plain = estimate_angle(angles, "circular-mean")
+    assert abs(angular_difference(robust.angle, -90)) < 2
+    assert abs(angular_difference(plain.angle, -90)) > 10
+    assert robust.inliers[:80].mean() > 0.95 and robust.inliers[80:].mean() < 0.1
+
+
+def test_fit_setting_takes_the_medians_of_the_rotation_inliers(rng):
+    n = 60
+    table = pd.DataFrame({"object": "x", "rotation_deg": np.r_[rng.normal(0, 4, n), np.full(15, 120.0)],
+                          "along": np.r_[rng.normal(-0.3, 0.02, n), np.full(15, 0.4)],
+                          "across": np.r_[rng.normal(0.1, 0.02, n), np.full(15, -0.4)],
+                          "area_share": 0.1, "across_fill": 0.8})
+    robust, plain = fit_setting(table, "robust"), fit_setting(table, "circular-mean")
+    assert robust.along == pytest.approx(-0.3, abs=0.02) and robust.n == n
+    assert plain.along > -0.2 and plain.n == n + 15
+
+
+def test_place_setting_puts_the_grasp_where_the_setting_says():
+    frame = reference_frame(_shape(0))
+    setting = Setting(rotation_deg=-90.0, along=0.3, across=0.0, area_share=0.1, across_fill=1.0)
+    placed = place_setting(setting, frame)
+    expected = frame.centre + 0.3 * frame.diagonal * frame.up
+    assert np.allclose(placed.grasp_centre, expected, atol=1)
+    assert placed.rotation_deg == pytest.approx(-90, abs=2)
+    assert placed.receiver_box is not None                    # the part beyond the grasp, at the other end
+    assert frame.to_frame(placed.receiver_box)[:, 0].max() < frame.to_frame(placed.grasp_box)[:, 0].min()
+    assert frame.to_frame(placed.receiver_box)[:, 0].min() == pytest.approx(frame.along_range[0], abs=1)
+    turned = place_setting(setting, align_frame(_shape(90), {"h": frame_template(frame)}).frame)
+    assert turned.rotation_deg == pytest.approx(180, abs=3) or turned.rotation_deg == pytest.approx(-180, abs=3)
+
+
+def test_box_iou():
+    box = cv2.boxPoints(((50, 50), (20, 40), 10))
+    assert box_iou(box, box) == pytest.approx(1, abs=1e-3)
+    assert box_iou(box, box + 100) == 0
+    assert 0.3 < box_iou(box, box + (10, 0)) < 0.6
+
+
+def _flat(depth_mm: float = 700.0) -> np.ndarray:
+    return np.full((424, 512), depth_mm, np.float32)
+
+
+def test_captures_without_depth_without_an_object_or_with_two_are_named_rejections():
+    grey = np.full((424, 512, 3), 200, np.uint8)
+    with pytest.raises(NoDepthError, match="depth reading"):
+        object_mask(RGBDCapture(grey, np.zeros((424, 512), np.float32), "empty"))
+    with pytest.raises(NoObjectError, match="no object"):
+        object_mask(RGBDCapture(grey, _flat(), "table"))
+    two = _flat()
+    two[100:160, 60:200] -= 40
+    two[250:310, 300:450] -= 40
+    with pytest.raises(TwoObjectsError, match="2 separate objects"):
+        object_mask(RGBDCapture(grey, two, "two"))
+    one = _flat()
+    one[100:160, 60:200] -= 40
+    assert object_mask(RGBDCapture(grey, one, "one")).any()
+
+
+def test_a_broken_settings_file_is_a_named_error(tmp_path):
+    path = tmp_path / "settings.json"
+    with pytest.raises(SettingsFileError, match="no settings file"):
+        load_settings(path)
+    path.write_text("{not json")
+    with pytest.raises(SettingsFileError, match="not a settings file"):
+        load_settings(path)
+    path.write_text(json.dumps({"format": "other"}))
+    with pytest.raises(SettingsFileError, match="format"):
+        load_settings(path)
+
+
+@pytest.fixture(scope="module")
+def learned(ci_study, ci_extraction):
+    from handoverlib.classification.experiments import ClassificationConfig, prepare_data, train_final
+    from handoverlib.transfer import learn_settings
+
+    truth = ci_study.truth("objects")
+    classes = dict(zip(truth.loc[truth["training"], "object"], truth.loc[truth["training"], "class"]))
+    classes = {o: c for o, c in classes.items() if c in ("A", "B")}
+    config = ClassificationConfig(learner="descriptors", copies_per_photo=2, folds=2, epochs=2)
+    data = prepare_data(ci_study, classes, {}, config, require_test=False, progress=False)
+    model, _ = train_final(data, config, progress=False)
+    masks = {o.name: o.mask for o in ci_study.objects.values()}
+    settings = learn_settings(ci_extraction.samples, masks, classes)
+    return model, data, config, settings
+
+
+def test_settings_round_trip_and_the_class_settings_follow_the_twin(learned, tmp_path):
+    *_, settings = learned
+    path = settings.save(tmp_path / "settings.json")
+    again = load_settings(path)
+    assert again.classes == settings.classes and set(again.references) == set(settings.references)
+    assert abs(angular_difference(settings.classes["A"].rotation_deg, -90)) < 15     # tools: head to the giver
+    assert settings.classes["A"].along > 0.15                                         # held towards the head
+    assert abs(settings.classes["B"].rotation_deg) < 15                                # containers upright
+    broken = json.loads(path.read_text())
+    broken["references"]["hammer"]["template"] = [[0.0]]
+    path.write_text(json.dumps(broken))
+    with pytest.raises(SettingsFileError, match="template"):
+        load_settings(path)
+
+
+def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, tmp_path):
+    from handoverlib.classification.experiments import save_trained
+    from handoverlib.classification import load_model
+    from handoverlib.transfer import ERROR_COLUMNS, METHODS, evaluate_settings
+
+    model, data, config, settings = learned
+    saved = load_model(save_trained(tmp_path / "model.pt", model, data, config))
+    evaluation = evaluate_settings(saved, settings, ci_study, progress=False)
+    n = sum(len(p) for p in ci_study.captures("test").values())
+    assert list(evaluation.errors.columns) == list(ERROR_COLUMNS) and len(evaluation.errors) == n * len(METHODS)
+    assert evaluation.errors["rotation_error_deg"].between(0, 180).all()
+    assert evaluation.errors["grasp_iou"].between(0, 1).all()
+
+
+def _settings_command(learned, tmp_path, captures, capsys):
+    from handoverlib.classification.experiments import save_trained
+    from handoverlib.workflow.cli import main
+
+    model, data, config, settings = learned
+    model_path = save_trained(tmp_path / "model.pt", model, data, config)
+    settings.save(tmp_path / "settings.json")
+    capsys.readouterr()
+    status = main(["settings", "--model", str(model_path), "--draw", str(tmp_path / "drawn"), *map(str, captures)])
+    lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    return status, lines
+
+
+def test_settings_command_on_a_twin_test_capture_draws_it(learned, ci_study, tmp_path, capsys):
+    capture = ci_study.captures("test")["spoon"][0][0]
+    status, lines = _settings_command(learned, tmp_path, [capture], capsys)
+    assert status == 0 and len(lines) == 1
+    line = lines[0]
+    assert line["class"] in ("A", "B") and -180 < line["rotation_deg"] <= 180
+    assert np.asarray(line["grasp"]["box_px"]).shape == (4, 2) and 0 <= line["end"]["confidence"] <= 1
+    assert (tmp_path / "drawn").is_dir() and len(list((tmp_path / "drawn").glob("*.png"))) == 1
+
+
+@pytest.mark.thesis_data
+def test_settings_command_on_a_real_capture(learned, thesis_data, tmp_path, capsys):
+    capture = thesis_data / "captures" / "registered" / "0.jpg"
+    missing = tmp_path / "registered" / "9.jpg"
+    missing.parent.mkdir()
+    missing.write_bytes(capture.read_bytes())                      # no depth beside it
+    status, lines = _settings_command(learned, tmp_path, [capture, missing], capsys)
+    assert status == 1
+    by_capture = {Path(line["capture"]).name: line for line in lines}
+    assert "class" in by_capture["0.jpg"] and "rejected" in by_capture["9.jpg"]
+    assert len(list((tmp_path / "drawn").glob("*.png"))) == 1
