@@ -103,6 +103,22 @@ fig
 per_object.round(3)
 
 # %% [markdown]
+# ## What each stage costs
+#
+# The same captures scored again with the object's true end and axis given to every method
+# (`frame`), and with its true class too (`frame+class`): the distance between the rows is what
+# the end choice and the classifier cost; the last row is the settings' own error.
+
+# %%
+stages = {"predicted": summary}
+for oracle in ("frame", "frame+class"):
+    stages[oracle] = evaluate_settings(saved, settings, study, oracle=oracle, progress=False).summary()
+decomposition = pd.concat(stages, names=["given", "method"])[
+    ["median_rotation_error_deg", "within_15_deg", "median_grasp_error_diag", "within_0_10_diag", "median_grasp_iou"]]
+nb.table("error_decomposition", decomposition.round(4))
+decomposition.round(3)
+
+# %% [markdown]
 # ## Every test capture with its setting (red) and the truth's grasp (green)
 
 # %%

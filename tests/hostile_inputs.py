@@ -59,6 +59,7 @@ class Fixtures:
         self.study = self._study(root / "study")
         self.samples = self._samples(root / "samples.csv")
         self.model = self._model(root / "model.pt")
+        self.settings = self._settings(root / "settings.json")
 
     def _frame(self, path: Path) -> Path:
         import cv2
@@ -97,6 +98,22 @@ class Fixtures:
         save_model(path, AlexNet(n_classes=2), ["A", "B"], {"A": ["hammer"], "B": ["cup"]},
                    preprocessing_settings(ClassificationConfig()))
         return path
+
+
+    def _settings(self, path: Path) -> Path:
+        import pandas as pd
+
+        from handoverlib.transfer import learn_settings
+        masks = {}
+        for name, (w, h) in {"hammer": (40, 200), "cup": (90, 100)}.items():
+            mask = np.zeros((300, 300), np.uint8)
+            mask[150 - h // 2:150 + h // 2, 150 - w // 2:150 + w // 2] = 255
+            masks[name] = mask
+        samples = pd.DataFrame([{"object": o, "rotation_deg": r, "rotation_z": r / 360, "grasp_cx": 150.0,
+                                 "grasp_cy": 110.0, "grasp_width": 30.0, "grasp_height": 20.0, "grasp_angle": 90.0,
+                                 "direction_x": 0.0, "direction_y": -1.0, "distance_ratio": 0.2}
+                                for o, r in (("hammer", -90.0), ("hammer", -85.0), ("cup", 0.0), ("cup", 5.0))])
+        return learn_settings(samples, masks, {"hammer": "A", "cup": "B"}).save(path)
 
 
 # ----------------------------------------------------------------------------- bad files
@@ -215,6 +232,7 @@ def cases(fx: Fixtures) -> list[Case]:
             return ["extract-frame", str(fx.frame), "--objects", str(target)]
         out.append(Case(f"objects/{name}", build, frozenset({2})))
     out += _mask_cases(fx) + _study_cases(fx) + _cluster_cases(fx) + _profile_cases(fx) + _predict_cases(fx, frames)
+    out += _settings_cases(fx, frames)
     return out
 
 
@@ -424,6 +442,53 @@ def _predict_cases(fx: Fixtures, frames: dict) -> list[Case]:
         out.append(Case(f"model/{name}", build, frozenset({2})))
     out.append(Case("model/fifo", lambda d: (os.mkfifo(d / "m.pt"), ["predict", "--model", str(d / "m.pt"), str(fx.frame)])[1],
                     frozenset({2})))
+    return out
+
+
+def _settings_cases(fx: Fixtures, frames: dict) -> list[Case]:
+    """``handover settings``: hostile captures (a rejection line each, status 1) and hostile
+    settings files (a named error, status 2)."""
+    out = []
+    command = ["settings", "--model", str(fx.model), "--settings", str(fx.settings)]
+    for name in ("dev-zero", "fifo", "garbage", "jpeg-claims-30000x30000", "folder"):     # the others: predict's
+        make = frames[name]
+
+        def build(d: Path, make=make) -> list[str]:
+            (d / "registered").mkdir()
+            (d / "depth").mkdir()
+            (d / "depth" / "0").write_bytes(np.full((424, 512), 700, "<f4").tobytes())
+            return [*command, str(make(d / "registered" / "0.jpg"))]
+        out.append(Case(f"settings/{name}", build, frozenset({1})))
+
+    def capture(d: Path, depth: bytes | None) -> list[str]:
+        import cv2
+        (d / "registered").mkdir()
+        (d / "depth").mkdir()
+        cv2.imwrite(str(d / "registered" / "0.jpg"), np.full((424, 512, 3), 200, np.uint8))
+        if depth is not None:
+            (d / "depth" / "0").write_bytes(depth)
+        return [*command, str(d / "registered" / "0.jpg")]
+    flat = np.full((424, 512), 700, "<f4")
+    two = flat.copy()
+    two[100:160, 60:200] -= 40
+    two[250:310, 300:450] -= 40
+    for name, depth in {"no-depth-file": None, "depth-wrong-size": flat[:100].tobytes(),
+                        "depth-all-missing": np.zeros((424, 512), "<f4").tobytes(), "depth-nan": np.full((424, 512), np.nan, "<f4").tobytes(),
+                        "nothing-on-the-table": flat.tobytes(), "two-objects": two.tobytes()}.items():
+        out.append(Case(f"settings/{name}", lambda d, depth=depth: capture(d, depth), frozenset({1})))
+    valid = json.loads(fx.settings.read_text())
+    broken = {"garbage": os.urandom(3000), "empty": b"", "text": b"not json", "nested": b"[" * 100000,
+              "other-format": json.dumps({**valid, "format": "x"}).encode(),
+              "nan-setting": json.dumps({**valid, "classes": {"A": {**valid["classes"]["A"], "along": float("nan")}, "B": valid["classes"]["B"]}}).encode(),
+              "no-classes": json.dumps({**valid, "classes": {}}).encode(),
+              "short-template": json.dumps({**valid, "references": {**valid["references"], "cup": {**valid["references"]["cup"], "template": [1.0]}}}).encode()}
+    for name, data in broken.items():
+        def build_file(d: Path, data=data) -> list[str]:
+            (d / "settings.json").write_bytes(data)
+            return ["settings", "--model", str(fx.model), "--settings", str(d / "settings.json"), str(fx.frame)]
+        out.append(Case(f"settings-file/{name}", build_file, frozenset({2})))
+    out.append(Case("settings-file/fifo", lambda d: (os.mkfifo(d / "s.json"), ["settings", "--model", str(fx.model),
+                    "--settings", str(d / "s.json"), str(fx.frame)])[1], frozenset({2})))
     return out
 
 

@@ -127,6 +127,18 @@ def test_captures_without_depth_without_an_object_or_with_two_are_named_rejectio
     assert object_mask(RGBDCapture(grey, one, "one")).any()
 
 
+def test_a_thin_object_broken_into_pieces_in_depth_is_one_object():
+    colour = np.full((424, 512, 3), 200, np.uint8)
+    colour[100:320, 250:262] = 60                      # a dark bar...
+    depth = _flat()
+    for top in (100, 180, 260):                        # ...standing out of the table in three pieces
+        depth[top:top + 50, 250:262] -= 12
+    mask = object_mask(RGBDCapture(colour, depth, "bar"))         # not TwoObjectsError
+    on_bar = np.zeros(mask.shape, bool)
+    on_bar[95:325, 245:267] = True
+    assert (mask > 0).sum() > 600 and not ((mask > 0) & ~on_bar).any()
+
+
 def test_a_broken_settings_file_is_a_named_error(tmp_path):
     path = tmp_path / "settings.json"
     with pytest.raises(SettingsFileError, match="no settings file"):
@@ -182,6 +194,9 @@ def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, tmp_
     assert list(evaluation.errors.columns) == list(ERROR_COLUMNS) and len(evaluation.errors) == n * len(METHODS)
     assert evaluation.errors["rotation_error_deg"].between(0, 180).all()
     assert evaluation.errors["grasp_iou"].between(0, 1).all()
+    known = evaluate_settings(saved, settings, ci_study, oracle="frame+class", progress=False).errors
+    ours = known[known["method"] == "ours"]
+    assert ours["rotation_error_deg"].median() < 15 and ours["grasp_error_diag"].median() < 0.25
 
 
 def _settings_command(learned, tmp_path, captures, capsys):

@@ -365,31 +365,26 @@ def _depth_candidate(depth: np.ndarray, config: DepthSegmentation, holes: bool |
     return _cleaned(candidate), on_table
 
 
-def standing_regions(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
-                     min_share: float = 0.5, gap_px: int = 40) -> list[int]:
-    """Areas (px, largest first) of the separate things standing out of the table in depth: the
-    regions of at least ``min_share`` of the largest one's area (and 8 x ``min_area_px``) that lie
-    more than ``gap_px`` from every larger one. Only readings count, not holes (the Kinect's
-    holes at a mat's edge or under a glass are not objects). Two entries or more: more than one
-    object in the picture."""
-    candidate, _ = _depth_candidate(depth, config, holes=False)
+def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
+                  colour: np.ndarray | None = None, min_share: float = 0.5, gap_px: int = 40) -> list[int]:
+    """Areas (px, largest first) of the things other than the object ``mask`` that stand out of
+    the table in depth: regions at least ``min_share`` of the object's area (and 8 x
+    ``min_area_px``) lying more than ``gap_px`` from it. Only readings count, not holes (the
+    Kinect's holes at a mat's edge or under a glass are not objects); given ``colour``, a region
+    joined to the object by a band of contrasting colour (the pieces a thin object breaks into in
+    depth) is the object. Any entry: another object in the picture."""
+    candidate, on_table = _depth_candidate(depth, config, holes=False)
+    obj = mask > 0
+    if colour is not None and config.colour_contrast > 0:
+        contrast = (colour_contrast(colour, config.background_px) > config.colour_contrast) & on_table
+        _, joined = cv2.connectedComponents((contrast | obj | (candidate > 0)).astype(np.uint8), connectivity=8)
+        obj = np.isin(joined, np.unique(joined[obj]))
+    near = cv2.dilate(obj.astype(np.uint8), np.ones((2 * gap_px + 1,) * 2, np.uint8)) > 0
     n, labels, stats, _ = cv2.connectedComponentsWithStats(candidate, connectivity=8)
-    order = sorted(range(1, n), key=lambda i: -stats[i, cv2.CC_STAT_AREA])
-    if not order:
-        return []
-    largest = stats[order[0], cv2.CC_STAT_AREA]
-    kept, reach = [order[0]], np.zeros(candidate.shape, np.uint8)
-    kernel = np.ones((2 * gap_px + 1,) * 2, np.uint8)
-    reach |= cv2.dilate((labels == order[0]).astype(np.uint8), kernel)
-    for i in order[1:]:
-        area = stats[i, cv2.CC_STAT_AREA]
-        if area < max(min_share * largest, 8 * config.min_area_px):
-            break
-        region = labels == i
-        if not (reach[region] > 0).any():
-            kept.append(i)
-        reach |= cv2.dilate(region.astype(np.uint8), kernel)
-    return [int(stats[i, cv2.CC_STAT_AREA]) for i in kept]
+    least = max(min_share * float((mask > 0).sum()), 8 * config.min_area_px)
+    out = [int(stats[i, cv2.CC_STAT_AREA]) for i in range(1, n)
+           if stats[i, cv2.CC_STAT_AREA] >= least and not near[labels == i].any()]
+    return sorted(out, reverse=True)
 
 
 def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,

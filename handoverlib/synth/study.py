@@ -43,6 +43,7 @@ from handoverlib.synth.behaviour import (BEHAVIOURS, ObjectGeometry, Participant
 from handoverlib.synth.captures import CaptureRig, render_capture
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
 from handoverlib.synth.drawing import RenderedObject, from_reference, render_object
+from handoverlib.transfer.frame import angle_of, reference_frame
 from handoverlib.synth.scene import PHASES, FramePose, SessionScene, hand_polygon, render_frame, session_scene
 
 log = logging.getLogger(__name__)
@@ -281,18 +282,22 @@ def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float) -
     the rotation that brings the capture's pose to it (degrees, clockwise on screen, in
     (-180, 180]); ``grasp_box``: the giver's true grasp rectangle (:func:`grasp_box`, label
     ignored when the object is photographed untagged), capture px; ``diagonal_px``: the diagonal
-    of the object's bounding box in its reference pose, in capture px."""
+    of the object's bounding box in its reference pose, in capture px; ``up_deg``: the direction
+    of the up of the object's :func:`~handoverlib.transfer.frame.reference_frame` in the capture
+    (degrees clockwise from up)."""
     setting = true_setting(BEHAVIOURS[obj.spec.behaviour], object_geometry(obj))
     _, on_object = hand_on_object(obj, setting.giver_grasp, avoid_label=obj.spec.training)
     box = grasp_box(on_object)
     box = cv2.perspectiveTransform(box[None], H)[0] if box is not None else np.full((4, 2), np.nan)
     _, _, w, h = cv2.boundingRect(obj.mask)
     scale = float(np.sqrt(abs(np.linalg.det(H[:2, :2]))))
+    up = H[:2, :2] @ reference_frame(obj.mask).up
     apply = (setting.rotation - rotation + 180) % 360 - 180
     return {"homography": " ".join(f"{v:.9g}" for v in (H / H[2, 2]).ravel()),
             "true_rotation_deg": round(setting.rotation, 3), "apply_rotation_deg": round(apply if apply != -180 else 180.0, 3),
             "grasp_cx": round(float(box[:, 0].mean()), 2), "grasp_cy": round(float(box[:, 1].mean()), 2),
-            "grasp_box": _points(box), "diagonal_px": round(float(np.hypot(w, h)) * scale, 2)}
+            "grasp_box": _points(box), "diagonal_px": round(float(np.hypot(w, h)) * scale, 2),
+            "up_deg": round(angle_of(up), 3)}
 
 
 def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:

@@ -11,6 +11,7 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pandas as pd
@@ -21,13 +22,14 @@ from handoverlib.errors import HandoverError
 from handoverlib.transfer.estimators import angular_difference
 from handoverlib.transfer.learn import SettingsModel
 from handoverlib.transfer.place import PlacedSetting, box_iou
-from handoverlib.transfer.predict import Rejection, SettingPrediction, predict_settings
+from handoverlib.transfer.frame import direction
+from handoverlib.transfer.predict import Rejection, SettingPrediction, place_class_setting, predict_settings
 
 log = logging.getLogger(__name__)
 
 METHODS: tuple[str, ...] = ("ours", "thesis-class-mean", "nearest-object")
 ERROR_COLUMNS: tuple[str, ...] = ("object", "method", "rotation_error_deg", "grasp_error_diag", "grasp_iou")
-TRUTH_COLUMNS = ("object", "capture", "apply_rotation_deg", "grasp_box", "diagonal_px")
+TRUTH_COLUMNS = ("object", "capture", "apply_rotation_deg", "grasp_box", "diagonal_px", "up_deg")
 
 
 def read_setting_truth(study, split: str = "test") -> pd.DataFrame:
@@ -104,11 +106,27 @@ def study_captures(study, split: str = "test") -> list[tuple[str, int, Path, Pat
             for colour, depth in pairs]
 
 
+Oracle = Literal["none", "frame", "frame+class"]
+
+
+def _placed(prediction: SettingPrediction, true, settings: SettingsModel, oracle: Oracle) -> dict[str, PlacedSetting]:
+    if oracle == "none":
+        return {"ours": prediction.setting, **prediction.baselines}
+    cls = true["class"] if oracle == "frame+class" and true["class"] in settings.classes else prediction.cls
+    _, ours, baselines = place_class_setting(prediction.mask, cls, settings, up=direction(true["up_deg"]))
+    return {"ours": ours, **baselines}
+
+
 def evaluate_settings(saved, settings: SettingsModel, study, *, split: str = "test",
-                      depth_config: DepthSegmentation = DepthSegmentation(), progress: bool = True) -> SettingsEvaluation:
+                      depth_config: DepthSegmentation = DepthSegmentation(), oracle: Oracle = "none",
+                      progress: bool = True) -> SettingsEvaluation:
     """Predict the setting of every ``split`` capture of a twin ``study`` and score ours and the
     two baselines (:data:`METHODS`) against its truth; a rejected capture scores as a miss for
-    every method (rotation error 180, grasp error 1, IoU 0)."""
+    every method (rotation error 180, grasp error 1, IoU 0).
+
+    ``oracle`` is a diagnostic: ``"frame"`` gives every method the object's true end and axis
+    (the candidate frame of the segmented object nearest the truth's ``up_deg``), ``"frame+class"``
+    the true class too, so that what each stage costs can be told apart."""
     truth = read_setting_truth(study, split).set_index(["object", "capture"])
     items = study_captures(study, split)
     captures = [read_capture(colour, depth, name=f"{obj}/{k}") for obj, k, colour, depth in
@@ -119,9 +137,9 @@ def evaluate_settings(saved, settings: SettingsModel, study, *, split: str = "te
     for obj, k, _, _ in items:
         true = truth.loc[(obj, k)]
         prediction = by_name.get(f"{obj}/{k}")
+        placed_by = {} if prediction is None else _placed(prediction, true, settings, oracle)
         for method in METHODS:
-            placed = None if prediction is None else (prediction.setting if method == "ours"
-                                                      else prediction.baselines.get(method))
+            placed = placed_by.get(method)
             scored = setting_errors(placed, true) if placed is not None else {
                 "rotation_error_deg": 180.0, "grasp_error_diag": 1.0, "grasp_iou": 0.0}
             rows.append({"object": obj, "method": method, **scored})

@@ -30,11 +30,13 @@ import numpy as np
 import pandas as pd
 
 from handoverlib.errors import HandoverError
+from handoverlib.imageio import read_bounded
 from handoverlib.transfer.estimators import Estimator, estimate_angle, location
 from handoverlib.transfer.frame import TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame
 
 Unit = Literal["diagonal", "length"]
 SETTINGS_FORMAT = "handoverlib-settings/1"
+MAX_SETTINGS_BYTES = 16 << 20      # a settings file of many classes and objects is well under 1 MB
 OBSERVED_COLUMNS = ("object", "rotation_deg", "along", "across", "area_share", "across_fill")
 
 
@@ -251,13 +253,13 @@ def load_settings(path: str | Path) -> SettingsModel:
         A missing or unreadable file, not JSON, another format, or a key outside the schema.
     """
     path = Path(path)
+    if not path.exists():
+        raise SettingsFileError(f"{path}: no settings file (`handover train` writes settings.json beside model.pt)")
+    data = read_bounded(path, MAX_SETTINGS_BYTES, error=SettingsFileError)      # never a FIFO, never unbounded
     try:
-        payload = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise SettingsFileError(f"{path}: no settings file (`handover train` writes settings.json beside "
-                                f"model.pt)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SettingsFileError(f"{path}: not a settings file ({exc})") from None
+        payload = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SettingsFileError(f"{path}: not a settings file ({type(exc).__name__})") from None
     if not isinstance(payload, dict) or payload.get("format") != SETTINGS_FORMAT:
         raise SettingsFileError(f"{path}: format is not {SETTINGS_FORMAT!r}")
     if payload.get("unit") not in ("diagonal", "length") or payload.get("estimator") not in ("robust", "circular-mean"):

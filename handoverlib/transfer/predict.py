@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, rgd_image, segment_by_depth,
-                                             standing_regions)
+from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, other_objects, rgd_image,
+                                             segment_by_depth)
 from handoverlib.errors import CaptureError, HandoverError
-from handoverlib.transfer.frame import Alignment, FrameError, align_frame
+from handoverlib.transfer.frame import Alignment, FrameError, align_frame, candidate_frames
 from handoverlib.transfer.learn import SettingsModel
 from handoverlib.transfer.place import PlacedSetting, place_setting, place_thesis_mean
 
@@ -101,13 +101,14 @@ def object_mask(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentat
     if valid < MIN_DEPTH_SHARE:
         raise NoDepthError(f"{capture.name}: {valid:.1%} of the pixels have a depth reading (at least "
                            f"{MIN_DEPTH_SHARE:.0%} needed)")
-    regions = standing_regions(capture.depth, config)
-    if len(regions) > 1:
-        raise TwoObjectsError(f"{capture.name}: {len(regions)} separate objects stand out of the table "
-                              f"({', '.join(str(a) for a in regions)} px): photograph one at a time")
     mask = segment_by_depth(capture.depth, config, colour=capture.colour)
-    if int((mask > 0).sum()) < 8 * config.min_area_px:
+    area = int((mask > 0).sum())
+    if area < 8 * config.min_area_px:
         raise NoObjectError(f"{capture.name}: no object found on the table (nothing stands out in depth or colour)")
+    others = other_objects(capture.depth, mask, config, colour=capture.colour)
+    if others:
+        raise TwoObjectsError(f"{capture.name}: {len(others) + 1} separate objects stand out of the table "
+                              f"({', '.join(str(a) for a in [area, *others])} px): photograph one at a time")
     return mask
 
 
@@ -178,16 +179,27 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
     for capture, mask, p in zip(kept, masks, proba):
         cls = saved.classes[int(p.argmax())]
         try:
-            alignment = align_frame(mask, settings.templates(cls))
+            alignment, ours, baselines = place_class_setting(mask, cls, settings)
         except FrameError as exc:
             rejections.append(Rejection(capture.name, "NoObjectError", str(exc)))
             continue
-        frame = alignment.frame
-        baselines = {"thesis-class-mean": place_thesis_mean(settings.thesis[cls], settings.references[alignment.match],
-                                                            frame, settings.unit)}
-        if alignment.match in settings.objects:
-            baselines["nearest-object"] = place_setting(settings.objects[alignment.match], frame, settings.unit)
         out.append(SettingPrediction(capture.name, cls, float(p.max()), tuple(saved.class_objects.get(cls, [])),
-                                     alignment, place_setting(settings.classes[cls], frame, settings.unit),
-                                     baselines, mask, end_threshold))
+                                     alignment, ours, baselines, mask, end_threshold))
     return out, rejections
+
+
+def place_class_setting(mask: np.ndarray, cls: str, settings: SettingsModel, *, up=None
+                        ) -> tuple[Alignment, PlacedSetting, dict[str, PlacedSetting]]:
+    """Class ``cls``'s setting and the two baselines placed on the object of ``mask``, in the frame
+    :func:`~handoverlib.transfer.frame.align_frame` finds (or, given ``up``, a unit vector, the
+    candidate frame nearest it: a diagnostic with the end and axis known)."""
+    alignment = align_frame(mask, settings.templates(cls))
+    if up is not None:
+        frame = max(candidate_frames(mask), key=lambda f: float(f.up @ np.asarray(up)))
+        alignment = replace(alignment, frame=frame)
+    frame = alignment.frame
+    baselines = {"thesis-class-mean": place_thesis_mean(settings.thesis[cls], settings.references[alignment.match],
+                                                        frame, settings.unit)}
+    if alignment.match in settings.objects:
+        baselines["nearest-object"] = place_setting(settings.objects[alignment.match], frame, settings.unit)
+    return alignment, place_setting(settings.classes[cls], frame, settings.unit), baselines

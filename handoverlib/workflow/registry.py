@@ -132,6 +132,8 @@ ITEMS: tuple[ReportItem, ...] = (
     ReportItem("new_object_settings", "errors_summary", "New objects: rotation, grasp-centre and grasp IoU errors "
                "against the twin's truth, ours and the two baselines", "table"),
     ReportItem("new_object_settings", "errors_per_object", "New objects: the errors per test object", "table"),
+    ReportItem("new_object_settings", "error_decomposition", "New objects: the errors again with the true end and "
+               "axis given (frame), and the true class too: what each stage costs", "table"),
     ReportItem("new_object_settings", "error_distributions", "New objects: the distributions of the errors, ours "
                "against the baselines"),
     ReportItem("new_object_settings", "estimators", "New objects: the robust estimator against the circular mean "
