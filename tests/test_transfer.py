@@ -63,6 +63,32 @@ def test_align_frame_says_it_cannot_decide_for_a_symmetric_object():
     assert alignment.confidence < 0.05 and not alignment.decided(0.1)
 
 
+def _headed(head: tuple[int, int], handle: tuple[int, int], size: int = 400) -> np.ndarray:
+    """A head of (width, length) px on top of a handle of (width, length), upright."""
+    mask = np.zeros((size, size), np.uint8)
+    top = (size - head[1] - handle[1]) // 2
+    cv2.rectangle(mask, (size // 2 - head[0] // 2, top), (size // 2 + head[0] // 2, top + head[1]), 255, -1)
+    cv2.rectangle(mask, (size // 2 - handle[0] // 2, top + head[1]), (size // 2 + handle[0] // 2,
+                  top + head[1] + handle[1]), 255, -1)
+    return mask
+
+
+def test_the_end_model_learns_which_end_is_up_and_is_chosen_when_it_tells_better():
+    from handoverlib.transfer.ends import choose_end_rule, fit_end_model
+
+    tools = {"a": _headed((60, 40), (16, 200)), "b": _headed((80, 30), (24, 240)), "c": _headed((50, 60), (12, 160)),
+             "d": _headed((70, 50), (20, 220))}
+    model = fit_end_model(tools)
+    new = _headed((64, 45), (18, 190))
+    assert model.p_up(reference_frame(new)) > 0.8 and model.p_up(reference_frame(new).turned(2)) < 0.2
+    rule = choose_end_rule(tools)
+    assert rule.accuracy["shape"] > 0.9 and rule.rule in ("shape", "evidence")
+    assert rule.accuracy[rule.rule] == max(rule.accuracy.values())
+    turned = cv2.rotate(new, cv2.ROTATE_180)
+    assert abs(angular_difference(align_frame(turned, {"a": frame_template(reference_frame(tools["a"]))},
+                                              end_model=model).frame.angle_deg, 180)) < 3
+
+
 def test_circular_mean_wraps_and_the_robust_estimator_ignores_outliers(rng):
     assert abs(angular_difference(circular_mean([179.0, -179.0, 177.0]), 179.0)) < 1
     good = rng.normal(-90, 5, 80)
@@ -172,6 +198,7 @@ def test_settings_round_trip_and_the_class_settings_follow_the_twin(learned, tmp
     path = settings.save(tmp_path / "settings.json")
     again = load_settings(path)
     assert again.classes == settings.classes and set(again.references) == set(settings.references)
+    assert again.ends == settings.ends and set(settings.ends) == set(settings.classes)
     assert abs(angular_difference(settings.classes["A"].rotation_deg, -90)) < 15     # tools: head to the giver
     assert settings.classes["A"].along > 0.15                                         # held towards the head
     assert abs(settings.classes["B"].rotation_deg) < 15                                # containers upright

@@ -210,7 +210,7 @@ class Alignment:
 
 
 def align_frame(mask: np.ndarray, templates: Mapping[str, np.ndarray], *, rule: str = "evidence",
-                power: float = 1.0) -> Alignment:
+                power: float = 1.0, end_model=None) -> Alignment:
     """The frame of a new object's silhouette among its :func:`candidate_frames`, from how it
     compares with ``templates`` (name -> template of a training object in its
     :func:`reference_frame`).
@@ -221,6 +221,9 @@ def align_frame(mask: np.ndarray, templates: Mapping[str, np.ndarray], *, rule: 
     better it matches that way than turned half round, weighted by its similarity to the power
     ``power``; a symmetric template (a can, a pen) matches both ways alike and so abstains.
     The confidence is the evidence's share of the total weight (0 to 1).
+
+    ``end_model`` (an :class:`~handoverlib.transfer.ends.EndModel`) decides the end instead, on
+    the axis the rule chose; the confidence is then ``|2 p - 1|`` of its probability ``p``.
     """
     if not templates:
         raise FrameError("no templates to align the object's frame with")
@@ -242,5 +245,9 @@ def align_frame(mask: np.ndarray, templates: Mapping[str, np.ndarray], *, rule: 
         confidence = abs(evidence) / total if total > 0 else 0.0
     else:
         raise ValueError(f"unknown rule {rule!r}: use 'evidence' or 'best'")
+    if end_model is not None:
+        axis = chosen % 2
+        p_up = end_model.p_up(candidates[axis])
+        chosen, confidence = (axis, 2 * p_up - 1) if p_up >= 0.5 else (axis + 2, 1 - 2 * p_up)
     match = names[int(np.argmax(table[chosen]))]
-    return Alignment(candidates[chosen], match, best[chosen], confidence, best)
+    return Alignment(candidates[chosen], match, best[chosen], float(confidence), best)

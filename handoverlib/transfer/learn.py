@@ -31,6 +31,7 @@ import pandas as pd
 
 from handoverlib.errors import HandoverError
 from handoverlib.imageio import read_bounded
+from handoverlib.transfer.ends import END_FEATURES, EndRule, choose_end_rule
 from handoverlib.transfer.estimators import Estimator, estimate_angle, location
 from handoverlib.transfer.frame import TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame
 
@@ -205,6 +206,13 @@ class SettingsModel:
     thesis: dict[str, ThesisMeans]
     unit: Unit = "diagonal"
     estimator: Estimator = "robust"
+    ends: dict[str, EndRule] = field(default_factory=dict)
+
+    def end_model(self, cls: str):
+        """The :class:`~handoverlib.transfer.ends.EndModel` that tells class ``cls``'s ends, or None
+        when its training silhouettes' votes do (:class:`~handoverlib.transfer.ends.EndRule`)."""
+        rule = self.ends.get(cls)
+        return rule.model if rule is not None and rule.rule == "shape" else None
 
     def templates(self, cls: str | None = None) -> dict[str, np.ndarray]:
         """The frame templates of the training objects of class ``cls`` (every object's: None)."""
@@ -218,6 +226,7 @@ class SettingsModel:
                    "classes": {c: asdict(s) for c, s in self.classes.items()},
                    "objects": {o: asdict(s) for o, s in self.objects.items()},
                    "thesis": {c: asdict(m) for c, m in self.thesis.items()},
+                   "ends": {c: {"rule": r.rule, "coef": list(r.coef), "accuracy": r.accuracy} for c, r in self.ends.items()},
                    "references": {o: {**{f.name: getattr(r, f.name) for f in fields(r) if f.name != "template"},
                                       "template": np.round(r.template, 3).tolist()} for o, r in self.references.items()}}
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -288,10 +297,23 @@ def load_settings(path: str | Path) -> SettingsModel:
         if not np.isfinite(template).all():
             raise SettingsFileError(f"{path}: references.{o}.template: expected finite numbers")
         references[o] = ReferenceGeometry(**values, template=template)
+    ends = {}
+    for c, r in payload.get("ends", {}).items() if isinstance(payload.get("ends"), dict) else ():
+        coef = r.get("coef") if isinstance(r, dict) else None
+        if (not isinstance(r, dict) or r.get("rule") not in ("evidence", "shape") or not isinstance(coef, list)
+                or len(coef) != len(END_FEATURES)
+                or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in coef)):
+            raise SettingsFileError(f"{path}: ends.{c}: expected a rule (evidence or shape) and "
+                                    f"{len(END_FEATURES)} finite coefficients")
+        accuracy = r.get("accuracy", {})
+        if not isinstance(accuracy, dict) or not all(isinstance(v, (int, float)) for v in accuracy.values()):
+            raise SettingsFileError(f"{path}: ends.{c}.accuracy: expected rule -> share")
+        ends[c] = EndRule(r["rule"], tuple(float(v) for v in coef), {str(k): float(v) for k, v in accuracy.items()})
     missing = set(object_class.values()) - set(classes)
     if missing or set(references) != set(object_class) or set(thesis) != set(classes):
         raise SettingsFileError(f"{path}: classes, objects and references do not match")
-    return SettingsModel(classes, objects, dict(object_class), references, thesis, payload["unit"], payload["estimator"])
+    return SettingsModel(classes, objects, dict(object_class), references, thesis, payload["unit"], payload["estimator"],
+                         ends)
 
 
 def _mapping(path: Path, payload: dict, key: str) -> dict:
@@ -341,4 +363,5 @@ def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], objec
     objects = {o: fit_setting(rows, estimator, tolerance) for o, rows in observed.groupby("object")}
     references = {o: reference_geometry(masks[o], f) for o, f in frames.items()}
     kept = {o: c for o, c in object_class.items() if o in references}
-    return SettingsModel(classes, objects, kept, references, thesis, unit, estimator)
+    ends = {c: choose_end_rule({o: masks[o] for o, k in kept.items() if k == c}) for c in classes}
+    return SettingsModel(classes, objects, kept, references, thesis, unit, estimator, ends)

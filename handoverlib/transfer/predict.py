@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, other_objects, rgd_image,
+from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, crop_box, other_objects, rgd_image,
                                              segment_by_depth)
 from handoverlib.errors import CaptureError, HandoverError
 from handoverlib.transfer.frame import Alignment, FrameError, align_frame, candidate_frames
@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 
 #: Below this share of pixels with a depth reading a capture has no depth to segment.
 MIN_DEPTH_SHARE = 0.05
+#: A segmented region larger than this share of the picture is the scene (a mat, a table's edge), not the object.
+MAX_OBJECT_SHARE = 1 / 8
 #: An end choice with less confidence than this is reported as undecided.
 END_THRESHOLD = 0.1
 
@@ -102,6 +104,8 @@ def object_mask(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentat
         raise NoDepthError(f"{capture.name}: {valid:.1%} of the pixels have a depth reading (at least "
                            f"{MIN_DEPTH_SHARE:.0%} needed)")
     mask = segment_by_depth(capture.depth, config, colour=capture.colour)
+    if (mask > 0).mean() > MAX_OBJECT_SHARE:
+        mask = central_object_mask(capture)
     area = int((mask > 0).sum())
     if area < 8 * config.min_area_px:
         raise NoObjectError(f"{capture.name}: no object found on the table (nothing stands out in depth or colour)")
@@ -121,6 +125,26 @@ def capture_from_prepared(image: np.ndarray, name: str = "", max_depth_mm: float
     depth = image[..., 0].astype(np.float32) * (max_depth_mm / 255.0)
     colour = np.dstack([image[..., 1], image[..., 1], image[..., 2]])
     return RGBDCapture(np.ascontiguousarray(colour), depth, name)
+
+
+def prepared_object_mask(image: np.ndarray) -> np.ndarray:
+    """The 0/255 mask of the object in a prepared RG-D image: the descriptor learner's
+    segmentation (:func:`~handoverlib.classification.descriptors.object_mask`), the one that
+    reads the thesis's prepared test images."""
+    from handoverlib.classification.descriptors import object_mask as descriptor_mask
+
+    return np.where(descriptor_mask(image) > 0, 255, 0).astype(np.uint8)
+
+
+def central_object_mask(capture: RGBDCapture, size: int = 227) -> np.ndarray:
+    """The object in the prepared square at the middle of ``capture`` (:func:`prepared_object_mask`),
+    as a mask of the whole capture: for a scene whose biggest raised thing is not the object (the
+    thesis's shots: a cutting mat on a table, the object in its middle)."""
+    centre = (capture.colour.shape[1] / 2, capture.colour.shape[0] / 2)
+    x0, y0 = crop_box(capture.colour.shape, centre, size)
+    mask = np.zeros(capture.depth.shape, np.uint8)
+    mask[y0:y0 + size, x0:x0 + size] = prepared_object_mask(rgd_image(capture, centre, size))
+    return mask
 
 
 def _classify(saved, captures: Sequence[RGBDCapture], masks: Sequence[np.ndarray]) -> np.ndarray:
@@ -147,7 +171,8 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
         Unmirrored captures (:func:`~handoverlib.classification.rgbd.read_capture`).
     images : sequence of ndarray, optional
         The network's prepared input of each capture, when it is given rather than made from the
-        capture (the thesis's prepared test images, :func:`capture_from_prepared`).
+        capture (the thesis's prepared test images, :func:`capture_from_prepared`); the object is
+        then segmented in it (:func:`prepared_object_mask`).
 
     Returns
     -------
@@ -161,7 +186,12 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
     kept, masks, given, rejections = [], [], [], []
     for i, capture in enumerate(captures):
         try:
-            masks.append(object_mask(capture, depth_config))
+            if images is None:
+                masks.append(object_mask(capture, depth_config))
+            else:
+                masks.append(prepared_object_mask(images[i]))
+                if int((masks[-1] > 0).sum()) < 8 * depth_config.min_area_px:
+                    raise NoObjectError(f"{capture.name}: no object found in the prepared image")
             kept.append(capture)
             given.append(None if images is None else images[i])
         except CaptureError as exc:
@@ -193,7 +223,7 @@ def place_class_setting(mask: np.ndarray, cls: str, settings: SettingsModel, *, 
     """Class ``cls``'s setting and the two baselines placed on the object of ``mask``, in the frame
     :func:`~handoverlib.transfer.frame.align_frame` finds (or, given ``up``, a unit vector, the
     candidate frame nearest it: a diagnostic with the end and axis known)."""
-    alignment = align_frame(mask, settings.templates(cls))
+    alignment = align_frame(mask, settings.templates(cls), end_model=settings.end_model(cls))
     if up is not None:
         frame = max(candidate_frames(mask), key=lambda f: float(f.up @ np.asarray(up)))
         alignment = replace(alignment, frame=frame)
