@@ -56,7 +56,10 @@ prepared = prepare_classification(study, nb.profile, require_test=False, inputs=
 model, _ = train_final(prepared.data, prepared.config)
 saved = load_model(save_trained(nb.path("model.pt"), model, prepared.data, prepared.config))
 settings = learn_profile_settings(study, nb.profile, saved.class_objects)
+if settings is None:
+    raise RuntimeError(f"{study.root} has no recordings: there are no observed handovers to learn settings from")
 settings.save(nb.path("settings.json"))
+end_threshold = nb.settings.new_objects.end_threshold
 print(prepared.summary())
 
 # %% [markdown]
@@ -80,7 +83,7 @@ class_settings.round(3)
 # ## The twin's test objects: ours against the baselines
 
 # %%
-evaluation = evaluate_settings(saved, settings, study)
+evaluation = evaluate_settings(saved, settings, study, end_threshold=end_threshold)
 errors = evaluation.errors
 nb.table("errors", errors, index=False)
 summary = evaluation.summary()
@@ -163,13 +166,16 @@ real = nb.workspace.thesis_data
 if real is not None and (real / "captures" / "registered").is_dir():
     shots = sorted((real / "captures" / "registered").glob("*.jpg"))
     shots = [read_capture(p, real / "captures" / "depth" / p.stem, name=f"shot {p.stem}") for p in shots]
-    shot_settings, shot_rejected = predict_settings(saved, settings, shots)
+    shot_settings, shot_rejected = predict_settings(saved, settings, shots, end_threshold=end_threshold)
     labels, images = read_prepared_folder(real / "test-images-sample")
     pseudo = [capture_from_prepared(im, name=f"{row.object} ({row.image})") for im, row in zip(images, labels.itertuples())]
-    test_settings, test_rejected = predict_settings(saved, settings, pseudo, images=list(images))
+    test_settings, test_rejected = predict_settings(saved, settings, pseudo, images=list(images),
+                                                    end_threshold=end_threshold)
     by_name = {c.name: c for c in shots + pseudo}
-    fig = figures.plot_settings_grid([(by_name[p.capture].colour, p, None) for p in shot_settings + test_settings], ncols=8)
-    nb.figure("settings_on_real_images", fig)
+    drawn = [(by_name[p.capture].colour, p, None) for p in shot_settings + test_settings]
+    fig = figures.plot_settings_grid(drawn, ncols=8) if drawn else None
+    if fig is not None:
+        nb.figure("settings_on_real_images", fig)
     print(f"rejected: {len(shot_rejected) + len(test_rejected)} of {len(shots) + len(pseudo)}: "
           + "; ".join(r.reason for r in shot_rejected + test_rejected))
 else:

@@ -482,6 +482,7 @@ def _settings_cases(fx: Fixtures, frames: dict) -> list[Case]:
               "nan-setting": json.dumps({**valid, "classes": {"A": {**valid["classes"]["A"], "along": float("nan")}, "B": valid["classes"]["B"]}}).encode(),
               "no-classes": json.dumps({**valid, "classes": {}}).encode(),
               "bad-end-rule": json.dumps({**valid, "ends": {"A": {"rule": "guess", "coef": [1.0]}}}).encode(),
+              "huge-integer": json.dumps({**valid, "classes": {**valid["classes"], "A": {**valid["classes"]["A"], "along": 10 ** 400}}}).encode(),
               "short-template": json.dumps({**valid, "references": {**valid["references"], "cup": {**valid["references"]["cup"], "template": [1.0]}}}).encode()}
     for name, data in broken.items():
         def build_file(d: Path, data=data) -> list[str]:

@@ -202,11 +202,21 @@ def test_settings_round_trip_and_the_class_settings_follow_the_twin(learned, tmp
     assert abs(angular_difference(settings.classes["A"].rotation_deg, -90)) < 15     # tools: head to the giver
     assert settings.classes["A"].along > 0.15                                         # held towards the head
     assert abs(settings.classes["B"].rotation_deg) < 15                                # containers upright
-    broken = json.loads(path.read_text())
-    broken["references"]["hammer"]["template"] = [[0.0]]
-    path.write_text(json.dumps(broken))
-    with pytest.raises(SettingsFileError, match="template"):
-        load_settings(path)
+    valid = json.loads(path.read_text())
+    for where, value, message in ((("references", "hammer", "template"), [[0.0]], "template"),
+                                  (("classes", "A", "along"), 10 ** 400, "finite number"),
+                                  (("classes", "A", "rotation_deg"), [1, 2], "finite number"),
+                                  (("references", "hammer", "centre"), 5, "two finite numbers"),
+                                  (("classes", "A", "n"), -1, "count"),
+                                  (("ends",), [1], "end rule")):
+        broken = json.loads(json.dumps(valid))
+        parent = broken
+        for key in where[:-1]:
+            parent = parent[key]
+        parent[where[-1]] = value
+        path.write_text(json.dumps(broken))
+        with pytest.raises(SettingsFileError, match=message):
+            load_settings(path)
 
 
 def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, tmp_path):

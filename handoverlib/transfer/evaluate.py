@@ -23,7 +23,8 @@ from handoverlib.transfer.estimators import angular_difference
 from handoverlib.transfer.learn import SettingsModel
 from handoverlib.transfer.place import PlacedSetting, box_iou
 from handoverlib.transfer.frame import direction
-from handoverlib.transfer.predict import Rejection, SettingPrediction, place_class_setting, predict_settings
+from handoverlib.transfer.predict import (END_THRESHOLD, Rejection, SettingPrediction, place_class_setting,
+                                          predict_settings)
 
 log = logging.getLogger(__name__)
 
@@ -119,7 +120,7 @@ def _placed(prediction: SettingPrediction, true, settings: SettingsModel, oracle
 
 def evaluate_settings(saved, settings: SettingsModel, study, *, split: str = "test",
                       depth_config: DepthSegmentation = DepthSegmentation(), oracle: Oracle = "none",
-                      progress: bool = True) -> SettingsEvaluation:
+                      end_threshold: float = END_THRESHOLD, progress: bool = True) -> SettingsEvaluation:
     """Predict the setting of every ``split`` capture of a twin ``study`` and score ours and the
     two baselines (:data:`METHODS`) against its truth; a rejected capture scores as a miss for
     every method (rotation error 180, grasp error 1, IoU 0).
@@ -131,7 +132,8 @@ def evaluate_settings(saved, settings: SettingsModel, study, *, split: str = "te
     items = study_captures(study, split)
     captures = [read_capture(colour, depth, name=f"{obj}/{k}") for obj, k, colour, depth in
                 tqdm(items, desc="settings: captures", unit="capture", disable=not progress)]
-    predictions, rejections = predict_settings(saved, settings, captures, depth_config=depth_config)
+    predictions, rejections = predict_settings(saved, settings, captures, depth_config=depth_config,
+                                               end_threshold=end_threshold)
     by_name = {p.capture: p for p in predictions}
     rows, details = [], []
     for obj, k, _, _ in items:

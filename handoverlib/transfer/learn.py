@@ -33,7 +33,7 @@ from handoverlib.errors import HandoverError
 from handoverlib.imageio import read_bounded
 from handoverlib.transfer.ends import END_FEATURES, EndRule, choose_end_rule
 from handoverlib.transfer.estimators import Estimator, estimate_angle, location
-from handoverlib.transfer.frame import TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame
+from handoverlib.transfer.frame import TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame, wrap_degrees
 
 Unit = Literal["diagonal", "length"]
 SETTINGS_FORMAT = "handoverlib-settings/1"
@@ -99,9 +99,10 @@ def fit_setting(observed: pd.DataFrame, estimator: Estimator = "robust", toleran
     angle = estimate_angle(observed["rotation_deg"], estimator, tolerance)
     values = {name: location(observed[name], angle.inliers, estimator)
               for name in ("along", "across", "area_share", "across_fill")}
-    return Setting(angle.angle, values["along"][0], values["across"][0], values["area_share"][0],
-                   values["across_fill"][0], angle.spread, values["along"][1], values["across"][1],
-                   values["area_share"][1], int(angle.inliers.sum()),
+    fill = values["across_fill"][0]
+    fill = fill if np.isfinite(fill) else 1.0        # no grasp centre inside the silhouette: the whole width
+    return Setting(angle.angle, values["along"][0], values["across"][0], values["area_share"][0], fill,
+                   angle.spread, values["along"][1], values["across"][1], values["area_share"][1], int(angle.inliers.sum()),
                    float(angle.inliers.mean()) if len(angle.inliers) else 0.0)
 
 
@@ -157,8 +158,9 @@ class ThesisMeans:
 
 def thesis_means(samples: pd.DataFrame) -> ThesisMeans:
     """The thesis's class means of a class's samples (the arithmetic means of its features)."""
-    return ThesisMeans(float((samples["rotation_z"] * 360).mean()) if "rotation_z" in samples else
-                       float(samples["rotation_deg"].mean()),
+    # the rotation from rotation_deg: the same mean as the corrected convention's signed turns x 360,
+    # whatever convention the samples were extracted with (the author's rotation_z is in half turns)
+    return ThesisMeans(float(wrap_degrees(samples["rotation_deg"].to_numpy()).mean()),
                        *(float(samples[c].mean()) for c in ("direction_x", "direction_y", "distance_ratio",
                                                             "grasp_width", "grasp_height", "grasp_angle")))
 
@@ -231,9 +233,25 @@ class SettingsModel:
                                       "template": np.round(r.template, 3).tolist()} for o, r in self.references.items()}}
         path.parent.mkdir(parents=True, exist_ok=True)
         partial = path.with_name(path.name + ".partial")
-        partial.write_text(json.dumps(payload, indent=1, default=float))
+        partial.write_text(json.dumps(payload, indent=1, default=float, allow_nan=False))
         partial.replace(path)
         return path
+
+
+#: The values of the settings file that are (low, high) pairs; every other value is one number.
+PAIRS = frozenset({"centre", "along_range", "across_range"})
+
+
+def _finite(value, *, nan: bool = False) -> float | None:
+    """``value`` as a float when it is a number (not a bool) within float range and finite (or
+    NaN, with ``nan``); None otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) or (nan and math.isnan(number)) else None
 
 
 def _numbers(where: str, mapping, names) -> dict:
@@ -242,14 +260,20 @@ def _numbers(where: str, mapping, names) -> dict:
     out = {}
     for name in names:
         value = mapping.get(name)
-        if isinstance(value, list):
-            if len(value) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
-                raise SettingsFileError(f"{where}.{name}: expected two finite numbers")
-            out[name] = tuple(float(v) for v in value)
-        elif isinstance(value, (int, float)) and not isinstance(value, bool) and (math.isfinite(value) or name.endswith("_sd")):
+        if name in PAIRS:
+            pair = [_finite(v) for v in value] if isinstance(value, list) else []
+            if len(pair) != 2 or None in pair:
+                raise SettingsFileError(f"{where}.{name}: expected two finite numbers, found {value!r}")
+            out[name] = tuple(pair)
+        elif name == "n":
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise SettingsFileError(f"{where}.n: expected a count, found {value!r}")
             out[name] = value
         else:
-            raise SettingsFileError(f"{where}.{name}: expected a finite number, found {value!r}")
+            number = _finite(value, nan=name.endswith("_sd"))
+            if number is None:
+                raise SettingsFileError(f"{where}.{name}: expected a finite number, found {value!r}")
+            out[name] = number
     return out
 
 
@@ -292,24 +316,26 @@ def load_settings(path: str | Path) -> SettingsModel:
             raise SettingsFileError(f"{path}: references.{o}.template: expected {TEMPLATE_SIZE}x{TEMPLATE_SIZE} numbers")
         try:
             template = template.astype(np.float32)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise SettingsFileError(f"{path}: references.{o}.template: expected numbers") from None
         if not np.isfinite(template).all():
             raise SettingsFileError(f"{path}: references.{o}.template: expected finite numbers")
         references[o] = ReferenceGeometry(**values, template=template)
     ends = {}
-    for c, r in payload.get("ends", {}).items() if isinstance(payload.get("ends"), dict) else ():
-        coef = r.get("coef") if isinstance(r, dict) else None
-        if (not isinstance(r, dict) or r.get("rule") not in ("evidence", "shape") or not isinstance(coef, list)
-                or len(coef) != len(END_FEATURES)
-                or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in coef)):
+    if not isinstance(payload.get("ends", {}), dict):
+        raise SettingsFileError(f"{path}: ends: expected class -> end rule")
+    for c, r in payload.get("ends", {}).items():
+        coef = [_finite(v) for v in r.get("coef")] if isinstance(r, dict) and isinstance(r.get("coef"), list) else []
+        if (not isinstance(r, dict) or r.get("rule") not in ("evidence", "shape") or len(coef) != len(END_FEATURES)
+                or None in coef):
             raise SettingsFileError(f"{path}: ends.{c}: expected a rule (evidence or shape) and "
                                     f"{len(END_FEATURES)} finite coefficients")
         accuracy = r.get("accuracy", {})
-        if not isinstance(accuracy, dict) or not all(isinstance(v, (int, float)) for v in accuracy.values()):
+        shares = {str(k): _finite(v) for k, v in accuracy.items()} if isinstance(accuracy, dict) else {None: None}
+        if None in shares.values():
             raise SettingsFileError(f"{path}: ends.{c}.accuracy: expected rule -> share")
-        ends[c] = EndRule(r["rule"], tuple(float(v) for v in coef), {str(k): float(v) for k, v in accuracy.items()})
-    missing = set(object_class.values()) - set(classes)
+        ends[c] = EndRule(r["rule"], tuple(coef), shares)
+    missing = (set(object_class.values()) ^ set(classes)) | (set(ends) - set(classes))
     if missing or set(references) != set(object_class) or set(thesis) != set(classes):
         raise SettingsFileError(f"{path}: classes, objects and references do not match")
     return SettingsModel(classes, objects, dict(object_class), references, thesis, payload["unit"], payload["estimator"],

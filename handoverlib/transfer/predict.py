@@ -20,7 +20,7 @@ from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, cro
                                              segment_by_depth)
 from handoverlib.errors import CaptureError, HandoverError
 from handoverlib.transfer.frame import Alignment, FrameError, align_frame, candidate_frames
-from handoverlib.transfer.learn import SettingsModel
+from handoverlib.transfer.learn import SettingsModel, TransferSettings
 from handoverlib.transfer.place import PlacedSetting, place_setting, place_thesis_mean
 
 log = logging.getLogger(__name__)
@@ -29,8 +29,8 @@ log = logging.getLogger(__name__)
 MIN_DEPTH_SHARE = 0.05
 #: A segmented region larger than this share of the picture is the scene (a mat, a table's edge), not the object.
 MAX_OBJECT_SHARE = 1 / 8
-#: An end choice with less confidence than this is reported as undecided.
-END_THRESHOLD = 0.1
+#: An end choice with less confidence than this is reported as undecided (a profile's ``new_objects.end_threshold``).
+END_THRESHOLD = TransferSettings().end_threshold
 
 
 class NoDepthError(CaptureError):
@@ -147,12 +147,9 @@ def central_object_mask(capture: RGBDCapture, size: int = 227) -> np.ndarray:
     return mask
 
 
-def _classify(saved, captures: Sequence[RGBDCapture], masks: Sequence[np.ndarray]) -> np.ndarray:
-    from handoverlib.classification.inference import predict_proba
-
-    size = saved.preprocessing.get("size", 227)
-    images = np.stack([rgd_image(c, np.argwhere(m > 0).mean(axis=0)[::-1], size) for c, m in zip(captures, masks)])
-    return predict_proba(saved.model, images, 32)
+def network_input(saved, capture: RGBDCapture, mask: np.ndarray) -> np.ndarray:
+    """The classifier's prepared input for the object of ``mask`` in ``capture``."""
+    return rgd_image(capture, np.argwhere(mask > 0).mean(axis=0)[::-1], saved.preprocessing.get("size", 227))
 
 
 def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapture], *,
@@ -183,28 +180,28 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
     if unknown:
         raise HandoverError(f"the settings know no class {', '.join(sorted(unknown))} of the model: "
                             "learn them from the same classes")
-    kept, masks, given, rejections = [], [], [], []
+    from handoverlib.classification.inference import predict_proba
+
+    kept, masks, inputs, rejections = [], [], [], []
     for i, capture in enumerate(captures):
         try:
             if images is None:
-                masks.append(object_mask(capture, depth_config))
+                mask = object_mask(capture, depth_config)
+                image = network_input(saved, capture, mask)
             else:
-                masks.append(prepared_object_mask(images[i]))
-                if int((masks[-1] > 0).sum()) < 8 * depth_config.min_area_px:
+                mask, image = prepared_object_mask(images[i]), images[i]
+                if int((mask > 0).sum()) < 8 * depth_config.min_area_px:
                     raise NoObjectError(f"{capture.name}: no object found in the prepared image")
-            kept.append(capture)
-            given.append(None if images is None else images[i])
         except CaptureError as exc:
             rejections.append(Rejection(capture.name, type(exc).__name__, str(exc)))
             log.warning("%s", exc)
+            continue
+        kept.append(capture)
+        masks.append(mask)
+        inputs.append(image)
     if not kept:
         return [], rejections
-    if images is None:
-        proba = _classify(saved, kept, masks)
-    else:
-        from handoverlib.classification.inference import predict_proba
-
-        proba = predict_proba(saved.model, np.stack(given), 32)
+    proba = predict_proba(saved.model, np.stack(inputs), 32)
     out = []
     for capture, mask, p in zip(kept, masks, proba):
         cls = saved.classes[int(p.argmax())]

@@ -252,7 +252,7 @@ def _settings(args: argparse.Namespace) -> int:
         except HandoverError as exc:
             failed += 1
             print(json.dumps({"capture": str(path), "rejected": type(exc).__name__, "reason": str(exc)}))
-    predictions, rejections = predict_settings(saved, settings, captures)
+    predictions, rejections = predict_settings(saved, settings, captures, end_threshold=args.end_threshold)
     for r in rejections:
         print(json.dumps({"capture": r.capture, "rejected": r.error, "reason": r.reason}))
     by_name = {c.name: c for c in captures}
@@ -368,6 +368,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", type=Path, required=True, help="a model.pt written by `handover train`")
     p.add_argument("--settings", type=Path, help=f"the learned settings (default: {SETTINGS_FILE} beside the model)")
     p.add_argument("--draw", type=Path, metavar="DIR", help="also write each capture with its setting drawn, DIR/<capture>.png")
+    from handoverlib.transfer.learn import TransferSettings
+
+    threshold = TransferSettings().end_threshold
+    p.add_argument("--end-threshold", type=float, default=threshold, metavar="C",
+                   help=f"an end choice less confident than C (0-1) is reported undecided (default {threshold})")
     p.add_argument("captures", nargs="+", type=Path, help="registered colour images with their depth in ../depth/<name>")
     p.set_defaults(run=_settings)
 
