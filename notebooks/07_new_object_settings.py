@@ -81,10 +81,18 @@ class_settings.round(3)
 
 # %% [markdown]
 # ## The twin's test objects: ours against the baselines
+#
+# Scored on the profile's twin (the study itself, or the twin that renders what a real study
+# lacks); without one there is no truth to score against, and the notebook stops here saying so.
 
 # %%
-evaluation = evaluate_settings(saved, settings, study, end_threshold=end_threshold)
+twin = study if (study.root / "truth" / "captures.csv").is_file() else nb.twin
+if twin is None:
+    raise RuntimeError("the profile has no synthetic twin: there is no truth to score the settings against")
+evaluation = evaluate_settings(saved, settings, twin, end_threshold=end_threshold)
 errors = evaluation.errors
+if errors.empty:
+    print(f"{twin.root} has no test captures: nothing to score (the tables below stay empty)")
 nb.table("errors", errors, index=False)
 summary = evaluation.summary()
 nb.table("errors_summary", summary.round(4))
@@ -98,8 +106,9 @@ print(f"{len(evaluation.rejections)} rejected: " + "; ".join(r.reason for r in e
 summary.round(3)
 
 # %%
-fig = figures.plot_setting_errors(errors)
-nb.figure("error_distributions", fig, data=errors)
+fig = figures.plot_setting_errors(errors) if not errors.empty else None
+if fig is not None:
+    nb.figure("error_distributions", fig, data=errors)
 fig
 
 # %%
@@ -115,7 +124,7 @@ per_object.round(3)
 # %%
 stages = {"predicted": summary}
 for oracle in ("frame", "frame+class"):
-    stages[oracle] = evaluate_settings(saved, settings, study, oracle=oracle, progress=False).summary()
+    stages[oracle] = evaluate_settings(saved, settings, twin, oracle=oracle, progress=False).summary()
 decomposition = pd.concat(stages, names=["given", "method"])[
     ["median_rotation_error_deg", "within_15_deg", "median_grasp_error_diag", "within_0_10_diag", "median_grasp_iou"]]
 nb.table("error_decomposition", decomposition.round(4))
@@ -125,15 +134,16 @@ decomposition.round(3)
 # ## Every test capture with its setting (red) and the truth's grasp (green)
 
 # %%
-truth = read_setting_truth(study).set_index(["object", "capture"])
+truth = read_setting_truth(twin).set_index(["object", "capture"])
 captures = {f"{o}/{k}": (o, k) for o, k in truth.index}
 from handoverlib.classification.rgbd import read_capture
 from handoverlib.transfer.evaluate import study_captures
 
-colours = {f"{o}/{k}": read_capture(c, d).colour for o, k, c, d in study_captures(study)}
+colours = {f"{o}/{k}": read_capture(c, d).colour for o, k, c, d in study_captures(twin)}
 items = [(colours[p.capture], p, truth.loc[captures[p.capture], "grasp_box"]) for p in evaluation.predictions]
-fig = figures.plot_settings_grid(items, ncols=8)
-nb.figure("settings_on_test_captures", fig)
+fig = figures.plot_settings_grid(items, ncols=8) if items else None
+if fig is not None:
+    nb.figure("settings_on_test_captures", fig)
 fig
 
 # %% [markdown]
@@ -145,7 +155,7 @@ fig
 rows = {}
 for estimator in ("robust", "circular-mean"):
     other = learn_profile_settings(study, nb.profile, saved.class_objects, estimator=estimator)
-    rows[estimator] = evaluate_settings(saved, other, study, progress=False).summary().loc["ours"]
+    rows[estimator] = evaluate_settings(saved, other, twin, progress=False).summary().loc["ours"]
 estimators = pd.DataFrame(rows).T
 nb.table("estimators", estimators.round(4))
 estimators.round(3)

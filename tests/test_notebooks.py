@@ -85,7 +85,7 @@ def test_the_thesis_assets_profile_runs_on_the_real_assets(tmp_path, thesis_data
     profile.write_text(f"extends: {REPO / 'params' / 'thesis-assets.yaml'}\n"
                        "study:\n  participants: 3\n"
                        "  frames_per_phase: {fetching: 1, approach: 1, moment: 2, exchange: 1, after: 1}\n"
-                       "classification: {copies_per_photo: 3, folds: 2, epochs: 2, impact_steps: [3]}\n")
+                       "classification: {copies_per_photo: 3, folds: 2, epochs: 2, impact_steps: [3], methods: [descriptors]}\n")
     try:
         run_notebooks(profile, WORKSPACE, tmp_path / "reports")
         report = tmp_path / "reports" / "thesis-assets-small"

@@ -98,6 +98,8 @@ def summarise_errors(errors: pd.DataFrame, by: Sequence[str] = ("method",)) -> p
         "mean_grasp_error_diag": grouped["grasp_error_diag"].mean(),
         "within_0_10_diag": grouped["grasp_error_diag"].apply(lambda v: float((v <= 0.10).mean())),
         "median_grasp_iou": grouped["grasp_iou"].median()})
+    if list(by) == ["method"]:
+        out = out.reindex([m for m in METHODS if m in out.index] or list(METHODS))   # no captures: a row of NaN each
     return out
 
 
