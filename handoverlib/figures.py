@@ -632,13 +632,15 @@ def plot_class_settings(settings, references: dict) -> plt.Figure:
     from matplotlib.patches import Polygon
 
     from handoverlib.transfer.frame import reference_frame
+    from handoverlib.transfer.learn import silhouettes
     from handoverlib.transfer.place import place_setting
 
+    shapes = silhouettes(references.values())
     objects = [(o, c) for o, c in sorted(settings.object_class.items(), key=lambda kv: (kv[1], kv[0])) if o in references]
     fig, axes = _grid(len(objects), 5, size=2.4)
     for ax, (name, cls) in zip(axes, objects):
         obj = references[name]
-        frame = reference_frame(obj.mask)
+        frame = reference_frame(shapes[name])
         placed = place_setting(settings.classes[cls], frame, settings.unit)
         ax.imshow(obj.image[..., ::-1])
         ax.add_patch(Polygon(placed.grasp_box, closed=True, fc=SETTING_COLOURS["ours"], alpha=0.4,

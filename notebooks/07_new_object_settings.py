@@ -124,7 +124,7 @@ per_object.round(3)
 # %%
 stages = {"predicted": summary}
 for oracle in ("frame", "frame+class"):
-    stages[oracle] = evaluate_settings(saved, settings, twin, oracle=oracle, progress=False).summary()
+    stages[oracle] = evaluation.rescored(oracle=oracle).summary()
 decomposition = pd.concat(stages, names=["given", "method"])[
     ["median_rotation_error_deg", "within_15_deg", "median_grasp_error_diag", "within_0_10_diag", "median_grasp_iou"]]
 nb.table("error_decomposition", decomposition.round(4))
@@ -149,13 +149,15 @@ fig
 # %% [markdown]
 # ## The robust estimator against the circular mean
 #
-# The same frames and the same captures; only the estimate of each class's setting differs.
+# The same captures and the same frames found in them; only the estimate of each class's setting
+# differs.
 
 # %%
-rows = {}
+rows = {settings.estimator: summary.loc["ours"]}
 for estimator in ("robust", "circular-mean"):
-    other = learn_profile_settings(study, nb.profile, saved.class_objects, estimator=estimator)
-    rows[estimator] = evaluate_settings(saved, other, twin, progress=False).summary().loc["ours"]
+    if estimator not in rows:
+        other = learn_profile_settings(study, nb.profile, saved.class_objects, estimator=estimator, ends=settings.ends)
+        rows[estimator] = evaluation.rescored(other).summary().loc["ours"]
 estimators = pd.DataFrame(rows).T
 nb.table("estimators", estimators.round(4))
 estimators.round(3)

@@ -80,14 +80,21 @@ def check_report_page(index, min_images):
 @pytest.mark.slow
 def test_the_thesis_assets_profile_runs_on_the_real_assets(tmp_path, thesis_data):
     """The thesis-assets profile, made smaller (extends it): Fig 3.3, 3.4, 3.9 and 4.6 on the real
-    objects, the network tested on the real prepared test images."""
+    objects, the network tested on the real prepared test images, the settings of new objects on
+    a study whose twin has no test captures. Only the notebooks whose path differs on the real
+    assets run; the others (the twin, extraction, object impact, explorer, text vs code) run the
+    same code on real objects as on the ci twin's (test_ci_profile_runs_every_notebook_...), and
+    the author's extractor is compared on real objects in test_thesis_code_oracle."""
     profile = tmp_path / "thesis-assets-small.yaml"
     profile.write_text(f"extends: {REPO / 'params' / 'thesis-assets.yaml'}\n"
                        "study:\n  participants: 3\n"
                        "  frames_per_phase: {fetching: 1, approach: 1, moment: 2, exchange: 1, after: 1}\n"
                        "classification: {copies_per_photo: 3, folds: 2, epochs: 2, impact_steps: [3], methods: [descriptors]}\n")
     try:
-        run_notebooks(profile, WORKSPACE, tmp_path / "reports")
+        runs = run_notebooks(profile, WORKSPACE, tmp_path / "reports",
+                             only=["reference_objects", "clustering", "classification", "new_object_settings"])
+        assert [r.notebook.stem for r in runs if not r.skipped] == [
+            "00_reference_objects", "02_clustering", "03_classification", "07_new_object_settings"]
         report = tmp_path / "reports" / "thesis-assets-small"
         for name in ("reference_objects/fig3_3_reference_objects.png", "reference_objects/fig3_4_masks.png",
                      "classification/fig3_9_rgbd.png", "clustering/fig4_6_settings_on_objects.png", "index.html"):

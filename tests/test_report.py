@@ -72,6 +72,19 @@ def test_unchanged_notebooks_are_skipped_and_a_parameter_reruns_its_readers(proj
         "01_seed.py": "ran", "02_k.py": "ran"}
 
 
+def test_only_the_chosen_notebooks_run_and_an_unknown_name_is_refused(project):
+    from handoverlib.errors import HandoverError
+
+    workspace, reports, write = project
+    assert _status(run_notebooks(write(), workspace, reports, page=False, only=["k"])) == {
+        "01_seed.py": "not selected", "02_k.py": "ran"}
+    assert not (reports / "tiny" / "seed").exists()
+    assert _status(run_notebooks(write(), workspace, reports, page=False, only=["01_seed.py", "02_k"])) == {
+        "01_seed.py": "ran", "02_k.py": "unchanged"}
+    with pytest.raises(HandoverError, match="no notebook 'clusters': choose from seed, k"):
+        run_notebooks(write(), workspace, reports, page=False, only=["clusters"])
+
+
 def test_a_changed_study_file_behind_a_link_or_a_lost_output_reruns(project, tmp_path):
     workspace, reports, write = project
     run_notebooks(write(), workspace, reports, page=False)

@@ -44,7 +44,7 @@ def oracle_run(thesis_data, tmp_path_factory):
     root = tmp_path_factory.mktemp("oracle")
     config = dataclasses.replace(load_profile("ci", WORKSPACE).settings.study, objects_source="real")
     study = generate_study(config, root / "study", progress=False, workers=2, real_objects=thesis_data / "objects")
-    author, seconds = oracle.run_oracle(WORKSPACE.thesis_code, study, root / "author")
+    author, seconds = oracle.run_oracle(WORKSPACE.thesis_code, study, root / "author", processes=2)
     settings = StudyExtractionSettings(frame=ExtractionSettings(convention="thesis-code"), filter="thesis",
                                        calibration="fixed")
     ours = extract_study(study, root / "ours", settings, workers=2, progress=False)

@@ -16,7 +16,7 @@ from handoverlib.transfer import (NoDepthError, NoObjectError, Setting, Settings
                                   place_setting, principal_frame, reference_frame)
 from handoverlib.transfer.estimators import angular_difference
 from handoverlib.transfer.frame import frame_template
-from handoverlib.transfer.learn import fit_setting
+from handoverlib.transfer.learn import fit_setting, learn_settings, silhouettes
 
 
 def _shape(angle_deg: float, scale: float = 1.0, size: int = 400) -> np.ndarray:
@@ -87,6 +87,65 @@ def test_the_end_model_learns_which_end_is_up_and_is_chosen_when_it_tells_better
     turned = cv2.rotate(new, cv2.ROTATE_180)
     assert abs(angular_difference(align_frame(turned, {"a": frame_template(reference_frame(tools["a"]))},
                                               end_model=model).frame.angle_deg, 180)) < 3
+
+
+def _label(mask: np.ndarray, centre: tuple[int, int], side: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    """``mask`` with a tag's label (its black square of ``side`` px and the quiet zone round it)
+    stuck on at ``centre``, and the square's corners."""
+    x, y = centre
+    corners = np.array([[x + side / 2, y - side / 2], [x - side / 2, y - side / 2], [x - side / 2, y + side / 2],
+                        [x + side / 2, y + side / 2]])
+    label = side * 1.25 / 2
+    tagged = mask.copy()
+    cv2.rectangle(tagged, (int(x - label), int(y - label)), (int(x + label), int(y + label)), 255, -1)
+    return tagged, corners
+
+
+def test_the_tag_label_is_taken_off_a_thin_tool_and_its_outline_drawn_again_under_it():
+    from handoverlib.transfer.frame import untagged_silhouette
+
+    iou = lambda a, b: ((a > 0) & (b > 0)).sum() / ((a > 0) | (b > 0)).sum()  # noqa: E731
+    tool = _headed((60, 40), (14, 220))
+    tagged, corners = _label(tool, (200, 260))              # on the handle, four times its width
+    assert iou(tagged, tool) < 0.75 and iou(untagged_silhouette(tagged, corners), tool) > 0.99
+    # two handles under one label stay two (the gap between them is not filled)
+    pliers = np.zeros((400, 400), np.uint8)
+    cv2.rectangle(pliers, (170, 80), (186, 320), 255, -1)
+    cv2.rectangle(pliers, (214, 80), (230, 320), 255, -1)
+    tagged, corners = _label(pliers, (200, 200))
+    assert iou(untagged_silhouette(tagged, corners), pliers) > 0.98
+    # a label inside a wide object changes nothing; one at a bar's end is cut back to the bar
+    can = np.zeros((400, 400), np.uint8)
+    cv2.rectangle(can, (100, 80), (300, 320), 255, -1)
+    tagged, corners = _label(can, (200, 200))
+    assert iou(untagged_silhouette(tagged, corners), can) == 1.0
+    bar = np.zeros((400, 400), np.uint8)
+    cv2.rectangle(bar, (193, 60), (207, 330), 255, -1)
+    tagged, corners = _label(bar, (200, 320))
+    cleaned = untagged_silhouette(tagged, corners)
+    # the bar is carried on to the label's far edge
+    assert (cleaned[:, :185] == 0).all() and (cleaned[:, 216:] == 0).all() and iou(cleaned, bar) > 0.9
+
+
+@pytest.mark.thesis_data
+def test_the_thesis_objects_lose_their_labels_and_keep_their_shape(thesis_data):
+    """On the author's reference masks the labels stand out of every thin tool (1.29-1.38 of the
+    tag's side across): without them, the object is as wide through the label as just beside it."""
+    from handoverlib.frames.objects import load_objects
+    from handoverlib.transfer.frame import untagged_silhouette
+
+    thin = 0
+    for obj in load_objects(thesis_data / "objects").values():
+        cleaned = untagged_silhouette(obj.mask, obj.tag_corners) > 0
+        assert (cleaned & (obj.mask == 0)).sum() <= 0.03 * (obj.mask > 0).sum(), obj.name     # little drawn in
+        top, bottom = int(obj.tag_corners[:, 1].min()), int(obj.tag_corners[:, 1].max())
+        side = np.linalg.norm(obj.tag_corners[0] - obj.tag_corners[1])
+        beside = [cleaned[y].sum() for y in (top - int(0.4 * side), bottom + int(0.4 * side))]
+        if ((obj.mask > 0) & ~cleaned).sum() > 0.05 * (obj.mask > 0).sum():     # its label stood out of it
+            thin += 1
+            through = max(cleaned[y].sum() for y in range(top, bottom + 1))
+            assert through <= 1.5 * max(beside) + 4, (obj.name, through, beside)
+    assert thin >= 6
 
 
 def test_circular_mean_wraps_and_the_robust_estimator_ignores_outliers(rng):
@@ -180,7 +239,6 @@ def test_a_broken_settings_file_is_a_named_error(tmp_path):
 @pytest.fixture(scope="module")
 def learned(ci_study, ci_extraction):
     from handoverlib.classification.experiments import ClassificationConfig, prepare_data, train_final
-    from handoverlib.transfer import learn_settings
 
     truth = ci_study.truth("objects")
     classes = dict(zip(truth.loc[truth["training"], "object"], truth.loc[truth["training"], "class"]))
@@ -188,8 +246,7 @@ def learned(ci_study, ci_extraction):
     config = ClassificationConfig(learner="descriptors", copies_per_photo=2, folds=2, epochs=2)
     data = prepare_data(ci_study, classes, {}, config, require_test=False, progress=False)
     model, _ = train_final(data, config, progress=False)
-    masks = {o.name: o.mask for o in ci_study.objects.values()}
-    settings = learn_settings(ci_extraction.samples, masks, classes)
+    settings = learn_settings(ci_extraction.samples, silhouettes(ci_study.objects.values()), classes)
     return model, data, config, settings
 
 
@@ -219,7 +276,7 @@ def test_settings_round_trip_and_the_class_settings_follow_the_twin(learned, tmp
             load_settings(path)
 
 
-def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, tmp_path):
+def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, ci_extraction, tmp_path):
     from handoverlib.classification.experiments import save_trained
     from handoverlib.classification import load_model
     from handoverlib.transfer import ERROR_COLUMNS, METHODS, evaluate_settings
@@ -234,6 +291,15 @@ def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, tmp_
     known = evaluate_settings(saved, settings, ci_study, oracle="frame+class", progress=False).errors
     ours = known[known["method"] == "ours"]
     assert ours["rotation_error_deg"].median() < 15 and ours["grasp_error_diag"].median() < 0.25
+    # the same predictions scored again: the oracle's numbers without predicting again, and
+    # another estimator's settings placed in the same frames
+    pd.testing.assert_frame_equal(evaluation.rescored(oracle="frame+class").errors, known)
+    pd.testing.assert_frame_equal(evaluation.rescored(settings).errors, evaluation.errors)
+    mean = learn_settings(ci_extraction.samples, silhouettes(ci_study.objects.values()), settings.object_class,
+                          estimator="circular-mean", ends=settings.ends)
+    assert mean.ends == settings.ends and mean.classes != settings.classes
+    again = evaluation.rescored(mean).errors
+    assert len(again) == len(evaluation.errors) and not again.equals(evaluation.errors)
 
 
 def _settings_command(learned, tmp_path, captures, capsys):

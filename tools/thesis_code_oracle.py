@@ -131,22 +131,31 @@ def prepare_run_folder(objects_dir: Path, run_dir: Path) -> Path:
     return Path(run_dir)
 
 
-def run_extractor(binary: Path, run_dir: Path, frames: list[Path]) -> tuple[list[AuthorFrame], Path, float]:
-    """``extract.sh``'s loop: one ``extract_handover --image FRAME --flip`` process per frame.
+def run_extractor(binary: Path, run_dir: Path, frames: list[Path], processes: int = 1
+                  ) -> tuple[list[AuthorFrame], Path, float]:
+    """``extract.sh``'s loop: one ``extract_handover --image FRAME --flip`` process per frame,
+    ``processes`` of them at a time (1, as ``extract.sh``, for timings; each frame's process is
+    independent of the others, so more give the same results in the same order).
 
     Returns each frame's result, the data file (``#FRAME`` then the binary's output, for each
     handover) and the wall time of the loop in seconds.
     """
+    from concurrent.futures import ThreadPoolExecutor
+
     data_file = Path(run_dir) / "data" / "training" / "raw"
     data_file.parent.mkdir(parents=True, exist_ok=True)
+
+    def run(frame: Path) -> subprocess.CompletedProcess:
+        return subprocess.run([str(binary), "--image", str(frame), "--flip"], cwd=run_dir,
+                              capture_output=True, text=True)
+
     results, chunks = [], []
     start = time.perf_counter()
-    for frame in frames:
-        out = subprocess.run([str(binary), "--image", str(frame), "--flip"], cwd=run_dir,
-                             capture_output=True, text=True)
-        results.append(AuthorFrame(str(frame), out.returncode, out.stderr.strip()))
-        if out.returncode == 0:
-            chunks.append(f"#{frame}\n{out.stdout.rstrip()}\n")
+    with ThreadPoolExecutor(max(1, processes)) as pool:
+        for frame, out in zip(frames, pool.map(run, frames)):
+            results.append(AuthorFrame(str(frame), out.returncode, out.stderr.strip()))
+            if out.returncode == 0:
+                chunks.append(f"#{frame}\n{out.stdout.rstrip()}\n")
     elapsed = time.perf_counter() - start
     data_file.write_text("".join(chunks))
     return results, data_file, elapsed
@@ -167,15 +176,17 @@ def study_frames(study_dir: Path) -> list[Path]:
     return sorted(Path(study_dir).glob("recordings/*/rgb/*.jpg"))
 
 
-def run_oracle(thesis_code: Path, study_dir: Path, workdir: Path) -> tuple[list[AuthorFrame], float]:
-    """Build, run the extractor on every frame of ``study_dir`` and the author's features on its output.
+def run_oracle(thesis_code: Path, study_dir: Path, workdir: Path, processes: int = 1) -> tuple[list[AuthorFrame], float]:
+    """Build, run the extractor on every frame of ``study_dir`` (``processes`` at a time) and the
+    author's features on its output.
 
     Returns the frames (in ``extract.sh``'s order, samples filled in for handovers) and the
     extractor loop's wall time, s.
     """
     binary = build_extractor(thesis_code, workdir)
     run_dir = prepare_run_folder(Path(study_dir) / "objects", Path(workdir) / "run")
-    frames, data_file, elapsed = run_extractor(binary, run_dir, [f.resolve() for f in study_frames(study_dir)])
+    frames, data_file, elapsed = run_extractor(binary, run_dir, [f.resolve() for f in study_frames(study_dir)],
+                                               processes)
     samples = run_author_features(thesis_code, run_dir, data_file)
     filled = [AuthorFrame(f.frame, f.returncode, f.stderr, samples.get(f.frame, {}).get("sample"),
                           samples.get(f.frame, {}).get("grasp")) for f in frames]

@@ -73,17 +73,30 @@ class SettingsEvaluation:
         similar training object, the end confidence, ours' errors.
     predictions : list of SettingPrediction
     rejections : list of Rejection
+    truth : DataFrame
+        :func:`read_setting_truth`'s table of the scored captures, in their order.
+    settings : SettingsModel
+        The settings the predictions were placed with.
     """
 
     errors: pd.DataFrame
     captures: pd.DataFrame
     predictions: list[SettingPrediction]
     rejections: list[Rejection]
+    truth: pd.DataFrame
+    settings: SettingsModel
 
     def summary(self) -> pd.DataFrame:
         """Per method: the median and mean of each error, the share of rotations within 15
         degrees and of grasp centres within 0.10 of the diagonal."""
         return summarise_errors(self.errors)
+
+    def rescored(self, settings: SettingsModel | None = None, oracle: "Oracle" = "none") -> "SettingsEvaluation":
+        """The same predictions (the same segmentations, classes and frames) scored again, with
+        other ``settings`` placed in the frames found (another estimator's) or with an ``oracle``
+        (see :func:`evaluate_settings`): no capture is read, segmented or classified again."""
+        return score_predictions(self.predictions, self.rejections, self.truth, settings or self.settings,
+                                 oracle=oracle, placed_with=self.settings)
 
 
 def summarise_errors(errors: pd.DataFrame, by: Sequence[str] = ("method",)) -> pd.DataFrame:
@@ -112,11 +125,13 @@ def study_captures(study, split: str = "test") -> list[tuple[str, int, Path, Pat
 Oracle = Literal["none", "frame", "frame+class"]
 
 
-def _placed(prediction: SettingPrediction, true, settings: SettingsModel, oracle: Oracle) -> dict[str, PlacedSetting]:
-    if oracle == "none":
+def _placed(prediction: SettingPrediction, true, settings: SettingsModel, oracle: Oracle,
+            placed_with: SettingsModel) -> dict[str, PlacedSetting]:
+    if oracle == "none" and settings is placed_with:
         return {"ours": prediction.setting, **prediction.baselines}
     cls = true["class"] if oracle == "frame+class" and true["class"] in settings.classes else prediction.cls
-    _, ours, baselines = place_class_setting(prediction.mask, cls, settings, up=direction(true["up_deg"]))
+    up = prediction.alignment.frame.up if oracle == "none" else direction(true["up_deg"])
+    _, ours, baselines = place_class_setting(prediction.mask, cls, settings, up=up)
     return {"ours": ours, **baselines}
 
 
@@ -129,19 +144,30 @@ def evaluate_settings(saved, settings: SettingsModel, study, *, split: str = "te
 
     ``oracle`` is a diagnostic: ``"frame"`` gives every method the object's true end and axis
     (the candidate frame of the segmented object nearest the truth's ``up_deg``), ``"frame+class"``
-    the true class too, so that what each stage costs can be told apart."""
-    truth = read_setting_truth(study, split).set_index(["object", "capture"])
-    items = study_captures(study, split)
+    the true class too, so that what each stage costs can be told apart
+    (:meth:`SettingsEvaluation.rescored` scores the same predictions so without predicting again)."""
+    truth = read_setting_truth(study, split)
     captures = [read_capture(colour, depth, name=f"{obj}/{k}") for obj, k, colour, depth in
-                tqdm(items, desc="settings: captures", unit="capture", disable=not progress)]
+                tqdm(study_captures(study, split), desc="settings: captures", unit="capture", disable=not progress)]
     predictions, rejections = predict_settings(saved, settings, captures, depth_config=depth_config,
                                                end_threshold=end_threshold)
+    return score_predictions(predictions, rejections, truth, settings, oracle=oracle)
+
+
+def score_predictions(predictions: Sequence[SettingPrediction], rejections: Sequence[Rejection], truth: pd.DataFrame,
+                      settings: SettingsModel, *, oracle: Oracle = "none",
+                      placed_with: SettingsModel | None = None) -> SettingsEvaluation:
+    """Score ``predictions`` (named ``object/capture``) against every capture of ``truth``
+    (:func:`read_setting_truth`); a capture without a prediction is a miss for every method.
+    ``settings`` other than ``placed_with`` (default: the same) are placed again in the
+    predictions' frames."""
+    placed_with = settings if placed_with is None else placed_with
     by_name = {p.capture: p for p in predictions}
     rows, details = [], []
-    for obj, k, _, _ in items:
-        true = truth.loc[(obj, k)]
+    for _, true in truth.iterrows():
+        obj, k = true["object"], int(true["capture"])
         prediction = by_name.get(f"{obj}/{k}")
-        placed_by = {} if prediction is None else _placed(prediction, true, settings, oracle)
+        placed_by = {} if prediction is None else _placed(prediction, true, settings, oracle, placed_with)
         for method in METHODS:
             placed = placed_by.get(method)
             scored = setting_errors(placed, true) if placed is not None else {
@@ -155,4 +181,4 @@ def evaluate_settings(saved, settings: SettingsModel, study, *, split: str = "te
             details.append({"object": obj, "capture": k, "true_class": true.get("class"), "class": None})
     errors = pd.DataFrame(rows, columns=list(ERROR_COLUMNS))
     detail = pd.DataFrame(details).drop(columns=["method"], errors="ignore")
-    return SettingsEvaluation(errors, detail, predictions, rejections)
+    return SettingsEvaluation(errors, detail, list(predictions), list(rejections), truth, settings)

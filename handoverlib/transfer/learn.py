@@ -33,7 +33,8 @@ from handoverlib.errors import HandoverError
 from handoverlib.imageio import read_bounded
 from handoverlib.transfer.ends import END_FEATURES, EndRule, choose_end_rule
 from handoverlib.transfer.estimators import Estimator, estimate_angle, location
-from handoverlib.transfer.frame import TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame, wrap_degrees
+from handoverlib.transfer.frame import (TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame,
+                                        untagged_silhouette, wrap_degrees)
 
 Unit = Literal["diagonal", "length"]
 SETTINGS_FORMAT = "handoverlib-settings/1"
@@ -356,8 +357,15 @@ def reference_geometry(mask: np.ndarray, frame: ObjectFrame) -> ReferenceGeometr
                              frame.across_range, frame.area, float(np.hypot(w, h)), frame_template(frame))
 
 
+def silhouettes(objects) -> dict[str, np.ndarray]:
+    """Each reference object's silhouette without its tag's label, by name
+    (:func:`~handoverlib.transfer.frame.untagged_silhouette`): the shapes settings are learned on."""
+    return {o.name: untagged_silhouette(o.mask, o.tag_corners) for o in objects}
+
+
 def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], object_class: Mapping[str, str], *,
-                   unit: Unit = "diagonal", estimator: Estimator = "robust", tolerance: float = 20.0) -> SettingsModel:
+                   unit: Unit = "diagonal", estimator: Estimator = "robust", tolerance: float = 20.0,
+                   ends: Mapping[str, EndRule] | None = None) -> SettingsModel:
     """Learn the handover settings of each class from a samples table.
 
     Parameters
@@ -365,11 +373,16 @@ def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], objec
     samples : DataFrame
         The study's samples (reference-pose px), each with its ``object``.
     masks : mapping
-        Training object -> its reference mask (0/255, unmirrored, reference pose up).
+        Training object -> its silhouette (0/255, unmirrored, reference pose up) without its tag's
+        label, as a new object is seen (:func:`silhouettes`).
     object_class : mapping
         Training object -> class (the clustering's, or the thesis's).
     unit, estimator, tolerance
         See :func:`observed_settings` and :func:`~handoverlib.transfer.estimators.estimate_angle`.
+    ends : mapping, optional
+        Class -> its end rule, taken as it is rather than chosen again
+        (:func:`~handoverlib.transfer.ends.choose_end_rule`, the slow step): an earlier learning's
+        ``SettingsModel.ends`` over the same objects and classes, when only the estimator differs.
 
     Raises
     ------
@@ -389,5 +402,6 @@ def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], objec
     objects = {o: fit_setting(rows, estimator, tolerance) for o, rows in observed.groupby("object")}
     references = {o: reference_geometry(masks[o], f) for o, f in frames.items()}
     kept = {o: c for o, c in object_class.items() if o in references}
-    ends = {c: choose_end_rule({o: masks[o] for o, k in kept.items() if k == c}) for c in classes}
+    given = dict(ends or {})
+    ends = {c: given.get(c) or choose_end_rule({o: masks[o] for o, k in kept.items() if k == c}) for c in classes}
     return SettingsModel(classes, objects, kept, references, thesis, unit, estimator, ends)

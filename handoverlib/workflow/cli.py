@@ -73,7 +73,7 @@ def _figures(args: argparse.Namespace) -> int:
     progress.setLevel(logging.INFO)
     progress.propagate = False
     try:
-        run_notebooks(args.profile, Workspace.find(), force=args.force)
+        run_notebooks(args.profile, Workspace.find(), force=args.force, only=args.only)
     finally:
         progress.removeHandler(handler)
         progress.propagate = True
@@ -379,6 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("figures", help="run every notebook headless for a profile -> reports/<profile>/")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
     p.add_argument("--force", action="store_true", help="run every notebook, even those whose inputs are unchanged")
+    p.add_argument("--only", action="append", metavar="NOTEBOOK",
+                   help="run only this notebook (its file name, stem or section: classification); repeatable")
     p.set_defaults(run=_figures)
 
     p = sub.add_parser("explore", help="serve the cluster explorer (notebook 05) for a profile as a web page (Voila)")

@@ -104,13 +104,13 @@ def learn_profile_settings(study: Study, profile, class_objects, progress: bool 
     class -> its training objects (a trained model's). ``None`` for a study with no recordings
     (only the thesis's published assets): there is nothing to learn settings from. ``learn``: keywords
     of :func:`~handoverlib.transfer.learn.learn_settings` over the profile's ``new_objects``."""
-    from handoverlib.transfer.learn import learn_settings
+    from handoverlib.transfer.learn import learn_settings, silhouettes
 
     if not study.sessions:
         log.warning("%s has no recordings: no handover settings learned", study.root)
         return None
     samples = study_extraction(study, profile.extraction_dir(), profile.settings.convention, progress,
                                profile.settings.scheduler).samples
-    masks = {o.name: o.mask for o in study.objects.values()}
+    masks = silhouettes(study.objects.values())
     object_class = {o: c for c, objects in class_objects.items() for o in objects}
     return learn_settings(samples, masks, object_class, **{**profile.settings.new_objects.learn_params(), **learn})

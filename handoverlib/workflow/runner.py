@@ -28,6 +28,7 @@ import re
 import shutil
 import subprocess
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,6 +58,7 @@ class NotebookRun:
     seconds: float
     skipped: bool = False
     applies: bool = True
+    selected: bool = True
 
 
 def section_name(notebook: Path) -> str:
@@ -226,7 +228,7 @@ def _read_stamp(path: Path) -> dict:
 
 # ----------------------------------------------------------------------------- runner
 def run_notebooks(profile: str | Path, workspace: Workspace | None = None, reports_dir: Path | None = None, *,
-                  force: bool = False, page: bool = True) -> list[NotebookRun]:
+                  force: bool = False, page: bool = True, only: Sequence[str] | None = None) -> list[NotebookRun]:
     """Execute every notebook of the workspace's ``notebooks/`` in name order for ``profile``.
 
     Each runs as JupyterLab runs it: its kernel starts in ``notebooks/``, and papermill injects
@@ -244,6 +246,9 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
         Run every notebook even when its stamp says it is up to date.
     page : bool
         Write ``comparison.csv``, ``index.html`` and its screenshot at the end.
+    only : sequence of str, optional
+        Run only these notebooks (file names, stems or section names: ``classification``); the
+        others' outputs are left as they are, and the page shows what is there.
 
     Raises
     ------
@@ -257,6 +262,8 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
     workspace = workspace or Workspace.find()
     reports_dir = Path(reports_dir) if reports_dir is not None else workspace.reports
     loaded = load_profile(profile, workspace)
+    files = notebook_files(workspace.notebooks)
+    chosen = _chosen(files, only)
     start = time.perf_counter()
     study_dir = prepare_study(loaded)
     prepared = NotebookRun(Path("(study: twin generated or checked, assets assembled)"), study_dir,
@@ -272,8 +279,11 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
     if reports_dir.resolve() != workspace.reports.resolve():
         parameters["reports_dir"] = str(reports_dir.resolve())      # the kernel starts in notebooks/
     runs = []
-    for path in notebook_files(workspace.notebooks):
+    for path in files:
         output = out_dir / f"{path.stem}.ipynb"
+        if path not in chosen:
+            runs.append(NotebookRun(path, output, 0.0, skipped=True, selected=False))
+            continue
         notebook = read_notebook(path)
         missing = not_applicable(notebook, loaded)
         section = out_dir / section_name(path)
@@ -325,8 +335,23 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
     return runs
 
 
+def _chosen(files: list[Path], only: Sequence[str] | None) -> list[Path]:
+    """The notebooks of ``files`` that ``only`` names (all of them without it)."""
+    if only is None:
+        return files
+    names = {n: p for p in files for n in (p.name, p.stem, section_name(p))}
+    unknown = [n for n in only if n not in names]
+    if unknown:
+        raise HandoverError(f"no notebook {', '.join(map(repr, unknown))}: choose from "
+                         f"{', '.join(section_name(p) for p in files)}")
+    return [p for p in files if p in {names[n] for n in only}]
+
+
 def stage_table(runs: list[NotebookRun]) -> pd.DataFrame:
-    status = lambda r: "not applicable" if not r.applies else "unchanged" if r.skipped else "ran"  # noqa: E731
+    def status(r: NotebookRun) -> str:
+        return ("not selected" if not r.selected else "not applicable" if not r.applies
+                else "unchanged" if r.skipped else "ran")
+
     return pd.DataFrame([{"notebook": r.notebook.name, "status": status(r),
                           "seconds": round(r.seconds, 1)} for r in runs], columns=["notebook", "status", "seconds"])
 
