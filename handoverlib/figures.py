@@ -627,8 +627,9 @@ def plot_setting_errors(errors) -> plt.Figure:
 
 def plot_class_settings(settings, references: dict) -> plt.Figure:
     """Each class's learned setting drawn on each of its training objects' reference images:
-    the grasp (red) placed by the class's setting in the object's frame, and the presented up
-    (red arrow) against the reference up (white)."""
+    the grasp (red) placed by the class's setting in the object's frame (that of its silhouette
+    without the tag's label, as the settings were learned), and the presented up (red arrow)
+    against the reference up (white)."""
     from matplotlib.patches import Polygon
 
     from handoverlib.transfer.frame import reference_frame

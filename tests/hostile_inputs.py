@@ -406,6 +406,8 @@ def _profile_cases(fx: Fixtures) -> list[Case]:
             Case("profile/extends-missing", profile("extends: nothing-here\n"), frozenset({2})),
             Case("profile/dot-dot-name", lambda d: ["train", "--profile", str(_write(d / "..yaml", base))], frozenset({2})),
             Case("profile/unknown-name", lambda d: ["figures", "--profile", "no-such-profile"], frozenset({2})),
+            Case("figures/only-unknown-notebook", lambda d: ["figures", "--profile", "ci", "--only", "../etc/passwd"],
+                 frozenset({2})),
             Case("synth/out-foreign-folder", _foreign_out, frozenset({2}))]
     return out
 

@@ -93,7 +93,7 @@ def test_the_thesis_assets_profile_runs_on_the_real_assets(tmp_path, thesis_data
     try:
         runs = run_notebooks(profile, WORKSPACE, tmp_path / "reports",
                              only=["reference_objects", "clustering", "classification", "new_object_settings"])
-        assert [r.notebook.stem for r in runs if not r.skipped] == [
+        assert [r.notebook.stem for r in runs if r.selected] == [
             "00_reference_objects", "02_clustering", "03_classification", "07_new_object_settings"]
         report = tmp_path / "reports" / "thesis-assets-small"
         for name in ("reference_objects/fig3_3_reference_objects.png", "reference_objects/fig3_4_masks.png",

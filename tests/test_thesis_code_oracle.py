@@ -49,7 +49,8 @@ def oracle_run(thesis_data, tmp_path_factory):
                                        calibration="fixed")
     ours = extract_study(study, root / "ours", settings, workers=2, progress=False)
     comparison = oracle.compare_frames(author, ours.frames)
-    print(f"\nauthor's extractor: {sum(a.handover for a in author)} handovers in {len(author)} frames, {seconds:.1f} s")
+    print(f"\nauthor's extractor: {sum(a.handover for a in author)} handovers in {len(author)} frames, {seconds:.1f} s "
+          "(two processes at a time: not extract.sh's timing)")
     print(oracle.feature_agreement(comparison).to_string(index=False))
     return comparison
 

@@ -2,6 +2,7 @@
 ``handover settings`` on a twin test capture and a real capture."""
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -114,7 +115,7 @@ def test_the_tag_label_is_taken_off_a_thin_tool_and_its_outline_drawn_again_unde
     cv2.rectangle(pliers, (214, 80), (230, 320), 255, -1)
     tagged, corners = _label(pliers, (200, 200))
     assert iou(untagged_silhouette(tagged, corners), pliers) > 0.98
-    # a label inside a wide object changes nothing; one at a bar's end is cut back to the bar
+    # a label inside a wide object changes nothing; one at a bar's end is cut back to the bar's width
     can = np.zeros((400, 400), np.uint8)
     cv2.rectangle(can, (100, 80), (300, 320), 255, -1)
     tagged, corners = _label(can, (200, 200))
@@ -123,8 +124,11 @@ def test_the_tag_label_is_taken_off_a_thin_tool_and_its_outline_drawn_again_unde
     cv2.rectangle(bar, (193, 60), (207, 330), 255, -1)
     tagged, corners = _label(bar, (200, 320))
     cleaned = untagged_silhouette(tagged, corners)
-    # the bar is carried on to the label's far edge
+    # (the bar keeps its length through the label: where it ended under it cannot be seen)
     assert (cleaned[:, :185] == 0).all() and (cleaned[:, 216:] == 0).all() and iou(cleaned, bar) > 0.9
+    assert not (cleaned & ~tagged).any()                     # nothing drawn outside the tagged mask
+    with pytest.raises(ValueError, match="four"):
+        untagged_silhouette(tagged, corners.T)
 
 
 @pytest.mark.thesis_data
@@ -294,12 +298,17 @@ def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, ci_e
     # the same predictions scored again: the oracle's numbers without predicting again, and
     # another estimator's settings placed in the same frames
     pd.testing.assert_frame_equal(evaluation.rescored(oracle="frame+class").errors, known)
-    pd.testing.assert_frame_equal(evaluation.rescored(settings).errors, evaluation.errors)
+    # a copy of the settings is placed again, in the frames found: the same numbers
+    pd.testing.assert_frame_equal(evaluation.rescored(dataclasses.replace(settings)).errors, evaluation.errors)
+    given = {c: dataclasses.replace(rule, accuracy={"given": 1.0}) for c, rule in settings.ends.items()}
     mean = learn_settings(ci_extraction.samples, silhouettes(ci_study.objects.values()), settings.object_class,
-                          estimator="circular-mean", ends=settings.ends)
-    assert mean.ends == settings.ends and mean.classes != settings.classes
-    again = evaluation.rescored(mean).errors
-    assert len(again) == len(evaluation.errors) and not again.equals(evaluation.errors)
+                          estimator="circular-mean", ends=given)
+    assert mean.ends == given and mean.classes != settings.classes
+    again = evaluation.rescored(mean)
+    assert len(again.errors) == len(evaluation.errors) and not again.errors.equals(evaluation.errors)
+    # scored again, the predictions are still those the first settings placed
+    assert again.settings is settings
+    pd.testing.assert_frame_equal(again.rescored().errors, evaluation.errors)
 
 
 def _settings_command(learned, tmp_path, captures, capsys):

@@ -18,6 +18,7 @@ import shutil
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -140,8 +141,6 @@ def run_extractor(binary: Path, run_dir: Path, frames: list[Path], processes: in
     Returns each frame's result, the data file (``#FRAME`` then the binary's output, for each
     handover) and the wall time of the loop in seconds.
     """
-    from concurrent.futures import ThreadPoolExecutor
-
     data_file = Path(run_dir) / "data" / "training" / "raw"
     data_file.parent.mkdir(parents=True, exist_ok=True)
 

@@ -76,7 +76,8 @@ class SettingsEvaluation:
     truth : DataFrame
         :func:`read_setting_truth`'s table of the scored captures, in their order.
     settings : SettingsModel
-        The settings the predictions were placed with.
+        The settings the predictions were placed with (those of :func:`evaluate_settings`, also
+        after :meth:`rescored`).
     """
 
     errors: pd.DataFrame
@@ -158,11 +159,16 @@ def score_predictions(predictions: Sequence[SettingPrediction], rejections: Sequ
                       settings: SettingsModel, *, oracle: Oracle = "none",
                       placed_with: SettingsModel | None = None) -> SettingsEvaluation:
     """Score ``predictions`` (named ``object/capture``) against every capture of ``truth``
-    (:func:`read_setting_truth`); a capture without a prediction is a miss for every method.
-    ``settings`` other than ``placed_with`` (default: the same) are placed again in the
-    predictions' frames."""
+    (:func:`read_setting_truth`), in its order; a capture of the truth without a prediction
+    (rejected, or its files missing) is a miss for every method, and a prediction of no capture
+    of the truth is left out with a warning. ``settings`` other than ``placed_with`` (the settings
+    the predictions were placed with; default: ``settings``) are placed again in the predictions'
+    frames."""
     placed_with = settings if placed_with is None else placed_with
     by_name = {p.capture: p for p in predictions}
+    unknown = set(by_name) - {f"{o}/{int(k)}" for o, k in zip(truth["object"], truth["capture"])}
+    if unknown:
+        log.warning("%d predictions have no truth and are not scored: %s", len(unknown), ", ".join(sorted(unknown)))
     rows, details = [], []
     for _, true in truth.iterrows():
         obj, k = true["object"], int(true["capture"])
@@ -181,4 +187,4 @@ def score_predictions(predictions: Sequence[SettingPrediction], rejections: Sequ
             details.append({"object": obj, "capture": k, "true_class": true.get("class"), "class": None})
     errors = pd.DataFrame(rows, columns=list(ERROR_COLUMNS))
     detail = pd.DataFrame(details).drop(columns=["method"], errors="ignore")
-    return SettingsEvaluation(errors, detail, list(predictions), list(rejections), truth, settings)
+    return SettingsEvaluation(errors, detail, list(predictions), list(rejections), truth, placed_with)

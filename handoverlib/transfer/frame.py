@@ -180,8 +180,9 @@ def untagged_silhouette(mask: np.ndarray, tag_corners, quiet_zone: float = TAG_Q
     again between the edges it has in the nearest row just above and just below the label: each
     run of object pixels interpolated linearly to its match on the other side when both rows
     have as many runs (two handles pass under the label as two), else each side's runs carried
-    to the label's middle; one side's where the label sits at the object's end. A label that
-    lies wholly inside the object leaves the mask as it was.
+    to the label's middle; one side's where the label sits at the object's end (the object then
+    keeps its length through the label). Nothing is drawn outside the tagged mask, and a label
+    that lies wholly inside the object leaves the mask as it was.
 
     Parameters
     ----------
@@ -195,13 +196,28 @@ def untagged_silhouette(mask: np.ndarray, tag_corners, quiet_zone: float = TAG_Q
         What is cleared beyond the label on each side, as a share of the square's side (at least 2 px).
     reach : int
         How many rows beyond the label the object's edges are looked for.
+
+    Returns
+    -------
+    ndarray, uint8
+        The 0/255 silhouette, the shape of ``mask``.
+
+    Raises
+    ------
+    ValueError
+        ``mask`` is not one channel, or ``tag_corners`` not four (x, y) points.
     """
-    corners = np.asarray(tag_corners, np.float64).reshape(4, 2)
+    corners = np.asarray(tag_corners, np.float64)
+    if corners.shape != (4, 2) or np.ndim(mask) != 2:
+        raise ValueError(f"a one-channel mask and four (x, y) tag corners are needed, not a mask of shape "
+                         f"{np.shape(mask)} and corners of shape {corners.shape}")
     centre = corners.mean(axis=0)
-    region = np.zeros(mask.shape[:2], np.uint8)
+    region = np.zeros(mask.shape, np.uint8)
     cv2.fillConvexPoly(region, np.round(centre + (corners - centre) * (1 + 2 * quiet_zone)).astype(np.int32), 255)
-    margin = max(2, int(round(slack * np.linalg.norm(corners[0] - corners[1]))))
+    side = float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).mean())
+    margin = max(2, int(round(slack * side)))
     region = cv2.dilate(region, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)) > 0
+    region &= mask > 0                     # nothing is drawn where the tagged mask has no object
     body = (mask > 0) & ~region
     rows = np.flatnonzero(region.any(axis=1))
     out = body.copy()
@@ -212,7 +228,7 @@ def untagged_silhouette(mask: np.ndarray, tag_corners, quiet_zone: float = TAG_Q
         for i, y in enumerate(rows):
             share = (i + 1) / (rows.size + 1)
             for left, right in _runs_between(above, below, share):
-                out[y, max(left, 0):right + 1] |= region[y, max(left, 0):right + 1]
+                out[y, left:right + 1] |= region[y, left:right + 1]
     return np.where(out, 255, 0).astype(np.uint8)
 
 

@@ -403,5 +403,8 @@ def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], objec
     references = {o: reference_geometry(masks[o], f) for o, f in frames.items()}
     kept = {o: c for o, c in object_class.items() if o in references}
     given = dict(ends or {})
+    if set(given) - set(classes):
+        raise HandoverError(f"end rules of classes {', '.join(sorted(set(given) - set(classes)))} that these "
+                            "objects do not have: give the end rules of the same classes")
     ends = {c: given.get(c) or choose_end_rule({o: masks[o] for o, k in kept.items() if k == c}) for c in classes}
     return SettingsModel(classes, objects, kept, references, thesis, unit, estimator, ends)

@@ -75,7 +75,8 @@ def write_index(report_dir: str | Path, *, profile: str, description: str, versi
     Parameters
     ----------
     stages : DataFrame
-        One row per notebook: ``notebook``, ``status`` (ran / unchanged / not applicable), ``seconds``.
+        One row per notebook: ``notebook``, ``status`` (ran / unchanged / not applicable / not
+        selected), ``seconds``.
     comparison : DataFrame
         :func:`~handoverlib.workflow.comparison.comparison_table`.
     thesis_figures : path or None
@@ -94,7 +95,8 @@ def write_index(report_dir: str | Path, *, profile: str, description: str, versi
              "<nav id='contents'></nav>",
              "<h2>Run time of each stage</h2>", stages.round(1).to_html(index=False, border=0),
              "<p class='label'>unchanged: inputs and parameters as at its last successful run, not re-executed "
-             "(seconds of that run)</p>"]
+             "(seconds of that run); not selected: left out of this run (<code>--only</code>), its section shows "
+             "what an earlier run left</p>"]
     current = None
     sections: list[str] = []
     for item in items:

@@ -339,6 +339,7 @@ def _chosen(files: list[Path], only: Sequence[str] | None) -> list[Path]:
     """The notebooks of ``files`` that ``only`` names (all of them without it)."""
     if only is None:
         return files
+    only = [only] if isinstance(only, str) else list(only)
     names = {n: p for p in files for n in (p.name, p.stem, section_name(p))}
     unknown = [n for n in only if n not in names]
     if unknown:
