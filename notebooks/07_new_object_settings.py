@@ -46,7 +46,8 @@ import pandas as pd
 from handoverlib import figures
 from handoverlib.classification import load_model
 from handoverlib.classification.experiments import save_trained, train_final
-from handoverlib.transfer import evaluate_settings, read_setting_truth, summarise_errors
+from handoverlib.transfer import (evaluate_settings, read_setting_truth, segmentation_errors, summarise_errors,
+                                  summarise_segmentation)
 from handoverlib.workflow.notebook import open_section
 from handoverlib.workflow.pipeline import learn_profile_settings, prepare_classification
 
@@ -129,6 +130,17 @@ decomposition = pd.concat(stages, names=["given", "method"])[
     ["median_rotation_error_deg", "within_15_deg", "median_grasp_error_diag", "within_0_10_diag", "median_grasp_iou"]]
 nb.table("error_decomposition", decomposition.round(4))
 decomposition.round(3)
+
+# %% [markdown]
+# The segmentation, the stage before the frame: the segmented area over the true silhouette's
+# (above 1: the mask takes in more than the object) and how far its centroid lies from the true
+# one, in the grasp error's unit (the object's diagonal). Medians per test object; `rejected`
+# counts the captures that gave no object.
+
+# %%
+segmentation = summarise_segmentation(segmentation_errors(evaluation))
+nb.table("segmentation", segmentation.round(4))
+segmentation.round(3)
 
 # %% [markdown]
 # ## Every test capture with its setting (red) and the truth's grasp (green)

@@ -283,7 +283,8 @@ def test_settings_round_trip_and_the_class_settings_follow_the_twin(learned, tmp
 def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, ci_extraction, tmp_path):
     from handoverlib.classification.experiments import save_trained
     from handoverlib.classification import load_model
-    from handoverlib.transfer import ERROR_COLUMNS, METHODS, evaluate_settings
+    from handoverlib.transfer import (ERROR_COLUMNS, METHODS, evaluate_settings, segmentation_errors,
+                                      summarise_segmentation)
 
     model, data, config, settings = learned
     saved = load_model(save_trained(tmp_path / "model.pt", model, data, config))
@@ -309,6 +310,13 @@ def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, ci_e
     # scored again, the predictions are still those the first settings placed
     assert again.settings is settings
     pd.testing.assert_frame_equal(again.rescored().errors, evaluation.errors)
+    # the segmentation against the true silhouettes; a capture without a prediction is NaN, not a score
+    segmented = segmentation_errors(evaluation)
+    assert len(segmented) == n and segmented["area_ratio"].notna().sum() == len(evaluation.predictions)
+    assert 0.5 < segmented["area_ratio"].median() < 2 and segmented["centre_error_diag"].median() < 0.2
+    fewer = segmentation_errors(dataclasses.replace(evaluation, predictions=evaluation.predictions[1:]))
+    assert fewer["area_ratio"].isna().sum() == n - len(evaluation.predictions) + 1
+    assert summarise_segmentation(segmented)["captures"].sum() == n
 
 
 def _settings_command(learned, tmp_path, captures, capsys):

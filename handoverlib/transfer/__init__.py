@@ -15,7 +15,8 @@ import importlib
 _EXPORTS = {
     "estimators": ("ESTIMATORS", "circular_mean", "circular_sd", "consensus", "estimate_angle"),
     "evaluate": ("ERROR_COLUMNS", "METHODS", "SettingsEvaluation", "evaluate_settings", "read_setting_truth",
-                 "score_predictions", "summarise_errors"),
+                 "score_predictions", "segmentation_errors", "summarise_errors",
+                 "summarise_segmentation"),
     "frame": ("Alignment", "FrameError", "ObjectFrame", "align_frame", "principal_frame", "reference_frame",
               "untagged_silhouette"),
     "learn": ("Setting", "SettingsFileError", "SettingsModel", "TransferSettings", "learn_settings", "load_settings",

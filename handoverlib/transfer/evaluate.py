@@ -100,6 +100,49 @@ class SettingsEvaluation:
                                  oracle=oracle, placed_with=self.settings)
 
 
+def segmentation_errors(evaluation: SettingsEvaluation) -> pd.DataFrame:
+    """How each scored capture's object was segmented, against the twin's true silhouette
+    (``truth/captures.csv``'s ``mask_area``, ``mask_cx``, ``mask_cy``): the segmented area over
+    the true one (``area_ratio``; above 1: more than the object) and the distance between their
+    centroids over the object's diagonal (``centre_error_diag``, the grasp-centre error's unit).
+    A rejected capture has NaN for both.
+
+    Raises
+    ------
+    HandoverError
+        A truth without the silhouettes' columns (a twin generated before it had them).
+    """
+    missing = [c for c in ("mask_area", "mask_cx", "mask_cy") if c not in evaluation.truth.columns]
+    if missing:
+        raise HandoverError(f"the truth has no {', '.join(missing)}: regenerate the twin (`handover synth`)")
+    masks = {p.capture: p.mask for p in evaluation.predictions}
+    rows = []
+    for _, true in evaluation.truth.iterrows():
+        mask = masks.get(f"{true['object']}/{int(true['capture'])}")
+        row = {"object": true["object"], "capture": int(true["capture"]), "area_ratio": np.nan,
+               "centre_error_diag": np.nan}
+        if mask is not None and true["mask_area"] > 0:
+            ys, xs = np.nonzero(mask)
+            row["area_ratio"] = xs.size / float(true["mask_area"])
+            row["centre_error_diag"] = float(np.hypot(xs.mean() - true["mask_cx"], ys.mean() - true["mask_cy"])
+                                             / true["diagonal_px"])
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["object", "capture", "area_ratio", "centre_error_diag"])
+
+
+def summarise_segmentation(segmented: pd.DataFrame, by: Sequence[str] = ("object",)) -> pd.DataFrame:
+    """:func:`segmentation_errors` grouped ``by``: the captures, how many were rejected, the
+    medians of the area ratio and of the centre error, and the share of centres within 0.05 of
+    the diagonal."""
+    grouped = segmented.groupby(list(by), sort=False)
+    return pd.DataFrame({
+        "captures": grouped.size(),
+        "rejected": grouped["area_ratio"].apply(lambda v: int(v.isna().sum())),
+        "median_area_ratio": grouped["area_ratio"].median(),
+        "median_centre_error_diag": grouped["centre_error_diag"].median(),
+        "centre_within_0_05_diag": grouped["centre_error_diag"].apply(lambda v: float((v <= 0.05).mean()))})
+
+
 def summarise_errors(errors: pd.DataFrame, by: Sequence[str] = ("method",)) -> pd.DataFrame:
     """Medians, means and the shares within the acceptance bounds, grouped ``by``."""
     grouped = errors.groupby(list(by), sort=False)

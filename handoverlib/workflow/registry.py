@@ -134,6 +134,9 @@ ITEMS: tuple[ReportItem, ...] = (
     ReportItem("new_object_settings", "errors_per_object", "New objects: the errors per test object", "table"),
     ReportItem("new_object_settings", "error_decomposition", "New objects: the errors again with the true end and "
                "axis given (frame), and the true class too: what each stage costs", "table"),
+    ReportItem("new_object_settings", "segmentation", "New objects: how each test object was segmented, against "
+               "the twin's true silhouette (segmented area over the true one, centroid error over the diagonal)",
+               "table"),
     ReportItem("new_object_settings", "error_distributions", "New objects: the distributions of the errors, ours "
                "against the baselines"),
     ReportItem("new_object_settings", "estimators", "New objects: the robust estimator against the circular mean "
