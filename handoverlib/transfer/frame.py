@@ -161,7 +161,6 @@ def reference_frame(mask: np.ndarray, up=(0.0, -1.0)) -> ObjectFrame:
     return max(candidate_frames(mask), key=lambda f: float(f.up @ np.asarray(up)))
 
 
-
 #: The white margin printed round a tag's black square, as a share of the square's side (the
 #: one-cell quiet zone of an 8-cell tag36h11 square).
 TAG_QUIET_ZONE = 1 / 8
@@ -176,11 +175,11 @@ def untagged_silhouette(mask: np.ndarray, tag_corners, quiet_zone: float = TAG_Q
     left in, it would teach that the handle end (where tags sit) is the wide one. The label (the
     tag's black square ``tag_corners`` widened by ``quiet_zone`` of its side on each side, and
     by ``slack`` of it more for a label cut or stuck a little off, and the mask's soft edge: the
-    thesis's labels measure 1.29-1.38 sides across) is cleared, and in each of its rows the object is drawn
-    again between the edges it has in the nearest row just above and just below the label: each
-    run of object pixels interpolated linearly to its match on the other side when both rows
-    have as many runs (two handles pass under the label as two), else each side's runs carried
-    to the label's middle; one side's where the label sits at the object's end (the object then
+    thesis's labels measure 1.29-1.38 sides across) is cleared, and in each of its rows the
+    object is drawn again between the edges it has in the nearest row just above and just below
+    the label: each run of object pixels interpolated linearly to its match on the other side
+    when both rows have as many runs (two handles pass under the label as two), else each side's
+    runs carried to the label's middle; one side's where the label sits at the object's end (the object then
     keeps its length through the label). Nothing is drawn outside the tagged mask, and a label
     that lies wholly inside the object leaves the mask as it was.
 
