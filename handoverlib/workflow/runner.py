@@ -344,7 +344,7 @@ def _chosen(files: list[Path], only: Sequence[str] | None) -> list[Path]:
     unknown = [n for n in only if n not in names]
     if unknown:
         raise HandoverError(f"no notebook {', '.join(map(repr, unknown))}: choose from "
-                         f"{', '.join(section_name(p) for p in files)}")
+                            f"{', '.join(section_name(p) for p in files)}")
     return [p for p in files if p in {names[n] for n in only}]
 
 
