@@ -12,6 +12,7 @@ from handoverlib.errors import CaptureError
 from handoverlib.imageio import read_image, write_image
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.classification.rgbd import (
+    DepthSegmentation,
     RGBDCapture,
     detect_tags,
     locate_by_depth,
@@ -24,6 +25,7 @@ from handoverlib.classification.rgbd import (
     rgbd_panels,
     rgd_full,
     rgd_image,
+    segment_by_depth,
 )
 from handoverlib.synth.captures import CaptureRig, render_capture
 from handoverlib.synth.catalogue import CATALOGUE
@@ -211,6 +213,37 @@ def test_upsampled_detection_reports_original_pixels(twin, detector):
 def test_no_object_is_a_capture_error():
     with pytest.raises(CaptureError, match="flat/0: no object found"):
         locate_in_capture(flat_capture())
+
+
+def _paper_scene(rng):
+    """White paper on a flat table 700 mm away, with the sensor's noise (1 mm) and speckle."""
+    colour = np.full((424, 512, 3), 215, np.uint8)
+    depth = np.full((424, 512), 700.0, np.float32) + rng.normal(0, 1.0, (424, 512)).astype(np.float32)
+    return colour, depth
+
+
+def test_an_opaque_objects_cast_shadow_is_not_taken_for_it():
+    colour, depth = _paper_scene(np.random.default_rng(3))
+    colour[150:250, 200:240] = 70                       # a dark bar, 20 mm high...
+    depth[150:250, 200:240] -= 20
+    colour[150:250, 240:262] = 150                      # ...and its shadow on the paper beside it
+    mask = segment_by_depth(depth, colour=colour) > 0
+    assert mask[160:240, 205:235].all() and not mask[150:250, 246:262].any()
+    # colour alone (the relief test off) takes the shadow for part of the object
+    assert segment_by_depth(depth, DepthSegmentation(relief_mm=0), colour=colour)[150:250, 246:262].mean() > 100
+
+
+def test_a_thin_object_is_found_not_a_flat_mark_on_the_paper():
+    colour, depth = _paper_scene(np.random.default_rng(4))
+    colour[190:235, 230:275] = (40, 60, 150)            # a stain in the middle: contrasting, flat
+    colour[120:300, 380:392] = 110                      # a fork-thin bar, 3 mm: under the 6 mm of depth
+    depth[120:300, 380:392] -= 3
+    mask = segment_by_depth(depth, colour=colour) > 0
+    bar = np.zeros(mask.shape, bool)
+    bar[115:305, 375:397] = True
+    assert mask[130:290, 383:389].all() and not (mask & ~bar).any()
+    # colour alone (the relief test off) takes the stain, larger and nearer the middle
+    assert not segment_by_depth(depth, DepthSegmentation(relief_mm=0), colour=colour)[130:290, 383:389].any()
 
 
 # ----------------------------------------------------------------------------- prepared images

@@ -220,8 +220,9 @@ def test_a_thin_object_broken_into_pieces_in_depth_is_one_object():
     colour = np.full((424, 512, 3), 200, np.uint8)
     colour[100:320, 250:262] = 60                      # a dark bar...
     depth = _flat()
-    for top in (100, 180, 260):                        # ...standing out of the table in three pieces
-        depth[top:top + 50, 250:262] -= 12
+    depth[100:320, 250:262] -= 4                       # ...read 4 mm high (under the 6 mm of depth)...
+    for top in (100, 180, 260):                        # ...but for three pieces that stand out
+        depth[top:top + 50, 250:262] -= 8
     mask = object_mask(RGBDCapture(colour, depth, "bar"))         # not TwoObjectsError
     on_bar = np.zeros(mask.shape, bool)
     on_bar[95:325, 245:267] = True

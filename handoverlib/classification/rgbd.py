@@ -181,6 +181,19 @@ class DepthSegmentation:
         light's patches.
     fill : bool
         Fill the holes of the region (a glass seen by its rim).
+    relief_mm : float
+        A reading whose height above the table, a 5 px median of it, is under this is flat (mm).
+        The colour that contrasts on flat readings is the scene's (the object's cast shadow, the
+        paper's edge, a light band's border), not a solid object's: it does not pick a thin
+        object's region, nor grow an opaque one. 0 turns the test off (colour alone, the package
+        before issue 17's segmentation check).
+    relief_support : float
+        A region found by colour alone (an object too thin to stand out in depth) needs at least
+        this share of its pixels raised above ``relief_mm``.
+    opaque_share : float
+        A depth region with at least this share of raised readings is opaque, and is not grown
+        over flat readings. A glass is seen through to the table: its readings are flat, so its
+        region grows over them.
     """
 
     min_height_mm: float = 6.0
@@ -193,6 +206,9 @@ class DepthSegmentation:
     colour_contrast: float = 28.0
     background_px: int = 81
     fill: bool = True
+    relief_mm: float = 1.5
+    relief_support: float = 0.3
+    opaque_share: float = 0.5
 
 
 def _rect(mask: np.ndarray) -> tuple[float, tuple[float, float]] | None:
@@ -327,18 +343,39 @@ def _largest(mask: np.ndarray, min_area: int) -> np.ndarray:
     return labels == best
 
 
-def _central(mask: np.ndarray, min_area: int, max_area: int) -> np.ndarray:
+def _central(mask: np.ndarray, min_area: int, max_area: int, support: np.ndarray | None = None,
+             min_support: float = 0.0) -> np.ndarray:
     """The region of a 0/1 ``mask`` that is large and near the image centre (by ``sqrt(area)``
     over one plus its distance to the centre in units of 50 px), of ``min_area`` to ``max_area``
-    px (larger is the background itself); empty when there is none."""
+    px (larger is the background itself) and, given ``support`` (bool, per pixel), with at least
+    ``min_support`` of its pixels in it; empty when there is none."""
     n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     if n < 2:
         return np.zeros(mask.shape, bool)
     areas = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
     distance = np.linalg.norm(centroids[1:] - np.array(mask.shape[::-1]) / 2, axis=1)
-    score = np.where((areas >= min_area) & (areas <= max_area), np.sqrt(areas) / (1 + distance / 50), -1)
+    eligible = (areas >= min_area) & (areas <= max_area)
+    if support is not None:
+        supported = np.bincount(labels.ravel(), weights=support.ravel().astype(np.float64), minlength=n)[1:]
+        eligible &= supported >= min_support * areas
+    score = np.where(eligible, np.sqrt(areas) / (1 + distance / 50), -1)
     best = int(np.argmax(score))
     return labels == best + 1 if score[best] > 0 else np.zeros(mask.shape, bool)
+
+
+def raised_above_table(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation()
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Which readings stand out of the table (``raised``) and which lie on it (``flat``), both
+    bool: a 5 px median of the height above :func:`table_plane` against ``config.relief_mm``
+    (the median keeps a 4 mm fork's readings and drops the sensor's speckle). No-reading pixels
+    are neither. With ``relief_mm`` 0 every reading is raised."""
+    valid = depth > 0
+    if config.relief_mm <= 0:
+        return valid, np.zeros(depth.shape, bool)
+    plane, _ = table_plane(depth, config.plane_tol_mm)
+    height = cv2.medianBlur(np.where(valid, plane - depth, 0).astype(np.float32), 5)
+    raised = height > config.relief_mm
+    return raised, valid & ~raised
 
 
 def _cleaned(mask: np.ndarray) -> np.ndarray:
@@ -398,16 +435,24 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     (:func:`colour_contrast`) within ``background_px / 4`` of that region's convex hull, and its holes filled: a
     glass seen by its rim. Colour far from the depth's region (paper corners, a crease, a
     shadow's edge) never counts, unless depth found nothing of the object's size: a fork too
-    thin to stand out is then the contrasting region nearest the middle of the picture.
+    thin to stand out is then the contrasting region nearest the middle of the picture that
+    stands out of the table a little (:func:`raised_above_table`). An opaque region is not grown
+    over readings that lie flat on the table (its cast shadow); a glass, seen through, is.
     """
     candidate, on_table = _depth_candidate(depth, config)
     region = _largest(candidate, config.min_area_px)
     if colour is not None and config.colour_contrast > 0:
         seen = cv2.erode(colour.any(axis=2).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
         contrast = (colour_contrast(colour, config.background_px) > config.colour_contrast) & on_table & seen
+        raised, flat = raised_above_table(depth, config)
         if region.sum() < 4 * config.min_area_px:
-            # too thin or too flat to stand out in depth: the contrasting region nearest the middle
-            region = _central(_cleaned(contrast | region), config.min_area_px, max_area=region.size // 8)
+            # too thin or too flat to stand out in depth: the contrasting region nearest the
+            # middle that stands out a little (a shadow's or the paper's edge does not); grown
+            # over flat readings too, where a thin object's own readings lie
+            region = _central(_cleaned((contrast & ~flat) | region), config.min_area_px, max_area=region.size // 8,
+                              support=raised, min_support=config.relief_support)
+        elif raised[region].mean() >= config.opaque_share:
+            contrast &= ~flat                   # an opaque object: not grown over its cast shadow
         if region.any():
             hull = np.zeros(region.shape, np.uint8)
             points = cv2.findNonZero(region.astype(np.uint8))
