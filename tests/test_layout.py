@@ -60,6 +60,19 @@ def test_the_stage_subpackages_export_what_their_docstrings_map():
             assert hasattr(module, export), f"handoverlib.{name}.{export}"
 
 
+
+def test_a_notebook_kernel_reads_its_profile_without_pytorch_or_scikit_learn():
+    # what every notebook's first cell and the runner import; the stages load when they run
+    import subprocess
+    import sys
+
+    code = ("import sys; from handoverlib.workflow.notebook import open_section; "
+            "from handoverlib.workflow.profiles import load_profile; from handoverlib.workflow.workspace import Workspace; "
+            f"load_profile('ci', Workspace.at({str(REPO)!r})); "
+            "print(sorted(m for m in ('torch', 'sklearn') if m in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert loaded.strip() == "[]"
+
 # ----------------------------------------------------------------------------- notebooks
 NOTEBOOKS = notebook_files(REPO / "notebooks")
 

@@ -16,31 +16,31 @@ Submodules, in the order the data flows:
 ``training``      the training loop (:func:`train`, :class:`TrainConfig`, :class:`History`), checkpoints
 ``model_files``   trained models as files (:func:`save_model`, :func:`load_model`, :class:`SavedModel`)
 ``metrics``       accuracies, confusion matrices, fold summaries
+``config``        the stage's settings (:class:`ClassificationConfig`)
 ``experiments``   the stage end to end: data, cross-validation, object impact, the final model,
                   predicting files
 ``methods``       the learners side by side on the same folds (:func:`compare_methods`)
 ================  ===================================================================================
 
-The package exports the names a user needs (``__all__``); everything else is imported from its
-submodule.
+The package exports the names a user needs (``__all__``), each imported on first use (so reading
+a profile's :class:`ClassificationConfig` does not load PyTorch); everything else is imported
+from its submodule.
 """
-from handoverlib.classification.alexnet import AlexNet, build_alexnet, set_trainable
-from handoverlib.classification.compact import CompactNet
-from handoverlib.classification.descriptors import DescriptorNet, shape_descriptors
-from handoverlib.classification.experiments import (ClassificationConfig, ClassificationData, CrossValidation,
-                                                    ExperimentInputs, cross_validate, experiment_inputs,
-                                                    leave_one_object_out, object_impact, predict_files,
-                                                    prepare_data, save_trained, train_final)
-from handoverlib.classification.methods import compare_methods
-from handoverlib.classification.inference import NetworkInputs, extract_features, network_inputs, predict, predict_proba
-from handoverlib.classification.model_files import SavedModel, load_model, save_model
-from handoverlib.classification.rgbd import RGBDCapture, locate_in_capture, read_capture, read_prepared, rgd_image
-from handoverlib.classification.training import History, TrainConfig, train
-from handoverlib.classification.weights import load_weights
+from handoverlib._lazy import lazy_exports
 
-__all__ = ["AlexNet", "ClassificationConfig", "CompactNet", "DescriptorNet", "compare_methods", "shape_descriptors", "ClassificationData", "CrossValidation", "ExperimentInputs", "History",
-           "NetworkInputs", "RGBDCapture", "SavedModel", "TrainConfig", "build_alexnet", "cross_validate",
-           "experiment_inputs", "extract_features", "leave_one_object_out", "load_model", "load_weights",
-           "locate_in_capture", "network_inputs", "object_impact", "predict", "predict_files", "predict_proba",
-           "prepare_data", "read_capture", "read_prepared", "rgd_image", "save_model", "save_trained",
-           "set_trainable", "train", "train_final"]
+_EXPORTS = {
+    "alexnet": ("AlexNet", "build_alexnet", "set_trainable"),
+    "compact": ("CompactNet",),
+    "config": ("ClassificationConfig",),
+    "descriptors": ("DescriptorNet", "shape_descriptors"),
+    "experiments": ("ClassificationData", "CrossValidation", "ExperimentInputs", "cross_validate", "experiment_inputs",
+                    "leave_one_object_out", "object_impact", "predict_files", "prepare_data", "save_trained",
+                    "train_final"),
+    "methods": ("compare_methods",),
+    "inference": ("NetworkInputs", "extract_features", "network_inputs", "predict", "predict_proba"),
+    "model_files": ("SavedModel", "load_model", "save_model"),
+    "rgbd": ("RGBDCapture", "locate_in_capture", "read_capture", "read_prepared", "rgd_image"),
+    "training": ("History", "TrainConfig", "train"),
+    "weights": ("load_weights",),
+}
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -51,18 +51,13 @@ import numpy as np
 import torch
 from torch import nn
 
+from handoverlib.classification.config import CONV_LAYERS, FC_LAYERS, LAYERS, THESIS_TRAINABLE
+
 log = logging.getLogger(__name__)
 
 INPUT_SIZE = 227
 """Side of the square input image in pixels."""
 
-CONV_LAYERS = ("conv1", "conv2", "conv3", "conv4", "conv5")
-FC_LAYERS = ("fc6", "fc7", "fc8")
-LAYERS = CONV_LAYERS + FC_LAYERS + ("head",)
-"""The addressable layer names, input to output."""
-
-THESIS_TRAINABLE = ("fc6", "fc7", "fc8", "head")
-"""The layers the thesis fine-tuned (reference-results.yaml: "fc6, fc7, fc8 and the new layer trained")."""
 
 BVLC_MEAN_BGR = (104.00698793, 116.66876762, 122.67891434)
 """Per-channel mean of caffe's ``ilsvrc_2012_mean.binaryproto`` in B, G, R order (0..255).

@@ -27,20 +27,19 @@ from __future__ import annotations
 
 import copy
 import logging
-from functools import partial
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import pandas as pd
 import torch
 
 from handoverlib.classification import metrics
-from handoverlib.classification.alexnet import BVLC_MEAN_BGR, LAYERS, THESIS_TRAINABLE, build_alexnet, scale_to_unit_variance
+from handoverlib.classification.alexnet import BVLC_MEAN_BGR, build_alexnet, scale_to_unit_variance
 from handoverlib.classification.augment import AugmentConfig
-from handoverlib.classification.compact import augment_batch, build_compact
+from handoverlib.classification.config import ClassificationConfig
+from handoverlib.classification.compact import build_compact
 from handoverlib.classification.descriptors import DescriptorNet
 from handoverlib.classification.dataset import ImageSet, balance, build_image_set, split_folds
 from handoverlib.classification.devices import resolve_device
@@ -48,8 +47,8 @@ from handoverlib.classification.inference import NetworkInputs, network_inputs, 
 from handoverlib.classification.model_files import save_model
 from handoverlib.classification.rgbd import (PREPARED_SIZE, locate_in_capture, read_capture, read_prepared,
                                              read_prepared_folder, rgd_image)
-from handoverlib.classification.training import History, TrainConfig, train
-from handoverlib.errors import CaptureError, DatasetError, HandoverError, ProfileError
+from handoverlib.classification.training import History, train
+from handoverlib.errors import CaptureError, DatasetError, HandoverError
 from handoverlib.imageio import read_image
 
 log = logging.getLogger(__name__)
@@ -57,82 +56,6 @@ log = logging.getLogger(__name__)
 #: The thesis's order of adding object pairs (Table 4.7; scalpel and pen left out).
 THESIS_IMPACT_PAIRS: tuple[tuple[str, str], ...] = (
     ("glass", "hammer"), ("bottle", "knife"), ("can", "scissors"), ("pitcher", "brush"), ("cup", "screwdriver"))
-
-
-@dataclass(frozen=True)
-class ClassificationConfig:
-    """Settings of the classification stage; the defaults are the thesis's (section 4.2.2).
-
-    ``copies_per_photo`` augmented images are made from every capture; ``balance`` is
-    ``"class_and_object"`` (the thesis) or ``"objects"``; ``leakage_free`` splits folds by source
-    photograph. ``trainable`` names the layers that learn; ``weights`` is a pretrained AlexNet
-    file (none: from scratch, logged); ``init`` the initialisation of what is not loaded
-    (``"he"``, the default, keeps frozen random conv layers informative; ``"krizhevsky"`` is
-    AlexNet's own). ``impact_steps`` are the numbers of object pairs of the object-impact study.
-    """
-
-    copies_per_photo: int = field(default=10, metadata={"min": 1, "doc": "augmented images made from each RG-D photograph"})
-    folds: int = field(default=5, metadata={"min": 2, "doc": "cross-validation folds over the training objects' photographs"})
-    batch_size: int = field(default=128, metadata={"min": 1, "doc": "images per optimisation step (thesis: 128)"})
-    learning_rate: float = field(default=1e-4, metadata={"above": 0,
-        "doc": "Adam's learning rate (thesis: 0.0001; YAML reads 1e-4 as text, write 1.0e-4)"})
-    epochs: int = field(default=20, metadata={"min": 1, "doc": "passes over the training images per fold (thesis: 20)"})
-    dropout: float = field(default=0.5, metadata={"min": 0, "below": 1, "doc": "dropout of fc6 and fc7 (thesis: 0.5)"})
-    trainable: tuple[str, ...] | Literal["all"] = field(default=THESIS_TRAINABLE, metadata={
-        "doc": "layers that train: a list of names (thesis: [fc6, fc7, fc8, head]) or 'all'"})
-    weights: str | None = field(default=None, metadata={
-        "doc": "pretrained AlexNet weights file (bvlc_alexnet.npy or a torch state dict); null: from scratch"})
-    balance: Literal["class_and_object", "objects"] = field(default="class_and_object", metadata={
-        "doc": "class_and_object (the thesis) or objects (as many objects per class)"})
-    leakage_free: bool = field(default=True, metadata={
-        "doc": "folds split by source photograph (true) or the thesis's split (false)"})
-    device: Literal["cpu", "cuda", "auto"] = field(default="cpu", metadata={"doc": "cpu, cuda or auto"})
-    autocast: Literal["bfloat16", "off", "auto"] = field(default="auto", metadata={
-        "doc": "bfloat16, off or auto (bfloat16 where the CPU runs it faster)"})
-    impact_steps: tuple[int, ...] = field(default=(1, 2, 3, 4, 5), metadata={"min": 1,
-        "doc": "object-impact study: numbers of object pairs to train on, e.g. [1, 2, 3, 4, 5]"})
-    init: Literal["he", "krizhevsky"] = field(default="he", metadata={
-        "doc": "initialisation of layers not loaded from weights: he (default) or krizhevsky"})
-    leave_one_object_out: bool = field(default=True, metadata={
-        "doc": "also score each training object with a network trained without it"})
-    seed: int = field(default=0, metadata={"doc": "seed of the folds, augmentation and training (default: the profile's)"})
-    learner: Literal["alexnet", "compact", "descriptors"] = field(default="alexnet", metadata={
-        "doc": "alexnet (the thesis's network), compact (a small CNN trained whole, on-the-fly augmentation) "
-               "or descriptors (a linear model on the object's shape descriptors)"})
-    compact_epochs: int = field(default=15, metadata={"min": 1, "doc": "epochs of the compact network"})
-    compact_learning_rate: float = field(default=0.003, metadata={"above": 0,
-        "doc": "peak learning rate of the compact network (one-cycle schedule)"})
-    compact_dropout: float = field(default=0.3, metadata={"min": 0, "below": 1, "doc": "dropout of the compact network"})
-    compact_input_size: int = field(default=96, metadata={"min": 16, "max": 512,
-        "doc": "side the compact network resizes each 227 px image to"})
-    jpeg_quality: tuple[int, int] = field(default=(95, 95), metadata={"min": 1, "max": 100,
-        "doc": "[lowest, highest] quality of the JPEG round trip of every prepared image (thesis: cv2.imwrite's 95)"})
-    methods: tuple[Literal["compact", "alexnet", "linear-probe", "descriptors"], ...] = field(
-        default=("compact", "alexnet", "linear-probe", "descriptors"), metadata={
-            "doc": "the learners the methods table compares side by side (notebook 03)"})
-
-    def __post_init__(self):
-        if self.trainable != "all":
-            unknown = [layer for layer in self.trainable if layer not in LAYERS]
-            if unknown:
-                raise ProfileError(f"classification.trainable: unknown layers {unknown} (layers: {', '.join(LAYERS)})")
-
-    def train_config(self, seed_offset: int = 0) -> TrainConfig:
-        if self.learner == "compact":
-            return TrainConfig(batch_size=self.batch_size, learning_rate=self.compact_learning_rate,
-                               epochs=self.compact_epochs, dropout=self.compact_dropout, seed=self.seed + seed_offset,
-                               device=self.device, trainable="all", autocast=self.autocast, schedule="one-cycle")
-        if self.learner == "descriptors":
-            # a linear model on 11 numbers: large batches, few epochs
-            return TrainConfig(batch_size=max(self.batch_size, 128), learning_rate=0.1, epochs=80, dropout=0.0,
-                               seed=self.seed + seed_offset, device=self.device, trainable="all", autocast="off")
-        return TrainConfig(batch_size=self.batch_size, learning_rate=self.learning_rate, epochs=self.epochs,
-                           dropout=self.dropout, seed=self.seed + seed_offset, device=self.device,
-                           trainable=self.trainable, autocast=self.autocast)
-
-    def augment_fn(self):
-        """The on-the-fly augmentation of the learner (the compact network's), or None."""
-        return partial(augment_batch, size=self.compact_input_size) if self.learner == "compact" else None
 
 
 # ----------------------------------------------------------------------------- classes

@@ -5,15 +5,13 @@ object assignment; the class settings; other clusterers compared), ``settings`` 
 section), ``tables`` (the stage's tables under the report's file names, for the command line and the
 notebook), ``inputs`` (a samples table and a truth table, read and checked) and ``explorer`` (the cluster explorer's data side, cached sweeps).
 """
-from handoverlib.clustering.estimator import (CLUSTERERS, ClusteringError, HandoverClustering, assign_objects,
-                                              assignment_table, class_agreement, cluster_settings, compare_clusterers,
-                                              make_clusterer)
-from handoverlib.clustering.inputs import check_classes, check_samples, read_classes, read_samples
-from handoverlib.clustering.settings import ClusteringSettings
-from handoverlib.clustering.tables import (TABLE_FILES, ClusteringTables, check_output_folder, clustering_tables,
-                                           write_clustering_tables)
+from handoverlib._lazy import lazy_exports
 
-__all__ = ["CLUSTERERS", "TABLE_FILES", "ClusteringError", "ClusteringSettings", "ClusteringTables", "HandoverClustering",
-           "assign_objects", "assignment_table", "check_classes", "check_output_folder", "check_samples",
-           "class_agreement", "cluster_settings", "clustering_tables", "compare_clusterers", "make_clusterer",
-           "read_classes", "read_samples", "write_clustering_tables"]
+_EXPORTS = {
+    "estimator": ("CLUSTERERS", "ClusteringError", "HandoverClustering", "assign_objects", "assignment_table",
+                  "class_agreement", "cluster_settings", "compare_clusterers", "make_clusterer"),
+    "inputs": ("check_classes", "check_samples", "read_classes", "read_samples"),
+    "settings": ("ClusteringSettings",),
+    "tables": ("TABLE_FILES", "ClusteringTables", "check_output_folder", "clustering_tables", "write_clustering_tables"),
+}
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)

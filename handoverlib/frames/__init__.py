@@ -6,14 +6,14 @@ object -> the grasp rectangle), ``features`` (the 13 handover features) and ``ex
 stages chained once, in :func:`analyse_frame`: :func:`extract_frame` returns its :class:`Observation`
 or :class:`Rejection`, the study extraction builds the samples table on its :class:`FrameAnalysis`).
 """
-from handoverlib.frames.extract import (ExtractionSettings, FrameAnalysis, Observation, Rejection, RejectionReason,
-                                        analyse_frame, extract_frame, extract_frame_file)
-from handoverlib.frames.features import HandoverFeatures, handover_features
-from handoverlib.frames.grasp import Grasp, SkinRange, find_grasp
-from handoverlib.frames.objects import ObjectLibrary, ReferenceObject, load_objects, write_object_library
-from handoverlib.frames.tags import Roi, TagDetection, TagDetector
+from handoverlib._lazy import lazy_exports
 
-__all__ = ["ExtractionSettings", "FrameAnalysis", "Grasp", "HandoverFeatures", "ObjectLibrary", "Observation",
-           "ReferenceObject", "Rejection", "RejectionReason", "Roi", "SkinRange", "TagDetection", "TagDetector",
-           "analyse_frame", "extract_frame", "extract_frame_file", "find_grasp", "handover_features", "load_objects",
-           "write_object_library"]
+_EXPORTS = {
+    "extract": ("ExtractionSettings", "FrameAnalysis", "Observation", "Rejection", "RejectionReason", "analyse_frame",
+                "extract_frame", "extract_frame_file"),
+    "features": ("HandoverFeatures", "handover_features"),
+    "grasp": ("Grasp", "SkinRange", "find_grasp"),
+    "objects": ("ObjectLibrary", "ReferenceObject", "load_objects", "write_object_library"),
+    "tags": ("Roi", "TagDetection", "TagDetector"),
+}
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -8,14 +8,7 @@ and ``evaluate`` (the extraction measured against the truth).
 :class:`SynthConfig` and :func:`generate_study` are imported on first use, so the drawing helpers
 (``handoverlib.synth.render``) load without the whole generator.
 """
-import importlib
+from handoverlib._lazy import lazy_exports
 
-_EXPORTS = {"SynthConfig": "study", "generate_study": "study", "ensure_study": "study"}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f"handoverlib.synth.{_EXPORTS[name]}"), name)
-    raise AttributeError(f"module 'handoverlib.synth' has no attribute {name!r}")
+_EXPORTS = {"study": ("SynthConfig", "ensure_study", "generate_study")}
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)

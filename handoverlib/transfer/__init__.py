@@ -10,7 +10,7 @@ nearest-object baselines).
 The names below are imported on first use, so the twin's generator reads object frames
 (``handoverlib.transfer.frame``) without loading the classifier.
 """
-import importlib
+from handoverlib._lazy import lazy_exports
 
 _EXPORTS = {
     "estimators": ("ESTIMATORS", "circular_mean", "circular_sd", "consensus", "estimate_angle"),
@@ -25,12 +25,4 @@ _EXPORTS = {
     "predict": ("NoDepthError", "NoObjectError", "Rejection", "SettingPrediction", "TwoObjectsError", "object_mask",
                 "predict_settings"),
 }
-_MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
-
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name):
-    if name in _MODULE_OF:
-        return getattr(importlib.import_module(f"handoverlib.transfer.{_MODULE_OF[name]}"), name)
-    raise AttributeError(f"module 'handoverlib.transfer' has no attribute {name!r}")
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)

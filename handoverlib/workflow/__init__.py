@@ -5,15 +5,8 @@ the explorer's widget app. Nothing in the library imports this package (a layeri
 The names below are imported on first use, so ``handoverlib.workflow.workspace`` (what the
 benchmarks and a frame-level script need) loads without the classification stage and torch.
 """
-import importlib
+from handoverlib._lazy import lazy_exports
 
-_EXPORTS = {"Profile": "profiles", "ProfileSettings": "profiles", "load_profile": "profiles",
-            "prepare_study": "profiles", "Workspace": "workspace", "WorkspaceError": "workspace"}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f"handoverlib.workflow.{_EXPORTS[name]}"), name)
-    raise AttributeError(f"module 'handoverlib.workflow' has no attribute {name!r}")
+_EXPORTS = {"profiles": ("Profile", "ProfileSettings", "load_profile", "prepare_study"),
+            "workspace": ("Workspace", "WorkspaceError")}
+__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -19,8 +19,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 
-from handoverlib.classification.devices import device_unavailable
-from handoverlib.classification.experiments import ClassificationConfig
+from handoverlib.classification.config import ClassificationConfig
 from handoverlib.clustering.settings import ClusteringSettings
 from handoverlib.config import from_mapping, read_yaml_mapping, to_mapping
 from handoverlib.errors import ProfileError
@@ -244,9 +243,12 @@ def check_data(profile: Profile) -> None:
     """Data folders a profile names must exist, except a synthetic study that will be generated; a
     CUDA ``classification.device`` needs a GPU on this machine."""
     s = profile.settings
-    problem = device_unavailable(s.classification.device)
-    if problem:
-        raise ProfileError(f"{profile.path}: classification.device: {problem}")
+    if s.classification.device == "cuda":         # only CUDA needs PyTorch to check
+        from handoverlib.classification.devices import device_unavailable
+
+        problem = device_unavailable(s.classification.device)
+        if problem:
+            raise ProfileError(f"{profile.path}: classification.device: {problem}")
     if profile.prepared_test and not (profile.prepared_test / "labels.csv").is_file():
         raise ProfileError(f"classification.prepared_test: {profile.prepared_test / 'labels.csv'} does not exist")
     if profile.weights and not profile.weights.exists():

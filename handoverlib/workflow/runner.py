@@ -192,11 +192,12 @@ def module_closure(names: set[str]) -> set[Path]:
 
 
 def _lazy_exports(text: str) -> set[str]:
-    """The submodules a package's ``_EXPORTS = {name: submodule}`` table imports on first use."""
+    """The submodules a package's ``_EXPORTS = {submodule: names}`` table
+    (:func:`handoverlib._lazy.lazy_exports`) imports on first use."""
     for node in ast.parse(text).body:
         if (isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "_EXPORTS" for t in node.targets)
                 and isinstance(node.value, ast.Dict)):
-            return {v.value for v in node.value.values if isinstance(v, ast.Constant)}
+            return {k.value for k in node.value.keys if isinstance(k, ast.Constant)}
     return set()
 
 
