@@ -9,11 +9,15 @@ scikit-learn.
 from __future__ import annotations
 
 import importlib
+import sys
 from collections.abc import Callable, Mapping, Sequence
 
 
-def lazy_exports(package: str, exports: Mapping[str, Sequence[str]]) -> tuple[Callable[[str], object], list[str]]:
-    """The ``__getattr__`` and ``__all__`` of ``package`` exporting ``exports`` (submodule -> names)."""
+def lazy_exports(package: str, exports: Mapping[str, Sequence[str]]
+                 ) -> tuple[Callable[[str], object], Callable[[], list[str]], list[str]]:
+    """The ``__getattr__``, ``__dir__`` and ``__all__`` of ``package`` exporting ``exports``
+    (submodule -> names); ``__dir__`` lists the exports too, so a notebook's tab completion
+    offers them before their first use."""
     module_of = {name: module for module, names in exports.items() for name in names}
 
     def __getattr__(name: str):
@@ -21,4 +25,7 @@ def lazy_exports(package: str, exports: Mapping[str, Sequence[str]]) -> tuple[Ca
             return getattr(importlib.import_module(f"{package}.{module_of[name]}"), name)
         raise AttributeError(f"module {package!r} has no attribute {name!r}")
 
-    return __getattr__, sorted(module_of)
+    def __dir__() -> list[str]:
+        return sorted(set(vars(sys.modules[package])) | set(module_of))
+
+    return __getattr__, __dir__, sorted(module_of)

@@ -53,10 +53,11 @@ def test_benchmarks_live_outside_the_package():
 def test_the_stage_subpackages_export_what_their_docstrings_map():
     import importlib
 
-    for name in ("frames", "study", "clustering", "classification", "synth", "workflow"):
+    for name in ("frames", "study", "clustering", "classification", "synth", "transfer", "workflow"):
         module = importlib.import_module(f"handoverlib.{name}")
         assert module.__doc__ and module.__all__, name
         for export in module.__all__:
+            assert export in dir(module), f"handoverlib.{name}.{export} is not offered to tab completion"
             assert hasattr(module, export), f"handoverlib.{name}.{export}"
 
 

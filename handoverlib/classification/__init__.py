@@ -43,4 +43,4 @@ _EXPORTS = {
     "training": ("History", "TrainConfig", "train"),
     "weights": ("load_weights",),
 }
-__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

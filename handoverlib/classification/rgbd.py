@@ -182,11 +182,11 @@ class DepthSegmentation:
     fill : bool
         Fill the holes of the region (a glass seen by its rim).
     relief_mm : float
-        A reading whose height above the table, a 5 px median of it, is under this is flat (mm).
-        The colour that contrasts on flat readings is the scene's (the object's cast shadow, the
-        paper's edge, a light band's border), not a solid object's: it does not pick a thin
-        object's region, nor grow an opaque one. 0 turns the test off (colour alone, the package
-        before issue 17's segmentation check).
+        Readings less than this high above the table (mm, a 5 px median of the height) lie flat
+        on it. Colour that contrasts on flat readings belongs to the scene (the object's cast
+        shadow, a stain, the paper's edge), not to a solid object: it neither picks a thin
+        object's region nor grows an opaque one. 0 turns the test off (colour alone decides, as
+        before the test was added).
     relief_support : float
         A region found by colour alone (an object too thin to stand out in depth) needs at least
         this share of its pixels raised above ``relief_mm``.
@@ -368,10 +368,10 @@ def raised_above_table(depth: np.ndarray, config: DepthSegmentation = DepthSegme
     """Which readings stand out of the table (``raised``) and which lie on it (``flat``), both
     bool: a 5 px median of the height above :func:`table_plane` against ``config.relief_mm``
     (the median keeps a 4 mm fork's readings and drops the sensor's speckle). No-reading pixels
-    are neither. With ``relief_mm`` 0 every reading is raised."""
+    are neither. With ``relief_mm`` 0 (the test off) every pixel is raised and none flat."""
     valid = depth > 0
     if config.relief_mm <= 0:
-        return valid, np.zeros(depth.shape, bool)
+        return np.ones(depth.shape, bool), np.zeros(depth.shape, bool)
     plane, _ = table_plane(depth, config.plane_tol_mm)
     height = cv2.medianBlur(np.where(valid, plane - depth, 0).astype(np.float32), 5)
     raised = height > config.relief_mm

@@ -14,4 +14,4 @@ _EXPORTS = {
     "settings": ("ClusteringSettings",),
     "tables": ("TABLE_FILES", "ClusteringTables", "check_output_folder", "clustering_tables", "write_clustering_tables"),
 }
-__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

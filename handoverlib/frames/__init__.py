@@ -16,4 +16,4 @@ _EXPORTS = {
     "objects": ("ObjectLibrary", "ReferenceObject", "load_objects", "write_object_library"),
     "tags": ("Roi", "TagDetection", "TagDetector"),
 }
-__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

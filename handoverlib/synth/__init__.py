@@ -11,4 +11,4 @@ and ``evaluate`` (the extraction measured against the truth).
 from handoverlib._lazy import lazy_exports
 
 _EXPORTS = {"study": ("SynthConfig", "ensure_study", "generate_study")}
-__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

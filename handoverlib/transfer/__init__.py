@@ -25,4 +25,4 @@ _EXPORTS = {
     "predict": ("NoDepthError", "NoObjectError", "Rejection", "SettingPrediction", "TwoObjectsError", "object_mask",
                 "predict_settings"),
 }
-__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -9,4 +9,4 @@ from handoverlib._lazy import lazy_exports
 
 _EXPORTS = {"profiles": ("Profile", "ProfileSettings", "load_profile", "prepare_study"),
             "workspace": ("Workspace", "WorkspaceError")}
-__getattr__, __all__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
