@@ -47,6 +47,18 @@ def ci_data(ci_study):
     return prepare_data(ci_study, object_class, labels_of_test_objects(ci_study), TINY, progress=False)
 
 
+@pytest.fixture(scope="module")
+def ci_inputs(ci_data):
+    """What TINY's trainable layers consume (the conv features), made once for the module's tests."""
+    return experiment_inputs(ci_data, TINY, progress=False)
+
+
+@pytest.fixture(scope="module")
+def tiny_model(ci_data):
+    model, _ = train_final(ci_data, TINY, progress=False)
+    return model
+
+
 def test_data_is_balanced_and_folds_do_not_leak(ci_data):
     table = ci_data.train.table
     assert ci_data.classes == ["A", "B"]
@@ -57,8 +69,8 @@ def test_data_is_balanced_and_folds_do_not_leak(ci_data):
         assert leaked_photos(table, train_rows, val_rows) == []
 
 
-def test_cross_validation_gives_every_table(ci_data):
-    inputs = experiment_inputs(ci_data, TINY, progress=False)
+def test_cross_validation_gives_every_table(ci_data, ci_inputs):
+    inputs = ci_inputs
     assert inputs.train.is_features and inputs.train.data.shape == (len(ci_data.train.table), 9216)
     assert inputs.test.is_features and len(inputs.test) == len(ci_data.test.table)
     cv = cross_validate(ci_data, TINY, inputs=inputs, progress=False)
@@ -79,9 +91,9 @@ def test_cross_validation_gives_every_table(ci_data):
     np.testing.assert_array_equal(again.folds[0].test_pred, cv.folds[0].test_pred)
 
 
-def test_leave_one_object_out_and_object_impact(ci_data):
-    config = ClassificationConfig(**{**TINY.__dict__, "epochs": 1})
-    inputs = experiment_inputs(ci_data, config, progress=False)
+def test_leave_one_object_out_and_object_impact(ci_data, ci_inputs):
+    config = ClassificationConfig(**{**TINY.__dict__, "epochs": 1})       # the same inputs: epochs do not change them
+    inputs = ci_inputs
     loo = leave_one_object_out(ci_data, config, inputs=inputs, progress=False)
     assert set(loo.index) <= set(ci_data.train.table["object"]) and len(loo) >= 8
     assert loo["accuracy"].between(0, 1).all()
@@ -90,11 +102,10 @@ def test_leave_one_object_out_and_object_impact(ci_data):
     assert summary.loc[2, "added"] == "glass, hammer"
 
 
-def test_model_file_round_trip_and_predict_command(ci_data, ci_study, tmp_path, capsys):
+def test_model_file_round_trip_and_predict_command(ci_data, tiny_model, ci_study, tmp_path, capsys):
     from handoverlib.workflow.cli import main
 
-    model, history = train_final(ci_data, TINY, progress=False)
-    path = save_trained(tmp_path / "model.pt", model, ci_data, TINY)
+    path = save_trained(tmp_path / "model.pt", tiny_model, ci_data, TINY)
     saved = load_model(path)
     assert saved.classes == ["A", "B"] and "pen" in saved.class_objects["A"]
     capture = next(iter(ci_study.captures("test").values()))[0][0]
@@ -110,9 +121,8 @@ def test_model_file_round_trip_and_predict_command(ci_data, ci_study, tmp_path, 
 
 
 @pytest.mark.thesis_data
-def test_a_twin_model_predicts_the_real_test_images(ci_data, thesis_data, tmp_path):
-    model, _ = train_final(ci_data, TINY, progress=False)
-    result = evaluate_prepared(model, ci_data.classes, thesis_data / "test-images-sample")
+def test_a_twin_model_predicts_the_real_test_images(ci_data, tiny_model, thesis_data, tmp_path):
+    result = evaluate_prepared(tiny_model, ci_data.classes, thesis_data / "test-images-sample")
     assert len(result) == 14 and set(result["class"]) == {"A", "B"}
     assert result["probability"].between(0.5, 1).all()
 

@@ -150,8 +150,10 @@ def test_class_setting_is_drawn_where_the_grasp_is(synthetic_objects):
 def test_handover_clustering_passes_check_estimator():
     from sklearn.utils.estimator_checks import check_estimator
 
-    results = check_estimator(HandoverClustering(), expected_failed_checks=CHECK_ESTIMATOR_EXPECTED_FAILURES,
-                              on_skip=None)
+    # a short sweep: the checks test the estimator's contract, not the sweep's length (the
+    # default's 14 values of k with 10 starts each took a minute of CI for the same checks)
+    results = check_estimator(HandoverClustering(k_range=(2, 5), n_init=3),
+                              expected_failed_checks=CHECK_ESTIMATOR_EXPECTED_FAILURES, on_skip=None)
     failed = {r["check_name"] for r in results if r["status"] == "xfail"}
     assert failed == set(CHECK_ESTIMATOR_EXPECTED_FAILURES)       # the list of known failures is not stale
 
