@@ -110,6 +110,21 @@ def test_shape_descriptors_measure_a_bar():
     assert not object_mask(blank).any() and set(shape_descriptors(blank).values()) == {0.0}
 
 
+def test_a_noisy_depth_channel_does_not_flood_the_descriptors_mask():
+    # a thin dark bar 10 levels nearer, on a table whose depth readings scatter by 3 levels (a
+    # depth channel stretched over a shallower range than the twin's)
+    image = np.full((227, 227, 3), 180, np.uint8)
+    noise = np.random.default_rng(5).normal(0, 3, (227, 227))
+    image[..., 0] = np.clip(180 + noise, 1, 255).astype(np.uint8)
+    image[60:170, 105:120] = (170, 60, 60)
+    image[60:170, 105:120, 0] = np.clip(170 + noise[60:170, 105:120], 1, 255).astype(np.uint8)
+    bar = np.zeros((227, 227), bool)
+    bar[55:175, 100:125] = True
+    mask = object_mask(image) > 0
+    assert mask[65:165, 108:117].all() and not (mask & ~bar).any()
+    assert (object_mask(image, noise_sigmas=0) > 0).sum() > 3 * bar.sum()      # a fixed 3 levels floods
+
+
 def test_balanced_accuracy_weighs_classes_alike():
     assert metrics.balanced_accuracy(["A", "A", "A", "B"], ["A", "A", "A", "A"]) == 0.5
     assert metrics.balanced_accuracy([0, 1, 1], [0, 1, 0]) == 0.75

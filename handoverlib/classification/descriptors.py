@@ -35,22 +35,34 @@ def backgrounds(image: np.ndarray) -> np.ndarray:
     return np.dstack([_median_background(np.ascontiguousarray(image[..., c])) for c in range(image.shape[2])])
 
 
+def depth_noise(image: np.ndarray, background: np.ndarray) -> float:
+    """The depth channel's noise (grey levels): the robust standard deviation (1.4826 x the
+    median absolute deviation) of its readings around the local table, ``background``'s."""
+    read = image[..., 0] > 0
+    if not read.any():
+        return 0.0
+    residual = image[..., 0].astype(np.float32)[read] - background[..., 0].astype(np.float32)[read]
+    return float(1.4826 * np.median(np.abs(residual - np.median(residual))))
+
+
 def object_mask(image: np.ndarray, *, colour_threshold: float = 24.0, depth_threshold: float = 3.0,
-                background: np.ndarray | None = None) -> np.ndarray:
+                noise_sigmas: float = 3.0, background: np.ndarray | None = None) -> np.ndarray:
     """0/1 ``uint8`` mask of the object in a prepared RG-D image (channel 0 = depth).
 
     A pixel is object when its green or red differs from the local background (a median over
     ~40 px) by more than ``colour_threshold`` grey levels, its depth is nearer than the local
-    table by more than ``depth_threshold`` levels, or it has no depth reading next to other such
-    pixels. The region nearest the image centre (by its distance to it, weighted by its size)
-    is kept and its holes filled. All zeros when nothing stands out. ``background``: the image's
-    :func:`backgrounds`, when already computed.
+    table by more than ``depth_threshold`` levels or ``noise_sigmas`` times the channel's own
+    noise (:func:`depth_noise`), whichever is more, or it has no depth reading next to other
+    such pixels. The region nearest the image centre (by its distance to it, weighted by its
+    size) is kept and its holes filled. All zeros when nothing stands out. ``background``: the
+    image's :func:`backgrounds`, when already computed.
     """
     background = backgrounds(image) if background is None else background
     depth = image[..., 0]
     contrast = np.max(np.abs(image[..., 1:].astype(np.int16) - background[..., 1:].astype(np.int16)), axis=2)
     table = background[..., 0]
-    nearer = (table.astype(np.int16) - depth.astype(np.int16)) > depth_threshold
+    threshold = max(depth_threshold, noise_sigmas * depth_noise(image, background))
+    nearer = (table.astype(np.int16) - depth.astype(np.int16)) > threshold
     holes = (depth == 0) & (cv2.blur((depth == 0).astype(np.float32), (5, 5)) > 0.15)
     candidate = ((contrast > colour_threshold) | (nearer & (depth > 0)) | holes).astype(np.uint8)
     candidate = cv2.morphologyEx(candidate, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
