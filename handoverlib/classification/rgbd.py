@@ -363,16 +363,18 @@ def _central(mask: np.ndarray, min_area: int, max_area: int, support: np.ndarray
     return labels == best + 1 if score[best] > 0 else np.zeros(mask.shape, bool)
 
 
-def raised_above_table(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation()
-                       ) -> tuple[np.ndarray, np.ndarray]:
+def raised_above_table(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(),
+                       plane: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Which readings stand out of the table (``raised``) and which lie on it (``flat``), both
-    bool: a 5 px median of the height above :func:`table_plane` against ``config.relief_mm``
-    (the median keeps a 4 mm fork's readings and drops the sensor's speckle). No-reading pixels
-    are neither. With ``relief_mm`` 0 (the test off) every pixel is raised and none flat."""
+    bool: a 5 px median of the height above :func:`table_plane` (``plane``, when already fitted)
+    against ``config.relief_mm`` (the median keeps a 4 mm fork's readings and drops the sensor's
+    speckle). No-reading pixels are neither. With ``relief_mm`` 0 (the test off) every pixel is
+    raised and none flat."""
     valid = depth > 0
     if config.relief_mm <= 0:
         return np.ones(depth.shape, bool), np.zeros(depth.shape, bool)
-    plane, _ = table_plane(depth, config.plane_tol_mm)
+    if plane is None:
+        plane, _ = table_plane(depth, config.plane_tol_mm)
     height = cv2.medianBlur(np.where(valid, plane - depth, 0).astype(np.float32), 5)
     raised = height > config.relief_mm
     return raised, valid & ~raised
@@ -386,9 +388,10 @@ def _cleaned(mask: np.ndarray) -> np.ndarray:
 
 
 def _depth_candidate(depth: np.ndarray, config: DepthSegmentation, holes: bool | None = None
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """What stands out of the table in depth (cleaned, 0/1) and the table's area (bool); with
-    ``holes`` (default ``config.holes_as_object``) the dense no-reading regions count too."""
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What stands out of the table in depth (cleaned, 0/1), the table's area (bool) and its
+    fitted plane (mm); with ``holes`` (default ``config.holes_as_object``) the dense no-reading
+    regions count too."""
     plane, table = table_plane(depth, config.plane_tol_mm)
     height = plane - depth
     valid = depth > 0
@@ -399,7 +402,7 @@ def _depth_candidate(depth: np.ndarray, config: DepthSegmentation, holes: bool |
         candidate |= (density > config.hole_density) & on_table
         # the dropouts along an object's outline: several missing readings close together
         candidate |= (cv2.blur((~valid).astype(np.float32), (5, 5)) > 0.15) & on_table
-    return _cleaned(candidate), on_table
+    return _cleaned(candidate), on_table, plane
 
 
 def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
@@ -410,7 +413,7 @@ def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation
     Kinect's holes at a mat's edge or under a glass are not objects); given ``colour``, a region
     joined to the object by a band of contrasting colour (the pieces a thin object breaks into in
     depth) is the object. Any entry: another object in the picture."""
-    candidate, on_table = _depth_candidate(depth, config, holes=False)
+    candidate, on_table, _ = _depth_candidate(depth, config, holes=False)
     obj = mask > 0
     if colour is not None and config.colour_contrast > 0:
         contrast = (colour_contrast(colour, config.background_px) > config.colour_contrast) & on_table
@@ -439,12 +442,12 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     stands out of the table a little (:func:`raised_above_table`). An opaque region is not grown
     over readings that lie flat on the table (its cast shadow); a glass, seen through, is.
     """
-    candidate, on_table = _depth_candidate(depth, config)
+    candidate, on_table, plane = _depth_candidate(depth, config)
     region = _largest(candidate, config.min_area_px)
     if colour is not None and config.colour_contrast > 0:
         seen = cv2.erode(colour.any(axis=2).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
         contrast = (colour_contrast(colour, config.background_px) > config.colour_contrast) & on_table & seen
-        raised, flat = raised_above_table(depth, config)
+        raised, flat = raised_above_table(depth, config, plane)
         if region.sum() < 4 * config.min_area_px:
             # too thin or too flat to stand out in depth: the contrasting region nearest the
             # middle that stands out a little (a shadow's or the paper's edge does not); grown

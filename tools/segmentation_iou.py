@@ -1,0 +1,67 @@
+"""How well the new-object segmentation finds the twin's objects: IoU of each capture's
+segmented silhouette with its true one (the reference mask, tagged or not as photographed,
+warped by ``truth/captures.csv``'s homography), for the training and the test captures.
+
+    .venv/bin/python tools/segmentation_iou.py data/synthetic/default
+
+prints the median IoU per split and per object; ``--csv FILE`` writes every capture's row. A
+rejected capture (no object, two objects) has no IoU and is counted apart.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from handoverlib.classification.rgbd import read_capture
+from handoverlib.errors import CaptureError
+from handoverlib.study import Study
+from handoverlib.synth.catalogue import TEST, TRAINING
+from handoverlib.synth.drawing import render_object
+from handoverlib.transfer.predict import object_mask
+
+
+def capture_ious(study: Study) -> pd.DataFrame:
+    """One row per capture of both splits: split, object, capture, IoU (NaN when rejected)."""
+    truth = study.truth("captures").set_index(["split", "object", "capture"])
+    specs = {("test", s.name): s for s in TEST} | {("train", s.name): s for s in TRAINING}
+    rendered, rows = {}, []
+    for split in ("train", "test"):
+        for name, pairs in study.captures(split).items():
+            for colour, depth in pairs:
+                true = truth.loc[(split, name, int(colour.stem))]
+                spec = specs[(split, name)]
+                obj = rendered.setdefault(spec.tag_id, render_object(spec))
+                reference = obj.mask if bool(true["tagged"]) else obj.untagged[1]
+                capture = read_capture(colour, depth)
+                H = np.array(str(true["homography"]).split(), np.float64).reshape(3, 3)
+                silhouette = cv2.warpPerspective(reference, H, capture.depth.shape[::-1]) > 127
+                try:
+                    found = object_mask(capture) > 0
+                    iou = (found & silhouette).sum() / (found | silhouette).sum()
+                except CaptureError:
+                    iou = np.nan
+                rows.append({"split": split, "object": name, "capture": int(colour.stem), "iou": float(iou)})
+    return pd.DataFrame(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("twin", help="a twin study folder (with truth/captures.csv)")
+    parser.add_argument("--csv", help="write every capture's row here")
+    args = parser.parse_args(argv)
+    table = capture_ious(Study.open(args.twin))
+    if args.csv:
+        table.to_csv(args.csv, index=False)
+    by_split = table.groupby("split")["iou"]
+    print(pd.DataFrame({"median_iou": by_split.median(), "rejected": by_split.apply(lambda v: int(v.isna().sum()))})
+          .round(3).to_string())
+    print(table.groupby(["object", "split"])["iou"].median().unstack().round(2).to_string())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
