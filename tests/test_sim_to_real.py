@@ -54,7 +54,7 @@ def test_glass_reads_the_table_behind_it_and_opaque_objects_stand_out(objects):
     hammer = render_capture(objects[2], np.random.default_rng(5), rig)
     table = np.median(glass.depth[~glass.mask & (glass.depth > 0)])
     inside = glass.depth[glass.mask]
-    assert 0.02 <= (inside == 0).mean() <= 0.45                        # holes, in clumps
+    assert 0.003 <= (inside == 0).mean() <= 0.2                         # a few holes
     read = inside[inside > 0]
     assert abs(np.median(read) - table) < 25                          # the table seen through it
     solid = hammer.depth[cv2.erode(hammer.mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0]
@@ -123,6 +123,24 @@ def test_a_noisy_depth_channel_does_not_flood_the_descriptors_mask():
     mask = object_mask(image) > 0
     assert mask[65:165, 108:117].all() and not (mask & ~bar).any()
     assert (object_mask(image, noise_sigmas=0) > 0).sum() > 3 * bar.sum()      # a fixed 3 levels floods
+
+
+def test_a_faint_glass_outline_joins_its_glint_in_the_descriptors_mask():
+    # a glass seen through to the table: only a faint outline (16 levels) with one glint (60);
+    # a faint line elsewhere without a glint is paper, not object
+    rng = np.random.default_rng(3)
+    image = np.clip(180 + rng.normal(0, 1.5, (227, 227, 3)), 0, 255).astype(np.uint8)
+    image[..., 0] = 180
+    outline = np.zeros((227, 227), np.uint8)
+    cv2.rectangle(outline, (74, 93), (154, 133), 1, 2)
+    image[outline > 0, 1:] = 164
+    image[91:97, 72:78, 1:] = 240
+    image[200:202, 30:200, 1:] = 164
+    glass = np.zeros((227, 227), bool)
+    glass[91:136, 72:157] = True
+    mask = object_mask(image) > 0
+    assert mask[100:127, 85:145].all() and not (mask & ~glass).any()
+    assert (object_mask(image, weak_threshold=None) > 0).sum() < 0.1 * glass.sum()     # the glint alone
 
 
 def test_balanced_accuracy_weighs_classes_alike():

@@ -71,11 +71,20 @@ class CaptureRig:
     flying_pixels : float
         Share of the remaining edge pixels read between the object and the table (same scaling).
     glass_visibility : (float, float)
-        Opacity of glass in colour (0: invisible).
+        Opacity of glass in colour (0: invisible). The glass defaults (visibility, rim, holes,
+        rim dropout) and ``speckle`` are set so that the twin's glass matches the thesis's 8
+        prepared glass test images in two image statistics (never in a score): the pixels
+        contrasting by more than 24 levels in the central 120 px (median 297 on the default
+        twin's glass test captures, 342 real; the earlier ranges gave about 690) and the
+        readings 30 or more levels nearer than the table, holes after JPEG (median 243 px,
+        largest clump 49; real 123 and 34; the earlier clumps reached 460 px). Real glass reads
+        the table behind it, with few holes (``tools/glass_statistics.py`` measures both).
     glass_rim : (float, float)
         Brightness factor of a glass's rim in colour (below 1 a dark outline, above 1 a glint).
     glass_holes : (float, float)
         Share of a glass object's pixels without a depth reading (the rest read the table behind).
+    glass_rim_dropout : float
+        Share of a glass's rim pixels without a depth reading.
     specular : float
         Probability of specular highlights on glass and metal (and of metal's depth dropout).
     jpeg_quality : (int, int)
@@ -111,9 +120,10 @@ class CaptureRig:
     depth_noise: tuple[float, float] = (0.5, 3.0)
     edge_dropout: tuple[float, float] = (0.1, 0.6)
     flying_pixels: float = 0.3
-    glass_visibility: tuple[float, float] = (0.04, 0.25)
-    glass_holes: tuple[float, float] = (0.02, 0.2)
-    glass_rim: tuple[float, float] = (0.6, 1.1)
+    glass_visibility: tuple[float, float] = (0.02, 0.12)
+    glass_holes: tuple[float, float] = (0.005, 0.05)
+    glass_rim_dropout: float = 0.04
+    glass_rim: tuple[float, float] = (0.8, 1.1)
     specular: float = 0.7
     jpeg_quality: tuple[int, int] = (75, 95)
     tag_share: float = 0.5
@@ -121,7 +131,7 @@ class CaptureRig:
     object_colour: float = 0.6
     metal_reflection: tuple[float, float] = (0.3, 1.1)
     registered: bool = True
-    speckle: tuple[float, float] = (0.0002, 0.002)
+    speckle: tuple[float, float] = (0.0001, 0.001)
 
     def __post_init__(self):
         kinds = [k for k, _ in self.backgrounds]
@@ -468,7 +478,7 @@ def _depth(obj, mask, glass, glass_rim, metal, area, kind, rig, rng, height_mm) 
         depth[glass & (clumps >= limit)] = 0
         wrong = glass & (depth > 0) & (rng.random(depth.shape) < 0.05)
         depth[wrong] -= rng.uniform(5, 40, int(wrong.sum())).astype(np.float32)
-        depth[glass_rim & (rng.random(depth.shape) < 0.15)] = 0
+        depth[glass_rim & (rng.random(depth.shape) < rig.glass_rim_dropout)] = 0
     if metal.any() and rng.random() < rig.specular:
         glare = metal & (_smooth_noise(rng, 4) > rng.uniform(0.8, 1.6))
         depth[glare] = 0

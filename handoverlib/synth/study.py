@@ -132,7 +132,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 7
+GENERATOR_VERSION = 8
 
 
 # ----------------------------------------------------------------------------- objects

@@ -1,0 +1,86 @@
+"""How the twin's glass looks next to the thesis's real glass test images, in two image
+statistics of the prepared 227x227 RG-D images (no classifier, no score):
+
+* ``contrast_px``: pixels of the central 120x120 px whose green or red differs from the local
+  background (:func:`~handoverlib.classification.descriptors.backgrounds`) by more than 24
+  levels (the descriptor mask's colour threshold): how visible the glass is in colour;
+* ``holes_px`` and ``largest_hole_px``: pixels whose depth reads 30 or more levels nearer than
+  the local table (a missing reading after the JPEG round trip) and the largest connected clump
+  of them.
+
+    .venv/bin/python tools/glass_statistics.py data/synthetic/default ../shared/thesis-data/test-images-sample
+
+The twin's test captures of the beer glass, carafe, glass and wine glass are prepared as the
+classifier prepares them (:func:`~handoverlib.classification.rgbd.rgd_image` at the located
+object) and written as JPEG at quality 95, like the thesis's files; the real images are read as
+they are. Prints one row per image and the medians per source; a twin capture whose glass is
+not found is left out with a warning.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from handoverlib.classification.augment import jpeg_round_trip
+from handoverlib.classification.descriptors import backgrounds
+from handoverlib.classification.rgbd import locate_in_capture, read_capture, read_prepared, rgd_image
+from handoverlib.errors import CaptureError
+from handoverlib.study import Study
+
+GLASS = ("beer glass", "carafe", "glass", "wine glass")
+REAL_NAMES = ("beerglass", "carrafe", "glass", "wineglass")
+log = logging.getLogger("glass_statistics")
+
+
+def glass_statistics(image: np.ndarray) -> dict[str, int]:
+    """The statistics of the module for one prepared RG-D image (channel 0 = depth)."""
+    background = backgrounds(image)
+    contrast = np.max(np.abs(image[..., 1:].astype(np.int16) - background[..., 1:]), axis=2)
+    nearer = (background[..., 0].astype(np.int16) - image[..., 0]) >= 30
+    n, _, stats, _ = cv2.connectedComponentsWithStats(nearer.astype(np.uint8), connectivity=8)
+    return {"contrast_px": int((contrast[53:173, 53:173] > 24).sum()), "holes_px": int(nearer.sum()),
+            "largest_hole_px": int(stats[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0}
+
+
+def twin_rows(study: Study) -> list[dict]:
+    rows = []
+    for name, pairs in study.captures("test").items():
+        if name not in GLASS:
+            continue
+        for colour, depth in pairs:
+            capture = read_capture(colour, depth)
+            try:
+                centre = locate_in_capture(capture, {}, None).centre
+            except CaptureError as exc:         # the glass not found: no prepared image
+                log.warning("%s", exc)
+                continue
+            image = jpeg_round_trip(rgd_image(capture, centre), 95)
+            rows.append({"source": "twin", "image": f"{name}/{colour.stem}", **glass_statistics(image)})
+    return rows
+
+
+def real_rows(folder: Path) -> list[dict]:
+    return [{"source": "real", "image": path.name, **glass_statistics(read_prepared(path))}
+            for path in sorted(folder.glob("*.jpg")) if path.name.split("_")[0].removeprefix("new-") in REAL_NAMES]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("twin", help="a twin study folder")
+    parser.add_argument("real", help="a folder of the thesis's prepared test images")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    table = pd.DataFrame(twin_rows(Study.open(args.twin)) + real_rows(Path(args.real)))
+    print(table.to_string(index=False))
+    print(table.groupby("source")[["contrast_px", "holes_px", "largest_hole_px"]].median())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
