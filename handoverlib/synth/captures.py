@@ -154,7 +154,7 @@ class CaptureRig:
                    colour_noise=(3.0, 3.0), depth_noise=(2.0, 2.0), edge_dropout=(0.6, 0.6), flying_pixels=0.0,
                    speckle=(0.004, 0.004),
                    glass_visibility=(0.45, 0.45), glass_holes=(0.85, 0.85), glass_rim=(0.7, 0.7), specular=0.0,
-                   jpeg_quality=(95, 95), tag_share=1.0, far_border=0.0,
+                   glass_rim_dropout=0.15, jpeg_quality=(95, 95), tag_share=1.0, far_border=0.0,
                    object_colour=0.0, metal_reflection=(1.0, 1.0), registered=False)
 
     def without(self, *names: str) -> CaptureRig:
@@ -166,7 +166,7 @@ class CaptureRig:
                  "camera": dict(camera_height_mm=(670.0, 670.0), tilt_mm_per_px=0.0),
                  "depth": dict(depth_noise=(1.0, 1.0), edge_dropout=(0.5, 0.5), flying_pixels=0.0),
                  "glass": dict(glass_visibility=(0.45, 0.45), glass_holes=(0.85, 0.85), glass_rim=(0.7, 0.7),
-                               specular=0.0),
+                               glass_rim_dropout=0.15, specular=0.0),
                  "colour": dict(object_colour=0.0, metal_reflection=(1.0, 1.0)),
                  "registration": dict(registered=False),
                  "jpeg": dict(jpeg_quality=(95, 95))}
