@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from handoverlib.classification.augment import jpeg_round_trip
-from handoverlib.classification.descriptors import backgrounds
+from handoverlib.classification.descriptors import backgrounds, colour_difference
 from handoverlib.classification.rgbd import locate_in_capture, read_capture, read_prepared, rgd_image
 from handoverlib.errors import CaptureError
 from handoverlib.study import Study
@@ -41,7 +41,7 @@ log = logging.getLogger("glass_statistics")
 def glass_statistics(image: np.ndarray) -> dict[str, int]:
     """The statistics of the module for one prepared RG-D image (channel 0 = depth)."""
     background = backgrounds(image)
-    contrast = np.max(np.abs(image[..., 1:].astype(np.int16) - background[..., 1:]), axis=2)
+    contrast = colour_difference(image, background)
     nearer = (background[..., 0].astype(np.int16) - image[..., 0]) >= 30
     n, _, stats, _ = cv2.connectedComponentsWithStats(nearer.astype(np.uint8), connectivity=8)
     return {"contrast_px": int((contrast[53:173, 53:173] > 24).sum()), "holes_px": int(nearer.sum()),

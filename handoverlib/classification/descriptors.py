@@ -35,21 +35,31 @@ def backgrounds(image: np.ndarray) -> np.ndarray:
     return np.dstack([_median_background(np.ascontiguousarray(image[..., c])) for c in range(image.shape[2])])
 
 
+def _robust_sigma(values: np.ndarray) -> float:
+    """1.4826 x the median absolute deviation: the standard deviation of the normal part."""
+    return float(1.4826 * np.median(np.abs(values - np.median(values))))
+
+
 def depth_noise(image: np.ndarray, background: np.ndarray) -> float:
     """The depth channel's noise (grey levels): the robust standard deviation (1.4826 x the
     median absolute deviation) of its readings around the local table, ``background``'s."""
     read = image[..., 0] > 0
     if not read.any():
         return 0.0
-    residual = image[..., 0].astype(np.float32)[read] - background[..., 0].astype(np.float32)[read]
-    return float(1.4826 * np.median(np.abs(residual - np.median(residual))))
+    return _robust_sigma(image[..., 0].astype(np.float32)[read] - background[..., 0].astype(np.float32)[read])
 
 
 def colour_noise(image: np.ndarray, background: np.ndarray) -> float:
     """The colour channels' noise (grey levels): the larger robust standard deviation of green
     and red around their local background, ``background``'s (see :func:`depth_noise`)."""
     residual = image[..., 1:].astype(np.float32) - background[..., 1:].astype(np.float32)
-    return float(max(1.4826 * np.median(np.abs(r - np.median(r))) for r in np.moveaxis(residual, 2, 0)))
+    return max(_robust_sigma(r) for r in np.moveaxis(residual, 2, 0))
+
+
+def colour_difference(image: np.ndarray, background: np.ndarray) -> np.ndarray:
+    """Per pixel, the larger absolute difference of green and red from their local
+    ``background`` (grey levels, int16)."""
+    return np.max(np.abs(image[..., 1:].astype(np.int16) - background[..., 1:].astype(np.int16)), axis=2)
 
 
 def _connected_to(weak: np.ndarray, strong: np.ndarray) -> np.ndarray:
@@ -83,7 +93,7 @@ def object_mask(image: np.ndarray, *, colour_threshold: float = 24.0, weak_thres
     """
     background = backgrounds(image) if background is None else background
     depth = image[..., 0]
-    contrast = np.max(np.abs(image[..., 1:].astype(np.int16) - background[..., 1:].astype(np.int16)), axis=2)
+    contrast = colour_difference(image, background)
     colour = contrast > colour_threshold
     if weak_threshold is not None:
         weak = contrast > max(weak_threshold, weak_sigmas * colour_noise(image, background))
@@ -137,13 +147,12 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
     inside = mask > 0
     read = inside & (depth > 0)
     height = (table - depth)[read] if read.any() else np.zeros(1, np.float32)
-    colour = image[..., 1:].astype(np.float32)
     return {"area": area, "length": float(length), "width": float(width), "elongation": float(length / width),
             "solidity": float(area / max(cv2.contourArea(hull), 1.0)), "rect_fill": float(area / max(length * width, 1.0)),
             "width_ratio": float(profile.max() / max(np.median(profile), 1.0)),
             "holes": float(1 - read.sum() / inside.sum()), "height_mean": float(np.mean(height)),
             "height_max": float(np.percentile(height, 95)),
-            "contrast": float(np.abs(colour - background[..., 1:])[inside].max(axis=1).mean())}
+            "contrast": float(colour_difference(image, background)[inside].mean())}
 
 
 def descriptor_table(images: np.ndarray) -> pd.DataFrame:
@@ -214,5 +223,5 @@ class DescriptorNet(nn.Module):
         return self.forward_head(self.forward_features(x))
 
 
-__all__ = ["DESCRIPTORS", "DescriptorNet", "colour_noise", "depth_noise", "descriptor_table", "object_mask",
-           "shape_descriptors"]
+__all__ = ["DESCRIPTORS", "DescriptorNet", "colour_difference", "colour_noise", "depth_noise", "descriptor_table",
+           "object_mask", "shape_descriptors"]
