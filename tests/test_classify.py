@@ -120,6 +120,29 @@ def test_model_file_round_trip_and_predict_command(ci_data, tiny_model, ci_study
     assert "bad.jpg" in err and "error" in err
 
 
+def test_a_capture_is_prepared_for_a_model_as_its_training_images_were(ci_study):
+    from handoverlib.classification.augment import jpeg_round_trip
+    from handoverlib.classification.experiments import capture_input, preprocessing_settings, read_input_image
+    from handoverlib.classification.rgbd import locate_in_capture, read_capture, rgd_image
+    from handoverlib.transfer.predict import network_input, object_mask
+
+    colour = next(iter(ci_study.captures("test").values()))[0][0]
+    capture = read_capture(colour, colour.parent.parent / "depth" / colour.stem)
+    preprocessing = preprocessing_settings(ClassificationConfig(jpeg_quality=(70, 90)))
+    assert preprocessing["jpeg_quality"] == 90
+    centre = locate_in_capture(capture).centre
+    plain = rgd_image(capture, centre, 227)
+    prepared = capture_input(capture, centre, preprocessing)
+    np.testing.assert_array_equal(prepared, jpeg_round_trip(plain, 90))
+    assert np.abs(prepared.astype(int) - plain).max() > 0
+    np.testing.assert_array_equal(read_input_image(colour, preprocessing), prepared)
+    np.testing.assert_array_equal(capture_input(capture, centre, {"size": 227}), plain)   # a model saved before
+    saved = type("Saved", (), {"preprocessing": preprocessing})()
+    mask = object_mask(capture)
+    np.testing.assert_array_equal(network_input(saved, capture, mask),
+                                  capture_input(capture, np.argwhere(mask > 0).mean(axis=0)[::-1], preprocessing))
+
+
 @pytest.mark.thesis_data
 def test_a_twin_model_predicts_the_real_test_images(ci_data, tiny_model, thesis_data, tmp_path):
     result = evaluate_prepared(tiny_model, ci_data.classes, thesis_data / "test-images-sample")

@@ -148,6 +148,7 @@ PREPROCESSING_CASES = {
     "mean NaN": (dict(mean_bgr=[math.nan, 0.0, 0.0]), r"preprocessing\.mean_bgr must be null or a list of 3 finite"),
     "mirrored a word": (dict(prepared_images_mirrored="yes"), r"preprocessing\.prepared_images_mirrored must be"),
     "copies zero": (dict(augmentation_copies=0), r"preprocessing\.augmentation_copies must be an int >= 1"),
+    "jpeg over 100": (dict(jpeg_quality=101), r"preprocessing\.jpeg_quality must be an int from 0"),
     "channels numbers": (dict(channels=[0, 1, 2]), r"preprocessing\.channels must be a string or a list of str"),
     "nested too deep": (dict(note=nested(40)), r"preprocessing\.note must be plain data"),
 }

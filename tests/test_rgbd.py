@@ -246,6 +246,32 @@ def test_a_thin_object_is_found_not_a_flat_mark_on_the_paper():
     assert not segment_by_depth(depth, DepthSegmentation(relief_mm=0), colour=colour)[130:290, 383:389].any()
 
 
+def test_a_glass_is_found_by_its_faint_body_joined_to_its_rim():
+    colour, depth = _paper_scene(np.random.default_rng(5))
+    colour[170:250, 238:274] -= 16                      # a glass: its body 16 levels off the paper...
+    colour[170:250, 236:238] = 170                      # ...one wall seen edge-on...
+    depth[190:200, 250:260] = 0                         # ...two clumps of missing depth, the rest reads the table
+    depth[225:233, 245:255] = 0
+    colour[depth == 0] = 0                              # registered colour has no pixel where depth has none
+    colour[60:100, 60:100] -= 16                        # a faint tint of the paper, apart from it
+    glass = np.zeros(depth.shape, bool)
+    glass[170:250, 236:274] = True
+    mask = segment_by_depth(depth, colour=colour) > 0
+    assert (mask & glass).sum() >= 0.85 * glass.sum() and not (mask & ~glass).any()
+    # without the hysteresis only the clumps and the wall are found
+    assert (segment_by_depth(depth, DepthSegmentation(weak_contrast=0), colour=colour) > 0).sum() < 0.2 * glass.sum()
+
+
+def test_an_opaque_objects_holes_stay_open():
+    colour, depth = _paper_scene(np.random.default_rng(6))
+    ring = np.zeros(depth.shape, np.uint8)
+    cv2.circle(ring, (256, 212), 30, 1, 10)             # a scissors' handle: a raised ring, 10 mm
+    depth[ring > 0] -= 10
+    colour[ring > 0] = 60
+    mask = segment_by_depth(depth, colour=colour) > 0
+    assert mask[ring > 0].mean() > 0.95 and not mask[200:225, 244:268].any()
+
+
 # ----------------------------------------------------------------------------- prepared images
 def test_read_prepared_and_folder(tmp_path):
     rng = np.random.default_rng(0)

@@ -19,6 +19,7 @@ import torch
 from torch import nn
 
 from handoverlib.classification.alexnet import BVLC_MEAN_BGR
+from handoverlib.classification.rgbd import connected_to
 
 DESCRIPTORS = ("area", "length", "width", "elongation", "solidity", "rect_fill", "width_ratio", "holes",
                "height_mean", "height_max", "contrast")
@@ -62,15 +63,6 @@ def colour_difference(image: np.ndarray, background: np.ndarray) -> np.ndarray:
     return np.max(np.abs(image[..., 1:].astype(np.int16) - background[..., 1:].astype(np.int16)), axis=2)
 
 
-def _connected_to(weak: np.ndarray, strong: np.ndarray) -> np.ndarray:
-    """The pixels of ``weak`` in a connected region that holds a pixel of ``strong`` (hysteresis)."""
-    n, labels = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
-    keep = np.zeros(n, bool)
-    keep[np.unique(labels[strong & weak])] = True
-    keep[0] = False
-    return keep[labels]
-
-
 def object_mask(image: np.ndarray, *, colour_threshold: float = 24.0, weak_threshold: float | None = 12.0,
                 weak_sigmas: float = 4.0, depth_threshold: float = 3.0, noise_sigmas: float = 3.0,
                 background: np.ndarray | None = None) -> np.ndarray:
@@ -97,7 +89,7 @@ def object_mask(image: np.ndarray, *, colour_threshold: float = 24.0, weak_thres
     colour = contrast > colour_threshold
     if weak_threshold is not None:
         weak = contrast > max(weak_threshold, weak_sigmas * colour_noise(image, background))
-        colour |= _connected_to(weak, colour)
+        colour |= connected_to(weak, colour)
     table = background[..., 0]
     threshold = max(depth_threshold, noise_sigmas * depth_noise(image, background))
     nearer = (table.astype(np.int16) - depth.astype(np.int16)) > threshold

@@ -37,7 +37,7 @@ import torch
 
 from handoverlib.classification import metrics
 from handoverlib.classification.alexnet import BVLC_MEAN_BGR, build_alexnet, scale_to_unit_variance
-from handoverlib.classification.augment import AugmentConfig
+from handoverlib.classification.augment import AugmentConfig, jpeg_round_trip
 from handoverlib.classification.config import ClassificationConfig
 from handoverlib.classification.compact import build_compact
 from handoverlib.classification.descriptors import DescriptorNet
@@ -45,7 +45,7 @@ from handoverlib.classification.dataset import ImageSet, balance, build_image_se
 from handoverlib.classification.devices import resolve_device
 from handoverlib.classification.inference import NetworkInputs, network_inputs, predict_proba
 from handoverlib.classification.model_files import save_model
-from handoverlib.classification.rgbd import (PREPARED_SIZE, locate_in_capture, read_capture, read_prepared,
+from handoverlib.classification.rgbd import (PREPARED_SIZE, RGBDCapture, locate_in_capture, read_capture, read_prepared,
                                              read_prepared_folder, rgd_image)
 from handoverlib.classification.training import History, train
 from handoverlib.errors import CaptureError, DatasetError, HandoverError
@@ -432,7 +432,19 @@ def preprocessing_settings(config: ClassificationConfig) -> dict:
     """How an input image is made, stored with the model so a user's images get the same."""
     return {"size": PREPARED_SIZE, "channels": ["depth", "green", "red"], "channel_order": "OpenCV (B=depth, G, R)",
             "depth_normalisation": "max", "mean_bgr": list(BVLC_MEAN_BGR), "prepared_images_mirrored": True,
-            "augmentation_copies": config.copies_per_photo}
+            "augmentation_copies": config.copies_per_photo, "jpeg_quality": int(max(config.jpeg_quality))}
+
+
+def capture_input(capture: RGBDCapture, centre, preprocessing: Mapping) -> np.ndarray:
+    """A model's input for the object at ``centre`` (unmirrored capture px) of a raw capture,
+    made as its training and test images were: the prepared RG-D square (:func:`rgd_image`) and
+    a JPEG round trip at the model's ``preprocessing["jpeg_quality"]``, the least lossy quality
+    of its training range (the thesis's prepared files are JPEG 95). The round trip matters: it
+    sets the noise of the image that the descriptor mask's thresholds scale with, and the
+    network never saw an image without it. A model file saved before the key existed gets none."""
+    image = rgd_image(capture, centre, int(preprocessing.get("size", PREPARED_SIZE)))
+    quality = int(preprocessing.get("jpeg_quality", 0))
+    return jpeg_round_trip(image, quality) if quality else image
 
 
 def train_final(data: ClassificationData, config: ClassificationConfig, *, inputs: ExperimentInputs | None = None,
@@ -453,9 +465,12 @@ def save_trained(path: str | Path, model: torch.nn.Module, data: ClassificationD
     return save_model(path, model, data.classes, data.class_objects, preprocessing_settings(config))
 
 
-def read_input_image(path: str | Path, size: int = 227) -> np.ndarray:
-    """A prepared ``size`` x ``size`` RG-D image, or a raw registered capture (``.../registered/<n>.jpg``
-    with its depth at ``.../depth/<n>``) made into one (object found from depth)."""
+def read_input_image(path: str | Path, preprocessing: Mapping | None = None) -> np.ndarray:
+    """A prepared RG-D image, or a raw registered capture (``.../registered/<n>.jpg`` with its
+    depth at ``.../depth/<n>``) made into one as a model's ``preprocessing`` says
+    (:func:`capture_input`; object found from depth). Default: 227 px, no JPEG round trip."""
+    preprocessing = preprocessing or {}
+    size = int(preprocessing.get("size", PREPARED_SIZE))
     path = Path(path)
     image = read_image(path)
     if image.shape[:2] == (size, size):
@@ -465,7 +480,7 @@ def read_input_image(path: str | Path, size: int = 227) -> np.ndarray:
         raise CaptureError(f"{path}: neither a prepared {size}x{size} RG-D image nor a capture with its depth "
                            f"at {depth}")
     capture = read_capture(path, depth)
-    return rgd_image(capture, locate_in_capture(capture).centre, size)
+    return capture_input(capture, locate_in_capture(capture).centre, preprocessing)
 
 
 def predict_files(saved, paths: Sequence[str | Path], batch_size: int = 32) -> pd.DataFrame:
@@ -474,7 +489,7 @@ def predict_files(saved, paths: Sequence[str | Path], batch_size: int = 32) -> p
     rows, images, index = [], [], []
     for p in paths:
         try:
-            images.append(read_input_image(p, saved.preprocessing.get("size", 227)))
+            images.append(read_input_image(p, saved.preprocessing))
             index.append(len(rows))
             rows.append({"path": str(p)})
         except HandoverError as exc:

@@ -150,6 +150,7 @@ PREPROCESSING_SCHEMA = {
     "depth_normalisation": (lambda v: isinstance(v, str), "a string"),
     "prepared_images_mirrored": (lambda v: isinstance(v, bool), "true or false"),
     "augmentation_copies": (lambda v: _is_int(v) and v >= 1, "an int >= 1"),
+    "jpeg_quality": (lambda v: _is_int(v) and 0 <= v <= 100, "an int from 0 (no JPEG round trip) to 100"),
 }
 PREPROCESSING_SCHEMA["mean"] = PREPROCESSING_SCHEMA["mean_bgr"]
 

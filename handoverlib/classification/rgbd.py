@@ -179,8 +179,18 @@ class DepthSegmentation:
     background_px : int
         Side of that median's window, px: wider than the objects' parts, narrower than the
         light's patches.
+    weak_contrast : float
+        Hysteresis of the colour test: pixels that differ by more than this (grey levels, less
+        than ``colour_contrast``) count too when they are connected to the object's region or to
+        a pixel over ``colour_contrast`` (a glass's faint body joins its rim and glints). 0
+        turns it off (the package before it was added). Chosen on the twin: see
+        :func:`segment_by_depth`.
+    grow_px : int
+        How far beyond the convex hull of the depth's region the contrasting colour may grow
+        the object, px (was ``background_px // 4``, 20 px, before the hysteresis).
     fill : bool
-        Fill the holes of the region (a glass seen by its rim).
+        Fill the holes of a region that is not opaque (a glass seen by its rim); an opaque
+        object's holes (a pair of scissors' handles) stay open.
     relief_mm : float
         Readings less than this high above the table (mm, a 5 px median of the height) lie flat
         on it. Colour that contrasts on flat readings belongs to the scene (the object's cast
@@ -204,7 +214,9 @@ class DepthSegmentation:
     hole_window: int = 7
     min_area_px: int = 40
     colour_contrast: float = 28.0
+    weak_contrast: float = 10.0
     background_px: int = 81
+    grow_px: int = 40
     fill: bool = True
     relief_mm: float = 1.5
     relief_support: float = 0.3
@@ -322,6 +334,16 @@ def colour_contrast(colour: np.ndarray, window: int = 81) -> np.ndarray:
     k = max(3, (window // 4) | 1)
     background = cv2.resize(cv2.medianBlur(small, k), (cols, rows), interpolation=cv2.INTER_LINEAR)
     return np.abs(colour.astype(np.int16) - background.astype(np.int16)).max(axis=2).astype(np.float32)
+
+
+def connected_to(weak: np.ndarray, strong: np.ndarray) -> np.ndarray:
+    """The pixels of ``weak`` (bool) in an 8-connected region of it that holds a pixel of
+    ``strong`` (bool): the second threshold of a hysteresis."""
+    n, labels = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
+    keep = np.zeros(n, bool)
+    keep[np.unique(labels[strong & weak])] = True
+    keep[0] = False
+    return keep[labels]
 
 
 def _filled(mask: np.ndarray) -> np.ndarray:
@@ -444,9 +466,11 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     """
     candidate, on_table, plane = _depth_candidate(depth, config)
     region = _largest(candidate, config.min_area_px)
+    opaque = True
     if colour is not None and config.colour_contrast > 0:
         seen = cv2.erode(colour.any(axis=2).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
-        contrast = (colour_contrast(colour, config.background_px) > config.colour_contrast) & on_table & seen
+        difference = colour_contrast(colour, config.background_px)
+        contrast = (difference > config.colour_contrast) & on_table & seen
         raised, flat = raised_above_table(depth, config, plane)
         if region.sum() < 4 * config.min_area_px:
             # too thin or too flat to stand out in depth: the contrasting region nearest the
@@ -456,13 +480,20 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
                               support=raised, min_support=config.relief_support)
         elif raised[region].mean() >= config.opaque_share:
             contrast &= ~flat                   # an opaque object: not grown over its cast shadow
+        else:
+            opaque = False                      # seen through: grown over the flat readings, holes filled
         if region.any():
+            if 0 < config.weak_contrast < config.colour_contrast:
+                weak = (difference > config.weak_contrast) & on_table & seen & (~flat if opaque else True)
+                contrast |= connected_to(weak, contrast | region)
             hull = np.zeros(region.shape, np.uint8)
             points = cv2.findNonZero(region.astype(np.uint8))
             cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
-            reach = max(3, config.background_px // 4)
+            reach = max(3, config.grow_px)
             near = cv2.dilate(hull, np.ones((2 * reach + 1,) * 2, np.uint8)) > 0
             region = _largest(_cleaned(region | (contrast & near)), config.min_area_px)
+    if config.fill and not opaque and region.any():
+        region = _filled(region.astype(np.uint8)) > 0
     return np.where(region, 255, 0).astype(np.uint8)
 
 

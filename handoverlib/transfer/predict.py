@@ -148,8 +148,11 @@ def central_object_mask(capture: RGBDCapture, size: int = 227) -> np.ndarray:
 
 
 def network_input(saved, capture: RGBDCapture, mask: np.ndarray) -> np.ndarray:
-    """The classifier's prepared input for the object of ``mask`` in ``capture``."""
-    return rgd_image(capture, np.argwhere(mask > 0).mean(axis=0)[::-1], saved.preprocessing.get("size", 227))
+    """The classifier's prepared input for the object of ``mask`` in ``capture``, made as its
+    training images were (:func:`~handoverlib.classification.experiments.capture_input`)."""
+    from handoverlib.classification.experiments import capture_input
+
+    return capture_input(capture, np.argwhere(mask > 0).mean(axis=0)[::-1], saved.preprocessing)
 
 
 def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapture], *,
