@@ -262,6 +262,19 @@ def test_a_glass_is_found_by_its_faint_body_joined_to_its_rim():
     assert (segment_by_depth(depth, DepthSegmentation(weak_contrast=0), colour=colour) > 0).sum() < 0.2 * glass.sum()
 
 
+def test_a_glass_that_reads_only_the_table_is_found_by_colour():
+    colour, depth = _paper_scene(np.random.default_rng(7))
+    colour[170:250, 238:274] -= 16                      # a faint body and one wall; no depth of its own
+    colour[170:250, 236:238] = 170
+    glass = np.zeros(depth.shape, bool)
+    glass[170:250, 236:274] = True
+    mask = segment_by_depth(depth, colour=colour) > 0
+    assert (mask & glass).sum() >= 0.85 * glass.sum() and not (mask & ~glass).any()
+    assert not segment_by_depth(depth, DepthSegmentation(glass_by_colour=False), colour=colour).any()
+    blank_colour, blank_depth = _paper_scene(np.random.default_rng(8))
+    assert not segment_by_depth(blank_depth, colour=blank_colour).any()          # plain paper: nothing
+
+
 def test_an_opaque_objects_holes_stay_open():
     colour, depth = _paper_scene(np.random.default_rng(6))
     ring = np.zeros(depth.shape, np.uint8)

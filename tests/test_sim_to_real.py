@@ -1,6 +1,8 @@
 """Issue 16: captures shot like the thesis's, the learners beside AlexNet, their model files."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -59,6 +61,26 @@ def test_glass_reads_the_table_behind_it_and_opaque_objects_stand_out(objects):
     assert abs(np.median(read) - table) < 25                          # the table seen through it
     solid = hammer.depth[cv2.erode(hammer.mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0]
     assert np.median(solid[solid > 0]) < np.median(hammer.depth[~hammer.mask & (hammer.depth > 0)]) - 15
+
+
+def test_a_glass_edge_reads_the_table_and_its_outline_is_broken(objects):
+    from handoverlib.synth.captures import _broken
+
+    def mixed_share(rig):
+        cap = render_capture(objects[100], np.random.default_rng(5), rig)
+        edge = cv2.morphologyEx(cap.mask.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
+        table = np.median(cap.depth[~cap.mask & (cap.depth > 0)])
+        read = cap.depth[edge & (cap.depth > 0)]
+        return float((np.abs(read - table) > 15).mean())
+
+    rig = CaptureRig().without("camera")
+    assert mixed_share(replace(rig, glass_edge_flies=False)) < 0.08    # the table, a few multipath readings
+    assert mixed_share(rig) > 0.12                                     # the default: flying pixels, as opaque
+    outline = np.zeros((424, 512), bool)
+    cv2.rectangle(outline.view(np.uint8), (100, 100), (300, 250), 1, 1)
+    kept = _broken(outline, 0.5, np.random.default_rng(0))
+    assert not (kept & ~outline).any() and 0.4 < kept.sum() / outline.sum() < 0.6
+    assert _broken(outline, 0.0, np.random.default_rng(0)) is outline
 
 
 def test_new_objects_carry_no_tag_and_training_objects_may(objects, detector):

@@ -6,7 +6,10 @@ statistics of the prepared 227x227 RG-D images (no classifier, no score):
   levels (the descriptor mask's colour threshold): how visible the glass is in colour;
 * ``holes_px`` and ``largest_hole_px``: pixels whose depth reads 30 or more levels nearer than
   the local table (a missing reading after the JPEG round trip) and the largest connected clump
-  of them.
+  of them;
+* ``mask_px``: the area of the descriptor model's mask
+  (:func:`~handoverlib.classification.descriptors.object_mask`): the whole glass when its outline
+  is whole, a fragment when the outline is broken.
 
     .venv/bin/python tools/glass_statistics.py data/synthetic/default ../shared/thesis-data/test-images-sample
 
@@ -28,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from handoverlib.classification.augment import jpeg_round_trip
-from handoverlib.classification.descriptors import backgrounds, colour_difference
+from handoverlib.classification.descriptors import backgrounds, colour_difference, object_mask
 from handoverlib.classification.rgbd import locate_in_capture, read_capture, read_prepared, rgd_image
 from handoverlib.errors import CaptureError
 from handoverlib.study import Study
@@ -45,7 +48,8 @@ def glass_statistics(image: np.ndarray) -> dict[str, int]:
     nearer = (background[..., 0].astype(np.int16) - image[..., 0]) >= 30
     n, _, stats, _ = cv2.connectedComponentsWithStats(nearer.astype(np.uint8), connectivity=8)
     return {"contrast_px": int((contrast[53:173, 53:173] > 24).sum()), "holes_px": int(nearer.sum()),
-            "largest_hole_px": int(stats[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0}
+            "largest_hole_px": int(stats[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0,
+            "mask_px": int(object_mask(image, background=background).sum())}
 
 
 def twin_rows(study: Study) -> list[dict]:
@@ -78,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     table = pd.DataFrame(twin_rows(Study.open(args.twin)) + real_rows(Path(args.real)))
     print(table.to_string(index=False))
-    print(table.groupby("source")[["contrast_px", "holes_px", "largest_hole_px"]].median())
+    print(table.groupby("source")[["contrast_px", "holes_px", "largest_hole_px", "mask_px"]].median())
     return 0
 
 

@@ -188,6 +188,10 @@ class DepthSegmentation:
     grow_px : int
         How far beyond the convex hull of the depth's region the contrasting colour may grow
         the object, px (was ``background_px // 4``, 20 px, before the hysteresis).
+    glass_by_colour : bool
+        When nothing stands out in depth at all, not even a little, take the contrasting colour
+        region nearest the middle (hysteresis included) as the object: a glass whose readings
+        all lie on the table behind it. False: no object found then (the package before).
     fill : bool
         Fill the holes of a region that is not opaque (a glass seen by its rim); an opaque
         object's holes (a pair of scissors' handles) stay open.
@@ -217,6 +221,7 @@ class DepthSegmentation:
     weak_contrast: float = 10.0
     background_px: int = 81
     grow_px: int = 40
+    glass_by_colour: bool = True
     fill: bool = True
     relief_mm: float = 1.5
     relief_support: float = 0.3
@@ -449,6 +454,14 @@ def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation
     return sorted(out, reverse=True)
 
 
+def _hysteresis(difference: np.ndarray, strong: np.ndarray, config: DepthSegmentation, where: np.ndarray) -> np.ndarray:
+    """The pixels of ``where`` whose colour ``difference`` exceeds ``config.weak_contrast`` in a
+    region connected to ``strong`` (``strong`` itself where the hysteresis is off)."""
+    if not 0 < config.weak_contrast < config.colour_contrast:
+        return strong
+    return strong | connected_to((difference > config.weak_contrast) & where, strong)
+
+
 def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
                      colour: np.ndarray | None = None) -> np.ndarray:
     """0/255 mask of the object lying on the table.
@@ -476,16 +489,20 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
             # too thin or too flat to stand out in depth: the contrasting region nearest the
             # middle that stands out a little (a shadow's or the paper's edge does not); grown
             # over flat readings too, where a thin object's own readings lie
-            region = _central(_cleaned((contrast & ~flat) | region), config.min_area_px, max_area=region.size // 8,
-                              support=raised, min_support=config.relief_support)
+            found = _central(_cleaned((contrast & ~flat) | region), config.min_area_px, max_area=region.size // 8,
+                             support=raised, min_support=config.relief_support)
+            if not found.any() and config.glass_by_colour:
+                # nothing stands out at all: a glass, seen only by its outline and glints
+                found = _central(_cleaned(_hysteresis(difference, contrast, config, on_table & seen) | region),
+                                 config.min_area_px, max_area=region.size // 8)
+                opaque = not found.any()
+            region = found
         elif raised[region].mean() >= config.opaque_share:
             contrast &= ~flat                   # an opaque object: not grown over its cast shadow
         else:
             opaque = False                      # seen through: grown over the flat readings, holes filled
         if region.any():
-            if 0 < config.weak_contrast < config.colour_contrast:
-                weak = (difference > config.weak_contrast) & on_table & seen & (~flat if opaque else True)
-                contrast |= connected_to(weak, contrast | region)
+            contrast |= _hysteresis(difference, contrast | region, config, on_table & seen & (~flat if opaque else True))
             hull = np.zeros(region.shape, np.uint8)
             points = cv2.findNonZero(region.astype(np.uint8))
             cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)

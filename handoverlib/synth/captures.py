@@ -78,13 +78,29 @@ class CaptureRig:
         twin's glass test captures, 342 real; the earlier ranges gave about 690) and the
         readings 30 or more levels nearer than the table, holes after JPEG (median 243 px,
         largest clump 49; real 123 and 34; the earlier clumps reached 460 px). Real glass reads
-        the table behind it, with few holes (``tools/glass_statistics.py`` measures both).
+        the table behind it, with few holes (``tools/glass_statistics.py`` measures both, and a
+        third: the area of the descriptor model's mask, median 2931 px here against 301 real,
+        see ``glass_edge_flies``).
     glass_rim : (float, float)
         Brightness factor of a glass's rim in colour (below 1 a dark outline, above 1 a glint).
     glass_holes : (float, float)
         Share of a glass object's pixels without a depth reading (the rest read the table behind).
     glass_rim_dropout : float
         Share of a glass's rim pixels without a depth reading.
+    glass_edge_flies : bool
+        Whether a glass's outline has flying pixels (readings between the glass's top and the
+        table) like an opaque object's. The thesis's real glass images show no outline in depth,
+        so False is the truer twin: with it and ``glass_rim_gaps`` (0.3, 0.7) the descriptor
+        mask's median area on the glass test captures is 1060 px (real 301; here 2931), holes
+        107 px (real 123), but the contrast 148 px (real 342), and the twin's descriptor test
+        accuracy falls from 0.90 to 0.83 (beer glass 0.64, scissors 0.45) while the real
+        images' balanced accuracy does not move (final model 0.5625 -> 0.542, fold models 0.542
+        -> 0.563): kept as an option, not the default.
+    glass_multipath : float
+        Share of a glass's readings offset 5-40 mm nearer (multipath through the glass).
+    glass_rim_gaps : (float, float)
+        Share of a glass's outline left undrawn in colour, in gaps tens of px long (a real glass's
+        wall shows only where the light catches it edge-on: its outline is broken). 0: whole.
     specular : float
         Probability of specular highlights on glass and metal (and of metal's depth dropout).
     jpeg_quality : (int, int)
@@ -123,6 +139,9 @@ class CaptureRig:
     glass_visibility: tuple[float, float] = (0.02, 0.12)
     glass_holes: tuple[float, float] = (0.005, 0.05)
     glass_rim_dropout: float = 0.04
+    glass_rim_gaps: tuple[float, float] = (0.0, 0.0)
+    glass_multipath: float = 0.05
+    glass_edge_flies: bool = True
     glass_rim: tuple[float, float] = (0.8, 1.1)
     specular: float = 0.7
     jpeg_quality: tuple[int, int] = (75, 95)
@@ -405,7 +424,8 @@ def _compose_colour(background, warped, alpha, mask, glass, glass_rim, metal, ob
     tinted = through * (1 - visible) + warped * visible
     opaque = colour * (1 - a) + warped * a
     out = np.where(glass[..., None], tinted, opaque)
-    out = np.where(glass_rim[..., None], out * _uniform(rng, rig.glass_rim), out)
+    out = np.where(_broken(glass_rim, _uniform(rng, rig.glass_rim_gaps), rng)[..., None],
+                   out * _uniform(rng, rig.glass_rim), out)
     if rng.random() < rig.specular and (glass.any() or metal.any()):
         out = _highlights(out, glass | metal, rng)
     # light: exposure, colour cast, gradient, sunlit and shadow bands, sensor noise
@@ -426,6 +446,15 @@ def _compose_colour(background, warped, alpha, mask, glass, glass_rim, metal, ob
     out[HEIGHT - 44:] = 0                                          # the colour camera's blind band
     out[:14, :100] = 0
     return out
+
+
+def _broken(outline: np.ndarray, gaps: float, rng: np.random.Generator) -> np.ndarray:
+    """``outline`` without a share ``gaps`` of its pixels, taken where a smooth noise is lowest
+    (gaps of tens of px); ``outline`` itself when ``gaps`` is 0 (no random draw)."""
+    if gaps <= 0 or not outline.any():
+        return outline
+    noise = _smooth_noise(rng, 24)
+    return outline & (noise > np.quantile(noise[outline], gaps))
 
 
 def _highlights(colour: np.ndarray, region: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -463,6 +492,9 @@ def _depth(obj, mask, glass, glass_rim, metal, area, kind, rig, rng, height_mm) 
     edge = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
     # readings drop out where depth jumps: a flat tool lying on the table barely makes an edge
     step = min(1.0, thickness / 60.0)
+    if not rig.glass_edge_flies:
+        # light passes a glass's edge: the table is read there, neither dropped nor mixed
+        edge &= cv2.dilate(glass.astype(np.uint8), np.ones((3, 3), np.uint8)) == 0
     dropped = edge & ~glass & (rng.random(depth.shape) < _uniform(rng, rig.edge_dropout) * step)
     flying = edge & ~dropped & (rng.random(depth.shape) < rig.flying_pixels * step)
     depth[flying] += rng.uniform(-thickness, thickness, int(flying.sum())).astype(np.float32)
@@ -476,7 +508,7 @@ def _depth(obj, mask, glass, glass_rim, metal, area, kind, rig, rng, height_mm) 
         share = _uniform(rng, rig.glass_holes)
         limit = np.quantile(clumps[glass], 1 - share) if share < 1 else -np.inf
         depth[glass & (clumps >= limit)] = 0
-        wrong = glass & (depth > 0) & (rng.random(depth.shape) < 0.05)
+        wrong = glass & (depth > 0) & (rng.random(depth.shape) < rig.glass_multipath)
         depth[wrong] -= rng.uniform(5, 40, int(wrong.sum())).astype(np.float32)
         depth[glass_rim & (rng.random(depth.shape) < rig.glass_rim_dropout)] = 0
     if metal.any() and rng.random() < rig.specular:
