@@ -93,7 +93,7 @@ class CaptureRig:
         so False is the truer twin: with it and ``glass_rim_gaps`` (0.3, 0.7) the descriptor
         mask's median area on the glass test captures is 1060 px (real 301; here 2931), holes
         107 px (real 123), but the contrast 148 px (real 342), and the twin's descriptor test
-        accuracy falls from 0.90 to 0.83 (beer glass 0.64, scissors 0.45) while the real
+        accuracy falls from 0.904 to 0.828 (beer glass 0.64, scissors 0.45) while the real
         images' balanced accuracy does not move (final model 0.5625 -> 0.542, fold models 0.542
         -> 0.563): kept as an option, not the default.
     glass_multipath : float
