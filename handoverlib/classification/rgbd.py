@@ -470,12 +470,20 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     (:func:`table_plane`), with the dense holes and edge dropouts the Kinect leaves on and
     around objects (glass returns almost nothing), inside the convex hull of the table. Then,
     given ``colour``, grown by what differs in colour from the local background
-    (:func:`colour_contrast`) within ``background_px / 4`` of that region's convex hull, and its holes filled: a
-    glass seen by its rim. Colour far from the depth's region (paper corners, a crease, a
+    (:func:`colour_contrast`) within ``grow_px`` of that region's convex hull. Colour far from the depth's region (paper corners, a crease, a
     shadow's edge) never counts, unless depth found nothing of the object's size: a fork too
     thin to stand out is then the contrasting region nearest the middle of the picture that
-    stands out of the table a little (:func:`raised_above_table`). An opaque region is not grown
-    over readings that lie flat on the table (its cast shadow); a glass, seen through, is.
+    stands out of the table a little (:func:`raised_above_table`), and if none does, the
+    contrasting region nearest the middle (``glass_by_colour``: a glass that reads only the table
+    behind it). An opaque region is not grown over readings that lie flat on the table (its cast
+    shadow); a glass, seen through, is, and its holes are filled (``fill``).
+
+    Colour counts by hysteresis (``weak_contrast``): a pixel over 10 levels joins when it is
+    connected to the region or to a pixel over ``colour_contrast``, so a faint glass's body joins
+    its rim. Chosen on in-memory renders of the twin's rig (4 captures per catalogue object, 2
+    seeds the study does not use; IoU with the true silhouettes): test objects' mean IoU 0.57 ->
+    0.73 and 0.50 -> 0.60 against no hysteresis, growth by 20 px and no fill; 8, 12 and 14 levels
+    and 20 px of growth were each worse on one seed or both.
     """
     candidate, on_table, plane = _depth_candidate(depth, config)
     region = _largest(candidate, config.min_area_px)
@@ -502,7 +510,8 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
         else:
             opaque = False                      # seen through: grown over the flat readings, holes filled
         if region.any():
-            contrast |= _hysteresis(difference, contrast | region, config, on_table & seen & (~flat if opaque else True))
+            weak_where = on_table & seen & (~flat if opaque else True)
+            contrast |= _hysteresis(difference, contrast | region, config, weak_where)
             hull = np.zeros(region.shape, np.uint8)
             points = cv2.findNonZero(region.astype(np.uint8))
             cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
