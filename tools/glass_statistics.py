@@ -13,9 +13,9 @@ statistics of the prepared 227x227 RG-D images (no classifier, no score):
 
     .venv/bin/python tools/glass_statistics.py data/synthetic/default ../shared/thesis-data/test-images-sample
 
-The twin's test captures of the beer glass, carafe, glass and wine glass are prepared as the
-classifier prepares them (:func:`~handoverlib.classification.rgbd.rgd_image` at the located
-object) and written as JPEG at quality 95, like the thesis's files; the real images are read as
+The twin's test captures of the beer glass, carafe, glass and wine glass are prepared as a
+model prepares a raw capture (:func:`~handoverlib.classification.experiments.capture_input` at
+the located object, JPEG at quality 95, like the thesis's files); the real images are read as
 they are. Prints one row per image and the medians per source; a twin capture whose glass is
 not found is left out with a warning.
 """
@@ -30,9 +30,9 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from handoverlib.classification.augment import jpeg_round_trip
 from handoverlib.classification.descriptors import backgrounds, colour_difference, object_mask
-from handoverlib.classification.rgbd import locate_in_capture, read_capture, read_prepared, rgd_image
+from handoverlib.classification.experiments import capture_input
+from handoverlib.classification.rgbd import locate_in_capture, read_capture, read_prepared
 from handoverlib.errors import CaptureError
 from handoverlib.study import Study
 
@@ -64,7 +64,7 @@ def twin_rows(study: Study) -> list[dict]:
             except CaptureError as exc:         # the glass not found: no prepared image
                 log.warning("%s", exc)
                 continue
-            image = jpeg_round_trip(rgd_image(capture, centre), 95)
+            image = capture_input(capture, centre, {"jpeg_quality": 95})
             rows.append({"source": "twin", "image": f"{name}/{colour.stem}", **glass_statistics(image)})
     return rows
 
