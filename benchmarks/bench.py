@@ -27,9 +27,11 @@
 ``python benchmarks/bench.py decode [--profile default] [--frames 50]``
     Milliseconds a frame of each way to get at a frame's pixels, on the twin's frames and on the
     real Kinect frames of ``../shared/thesis-data`` (``captures/rgb``, ``figure-frames``): the
-    full ``cv2.imread`` of the ceiling, the checked read the extraction does, the flip as a copy
-    and as a view, DCT-scaled decodes (1/2, 1/4) and the luma-only decode, whether each gives the
-    extraction's pixels, and the tag detection in the ROI next to them, interleaved frame by frame.
+    full ``cv2.imread`` of the ceiling, OpenCV's decode with the flip as a copy (before), the
+    checked read the extraction does (libjpeg-turbo called directly, flip as a view), the direct
+    decode alone, DCT-scaled decodes (1/2, 1/4) and the luma-only decode, whether each gives the
+    extraction's pixels, and the tag detection in the ROI next to them, interleaved frame by frame,
+    in a process whose allocator keeps frame-sized buffers, as the extraction's workers do.
 
 ``python benchmarks/bench.py explorer [--samples 3500] [--repeats 5]``
     The cluster explorer on a study of the thesis's size (the 5 clustered features of 15 objects,
@@ -56,7 +58,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import simplejpeg
 
+from handoverlib.engine import keep_frame_buffers
 from handoverlib.frames.extract import ExtractionSettings, FrameResult, extract_frame
 from handoverlib.frames.geometry import crop_around
 from handoverlib.imageio import decode_image
@@ -428,8 +432,9 @@ def _decoders() -> dict:
         return np.frombuffer(data, np.uint8)
     return {
         "cv2.imread colour (the ceiling)": lambda d: cv2.imdecode(buffer(d), cv2.IMREAD_COLOR),
-        "checked read + flip copy (before)": lambda d: cv2.flip(decode_image(d), 1),
+        "OpenCV decode + flip copy (before)": lambda d: cv2.flip(cv2.imdecode(buffer(d), cv2.IMREAD_COLOR), 1),
         "checked read + flip view (now)": lambda d: decode_image(d)[:, ::-1],
+        "libjpeg-turbo direct (simplejpeg)": lambda d: simplejpeg.decode_jpeg(d, colorspace="BGR")[:, ::-1],
         "DCT-scaled 1/2": lambda d: cv2.imdecode(buffer(d), cv2.IMREAD_REDUCED_COLOR_2),
         "DCT-scaled 1/4": lambda d: cv2.imdecode(buffer(d), cv2.IMREAD_REDUCED_COLOR_4),
         "luma only (JPEG's Y)": lambda d: cv2.imdecode(buffer(d), cv2.IMREAD_GRAYSCALE),
@@ -442,6 +447,7 @@ def bench_decode(profile: str = "default", n_frames: int = 50) -> dict:
     from handoverlib.workflow.profiles import load_profile, prepare_study
 
     cv2.setNumThreads(1)
+    keep_frame_buffers()                  # as in the extraction's workers: no page faults per frame
     study = Study.open(prepare_study(load_profile(profile, WORKSPACE)))
     twin = [f for s in study.sessions for f in s.frames()][:n_frames]
     real_root = WORKSPACE.thesis_data

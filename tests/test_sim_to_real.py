@@ -11,7 +11,7 @@ import torch
 from handoverlib.classification import metrics
 from handoverlib.classification.augment import AugmentConfig, augment
 from handoverlib.classification.compact import CompactNet, augment_batch
-from handoverlib.classification.descriptors import DESCRIPTORS, DescriptorNet, object_mask, shape_descriptors
+from handoverlib.classification.descriptors import DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet, object_mask, shape_descriptors
 from handoverlib.classification.inference import predict_proba
 from handoverlib.classification.model_files import load_model, save_model
 from handoverlib.classification.training import TrainConfig, train
@@ -191,6 +191,30 @@ def test_descriptor_model_learns_thin_from_wide_and_round_trips(tmp_path):
     torch.save(payload, tmp_path / "bad.pt")
     with pytest.raises(WeightsError, match="descriptors must be"):
         load_model(tmp_path / "bad.pt")
+
+
+@pytest.mark.parametrize("version", [1, DESCRIPTOR_VERSION + 1, "2", 2.5])
+def test_a_descriptor_model_is_used_only_with_the_descriptors_it_was_trained_on(tmp_path, version):
+    model = DescriptorNet(2, seed=0).fit_scaler(_toy_set()[0])
+    path = save_model(tmp_path / "d.pt", model, ["thin", "wide"], {}, {"size": 227})
+    payload = torch.load(path, weights_only=True)
+    assert payload["descriptor_version"] == DESCRIPTOR_VERSION
+    payload["descriptor_version"] = version
+    torch.save(payload, tmp_path / "other.pt")
+    with pytest.raises(WeightsError, match="descriptor_version must be .*retrain"):
+        load_model(tmp_path / "other.pt")
+
+
+def test_a_descriptor_model_file_from_before_the_version_loads_with_a_warning(tmp_path, caplog):
+    images = _toy_set()[0]
+    model = DescriptorNet(2, seed=0).fit_scaler(images)
+    payload = torch.load(save_model(tmp_path / "d.pt", model, ["thin", "wide"], {}, {"size": 227}), weights_only=True)
+    del payload["descriptor_version"]
+    torch.save(payload, tmp_path / "old.pt")
+    with caplog.at_level("WARNING", logger="handoverlib.classification.model_files"):
+        saved = load_model(tmp_path / "old.pt")
+    assert "records no descriptor_version" in caplog.text
+    np.testing.assert_allclose(predict_proba(saved.model, images), predict_proba(model, images), atol=1e-6)
 
 
 def test_compact_network_trains_whole_with_augmentation_and_round_trips(tmp_path):

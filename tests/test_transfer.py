@@ -216,6 +216,48 @@ def test_captures_without_depth_without_an_object_or_with_two_are_named_rejectio
     assert object_mask(RGBDCapture(grey, one, "one")).any()
 
 
+def _mat_scene(rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The thesis's real shots, simplified: a pen-sized object in the middle of a board whose
+    readings drift up to 10 mm above the table plane on one side (a warped board, a dark mat
+    read deeper), a person's arm reaching in at the bottom edge over the floor beyond the table,
+    and Kinect noise. Returns the colour, the depth and the object's true mask."""
+    depth = _flat(700.0) + rng.normal(0, 1.0, (424, 512)).astype(np.float32)
+    yy, xx = np.mgrid[0:424, 0:512]
+    depth -= np.clip((180 - np.hypot(xx - 90, yy - 150)) / 14, 0, None).astype(np.float32)    # a broad drift
+    depth[380:, :] = 1500.0                                           # the floor beyond the table's edge
+    depth[350:424, 150:330] = 620.0                                   # the arm, over the edge
+    obj = np.zeros((424, 512), bool)
+    obj[150:270, 250:266] = True
+    depth[obj] -= 14.0
+    colour = np.full((424, 512, 3), 60, np.uint8)
+    colour[obj] = (40, 40, 190)
+    return colour, depth, obj
+
+
+def test_the_object_is_what_stands_out_of_the_table_around_it_not_a_drift_or_an_arm(rng):
+    colour, depth, obj = _mat_scene(rng)
+    capture = RGBDCapture(colour, depth, "mat")
+    found = object_mask(capture) > 0
+    assert (found & obj).sum() / (found | obj).sum() > 0.8
+    from handoverlib.classification.rgbd import DepthSegmentation, segment_by_depth
+
+    before = segment_by_depth(depth, DepthSegmentation(step_mm=0), colour=colour) > 0    # the largest region
+    assert (before & obj).sum() < 0.1 * obj.sum()
+
+
+def test_a_frame_around_the_object_gives_way_to_it(rng):
+    depth = _flat(700.0) + rng.normal(0, 1.0, (424, 512)).astype(np.float32)
+    ring = np.zeros((424, 512), bool)
+    ring[60:360, 80:430] = True
+    ring[80:340, 100:410] = False
+    depth[ring] -= 15.0                                   # a tray's rim, 15 mm, around...
+    obj = np.zeros((424, 512), bool)
+    obj[180:240, 200:330] = True
+    depth[obj] -= 30.0                                    # ...the object in it
+    found = object_mask(RGBDCapture(np.full((424, 512, 3), 90, np.uint8), depth, "tray")) > 0
+    assert (found & obj).sum() / (found | obj).sum() > 0.8
+
+
 def test_a_thin_object_broken_into_pieces_in_depth_is_one_object():
     colour = np.full((424, 512, 3), 200, np.uint8)
     colour[100:320, 250:262] = 60                      # a dark bar...
@@ -340,7 +382,18 @@ def test_settings_command_on_a_twin_test_capture_draws_it(learned, ci_study, tmp
     line = lines[0]
     assert line["class"] in ("A", "B") and -180 < line["rotation_deg"] <= 180
     assert np.asarray(line["grasp"]["box_px"]).shape == (4, 2) and 0 <= line["end"]["confidence"] <= 1
-    assert (tmp_path / "drawn").is_dir() and len(list((tmp_path / "drawn").glob("*.png"))) == 1
+    assert [p.name for p in (tmp_path / "drawn").iterdir()] == [f"{Path(capture).stem}.png"]
+
+
+def test_drawings_are_named_by_their_captures_and_never_hidden():
+    from handoverlib.workflow.cli import drawing_names
+
+    assert drawing_names(["../shared/captures/registered/0.jpg", "data/spoon/registered/1.jpg"]) == {
+        "../shared/captures/registered/0.jpg": "0", "data/spoon/registered/1.jpg": "1"}
+    same_stem = drawing_names(["../../captures/registered/0.jpg", "/data/spoon/registered/0.jpg"])
+    assert sorted(same_stem.values()) == ["captures_registered_0", "spoon_registered_0"]
+    twice = drawing_names(["a/0.jpg", "a/0.jpg", "../.hidden.jpg"])
+    assert len(set(twice.values())) == 2 and not any(n.startswith(".") for n in twice.values())
 
 
 @pytest.mark.thesis_data

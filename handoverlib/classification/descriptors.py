@@ -24,6 +24,16 @@ from handoverlib.classification.rgbd import connected_to
 DESCRIPTORS = ("area", "length", "width", "elongation", "solidity", "rect_fill", "width_ratio", "holes",
                "height_mean", "height_max", "contrast")
 
+DESCRIPTOR_VERSION = 2
+"""The version of how :func:`shape_descriptors` computes :data:`DESCRIPTORS`, recorded in a
+descriptor model's file: a model is only used with the computation it was trained on. Raise it
+whenever a change to :func:`object_mask` or :func:`shape_descriptors` changes a value.
+
+1. The colour test without hysteresis (model files that record no version are read as
+   possibly this one, with a warning).
+2. The colour hysteresis (weak pixels from 12 levels, :func:`object_mask`).
+"""
+
 
 def _median_background(channel: np.ndarray, window: int = 41) -> np.ndarray:
     small = cv2.resize(channel, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
@@ -215,5 +225,5 @@ class DescriptorNet(nn.Module):
         return self.forward_head(self.forward_features(x))
 
 
-__all__ = ["DESCRIPTORS", "DescriptorNet", "colour_difference", "colour_noise", "depth_noise", "descriptor_table",
+__all__ = ["DESCRIPTOR_VERSION", "DESCRIPTORS", "DescriptorNet", "colour_difference", "colour_noise", "depth_noise", "descriptor_table",
            "object_mask", "shape_descriptors"]

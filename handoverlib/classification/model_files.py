@@ -10,6 +10,7 @@ weights file for :func:`handoverlib.classification.weights.load_weights`.
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import os
 import reprlib
@@ -23,9 +24,11 @@ import torch
 from handoverlib.classification.alexnet import INPUT_SIZE, AlexNet
 from handoverlib.classification.compact import MAX_INPUT_SIZE, MAX_WIDTH, CompactNet
 from handoverlib.classification.compact import state_dict_shapes as compact_shapes
-from handoverlib.classification.descriptors import DESCRIPTORS, DescriptorNet
+from handoverlib.classification.descriptors import DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet
 from handoverlib.classification.weights import check_state_dict, state_dict_shapes
 from handoverlib.errors import WeightsError
+
+log = logging.getLogger(__name__)
 
 MODEL_FORMAT = "handoverlib.classification.alexnet/1"
 """The ``format`` tag of an AlexNet model file (kept as written by earlier versions)."""
@@ -90,7 +93,8 @@ _KEYS = ("format", "state_dict", "n_classes", "fc_sizes", "fc8_activation", "dro
          "preprocessing")
 _COMPACT_KEYS = ("format", "state_dict", "n_classes", "widths", "input_size", "dropout", "classes", "class_objects",
                  "preprocessing")
-_DESCRIPTOR_KEYS = ("format", "state_dict", "n_classes", "descriptors", "classes", "class_objects", "preprocessing")
+_DESCRIPTOR_KEYS = ("format", "state_dict", "n_classes", "descriptors", "descriptor_version", "classes",
+                    "class_objects", "preprocessing")
 _UNSAVED = "num_batches_tracked"      # batch-norm step counters: not needed to predict, not float
 
 
@@ -279,7 +283,8 @@ def save_model(path: str | Path, model: AlexNet | CompactNet, classes: Sequence[
     common = {"state_dict": state, "n_classes": model.n_classes, "classes": classes, "class_objects": class_objects,
               "preprocessing": preprocessing}
     if isinstance(model, DescriptorNet):
-        payload = {"format": DESCRIPTOR_FORMAT, **common, "descriptors": list(DESCRIPTORS)}
+        payload = {"format": DESCRIPTOR_FORMAT, **common, "descriptors": list(DESCRIPTORS),
+                   "descriptor_version": DESCRIPTOR_VERSION}
     elif isinstance(model, CompactNet):
         payload = {"format": COMPACT_FORMAT, **common, "widths": list(model.widths), "input_size": model.input_size,
                    "dropout": float(model.drop.p)}
@@ -362,11 +367,19 @@ def _check_descriptor_architecture(payload: dict) -> tuple[int]:
         raise _bad("n_classes", f"an int from 1 to {MAX_CLASSES}", n_classes)
     if payload["descriptors"] != list(DESCRIPTORS):
         raise _bad("descriptors", f"this version's list {list(DESCRIPTORS)}", payload["descriptors"])
+    if not _is_int(payload["descriptor_version"]) or payload["descriptor_version"] != DESCRIPTOR_VERSION:
+        raise _bad("descriptor_version", f"{DESCRIPTOR_VERSION}, the way this handoverlib computes the descriptors "
+                   "(retrain the model: `handover train`)", payload["descriptor_version"])
     return (n_classes,)
 
 
 def _load_descriptors(path: Path, payload: dict) -> SavedModel:
     """:func:`load_model` for a descriptor model's file: its descriptors must be this version's."""
+    if "descriptor_version" not in payload:
+        log.warning("%s records no descriptor_version: it may have been trained on descriptors computed "
+                    "differently (before version %d); retrain it if its predictions look wrong",
+                    path, DESCRIPTOR_VERSION)
+        payload = {**payload, "descriptor_version": DESCRIPTOR_VERSION}
     (n_classes,), (classes, class_objects, preprocessing) = _checked(path, payload, _DESCRIPTOR_KEYS,
                                                                      _check_descriptor_architecture)
     model = DescriptorNet(n_classes, seed=None)

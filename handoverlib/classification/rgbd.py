@@ -208,6 +208,17 @@ class DepthSegmentation:
         A depth region with at least this share of raised readings is opaque, and is not grown
         over flat readings. A glass is seen through to the table: its readings are flat, so its
         region grows over them.
+    step_mm : float
+        A depth region is an object when the readings just inside its outline stand this much
+        above those just outside it (``step_band_px`` wide), or when ``glass_holes`` of it has
+        no reading, and when the table surrounds it (``surrounded`` of the readings just outside
+        it lie on the table); of those, the one nearest the middle by its size is taken, and a
+        region whose hull holds another gives way to it (see :func:`segment_by_depth`). 0: the
+        largest region, whatever it is (the package before; on the thesis's real Kinect shots
+        that was the drift of a dark mat's readings or a person's arm, IoU 0 with the object).
+    step_band_px : int
+    glass_holes : float
+    surrounded : float
     """
 
     min_height_mm: float = 6.0
@@ -226,6 +237,10 @@ class DepthSegmentation:
     relief_mm: float = 1.5
     relief_support: float = 0.3
     opaque_share: float = 0.5
+    step_mm: float = 6.0
+    step_band_px: int = 6
+    glass_holes: float = 0.02
+    surrounded: float = 0.75
 
 
 def _rect(mask: np.ndarray) -> tuple[float, tuple[float, float]] | None:
@@ -370,6 +385,51 @@ def _largest(mask: np.ndarray, min_area: int) -> np.ndarray:
     return labels == best
 
 
+def _standing_out(candidate: np.ndarray, depth: np.ndarray, plane: np.ndarray, config: "DepthSegmentation"
+                  ) -> np.ndarray:
+    """The regions of ``candidate`` (0/1) that are objects lying on the table, bool (empty when
+    none). Of the regions of ``min_area_px`` or more, those that stand out of their
+    surroundings: the median height of the readings just inside its outline (``step_band_px``)
+    at least ``step_mm`` above that of the readings just outside it, or at least
+    ``glass_holes`` of it without a reading (a glass, read through to the table, leaves holes). A Kinect's broad misreadings of a flat surface (a plane fitted across a warped
+    board, a dark mat read deeper than its printed border) cross the plane gradually and do
+    not; nor does what the table does not surround, ``surrounded`` of the readings just outside
+    it within ``plane_tol_mm`` of the table (a person reaching in over its edge). A region whose convex hull holds another such region is what the object lies on or in
+    (a mat's raised border, a tray) and gives way to it."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(candidate.astype(np.uint8), connectivity=8)
+    valid = depth > 0
+    height = np.where(valid, plane - depth, 0).astype(np.float32)
+    rows, cols = depth.shape
+    band = config.step_band_px
+    kernel = np.ones((2 * band + 1,) * 2, np.uint8)
+    kept = []
+    for i in range(1, n):
+        x, y, w, h, area = stats[i]
+        if area < config.min_area_px:
+            continue
+        x0, y0, x1, y1 = max(0, x - band - 1), max(0, y - band - 1), min(cols, x + w + band + 1), min(rows, y + h + band + 1)
+        inside = (labels[y0:y1, x0:x1] == i).astype(np.uint8)
+        window_valid, window_height = valid[y0:y1, x0:x1], height[y0:y1, x0:x1]
+        rim_in = (inside > 0) & ~(cv2.erode(inside, kernel) > 0) & window_valid
+        rim_out = (cv2.dilate(inside, kernel) > 0) & ~(candidate[y0:y1, x0:x1] > 0) & window_valid
+        if not rim_out.any():
+            continue
+        heights_around = window_height[rim_out]
+        if np.mean(np.abs(heights_around) <= config.plane_tol_mm) < config.surrounded:
+            continue                                        # not lying on the table
+        around = float(np.median(heights_around))
+        seen_through = 1 - window_valid[inside > 0].mean() >= config.glass_holes
+        if seen_through or (rim_in.any() and np.median(window_height[rim_in]) - around >= config.step_mm):
+            kept.append(i)
+    hulls = {}
+    for i in kept:
+        hull = np.zeros(depth.shape, np.uint8)
+        cv2.fillConvexPoly(hull, cv2.convexHull(cv2.findNonZero((labels == i).astype(np.uint8))), 1)
+        hulls[i] = hull > 0
+    objects = [i for i in kept if not any(j != i and hulls[i][labels == j].mean() > 0.9 for j in kept)]
+    return np.isin(labels, objects)
+
+
 def _central(mask: np.ndarray, min_area: int, max_area: int, support: np.ndarray | None = None,
              min_support: float = 0.0) -> np.ndarray:
     """The region of a 0/1 ``mask`` that is large and near the image centre (by ``sqrt(area)``
@@ -437,10 +497,14 @@ def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation
     """Areas (px, largest first) of the things other than the object ``mask`` that stand out of
     the table in depth: regions at least ``min_share`` of the object's area (and 8 x
     ``min_area_px``) lying more than ``gap_px`` from it. Only readings count, not holes (the
-    Kinect's holes at a mat's edge or under a glass are not objects); given ``colour``, a region
-    joined to the object by a band of contrasting colour (the pieces a thin object breaks into in
-    depth) is the object. Any entry: another object in the picture."""
-    candidate, on_table, _ = _depth_candidate(depth, config, holes=False)
+    Kinect's holes at a mat's edge or under a glass are not objects), and only regions that are
+    objects the way :func:`segment_by_depth` takes one (standing out of the table around them,
+    ``step_mm``); given ``colour``, a region joined to the object by a band of contrasting colour
+    (the pieces a thin object breaks into in depth) is the object. Any entry: another object in
+    the picture."""
+    candidate, on_table, plane = _depth_candidate(depth, config, holes=False)
+    if config.step_mm > 0:
+        candidate = _standing_out(candidate, depth, plane, config).astype(np.uint8)
     obj = mask > 0
     if colour is not None and config.colour_contrast > 0:
         contrast = (colour_contrast(colour, config.background_px) > config.colour_contrast) & on_table
@@ -478,6 +542,19 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     behind it). An opaque region is not grown over readings that lie flat on the table (its cast
     shadow); a glass, seen through, is, and its holes are filled (``fill``).
 
+    The depth's region is the one that is an object lying on the table (``step_mm``): it stands
+    out of the readings around it, or is seen through (glass), and the table surrounds it. The
+    largest region is not always it on real Kinect shots: a dark mat's readings drift 5-10 mm
+    above the table's plane over a broad patch, rising gradually, and a person reaching in over
+    the table's edge is larger still. On the thesis's 21 shots whose tag is found, the median
+    IoU with the tag's silhouette (``tools/segmentation_iou.py --real``) went from 0 (every shot
+    under 0.08, one rejected) to 0.567 (the 16 of an object on a mat 0.585; the 5 of a standing
+    object seen from the side are still missed). On the default twin's 216 captures the medians
+    moved 0.744 -> 0.746 (test) and 0.827 -> 0.828 (training), and its 2 rejected captures
+    (two objects) were found. ``step_mm`` is the 6 mm an object must stand above the table (4
+    and 5 mm gave the same real median); ``glass_holes`` lies under the twin's glass regions
+    (4-25 % without a reading) and over the real drift's (none).
+
     Colour counts by hysteresis (``weak_contrast``): a pixel over 10 levels joins when it is
     connected to the region or to a pixel over ``colour_contrast``, so a faint glass's body joins
     its rim. Chosen on in-memory renders of the twin's rig (4 captures per catalogue object, 2
@@ -486,7 +563,10 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     and 20 px of growth were each worse on one seed or both.
     """
     candidate, on_table, plane = _depth_candidate(depth, config)
-    region = _largest(candidate, config.min_area_px)
+    if config.step_mm > 0:
+        region = _central(_standing_out(candidate, depth, plane, config), config.min_area_px, candidate.size)
+    else:
+        region = _largest(candidate, config.min_area_px)
     opaque = True
     if colour is not None and config.colour_contrast > 0:
         seen = cv2.erode(colour.any(axis=2).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0

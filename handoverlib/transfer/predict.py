@@ -11,12 +11,13 @@ recorded with its reason; the others go on.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from types import MappingProxyType
 
 import numpy as np
 
-from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, crop_box, other_objects, rgd_image,
+from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, crop_box, other_objects,
                                              segment_by_depth)
 from handoverlib.errors import CaptureError, HandoverError
 from handoverlib.transfer.frame import Alignment, FrameError, align_frame, candidate_frames
@@ -92,8 +93,13 @@ class Rejection:
     reason: str
 
 
-def object_mask(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentation()) -> np.ndarray:
+def object_mask(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentation(),
+                preprocessing: Mapping = MappingProxyType({})) -> np.ndarray:
     """The one object's 0/255 mask in ``capture``.
+
+    ``preprocessing`` is the classifier's (:attr:`SavedModel.preprocessing`): where the depth
+    segmentation takes too much of the scene, the object is segmented in the prepared square
+    at the middle made as the classifier's inputs are (:func:`central_object_mask`).
 
     Raises
     ------
@@ -105,7 +111,7 @@ def object_mask(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentat
                            f"{MIN_DEPTH_SHARE:.0%} needed)")
     mask = segment_by_depth(capture.depth, config, colour=capture.colour)
     if (mask > 0).mean() > MAX_OBJECT_SHARE:
-        mask = central_object_mask(capture)
+        mask = central_object_mask(capture, preprocessing)
     area = int((mask > 0).sum())
     if area < 8 * config.min_area_px:
         raise NoObjectError(f"{capture.name}: no object found on the table (nothing stands out in depth or colour)")
@@ -136,14 +142,20 @@ def prepared_object_mask(image: np.ndarray) -> np.ndarray:
     return np.where(descriptor_mask(image) > 0, 255, 0).astype(np.uint8)
 
 
-def central_object_mask(capture: RGBDCapture, size: int = 227) -> np.ndarray:
+def central_object_mask(capture: RGBDCapture, preprocessing: Mapping = MappingProxyType({})) -> np.ndarray:
     """The object in the prepared square at the middle of ``capture`` (:func:`prepared_object_mask`),
     as a mask of the whole capture: for a scene whose biggest raised thing is not the object (the
-    thesis's shots: a cutting mat on a table, the object in its middle)."""
+    thesis's shots: a cutting mat on a table, the object in its middle). The square is made as
+    the classifier's inputs are (``preprocessing``, :func:`~handoverlib.classification.experiments.capture_input`:
+    its JPEG round trip sets the noise the mask's thresholds scale with)."""
+    from handoverlib.classification.experiments import capture_input
+
     centre = (capture.colour.shape[1] / 2, capture.colour.shape[0] / 2)
+    image = capture_input(capture, centre, preprocessing)
+    size = image.shape[0]
     x0, y0 = crop_box(capture.colour.shape, centre, size)
     mask = np.zeros(capture.depth.shape, np.uint8)
-    mask[y0:y0 + size, x0:x0 + size] = prepared_object_mask(rgd_image(capture, centre, size))
+    mask[y0:y0 + size, x0:x0 + size] = prepared_object_mask(image)
     return mask
 
 
@@ -189,7 +201,7 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
     for i, capture in enumerate(captures):
         try:
             if images is None:
-                mask = object_mask(capture, depth_config)
+                mask = object_mask(capture, depth_config, saved.preprocessing)
                 image = network_input(saved, capture, mask)
             else:
                 mask, image = prepared_object_mask(images[i]), images[i]

@@ -18,7 +18,8 @@
     One JSON line per registered RGB-D capture: the object's class, the rotation to present it in,
     the grasp rectangle and the receiver's part (capture px and object frame), the end's
     confidence; a rejected capture (no depth, no object, two objects) is a line with the reason.
-    ``--draw`` writes each capture with its setting drawn.
+    ``--draw`` writes each capture with its setting drawn, ``DIR/<capture file stem>.png`` (with its
+    folders in front where two captures share a stem).
 ``handover figures --profile NAME``
     Executes the notebooks with papermill into ``reports/<profile>/`` (what ``make figures`` runs).
 ``handover explore --profile NAME [--port 8866] [--prepare-only]``
@@ -41,6 +42,7 @@ import argparse
 import json
 import logging
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from handoverlib import __version__
@@ -236,6 +238,20 @@ def _safe_name(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
 
 
+def drawing_names(captures: Sequence[str]) -> dict[str, str]:
+    """A file name (no suffix) for each capture's drawing: the capture file's stem, with as many
+    of its folders in front as it takes to tell it from the others' (``spoon_registered_0``);
+    never a hidden file, whatever ``..`` the paths start with."""
+    parts = {c: [p for p in Path(c).with_suffix("").parts if p not in ("/", ".", "..")] or ["capture"]
+             for c in captures}
+    names: dict[str, str] = {}
+    for depth in range(1, max((len(p) for p in parts.values()), default=0) + 1):
+        names = {c: _safe_name("_".join(p[-depth:])).lstrip(".") or "capture" for c, p in parts.items()}
+        if len(set(names.values())) == len(names):
+            return names
+    return {c: f"{i:04d}_{name}" for i, (c, name) in enumerate(names.items())}    # the same path twice
+
+
 def _settings(args: argparse.Namespace) -> int:
     from handoverlib.classification import load_model
     from handoverlib.classification.rgbd import read_capture
@@ -256,6 +272,7 @@ def _settings(args: argparse.Namespace) -> int:
     for r in rejections:
         print(json.dumps({"capture": r.capture, "rejected": r.error, "reason": r.reason}))
     by_name = {c.name: c for c in captures}
+    file_names = drawing_names([p.capture for p in predictions])
     for prediction in predictions:
         print(json.dumps(prediction.to_dict()))
         if args.draw is not None:
@@ -266,7 +283,7 @@ def _settings(args: argparse.Namespace) -> int:
 
             args.draw.mkdir(parents=True, exist_ok=True)
             fig = figures.plot_setting(by_name[prediction.capture], prediction)
-            figures.save_figure(fig, args.draw, _safe_name(prediction.capture), formats=("png",))
+            figures.save_figure(fig, args.draw, file_names[prediction.capture], formats=("png",))
             figures.plt.close(fig)
     return 1 if failed or rejections else 0
 
