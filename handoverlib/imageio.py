@@ -157,10 +157,11 @@ def decode_jpeg_direct(data: bytes, *, grayscale: bool = False) -> np.ndarray | 
     """A JPEG decoded by libjpeg-turbo called directly (simplejpeg), BGR or grey ``uint8``.
 
     The same pixels as ``cv2.imdecode`` (the same library and its default, accurate DCT; checked
-    on every twin and thesis JPEG by the tests) in 0.88x its time: OpenCV's own decode goes
-    through its codec layer and copies. None when libjpeg-turbo reports the data as damaged or
-    not a baseline/progressive JPEG it decodes: :func:`decode_image` then falls back to OpenCV,
-    which decodes what it can, and its checks apply as before.
+    by the tests on every kind of JPEG OpenCV writes and on every JPEG of the thesis's assets) in
+    about 0.9x its time (``benchmarks/bench.py decode``). None when libjpeg-turbo reports the data
+    as damaged or not a JPEG it decodes, and for a JPEG with an EXIF block (OpenCV turns the
+    picture by its orientation): :func:`decode_image` then falls back to OpenCV, which decodes
+    what it can, and its checks apply as before.
     """
     if _has_exif(data):      # OpenCV turns the picture by its EXIF orientation
         return None

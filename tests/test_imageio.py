@@ -74,8 +74,11 @@ def test_damaged_entropy_data_falls_back_to_opencv(rng):
 def test_every_thesis_jpeg_decodes_to_opencvs_pixels(thesis_data):
     files = sorted(p for p in thesis_data.rglob("*") if p.suffix.lower() in (".jpg", ".jpeg"))
     assert files, f"no JPEG under {thesis_data}"
+    direct = 0
     for path in files:
         data = path.read_bytes()
+        direct += decode_jpeg_direct(data) is not None
         for grayscale in (False, True):
             assert np.array_equal(decode_image(data, name=str(path), grayscale=grayscale),
                                   _opencv(data, grayscale)), (path, grayscale)
+    assert direct >= 0.9 * len(files), f"only {direct} of {len(files)} thesis JPEGs took the direct decode"

@@ -258,6 +258,48 @@ def test_a_frame_around_the_object_gives_way_to_it(rng):
     assert (found & obj).sum() / (found | obj).sum() > 0.8
 
 
+def test_a_curved_object_keeps_what_lies_in_its_opening_and_a_patch_of_no_readings_is_not_an_object(rng):
+    depth = _flat(700.0) + rng.normal(0, 1.0, (424, 512)).astype(np.float32)
+    horseshoe = np.zeros((424, 512), np.uint8)
+    cv2.ellipse(horseshoe, (256, 212), (70, 60), 0, 200, 520, 1, 18)         # a C, open to the right
+    horseshoe = horseshoe > 0
+    depth[horseshoe] -= 20.0
+    depth[205:220, 290:305] -= 10.0                       # a small thing lying in its opening
+    grey = np.full((424, 512, 3), 120, np.uint8)
+    found = object_mask(RGBDCapture(grey, depth, "horseshoe")) > 0
+    assert (found & horseshoe).sum() / (found | horseshoe).sum() > 0.8
+    pen = _flat(700.0) + rng.normal(0, 1.0, (424, 512)).astype(np.float32)
+    truth = np.zeros((424, 512), bool)
+    truth[60:200, 80:94] = True
+    pen[truth] -= 12.0
+    pen[200:217, 248:265] = 0                             # a dark spot in the middle reads nothing
+    found = object_mask(RGBDCapture(grey, pen, "pen")) > 0
+    assert (found & truth).sum() / (found | truth).sum() > 0.8
+
+
+def test_a_scene_sized_region_falls_back_to_the_middle_square_made_as_the_models_inputs(rng, monkeypatch):
+    from handoverlib.classification.experiments import capture_input
+    from handoverlib.classification.rgbd import crop_box
+    from handoverlib.transfer import predict
+    from handoverlib.transfer.predict import central_object_mask, prepared_object_mask
+
+    depth = _flat(700.0) + rng.normal(0, 1.0, (424, 512)).astype(np.float32)
+    depth[180:240, 200:320] -= 25.0
+    colour = rng.integers(60, 90, (424, 512, 3), dtype=np.uint8)
+    colour[180:240, 200:320] = (40, 40, 200)
+    capture = RGBDCapture(colour, depth, "board")
+    # the depth takes the whole scene (a board under the object, on a real shot)
+    monkeypatch.setattr(predict, "segment_by_depth", lambda *a, **k: np.full(depth.shape, 255, np.uint8))
+    monkeypatch.setattr(predict, "other_objects", lambda *a, **k: [])
+    preprocessing = {"size": 227, "jpeg_quality": 70}
+    mask = object_mask(capture, preprocessing=preprocessing)
+    assert np.array_equal(mask, central_object_mask(capture, preprocessing))
+    x0, y0 = crop_box(depth.shape, (256.0, 212.0), 227)
+    expected = prepared_object_mask(capture_input(capture, (256.0, 212.0), preprocessing))
+    assert np.array_equal(mask[y0:y0 + 227, x0:x0 + 227], expected) and expected.any()
+    assert not np.array_equal(expected, prepared_object_mask(capture_input(capture, (256.0, 212.0), {"size": 227})))
+
+
 def test_a_thin_object_broken_into_pieces_in_depth_is_one_object():
     colour = np.full((424, 512, 3), 200, np.uint8)
     colour[100:320, 250:262] = 60                      # a dark bar...
@@ -392,8 +434,8 @@ def test_drawings_are_named_by_their_captures_and_never_hidden():
         "../shared/captures/registered/0.jpg": "0", "data/spoon/registered/1.jpg": "1"}
     same_stem = drawing_names(["../../captures/registered/0.jpg", "/data/spoon/registered/0.jpg"])
     assert sorted(same_stem.values()) == ["captures_registered_0", "spoon_registered_0"]
-    twice = drawing_names(["a/0.jpg", "a/0.jpg", "../.hidden.jpg"])
-    assert len(set(twice.values())) == 2 and not any(n.startswith(".") for n in twice.values())
+    alike = drawing_names(["a b/0.jpg", "a_b/0.jpg", "../.hidden.jpg"])
+    assert len(set(alike.values())) == 3 and not any(n.startswith(".") for n in alike.values())
 
 
 @pytest.mark.thesis_data

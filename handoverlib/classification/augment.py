@@ -25,6 +25,8 @@ from typing import Literal
 import cv2
 import numpy as np
 
+from handoverlib.imageio import decode_image
+
 Flip = Literal["none", "horizontal", "vertical", "both"]
 FLIPS: tuple[str, ...] = ("none", "horizontal", "vertical", "both")
 _FLIP_MATRIX = {"none": (1, 1), "horizontal": (-1, 1), "vertical": (1, -1), "both": (-1, -1)}
@@ -126,11 +128,12 @@ def sample_params(n: int, rng: np.random.Generator, config: AugmentConfig = Augm
 
 
 def jpeg_round_trip(image: np.ndarray, quality: int) -> np.ndarray:
-    """``image`` written as a JPEG at ``quality`` (OpenCV, 4:2:0) and read back."""
+    """``image`` written as a JPEG at ``quality`` (OpenCV, 4:2:0) and read back (the package's
+    one JPEG decode, :func:`~handoverlib.imageio.decode_image`)."""
     ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
     if not ok:
         raise ValueError("OpenCV could not encode the image as JPEG")
-    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    return decode_image(data.tobytes(), name="JPEG round trip", grayscale=image.ndim == 2 or image.shape[2] == 1)
 
 
 def _half_extent(size: int, angle_deg: float) -> float:

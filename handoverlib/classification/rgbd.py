@@ -210,15 +210,22 @@ class DepthSegmentation:
         region grows over them.
     step_mm : float
         A depth region is an object when the readings just inside its outline stand this much
-        above those just outside it (``step_band_px`` wide), or when ``glass_holes`` of it has
-        no reading, and when the table surrounds it (``surrounded`` of the readings just outside
-        it lie on the table); of those, the one nearest the middle by its size is taken, and a
-        region whose hull holds another gives way to it (see :func:`segment_by_depth`). 0: the
-        largest region, whatever it is (the package before; on the thesis's real Kinect shots
-        that was the drift of a dark mat's readings or a person's arm, IoU 0 with the object).
+        above those just outside it, or when it is seen through (``glass_holes``), and the
+        table surrounds it (``surrounded``); of those, the one nearest the middle by its size
+        is taken, and a region that encloses another gives way to it (:func:`segment_by_depth`).
+        0: the largest region, whatever it is (the package before; on the thesis's real Kinect
+        shots that was the drift of a dark mat's readings or a person's arm, IoU 0 with the
+        object).
     step_band_px : int
-    glass_holes : float
+        Width of the bands just inside and just outside a region's outline that ``step_mm``
+        compares, px (at least 1).
+    glass_holes, glass_holes_max : float
+        A region with this share of its pixels without a reading, from ``glass_holes`` to
+        ``glass_holes_max``, is seen through (a glass: the twin's leave 4-25 % without a
+        reading) and counts without standing out; more is a patch of no readings (a dark spot).
     surrounded : float
+        The share of the readings just outside a region that must lie on the table (within
+        ``plane_tol_mm``) for it to be an object lying on it.
     """
 
     min_height_mm: float = 6.0
@@ -240,6 +247,7 @@ class DepthSegmentation:
     step_mm: float = 6.0
     step_band_px: int = 6
     glass_holes: float = 0.02
+    glass_holes_max: float = 0.5
     surrounded: float = 0.75
 
 
@@ -388,21 +396,27 @@ def _largest(mask: np.ndarray, min_area: int) -> np.ndarray:
 def _standing_out(candidate: np.ndarray, depth: np.ndarray, plane: np.ndarray, config: "DepthSegmentation"
                   ) -> np.ndarray:
     """The regions of ``candidate`` (0/1) that are objects lying on the table, bool (empty when
-    none). Of the regions of ``min_area_px`` or more, those that stand out of their
-    surroundings: the median height of the readings just inside its outline (``step_band_px``)
-    at least ``step_mm`` above that of the readings just outside it, or at least
-    ``glass_holes`` of it without a reading (a glass, read through to the table, leaves holes). A Kinect's broad misreadings of a flat surface (a plane fitted across a warped
-    board, a dark mat read deeper than its printed border) cross the plane gradually and do
-    not; nor does what the table does not surround, ``surrounded`` of the readings just outside
-    it within ``plane_tol_mm`` of the table (a person reaching in over its edge). A region whose convex hull holds another such region is what the object lies on or in
-    (a mat's raised border, a tray) and gives way to it."""
+    none).
+
+    A region of ``min_area_px`` or more is one when the table surrounds it (``surrounded`` of
+    the readings just outside its outline lie within ``plane_tol_mm`` of the table: a person
+    reaching in over the table's edge is not) and it stands out of it: the median height of the
+    readings just inside its outline (``step_band_px``) at least ``step_mm`` above that of the
+    readings just outside, or, seen through like a glass, between ``glass_holes`` and
+    ``glass_holes_max`` of it without a reading. A Kinect's broad misreadings of a flat surface
+    (a plane fitted across a warped board, a dark mat read deeper than its printed border) cross
+    the plane gradually and do not stand out; nor does a patch of no readings alone (a dark
+    spot). A region that encloses another one with readings (in a hole of its outline: a mat's
+    raised border, a tray's rim) is what the object lies in, and gives way to it; the opening of
+    a curved object does not enclose.
+    """
     n, labels, stats, _ = cv2.connectedComponentsWithStats(candidate.astype(np.uint8), connectivity=8)
     valid = depth > 0
     height = np.where(valid, plane - depth, 0).astype(np.float32)
     rows, cols = depth.shape
-    band = config.step_band_px
+    band = max(1, config.step_band_px)
     kernel = np.ones((2 * band + 1,) * 2, np.uint8)
-    kept = []
+    kept, read = [], np.zeros(n)
     for i in range(1, n):
         x, y, w, h, area = stats[i]
         if area < config.min_area_px:
@@ -417,16 +431,23 @@ def _standing_out(candidate: np.ndarray, depth: np.ndarray, plane: np.ndarray, c
         heights_around = window_height[rim_out]
         if np.mean(np.abs(heights_around) <= config.plane_tol_mm) < config.surrounded:
             continue                                        # not lying on the table
-        around = float(np.median(heights_around))
-        seen_through = 1 - window_valid[inside > 0].mean() >= config.glass_holes
-        if seen_through or (rim_in.any() and np.median(window_height[rim_in]) - around >= config.step_mm):
+        read[i] = window_valid[inside > 0].mean()
+        seen_through = config.glass_holes <= 1 - read[i] <= config.glass_holes_max
+        if seen_through or (rim_in.any() and
+                            np.median(window_height[rim_in]) - np.median(heights_around) >= config.step_mm):
             kept.append(i)
-    hulls = {}
+    is_kept = np.zeros(n, bool)
+    is_kept[kept] = True
+    objects = []
     for i in kept:
-        hull = np.zeros(depth.shape, np.uint8)
-        cv2.fillConvexPoly(hull, cv2.convexHull(cv2.findNonZero((labels == i).astype(np.uint8))), 1)
-        hulls[i] = hull > 0
-    objects = [i for i in kept if not any(j != i and hulls[i][labels == j].mean() > 0.9 for j in kept)]
+        x, y, w, h, _ = stats[i]
+        box = labels[y:y + h, x:x + w]
+        inside = (box == i).astype(np.uint8)
+        enclosed = np.bincount(box[(_filled(inside) > 0) & (inside == 0)], minlength=n)
+        held = is_kept & (enclosed >= 0.9 * stats[:, cv2.CC_STAT_AREA]) & (read >= 0.5)
+        held[i] = False
+        if not held.any():
+            objects.append(i)
     return np.isin(labels, objects)
 
 
@@ -498,8 +519,8 @@ def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation
     the table in depth: regions at least ``min_share`` of the object's area (and 8 x
     ``min_area_px``) lying more than ``gap_px`` from it. Only readings count, not holes (the
     Kinect's holes at a mat's edge or under a glass are not objects), and only regions that are
-    objects the way :func:`segment_by_depth` takes one (standing out of the table around them,
-    ``step_mm``); given ``colour``, a region joined to the object by a band of contrasting colour
+    objects as :func:`segment_by_depth` judges them (``step_mm``; without the holes, a second
+    glass counts only where it stands out); given ``colour``, a region joined to the object by a band of contrasting colour
     (the pieces a thin object breaks into in depth) is the object. Any entry: another object in
     the picture."""
     candidate, on_table, plane = _depth_candidate(depth, config, holes=False)
@@ -530,8 +551,8 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
                      colour: np.ndarray | None = None) -> np.ndarray:
     """0/255 mask of the object lying on the table.
 
-    First from depth: the largest region standing out of the table's surface
-    (:func:`table_plane`), with the dense holes and edge dropouts the Kinect leaves on and
+    First from depth: the region nearest the middle, by its size, of those that are objects
+    lying on the table's surface (:func:`table_plane`; ``step_mm``, below), with the dense holes and edge dropouts the Kinect leaves on and
     around objects (glass returns almost nothing), inside the convex hull of the table. Then,
     given ``colour``, grown by what differs in colour from the local background
     (:func:`colour_contrast`) within ``grow_px`` of that region's convex hull. Colour far from the depth's region (paper corners, a crease, a
@@ -546,12 +567,13 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     out of the readings around it, or is seen through (glass), and the table surrounds it. The
     largest region is not always it on real Kinect shots: a dark mat's readings drift 5-10 mm
     above the table's plane over a broad patch, rising gradually, and a person reaching in over
-    the table's edge is larger still. On the thesis's 21 shots whose tag is found, the median
-    IoU with the tag's silhouette (``tools/segmentation_iou.py --real``) went from 0 (every shot
-    under 0.08, one rejected) to 0.567 (the 16 of an object on a mat 0.585; the 5 of a standing
-    object seen from the side are still missed). On the default twin's 216 captures the medians
-    moved 0.744 -> 0.746 (test) and 0.827 -> 0.828 (training), and its 2 rejected captures
-    (two objects) were found. ``step_mm`` is the 6 mm an object must stand above the table (4
+    the table's edge is larger still. On the thesis's 21 shots whose tag is found, the IoU with
+    the tag's silhouette (``tools/segmentation_iou.py --real``) was under 0.08 on every one (one
+    rejected); now 13 of the 16 shots of an object on a mat find it (IoU 0.24-0.71, median 0.576
+    over the 16), the 5 of a standing object seen from the side are still missed (median 0.407
+    over the 21). On the default twin's 216 captures the medians moved 0.744 -> 0.746 (test)
+    and 0.827 -> 0.828 (training), the means 0.647 -> 0.655 and 0.737 -> 0.745, and its 2
+    rejected captures (two objects) were found. ``step_mm`` is the 6 mm an object must stand above the table (4
     and 5 mm gave the same real median); ``glass_holes`` lies under the twin's glass regions
     (4-25 % without a reading) and over the real drift's (none).
 
@@ -604,8 +626,8 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
 
 
 def locate_by_depth(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentation()) -> ObjectLocation | None:
-    """Locate the object as the largest region standing out of the table plane or its colour
-    (:func:`segment_by_depth`); ``None`` if none."""
+    """Locate the object as the region that stands out of the table around it, in depth or in
+    colour (:func:`segment_by_depth`); ``None`` if none."""
     mask = segment_by_depth(capture.depth, config, colour=capture.colour)
     if not mask.any():
         return None

@@ -249,7 +249,8 @@ def drawing_names(captures: Sequence[str]) -> dict[str, str]:
         names = {c: _safe_name("_".join(p[-depth:])).lstrip(".") or "capture" for c, p in parts.items()}
         if len(set(names.values())) == len(names):
             return names
-    return {c: f"{i:04d}_{name}" for i, (c, name) in enumerate(names.items())}    # the same path twice
+    # paths that differ but read the same (x/../0.jpg and x/0.jpg, "a b.jpg" and "a_b.jpg")
+    return {c: f"{i:04d}_{name}" for i, (c, name) in enumerate(names.items())}
 
 
 def _settings(args: argparse.Namespace) -> int:
