@@ -82,3 +82,17 @@ def test_every_thesis_jpeg_decodes_to_opencvs_pixels(thesis_data):
             assert np.array_equal(decode_image(data, name=str(path), grayscale=grayscale),
                                   _opencv(data, grayscale)), (path, grayscale)
     assert direct >= 0.9 * len(files), f"only {direct} of {len(files)} thesis JPEGs took the direct decode"
+
+
+@pytest.mark.parametrize("view", ["flipped", "flipped grey", "every other column", "empty", "already contiguous"])
+def test_contiguous_copies_any_view_to_the_same_pixels(view, rng):
+    from handoverlib.imageio import contiguous
+
+    picture = _picture(rng, (60, 80))
+    image = {"flipped": picture[5:50, ::-1][:, 3:70], "flipped grey": picture[..., 1][:, ::-1],
+             "every other column": picture[:, ::2], "empty": picture[:, ::-1][:, 10:10],
+             "already contiguous": picture}[view]
+    out = contiguous(image)
+    assert out.flags["C_CONTIGUOUS"] and out.shape == image.shape and np.array_equal(out, image)
+    if view == "already contiguous":
+        assert out is image

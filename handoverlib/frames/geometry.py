@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from handoverlib.errors import DegenerateHomographyError
+from handoverlib.imageio import contiguous
 
 Convention = Literal["corrected", "thesis-code"]
 CONVENTIONS: tuple[str, ...] = ("corrected", "thesis-code")
@@ -112,7 +113,7 @@ def crop_around(image: np.ndarray, centre: np.ndarray, size: int) -> tuple[np.nd
     crop = np.zeros((size, size) + image.shape[2:], image.dtype)
     sx0, sy0, sx1, sy1 = max(x0, 0), max(y0, 0), min(x0 + size, cols), min(y0 + size, rows)
     if sx1 > sx0 and sy1 > sy0:
-        crop[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0] = image[sy0:sy1, sx0:sx1]
+        crop[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0] = contiguous(image[sy0:sy1, sx0:sx1])
     return crop, (x0, y0)
 
 

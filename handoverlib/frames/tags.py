@@ -12,6 +12,7 @@ import numpy as np
 import pupil_apriltags
 
 from handoverlib import thesis
+from handoverlib.imageio import contiguous
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,7 @@ class Roi:
 
 
 def _to_gray(image: np.ndarray) -> np.ndarray:
-    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+    gray = cv2.cvtColor(contiguous(image), cv2.COLOR_BGR2GRAY) if image.ndim == 3 else contiguous(image)
     return np.ascontiguousarray(gray, dtype=np.uint8)
 
 
