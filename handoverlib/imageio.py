@@ -12,6 +12,7 @@ import os
 import re
 import stat
 import struct
+from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -134,17 +135,29 @@ def image_size(data: bytes) -> tuple[int, int] | None:
         return abs(width), abs(height)
     if data[:2] != _JPEG_SOI:
         return None
-    i = 2
-    while i + 9 <= len(data) and data[i] == 0xFF:
-        marker = data[i + 1]
+    for marker, i in _header_segments(data):
         if marker in _JPEG_SOF:
+            if i + 9 > len(data):
+                return None
             height, width = struct.unpack(">HH", data[i + 5:i + 9])
             return width, height
+    return None
+
+
+def _header_segments(data: bytes) -> Iterator[tuple[int, int]]:
+    """``(marker, offset)`` of a JPEG's header segments, from after its start marker up to its
+    first scan (``0xDA``, the last one yielded); fill bytes are skipped, and the walk stops where
+    the data does not go on as segments."""
+    i = 2
+    while i + 4 <= len(data) and data[i] == 0xFF:
+        marker = data[i + 1]
         if marker == 0xFF:
             i += 1
             continue
+        yield marker, i
+        if marker == 0xDA:
+            return
         i += 2 + struct.unpack(">H", data[i + 2:i + 4])[0]
-    return None
 
 
 def _looks_cut_short(image: np.ndarray) -> bool:
@@ -174,18 +187,7 @@ def decode_jpeg_direct(data: bytes, *, grayscale: bool = False) -> np.ndarray | 
 
 def _has_exif(data: bytes) -> bool:
     """Whether a JPEG's header segments (before its first scan) hold an EXIF block."""
-    i = 2
-    while i + 4 <= len(data) and data[i] == 0xFF:
-        marker = data[i + 1]
-        if marker == 0xFF:
-            i += 1
-            continue
-        if marker == 0xDA:
-            return False
-        if marker == 0xE1 and data[i + 4:i + 10] == b"Exif\0\0":
-            return True
-        i += 2 + struct.unpack(">H", data[i + 2:i + 4])[0]
-    return False
+    return any(marker == 0xE1 and data[i + 4:i + 10] == b"Exif\0\0" for marker, i in _header_segments(data))
 
 
 def decode_image(data: bytes, *, name: str = "<bytes>", grayscale: bool = False) -> np.ndarray:
@@ -231,7 +233,8 @@ def decode_image(data: bytes, *, name: str = "<bytes>", grayscale: bool = False)
 def contiguous(image: np.ndarray) -> np.ndarray:
     """A C-contiguous copy of ``image`` (or ``image`` itself when it already is one).
 
-    A flipped frame is a view with a negative column stride (:func:`read_image`); NumPy copies
+    A frame flipped by its strides is a view with a negative column stride (the extraction's
+    frames, :func:`~handoverlib.study.sources.read_frames` with ``flip_view``); NumPy copies
     such a view pixel by pixel, 10x slower than OpenCV's flip of the same pixels, which is
     what this uses for it (1.0 against 0.09 ms for the 350x400 ROI). The pixels are the same.
     """

@@ -393,7 +393,7 @@ def _largest(mask: np.ndarray, min_area: int) -> np.ndarray:
     return labels == best
 
 
-def _standing_out(candidate: np.ndarray, depth: np.ndarray, plane: np.ndarray, config: "DepthSegmentation"
+def _standing_out(candidate: np.ndarray, depth: np.ndarray, plane: np.ndarray, config: DepthSegmentation
                   ) -> np.ndarray:
     """The regions of ``candidate`` (0/1) that are objects lying on the table, bool (empty when
     none).
@@ -520,9 +520,9 @@ def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation
     ``min_area_px``) lying more than ``gap_px`` from it. Only readings count, not holes (the
     Kinect's holes at a mat's edge or under a glass are not objects), and only regions that are
     objects as :func:`segment_by_depth` judges them (``step_mm``; without the holes, a second
-    glass counts only where it stands out); given ``colour``, a region joined to the object by a band of contrasting colour
-    (the pieces a thin object breaks into in depth) is the object. Any entry: another object in
-    the picture."""
+    glass counts only where it stands out); given ``colour``, a region joined to the object by
+    a band of contrasting colour (the pieces a thin object breaks into in depth) is the object.
+    Any entry: another object in the picture."""
     candidate, on_table, plane = _depth_candidate(depth, config, holes=False)
     if config.step_mm > 0:
         candidate = _standing_out(candidate, depth, plane, config).astype(np.uint8)
@@ -552,11 +552,12 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     """0/255 mask of the object lying on the table.
 
     First from depth: the region nearest the middle, by its size, of those that are objects
-    lying on the table's surface (:func:`table_plane`; ``step_mm``, below), with the dense holes and edge dropouts the Kinect leaves on and
-    around objects (glass returns almost nothing), inside the convex hull of the table. Then,
-    given ``colour``, grown by what differs in colour from the local background
-    (:func:`colour_contrast`) within ``grow_px`` of that region's convex hull. Colour far from the depth's region (paper corners, a crease, a
-    shadow's edge) never counts, unless depth found nothing of the object's size: a fork too
+    lying on the table's surface (:func:`table_plane`; ``step_mm``, below), with the dense holes
+    and edge dropouts the Kinect leaves on and around objects (glass returns almost nothing),
+    inside the convex hull of the table. Then, given ``colour``, grown by what differs in colour
+    from the local background (:func:`colour_contrast`) within ``grow_px`` of that region's
+    convex hull. Colour far from the depth's region (paper corners, a crease, a shadow's edge)
+    never counts, unless depth found nothing of the object's size: a fork too
     thin to stand out is then the contrasting region nearest the middle of the picture that
     stands out of the table a little (:func:`raised_above_table`), and if none does, the
     contrasting region nearest the middle (``glass_by_colour``: a glass that reads only the table
@@ -573,9 +574,9 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     over the 16), the 5 of a standing object seen from the side are still missed (median 0.407
     over the 21). On the default twin's 216 captures the medians moved 0.744 -> 0.746 (test)
     and 0.827 -> 0.828 (training), the means 0.647 -> 0.655 and 0.737 -> 0.745, and its 2
-    rejected captures (two objects) were found. ``step_mm`` is the 6 mm an object must stand above the table (4
-    and 5 mm gave the same real median); ``glass_holes`` lies under the twin's glass regions
-    (4-25 % without a reading) and over the real drift's (none).
+    rejected captures (two objects) were found. ``step_mm`` is the 6 mm an object must stand
+    above the table (4 and 5 mm gave the same real median); ``glass_holes`` lies under the
+    twin's glass regions (4-25 % without a reading) and over the real drift's (none).
 
     Colour counts by hysteresis (``weak_contrast``): a pixel over 10 levels joins when it is
     connected to the region or to a pixel over ``colour_contrast``, so a faint glass's body joins
