@@ -3,6 +3,7 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -243,3 +244,10 @@ def test_damaged_kept_objects_are_decoded_again(ci_study, ci_extraction, tmp_pat
         result = extract_study(ci_study, tmp_path / "out", workers=1, progress=False)
     assert "decoding those frames again" in caplog.text
     pd.testing.assert_frame_equal(result.samples, ci_extraction.samples)
+
+
+def test_a_study_opened_from_a_string_path_reads_as_from_a_path(ci_study):
+    by_string = Study(str(ci_study.root))
+    assert isinstance(by_string.root, Path) and by_string.root == ci_study.root
+    assert by_string.object_names == ci_study.object_names
+    assert by_string.truth("frames").equals(ci_study.truth("frames"))

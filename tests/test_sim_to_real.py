@@ -24,7 +24,7 @@ from handoverlib.synth.study import SynthConfig
 
 @pytest.fixture(scope="module")
 def objects():
-    return {tag: render_object(CATALOGUE[tag]) for tag in (2, 20, 100, 108)}   # hammer, glass, beer glass, spatula
+    return {tag: render_object(CATALOGUE[tag]) for tag in (2, 20, 100, 106, 108)}   # hammer, glass, beer glass, knife, spatula
 
 
 # ----------------------------------------------------------------------------- the capture rig
@@ -92,6 +92,23 @@ def test_new_objects_carry_no_tag_and_training_objects_may(objects, detector):
     assert [d.tag_id for d in detect_tags(detector, tagged.colour, (1, 2))] == [2]
     shares = [render_capture(objects[2], np.random.default_rng([9, k]), rig).tagged for k in range(40)]
     assert 0.25 < np.mean(shares) < 0.75                              # tag_share 0.5
+
+
+@pytest.mark.parametrize("tag, tagged", [(106, False), (2, False), (2, True)])   # knife, hammer
+def test_a_captures_true_grasp_is_measured_on_the_object_as_photographed(objects, tag, tagged):
+    """A tool's true grasp lies its behaviour's 0.32 of the diagonal from the photographed
+    silhouette's centre: an untagged object's truth is its own, not its tagged reference's
+    (up to generator 8 a new knife's sat at 0.27, its label's weight counted)."""
+    from handoverlib.synth.study import _silhouette_truth, capture_setting_truth
+
+    cap = render_capture(objects[tag], np.random.default_rng([3, tag]), CaptureRig().without("camera"), tagged=tagged)
+    truth = capture_setting_truth(objects[tag], cap.homography, cap.rotation, cap.tagged)
+    centre = _silhouette_truth(cap.mask)
+    box = np.array(truth["grasp_box"].split(), np.float64).reshape(4, 2)
+    offset = np.hypot(box[:, 0].mean() - centre["mask_cx"], box[:, 1].mean() - centre["mask_cy"])
+    assert offset / truth["diagonal_px"] == pytest.approx(0.32, abs=0.006)
+    ys, xs = np.nonzero(cap.mask)
+    assert truth["diagonal_px"] == pytest.approx(np.hypot(np.ptp(xs), np.ptp(ys)), rel=0.35)   # the object's size, turned
 
 
 def test_backgrounds_follow_their_probabilities(objects):

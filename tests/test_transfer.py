@@ -189,6 +189,21 @@ def test_place_setting_puts_the_grasp_where_the_setting_says():
     assert turned.rotation_deg == pytest.approx(180, abs=3) or turned.rotation_deg == pytest.approx(-180, abs=3)
 
 
+def test_a_grasp_placed_past_the_objects_end_holds_only_what_is_there():
+    mask = np.zeros((300, 300), np.uint8)
+    cv2.rectangle(mask, (140, 50), (159, 249), 255, -1)          # a 20 x 200 px bar, up the image
+    frame = reference_frame(mask)
+    inside = place_setting(Setting(rotation_deg=0.0, along=0.2, across=0.0, area_share=0.1, across_fill=1.0), frame)
+    assert np.allclose(inside.grasp_centre, frame.centre + 0.2 * frame.diagonal * frame.up, atol=1)
+    past = place_setting(Setting(rotation_deg=0.0, along=0.48, across=0.0, area_share=0.4, across_fill=2.0), frame)
+    coords = frame.to_frame(past.grasp_box)
+    assert coords[:, 0].max() == pytest.approx(frame.along_range[1], abs=1)     # ends at the bar's end
+    assert np.ptp(coords[:, 1]) == pytest.approx(20, abs=1)                     # as wide as the bar, not 2x
+    start = 0.48 * frame.diagonal - 0.4 * frame.area / 40 / 2                      # the band: 40 px long
+    assert past.grasp_frame["along"] * frame.diagonal == pytest.approx((start + frame.along_range[1]) / 2, abs=1)
+    assert np.ptp(coords[:, 0]) == pytest.approx(past.grasp_frame["along_extent"] * frame.diagonal, abs=0.5)
+
+
 def test_box_iou():
     box = cv2.boxPoints(((50, 50), (20, 40), 10))
     assert box_iou(box, box) == pytest.approx(1, abs=1e-3)

@@ -53,6 +53,9 @@ class Study:
 
     root: Path
 
+    def __post_init__(self):
+        object.__setattr__(self, "root", Path(self.root))     # a str is taken too, as by open()
+
     @classmethod
     def open(cls, root: str | Path) -> "Study":
         """Open a study folder, its ``study.yaml`` read and checked now (a bad one is named before any work).

@@ -359,7 +359,8 @@ def render_capture(obj: RenderedObject, rng: np.random.Generator, rig: CaptureRi
     if tagged is None:
         tagged = bool(obj.spec.training and rng.random() < rig.tag_share)
     tagged = tagged or obj.untagged is None          # a real reference photograph keeps its tag
-    image, ref_mask, alpha = (obj.image, obj.mask, obj.alpha) if tagged else obj.untagged
+    seen = obj.as_photographed(tagged)
+    image, ref_mask, alpha = seen.image, seen.mask, seen.alpha
     size = (WIDTH, HEIGHT)
     warped = cv2.warpPerspective(image, H, size, flags=cv2.INTER_AREA).astype(np.float32)
     alpha = cv2.warpPerspective(alpha, H, size, flags=cv2.INTER_LINEAR).astype(np.float32) / 255

@@ -5,7 +5,7 @@ reference, like the thesis's) centred in a black square, the tag on a white labe
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -33,6 +33,15 @@ class RenderedObject:
     #: image, mask and alpha without the tag's label (a modelled object photographed untagged);
     #: None for a real reference photograph, whose tag cannot be taken off
     untagged: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+
+    def as_photographed(self, tagged: bool) -> RenderedObject:
+        """The object as a camera sees it: with its tag's label (``tagged``, or a real reference
+        photograph, whose tag cannot be taken off) or without it (image, mask and alpha of
+        ``untagged``). What a capture shows and what its truth is measured on."""
+        if tagged or self.untagged is None:
+            return self
+        image, mask, alpha = self.untagged
+        return replace(self, image=image, mask=mask, alpha=alpha)
 
 
 def _part_mask(part: Part, to_px, size: int, s: float) -> np.ndarray:

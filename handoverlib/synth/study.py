@@ -132,7 +132,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 8
+GENERATOR_VERSION = 9
 
 
 # ----------------------------------------------------------------------------- objects
@@ -273,20 +273,26 @@ def _points(points: np.ndarray) -> str:
     return " ".join(f"{v:.2f}" for v in np.asarray(points).ravel())
 
 
-def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float) -> dict[str, Any]:
+def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float, tagged: bool) -> dict[str, Any]:
     """The object's true handover setting (:func:`~handoverlib.synth.behaviour.true_setting`)
     in a capture that shows it through ``H`` (reference px -> unmirrored capture px) at
-    ``rotation`` degrees from its reference pose.
+    ``rotation`` degrees from its reference pose, with its tag's label or not (``tagged``).
+
+    The setting is that of the object as photographed (:meth:`RenderedObject.as_photographed`):
+    an untagged object's balance point, size and grasp are its own, with no label on it (until
+    generator 9 they included the label a test object never carries: its grasp truth sat 0.27
+    of the diagonal from the photographed silhouette's centre, not the 0.32 of its behaviour).
 
     ``true_rotation_deg``: the presented rotation from the reference pose; ``apply_rotation_deg``:
     the rotation that brings the capture's pose to it (degrees, clockwise on screen, in
-    (-180, 180]); ``grasp_box``: the giver's true grasp rectangle (:func:`grasp_box`, label
-    ignored when the object is photographed untagged), capture px; ``diagonal_px``: the diagonal
-    of the object's bounding box in its reference pose, in capture px; ``up_deg``: the direction
-    of the up of the object's :func:`~handoverlib.transfer.frame.reference_frame` in the capture
-    (degrees clockwise from up)."""
+    (-180, 180]); ``grasp_box``: the giver's true grasp rectangle (:func:`grasp_box`; the hand
+    keeps off a label that is there), capture px; ``diagonal_px``: the diagonal of the object's
+    bounding box in its reference pose, in capture px; ``up_deg``: the direction of the up of
+    the object's :func:`~handoverlib.transfer.frame.reference_frame` in the capture (degrees
+    clockwise from up)."""
+    obj = obj.as_photographed(tagged)
     setting = true_setting(BEHAVIOURS[obj.spec.behaviour], object_geometry(obj))
-    _, on_object = hand_on_object(obj, setting.giver_grasp, avoid_label=obj.spec.training)
+    _, on_object = hand_on_object(obj, setting.giver_grasp, avoid_label=tagged)
     box = grasp_box(on_object)
     box = cv2.perspectiveTransform(box[None], H)[0] if box is not None else np.full((4, 2), np.nan)
     _, _, w, h = cv2.boundingRect(obj.mask)
@@ -380,7 +386,7 @@ def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthC
                          "capture": k, "centre_x": round(cap.centre[0], 2), "centre_y": round(cap.centre[1], 2),
                          "rotation_deg": round(cap.rotation, 3), "class": spec.handover_class,
                          **_silhouette_truth(cap.mask), "background": cap.background, "tagged": cap.tagged,
-                         "jpeg_quality": cap.jpeg_quality, **capture_setting_truth(objects[spec.tag_id], cap.homography, cap.rotation)})
+                         "jpeg_quality": cap.jpeg_quality, **capture_setting_truth(objects[spec.tag_id], cap.homography, cap.rotation, cap.tagged)})
     return rows
 
 
