@@ -24,7 +24,8 @@ from handoverlib.synth.study import SynthConfig
 
 @pytest.fixture(scope="module")
 def objects():
-    return {tag: render_object(CATALOGUE[tag]) for tag in (2, 20, 100, 106, 108)}   # hammer, glass, beer glass, knife, spatula
+    # hammer, scalpel, glass, beer glass, knife, spatula
+    return {tag: render_object(CATALOGUE[tag]) for tag in (2, 4, 20, 100, 106, 108)}
 
 
 # ----------------------------------------------------------------------------- the capture rig
@@ -94,21 +95,23 @@ def test_new_objects_carry_no_tag_and_training_objects_may(objects, detector):
     assert 0.25 < np.mean(shares) < 0.75                              # tag_share 0.5
 
 
-@pytest.mark.parametrize("tag, tagged", [(106, False), (2, False), (2, True)])   # knife, hammer
+@pytest.mark.parametrize("tag, tagged", [(106, False), (4, False), (2, True)])   # knife, scalpel, hammer
 def test_a_captures_true_grasp_is_measured_on_the_object_as_photographed(objects, tag, tagged):
     """A tool's true grasp lies its behaviour's 0.32 of the diagonal from the photographed
     silhouette's centre: an untagged object's truth is its own, not its tagged reference's
     (up to generator 8 a new knife's sat at 0.27, its label's weight counted)."""
     from handoverlib.synth.study import _silhouette_truth, capture_setting_truth
 
-    cap = render_capture(objects[tag], np.random.default_rng([3, tag]), CaptureRig().without("camera"), tagged=tagged)
-    truth = capture_setting_truth(objects[tag], cap.homography, cap.rotation, cap.tagged)
+    rig = CaptureRig().without("camera")
+    cap = render_capture(objects[tag], np.random.default_rng([3, tag]), rig, tagged=tagged)
+    truth = capture_setting_truth(objects[tag], cap.homography, cap.rotation, tagged=cap.tagged)
     centre = _silhouette_truth(cap.mask)
     box = np.array(truth["grasp_box"].split(), np.float64).reshape(4, 2)
     offset = np.hypot(box[:, 0].mean() - centre["mask_cx"], box[:, 1].mean() - centre["mask_cy"])
     assert offset / truth["diagonal_px"] == pytest.approx(0.32, abs=0.006)
-    ys, xs = np.nonzero(cap.mask)
-    assert truth["diagonal_px"] == pytest.approx(np.hypot(np.ptp(xs), np.ptp(ys)), rel=0.35)   # the object's size, turned
+    _, _, w, h = cv2.boundingRect(objects[tag].as_photographed(tagged).mask)
+    scale = np.sqrt(abs(np.linalg.det(cap.homography[:2, :2])))
+    assert truth["diagonal_px"] == pytest.approx(np.hypot(w, h) * scale, abs=0.01)   # the photographed object's
 
 
 def test_backgrounds_follow_their_probabilities(objects):

@@ -202,6 +202,13 @@ def test_a_grasp_placed_past_the_objects_end_holds_only_what_is_there():
     start = 0.48 * frame.diagonal - 0.4 * frame.area / 40 / 2                      # the band: 40 px long
     assert past.grasp_frame["along"] * frame.diagonal == pytest.approx((start + frame.along_range[1]) / 2, abs=1)
     assert np.ptp(coords[:, 0]) == pytest.approx(past.grasp_frame["along_extent"] * frame.diagonal, abs=0.5)
+    turn = cv2.getRotationMatrix2D((150, 150), -33, 1.0)
+    turned_mask = cv2.warpAffine(mask, turn, (300, 300), flags=cv2.INTER_NEAREST)
+    turned = principal_frame(turned_mask)
+    placed = place_setting(Setting(rotation_deg=0.0, along=0.48, across=0.0, area_share=0.4, across_fill=2.0), turned)
+    along = turned.to_frame(placed.grasp_box)[:, 0]
+    assert max(abs(along.max()), abs(along.min())) == pytest.approx(max(map(abs, turned.along_range)), abs=1.5)
+    assert np.ptp(turned.to_frame(placed.grasp_box)[:, 1]) == pytest.approx(turned.width, abs=1.5)
 
 
 def test_box_iou():

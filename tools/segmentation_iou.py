@@ -44,7 +44,7 @@ def capture_ious(study: Study) -> pd.DataFrame:
                 true = truth.loc[(split, name, int(colour.stem))]
                 spec = specs[(split, name)]
                 obj = rendered.setdefault(spec.tag_id, render_object(spec))
-                reference = obj.mask if bool(true["tagged"]) else obj.untagged[1]
+                reference = obj.as_photographed(bool(true["tagged"])).mask
                 capture = read_capture(colour, depth)
                 H = np.array(str(true["homography"]).split(), np.float64).reshape(3, 3)
                 silhouette = cv2.warpPerspective(reference, H, capture.depth.shape[::-1]) > 127

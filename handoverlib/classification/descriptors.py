@@ -12,14 +12,15 @@ depth channel (the thesis's ``max`` normalisation: nearer is darker, 0 = no read
 
 Notes
 -----
-A prepared image is a JPEG, and JPEG does not keep an isolated 0: a no-reading dot reads 0-78
-levels (median 26, the table ~120) in the thesis's test images, where 0-98 pixels of an
-image are 0; on the twin's glass captures the round trip leaves 0-7 of 160-210 zero pixels
-when they are dots and small clumps (large no-reading areas stay 0). So such dots count as
-readings far nearer than the table (in the mask's depth test and in ``height_max``), and
-``holes`` counts only large clumps. Calling "no reading" what lies below half the table's level (JPEG-proof) was
-measured on the default twin (descriptor learner, the same folds): test accuracy 0.907 ->
-0.901, glass 0.894 -> 0.910, scissors 0.635 -> 0.583; not kept.
+A prepared image is a JPEG, and JPEG does not keep an isolated 0: in the thesis's test images
+a no-reading dot (black in colour too) reads 0-78 levels in depth (median 26; the table ~120),
+and only 0-98 pixels of an image are exactly 0; on the twin's glass captures the round trip
+leaves 0-7 of 160-210 zero pixels at 0 when they are dots and small clumps (large no-reading
+areas stay 0). So such dots count as readings far nearer than the table (in the mask's depth
+test and in ``height_max``), and ``holes`` counts only large clumps. Calling "no reading"
+what lies below half the table's level (JPEG-proof) was measured on the default twin
+(descriptor learner, the same folds): test accuracy 0.907 -> 0.901, glass 0.894 -> 0.910,
+scissors 0.635 -> 0.583; not kept.
 """
 from __future__ import annotations
 
@@ -136,10 +137,9 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
     ``area`` px; ``length``, ``width`` the sides of its minimum-area rectangle; ``elongation``
     their ratio; ``solidity`` area over its convex hull's; ``rect_fill`` area over the
     rectangle's; ``width_ratio`` the widest cross-section over the median one along the long
-    axis (a head, a bowl, a neck); ``holes`` the share of its pixels whose depth is 0 (no reading; after a JPEG round trip
-    an isolated dropout reads a few to ~50 levels, not 0, and so counts as a reading: a
-    test for "far below the table" instead was measured on the twin and not kept: see the
-    module's notes);
+    axis (a head, a bowl, a neck); ``holes`` the share of its pixels whose depth is 0 (no
+    reading; after a JPEG round trip an isolated dropout is not 0 but counts as a reading: see
+    the module's notes);
     ``height_mean``, ``height_max`` how much nearer than the table it is (depth levels);
     ``contrast`` its mean colour difference from the background (glass is faint). All 0 when
     no object is found.

@@ -37,7 +37,11 @@ class RenderedObject:
     def as_photographed(self, tagged: bool) -> RenderedObject:
         """The object as a camera sees it: with its tag's label (``tagged``, or a real reference
         photograph, whose tag cannot be taken off) or without it (image, mask and alpha of
-        ``untagged``). What a capture shows and what its truth is measured on."""
+        ``untagged``). What a capture shows and what its truth is measured on.
+
+        The untagged view keeps the tag's place (``tag_centre_px``, ``tag_side_px``) and
+        ``untagged``: where a label would be, not that one is there; a hand on it is placed
+        with ``avoid_label=False``."""
         if tagged or self.untagged is None:
             return self
         image, mask, alpha = self.untagged

@@ -273,7 +273,7 @@ def _points(points: np.ndarray) -> str:
     return " ".join(f"{v:.2f}" for v in np.asarray(points).ravel())
 
 
-def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float, tagged: bool) -> dict[str, Any]:
+def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float, *, tagged: bool) -> dict[str, Any]:
     """The object's true handover setting (:func:`~handoverlib.synth.behaviour.true_setting`)
     in a capture that shows it through ``H`` (reference px -> unmirrored capture px) at
     ``rotation`` degrees from its reference pose, with its tag's label or not (``tagged``).
@@ -289,7 +289,8 @@ def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float, t
     keeps off a label that is there), capture px; ``diagonal_px``: the diagonal of the object's
     bounding box in its reference pose, in capture px; ``up_deg``: the direction of the up of
     the object's :func:`~handoverlib.transfer.frame.reference_frame` in the capture (degrees
-    clockwise from up)."""
+    clockwise from up). A real reference photograph (``obj.untagged`` None) always shows its tag."""
+    tagged = tagged or obj.untagged is None
     obj = obj.as_photographed(tagged)
     setting = true_setting(BEHAVIOURS[obj.spec.behaviour], object_geometry(obj))
     _, on_object = hand_on_object(obj, setting.giver_grasp, avoid_label=tagged)
@@ -386,7 +387,8 @@ def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthC
                          "capture": k, "centre_x": round(cap.centre[0], 2), "centre_y": round(cap.centre[1], 2),
                          "rotation_deg": round(cap.rotation, 3), "class": spec.handover_class,
                          **_silhouette_truth(cap.mask), "background": cap.background, "tagged": cap.tagged,
-                         "jpeg_quality": cap.jpeg_quality, **capture_setting_truth(objects[spec.tag_id], cap.homography, cap.rotation, cap.tagged)})
+                         "jpeg_quality": cap.jpeg_quality,
+                         **capture_setting_truth(objects[spec.tag_id], cap.homography, cap.rotation, tagged=cap.tagged)})
     return rows
 
 

@@ -21,7 +21,7 @@ _EXPORTS = {
               "untagged_silhouette"),
     "learn": ("Setting", "SettingsFileError", "SettingsModel", "TransferSettings", "learn_settings", "load_settings",
               "observed_settings", "silhouettes"),
-    "place": ("PlacedSetting", "box_iou", "place_setting", "place_thesis_mean"),
+    "place": ("PlacedSetting", "box_iou", "on_object", "place_setting", "place_thesis_mean"),
     "predict": ("NoDepthError", "NoObjectError", "Rejection", "SettingPrediction", "TwoObjectsError", "object_mask",
                 "predict_settings"),
 }

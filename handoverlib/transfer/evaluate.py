@@ -2,7 +2,8 @@
 
 Per capture and method: the rotation error (degrees, circular, of the rotation to apply), the
 grasp-centre error (px over the object's diagonal) and the grasp rectangles' IoU. The twin's
-truth of an object is its behaviour's main style applied to its geometry, with no person's bias
+truth of an object is its behaviour's main style applied to its geometry as photographed (no
+tag's label on a new object), with no person's bias
 (:func:`handoverlib.synth.study.capture_setting_truth`).
 """
 from __future__ import annotations

@@ -65,15 +65,29 @@ def _receiver_box(frame: ObjectFrame, along: float, along_extent: float) -> np.n
 
 def on_object(frame: ObjectFrame, along: float, across: float, along_extent: float,
               across_extent: float) -> tuple[float, float, float, float]:
-    """The part of a frame-aligned rectangle (centre ``along``, ``across``, its extents, px in
-    ``frame``) that lies on the object: the box, in the frame, of the silhouette's pixels inside
-    it. A hand's footprint on the object, which is what the observed grasps (skin on the object)
-    and the twin's truth measure; unchanged when the rectangle holds fewer than 3 of them or the
-    frame has no pixels."""
+    """The part of a rectangle that lies on the object: a hand's footprint on it, which is what
+    the observed grasps (skin on the object) and the twin's truth measure.
+
+    Parameters
+    ----------
+    frame : ObjectFrame
+        The object's frame, with its silhouette's pixels (``frame.points``).
+    along, across : float
+        The rectangle's centre in the frame, px (towards ``up``, towards ``right``).
+    along_extent, across_extent : float
+        Its sides along and across the axis, px.
+
+    Returns
+    -------
+    along, across, along_extent, across_extent : float
+        The box, in the frame, of the silhouette's pixels inside the rectangle (px); the
+        rectangle as it was when it holds fewer than 3 of them or the frame has no pixels.
+    """
     if frame.points is None:
         return along, across, along_extent, across_extent
     coords = frame.to_frame(frame.points)
-    inside = (np.abs(coords[:, 0] - along) <= along_extent / 2) & (np.abs(coords[:, 1] - across) <= across_extent / 2)
+    inside = ((np.abs(coords[:, 0] - along) <= along_extent / 2)
+              & (np.abs(coords[:, 1] - across) <= across_extent / 2))
     if inside.sum() < 3:
         return along, across, along_extent, across_extent
     lo, hi = coords[inside].min(axis=0) - 0.5, coords[inside].max(axis=0) + 0.5
@@ -85,11 +99,8 @@ def place_setting(setting: Setting, frame: ObjectFrame, unit: Unit = "diagonal")
     """``setting`` (in object-frame units) placed on the object whose frame is ``frame``: the
     grasp spans ``across_fill`` of the object's width where it lies, is as long as its
     ``area_share`` of the object's area makes it, and is what of that lies on the object
-    (:func:`on_object`: a hand placed past an object's end holds only what is there).
-
-    On the default twin's test captures, with the true frame and class given, clipping to the
-    object took the median grasp-centre error from 0.068 to 0.043 of the diagonal (the thesis's
-    baseline, not clipped, as the thesis drew it: 0.051)."""
+    (:func:`on_object`: a hand placed past an object's end holds only what is there). The
+    thesis's baseline (:func:`place_thesis_mean`) is drawn as the thesis drew it, not clipped."""
     size = size_of(frame, unit)
     along, across = setting.along * size, setting.across * size
     width = frame.width_at(along) or frame.width
