@@ -11,7 +11,8 @@ import torch
 from handoverlib.classification import metrics
 from handoverlib.classification.augment import AugmentConfig, augment
 from handoverlib.classification.compact import CompactNet, augment_batch
-from handoverlib.classification.descriptors import DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet, object_mask, shape_descriptors
+from handoverlib.classification.descriptors import (DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet, fragment_cloud, object_mask,
+                                                  shape_descriptors)
 from handoverlib.classification.inference import predict_proba
 from handoverlib.classification.model_files import load_model, save_model
 from handoverlib.classification.training import TrainConfig, train
@@ -183,6 +184,34 @@ def test_a_faint_glass_outline_joins_its_glint_in_the_descriptors_mask():
     mask = object_mask(image) > 0
     assert mask[100:127, 85:145].all() and not (mask & ~glass).any()
     assert (object_mask(image, weak_threshold=None) > 0).sum() < 0.1 * glass.sum()     # the glint alone
+
+
+def _broken_outline_image():
+    """A glass's outline seen in pieces: a 85 x 43 px box drawn as two brackets, [ and ],
+    3 px strokes with 6 px gaps in the middle of its long sides, and a paper crease 40 px below."""
+    image = np.full((227, 227, 3), 180, np.uint8)
+    for x0, x1, side in ((72, 110, 72), (117, 156, 154)):
+        image[92:95, x0:x1 + 1, 1:] = 120
+        image[132:135, x0:x1 + 1, 1:] = 120
+        image[92:135, side:side + 3, 1:] = 120
+    image[174:177, 40:190, 1:] = 120
+    glass = np.zeros((227, 227), bool)
+    glass[91:136, 71:158] = True
+    return image, glass
+
+
+def test_the_fragment_cloud_spans_a_glass_seen_in_pieces():
+    image, glass = _broken_outline_image()
+    piece, cloud = object_mask(image) > 0, fragment_cloud(image) > 0
+    assert piece.sum() < 0.1 * glass.sum()                  # one stroke of the outline
+    assert cloud[100:126, 85:145].all() and not (cloud & ~glass).any()
+    assert not (fragment_cloud(image, gap_px=3) > 0)[100:126, 85:145].any()   # gaps wider than 3 px
+    d = shape_descriptors(image)
+    assert d["cloud_area"] > 8 * d["area"] and d["solidity"] < 0.3 < 0.9 < d["cloud_solidity"]
+    bar = _bar_image()
+    np.testing.assert_array_equal(fragment_cloud(bar), object_mask(bar))    # one region: itself
+    bar_d = shape_descriptors(bar)
+    assert bar_d["cloud_area"] == bar_d["area"] and bar_d["cloud_contrast"] == bar_d["contrast"]
 
 
 def test_balanced_accuracy_weighs_classes_alike():

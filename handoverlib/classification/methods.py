@@ -33,7 +33,8 @@ METHODS = ("compact", "alexnet", "linear-probe", "descriptors")
 METHOD_NAMES = {"compact": "compact CNN, every layer trained, on-the-fly augmentation",
                 "alexnet": "AlexNet from scratch, fc layers trained (the thesis's network)",
                 "linear-probe": "linear probe on AlexNet's frozen random conv features",
-                "descriptors": "linear model on shape descriptors (area, elongation, width profile, height, holes)"}
+                "descriptors": ("linear model on shape descriptors (area, elongation, width profile, height, "
+                                "holes, fragment cloud)")}
 
 
 @dataclass(frozen=True)
