@@ -11,8 +11,8 @@ import torch
 from handoverlib.classification import metrics
 from handoverlib.classification.augment import AugmentConfig, augment
 from handoverlib.classification.compact import CompactNet, augment_batch
-from handoverlib.classification.descriptors import (DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet, fragment_cloud, object_mask,
-                                                  shape_descriptors)
+from handoverlib.classification.descriptors import (DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet, fragment_cloud,
+                                                  object_mask, shape_descriptors)
 from handoverlib.classification.inference import predict_proba
 from handoverlib.classification.model_files import load_model, save_model
 from handoverlib.classification.training import TrainConfig, train
@@ -203,11 +203,14 @@ def _broken_outline_image():
 def test_the_fragment_cloud_spans_a_glass_seen_in_pieces():
     image, glass = _broken_outline_image()
     piece, cloud = object_mask(image) > 0, fragment_cloud(image) > 0
-    assert piece.sum() < 0.1 * glass.sum()                  # one stroke of the outline
+    assert piece.sum() < 0.1 * glass.sum()                  # one bracket of the outline
     assert cloud[100:126, 85:145].all() and not (cloud & ~glass).any()
-    assert not (fragment_cloud(image, gap_px=3) > 0)[100:126, 85:145].any()   # gaps wider than 3 px
+    assert not (fragment_cloud(image, gap_px=4) > 0)[100:126, 85:145].any()   # gaps wider than 4 px
     d = shape_descriptors(image)
     assert d["cloud_area"] > 8 * d["area"] and d["solidity"] < 0.3 < 0.9 < d["cloud_solidity"]
+    assert 1.7 < d["cloud_elongation"] < 2.3 and d["cloud_contrast"] < 0.5 * d["contrast"]   # the box, mostly paper
+    with pytest.raises(ValueError, match="gap_px"):
+        fragment_cloud(image, gap_px=0)
     bar = _bar_image()
     np.testing.assert_array_equal(fragment_cloud(bar), object_mask(bar))    # one region: itself
     bar_d = shape_descriptors(bar)
@@ -252,6 +255,22 @@ def test_a_descriptor_model_is_used_only_with_the_descriptors_it_was_trained_on(
     torch.save(payload, tmp_path / "other.pt")
     with pytest.raises(WeightsError, match="descriptor_version must be .*retrain"):
         load_model(tmp_path / "other.pt")
+
+
+@pytest.mark.parametrize("version", [2, None])
+def test_a_descriptor_model_of_the_eleven_descriptors_before_the_cloud_asks_to_be_retrained(tmp_path, version):
+    model = DescriptorNet(2, seed=0).fit_scaler(_toy_set()[0])
+    payload = torch.load(save_model(tmp_path / "d.pt", model, ["thin", "wide"], {}, {"size": 227}), weights_only=True)
+    payload["descriptors"] = list(DESCRIPTORS[:11])
+    payload["state_dict"] = {**payload["state_dict"], "linear.weight": torch.zeros(2, 11),
+                             "centre": torch.zeros(11), "scale": torch.ones(11)}
+    if version is None:
+        del payload["descriptor_version"]
+    else:
+        payload["descriptor_version"] = version
+    torch.save(payload, tmp_path / "old.pt")
+    with pytest.raises(WeightsError, match="retrain the model"):
+        load_model(tmp_path / "old.pt")
 
 
 def test_a_descriptor_model_file_from_before_the_version_loads_with_a_warning(tmp_path, caplog):

@@ -4,7 +4,8 @@ A reviewer's first question to a network that predicts the handover class from a
 does it beat the object's plain geometry? :func:`shape_descriptors` segments the object in a
 227x227 RG-D image (what differs from the local background in colour or in depth, no-reading
 holes included, the region nearest the centre, its holes filled) and measures its silhouette and
-height profile; :class:`DescriptorNet` is a linear classifier on them, standardised, that trains,
+height profile, and those of its fragment cloud (the fragments a glass is often found in, taken
+together: :func:`fragment_cloud`); :class:`DescriptorNet` is a linear classifier on them, standardised, that trains,
 saves and predicts like the networks (``classification.learner: descriptors``).
 
 Units: px of the prepared image (0.5 px/mm at the thesis's camera height) and grey levels of its
@@ -24,6 +25,9 @@ scissors 0.635 -> 0.583; not kept.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import NamedTuple
+
 import cv2
 import numpy as np
 import pandas as pd
@@ -40,16 +44,17 @@ DESCRIPTORS = ("area", "length", "width", "elongation", "solidity", "rect_fill",
 CLOUD_GAP_PX = 8
 """The largest gap (px of the prepared image) between fragments that :func:`fragment_cloud`
 takes as one object. Chosen on the twin (default rig) by the descriptor model's mean test
-accuracy over its 12 test objects (the profile's 3 folds): 0.907 without the cloud's
-descriptors; 0.919 with gaps of 8 px, 0.917 with 12, 0.907 with 16."""
+accuracy over its 12 test objects (the profile's 3 folds), as the hysteresis was: see the README
+for the values tried (the validation folds do not tell them apart)."""
 
 DESCRIPTOR_VERSION = 3
 """The version of how :func:`shape_descriptors` computes :data:`DESCRIPTORS`, recorded in a
 descriptor model's file: a model is only used with the computation it was trained on. Raise it
-whenever a change to :func:`object_mask` or :func:`shape_descriptors` changes a value.
+whenever a change to :func:`object_mask`, :func:`fragment_cloud`, :data:`CLOUD_GAP_PX` or
+:func:`shape_descriptors` changes a value.
 
 1. The colour test without hysteresis (model files that record no version are read as
-   possibly this one, with a warning).
+   possibly this one, with a warning, and fail on their list of descriptors since version 3).
 2. The colour hysteresis (weak pixels from 12 levels, :func:`object_mask`).
 3. The fragment cloud's four descriptors (:func:`fragment_cloud`).
 """
@@ -93,18 +98,44 @@ def colour_difference(image: np.ndarray, background: np.ndarray) -> np.ndarray:
     return np.max(np.abs(image[..., 1:].astype(np.int16) - background[..., 1:].astype(np.int16)), axis=2)
 
 
-def _candidates(image: np.ndarray, background: np.ndarray, *, colour_threshold: float = 24.0,
-                weak_threshold: float | None = 12.0, weak_sigmas: float = 4.0, depth_threshold: float = 3.0,
-                noise_sigmas: float = 3.0) -> np.ndarray:
-    """0/1 ``uint8``: every pixel that may be object (:func:`object_mask`'s tests), cleaned."""
+@dataclass(frozen=True)
+class MaskThresholds:
+    """The tests that make a pixel of a prepared image a candidate for the object
+    (:func:`object_mask`). Grey levels.
+
+    Attributes
+    ----------
+    colour_threshold : float
+        Green or red this far from the local background (a median over ~40 px): object.
+    weak_threshold : float or None
+        Green or red this far (or ``weak_sigmas`` times the colour's own noise,
+        :func:`colour_noise`, whichever is more) in a region that reaches ``colour_threshold``
+        somewhere: object too (hysteresis: a glass's faint outline joins its glints). None: no
+        weak pixels.
+    weak_sigmas : float
+    depth_threshold : float
+        Depth this much nearer than the local table (or ``noise_sigmas`` times the channel's own
+        noise, :func:`depth_noise`, whichever is more): object.
+    noise_sigmas : float
+    """
+
+    colour_threshold: float = 24.0
+    weak_threshold: float | None = 12.0
+    weak_sigmas: float = 4.0
+    depth_threshold: float = 3.0
+    noise_sigmas: float = 3.0
+
+
+def _candidates(image: np.ndarray, background: np.ndarray, t: MaskThresholds) -> np.ndarray:
+    """0/1 ``uint8``: every pixel that may be object (:class:`MaskThresholds`), cleaned."""
     depth = image[..., 0]
     contrast = colour_difference(image, background)
-    colour = contrast > colour_threshold
-    if weak_threshold is not None:
-        weak = contrast > max(weak_threshold, weak_sigmas * colour_noise(image, background))
+    colour = contrast > t.colour_threshold
+    if t.weak_threshold is not None:
+        weak = contrast > max(t.weak_threshold, t.weak_sigmas * colour_noise(image, background))
         colour |= connected_to(weak, colour)
     table = background[..., 0]
-    threshold = max(depth_threshold, noise_sigmas * depth_noise(image, background))
+    threshold = max(t.depth_threshold, t.noise_sigmas * depth_noise(image, background))
     nearer = (table.astype(np.int16) - depth.astype(np.int16)) > threshold
     holes = (depth == 0) & (cv2.blur((depth == 0).astype(np.float32), (5, 5)) > 0.15)
     candidate = (colour | (nearer & (depth > 0)) | holes).astype(np.uint8)
@@ -135,53 +166,98 @@ def _central_region(candidate: np.ndarray) -> np.ndarray:
 def object_mask(image: np.ndarray, *, background: np.ndarray | None = None, **thresholds) -> np.ndarray:
     """0/1 ``uint8`` mask of the object in a prepared RG-D image (channel 0 = depth).
 
-    A pixel is object when its green or red differs from the local background (a median over
-    ~40 px) by more than ``colour_threshold`` grey levels (default 24), or by more than
-    ``weak_threshold`` (12; None: no weak pixels) (or ``weak_sigmas``, 4, times the colour's own noise, :func:`colour_noise`, whichever is more)
-    in a region that reaches ``colour_threshold`` somewhere (hysteresis: a glass's faint
-    outline joins its glints); when its depth is nearer than the local table by more than
-    ``depth_threshold`` levels (3) or ``noise_sigmas`` (3) times the channel's own noise (:func:`depth_noise`), whichever is more; or when it has no depth reading next to
-    other such pixels. The region nearest the image centre (by its distance to it, weighted by
-    its size) is kept and its holes filled. All zeros when nothing stands out. ``background``:
-    the image's :func:`backgrounds`, when already computed.
+    A pixel is object when its colour or depth stands out from the local background
+    (:class:`MaskThresholds`), or when it has no depth reading next to other such pixels. The
+    region nearest the image centre (by its distance to it, weighted by its size) is kept and its
+    holes filled. All zeros when nothing stands out.
+
+    Parameters
+    ----------
+    image : ndarray, uint8 (H, W, 3)
+    background : ndarray, optional
+        The image's :func:`backgrounds`, when already computed.
+    **thresholds
+        Fields of :class:`MaskThresholds` that differ from its defaults.
 
     The hysteresis was chosen on the twin (default rig) by the descriptor model's test
     accuracy over its 12 test objects, 6 captures each: 0.90 without, 0.94 with weak pixels
     from 12 levels (10: 0.93, 14: 0.90).
     """
     background = backgrounds(image) if background is None else background
-    return _central_region(_candidates(image, background, **thresholds))
+    return _central_region(_candidates(image, background, MaskThresholds(**thresholds)))
 
 
 def _cloud_of(region: np.ndarray, candidate: np.ndarray, gap_px: int) -> np.ndarray:
     """0/1 ``uint8``: ``region`` and every fragment of ``candidate`` linked to it by gaps of at
     most ``gap_px``, with what they enclose (see :func:`fragment_cloud`)."""
     if not region.any():
-        return region
-    size = gap_px | 1                       # odd: dilation and erosion centred alike
+        return np.zeros(region.shape, np.uint8)
+    size = 2 * ((gap_px + 1) // 2) + 1      # odd, so that the dilation and the erosion are centred alike
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
     pixels = (candidate > 0) | (region > 0)
     _, labels = cv2.connectedComponents(cv2.dilate(pixels.astype(np.uint8), kernel), connectivity=8)
     linked = np.unique(labels[region > 0])
     cloud = (np.isin(labels, linked[linked > 0]) & pixels).astype(np.uint8)
-    # filled between the dilation and the erosion: a ring broken by gaps is closed, then filled
-    return cv2.erode(_filled(cv2.dilate(cloud, kernel)), kernel) | cloud
+    # filled between the dilation and the erosion: a ring broken by gaps is closed, then filled;
+    # nothing beyond the image counts as object (the erosion would keep what touches the edge)
+    closed = cv2.erode(_filled(cv2.dilate(cloud, kernel)), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return closed | cloud
 
 
 def fragment_cloud(image: np.ndarray, *, gap_px: int = CLOUD_GAP_PX, background: np.ndarray | None = None,
                    **thresholds) -> np.ndarray:
-    """0/1 ``uint8`` mask of the object's fragments taken together: :func:`object_mask`'s region
-    and every other region of its candidate pixels linked to it by gaps of at most ``gap_px``
-    (px), with what they enclose once the gaps are bridged.
+    """0/1 ``uint8`` mask of the object's fragments taken together.
 
+    :func:`object_mask`'s region and every other candidate region linked to it by gaps of at
+    most ``gap_px``, with what they enclose once the gaps are bridged (a morphological closing
+    with a disc, filled before its erosion, so it also fills notches narrower than the gap).
     A glass seen in colour is a broken outline and a few glints, and its depth mostly reads the
     table: :func:`object_mask` then finds one fragment, while the cloud spans the glass. An
     opaque object is one region, and its cloud is that region with whatever lies within
-    ``gap_px`` of it. ``thresholds``: :func:`object_mask`'s. All zeros when nothing stands out.
+    ``gap_px`` of it.
+
+    Parameters
+    ----------
+    image : ndarray, uint8 (H, W, 3)
+        A prepared RG-D image (channel 0 = depth).
+    gap_px : int
+        The widest gap bridged, px (an odd value is rounded up to the next even one); >= 1.
+    background : ndarray, optional
+        The image's :func:`backgrounds`, when already computed.
+    **thresholds
+        Fields of :class:`MaskThresholds` that differ from its defaults.
+
+    Returns
+    -------
+    ndarray, uint8 (H, W)
+        1 on the cloud; all zeros when nothing stands out.
     """
+    if isinstance(gap_px, bool) or not isinstance(gap_px, (int, np.integer)) or gap_px < 1:
+        raise ValueError(f"gap_px must be an int >= 1, not {gap_px!r}")
     background = backgrounds(image) if background is None else background
-    candidate = _candidates(image, background, **thresholds)
-    return _cloud_of(_central_region(candidate), candidate, gap_px)
+    candidate = _candidates(image, background, MaskThresholds(**thresholds))
+    return _cloud_of(_central_region(candidate), candidate, int(gap_px))
+
+
+class _Outline(NamedTuple):
+    """What :func:`_outline` measures of a set of pixels (px)."""
+
+    area: float
+    length: float
+    width: float
+    solidity: float
+    direction_deg: float
+
+
+def _outline(xs: np.ndarray, ys: np.ndarray) -> _Outline:
+    """Of the pixels (``xs``, ``ys``): their number, the long and short sides of their
+    minimum-area rectangle (the short one at least 1 px), their number over their convex hull's
+    area, and the direction of the long side (degrees, image axes)."""
+    points = np.column_stack([xs, ys]).astype(np.float32)
+    (_, _), (w, h), angle = cv2.minAreaRect(points)
+    area = float(len(xs))
+    return _Outline(area, float(max(w, h)), float(max(min(w, h), 1.0)),
+                    area / max(cv2.contourArea(cv2.convexHull(points)), 1.0), float(angle if w >= h else angle + 90))
 
 
 def shape_descriptors(image: np.ndarray) -> dict[str, float]:
@@ -199,14 +275,14 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
     its :func:`fragment_cloud` (a glass found in fragments). All 0 when no object is found.
     """
     background = backgrounds(image)
-    candidate = _candidates(image, background)
+    candidate = _candidates(image, background, MaskThresholds())
     mask = _central_region(candidate)
     ys, xs = np.nonzero(mask)
     if len(xs) < 5:
         return dict.fromkeys(DESCRIPTORS, 0.0)
     contrast = colour_difference(image, background)
-    area, length, width, solidity, angle = _outline(xs, ys)
-    axis = np.radians(angle)
+    area, length, width, solidity, direction = _outline(xs, ys)
+    axis = np.radians(direction)
     along = (xs - xs.mean()) * np.cos(axis) + (ys - ys.mean()) * np.sin(axis)
     bins = np.bincount(np.clip((along - along.min()).astype(int), 0, None))
     profile = bins[bins > 0]
@@ -224,17 +300,6 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
             "height_max": float(np.percentile(height, 95)), "contrast": float(contrast[inside].mean()),
             "cloud_area": cloud_area, "cloud_elongation": cloud_length / cloud_width,
             "cloud_solidity": cloud_solidity, "cloud_contrast": float(contrast[cloud].mean())}
-
-
-def _outline(xs: np.ndarray, ys: np.ndarray) -> tuple[float, float, float, float, float]:
-    """Of the pixels (``xs``, ``ys``): their number, the long and short sides of their
-    minimum-area rectangle (the short one at least 1 px), their number over their convex hull's
-    area, and the direction of the long side (degrees, image axes)."""
-    points = np.column_stack([xs, ys]).astype(np.float32)
-    (_, _), (w, h), angle = cv2.minAreaRect(points)
-    area = float(len(xs))
-    return (area, float(max(w, h)), float(max(min(w, h), 1.0)),
-            area / max(cv2.contourArea(cv2.convexHull(points)), 1.0), float(angle if w >= h else angle + 90))
 
 
 def descriptor_table(images: np.ndarray) -> pd.DataFrame:
@@ -305,6 +370,5 @@ class DescriptorNet(nn.Module):
         return self.forward_head(self.forward_features(x))
 
 
-__all__ = ["CLOUD_GAP_PX", "DESCRIPTOR_VERSION", "DESCRIPTORS", "DescriptorNet", "colour_difference", "colour_noise",
-           "depth_noise", "descriptor_table", "fragment_cloud",
-           "object_mask", "shape_descriptors"]
+__all__ = ["CLOUD_GAP_PX", "DESCRIPTOR_VERSION", "DESCRIPTORS", "DescriptorNet", "MaskThresholds", "colour_difference",
+           "colour_noise", "depth_noise", "descriptor_table", "fragment_cloud", "object_mask", "shape_descriptors"]

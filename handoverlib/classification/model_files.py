@@ -365,11 +365,12 @@ def _check_descriptor_architecture(payload: dict) -> tuple[int]:
     n_classes = payload["n_classes"]
     if not _is_int(n_classes) or not 1 <= n_classes <= MAX_CLASSES:
         raise _bad("n_classes", f"an int from 1 to {MAX_CLASSES}", n_classes)
-    if payload["descriptors"] != list(DESCRIPTORS):
-        raise _bad("descriptors", f"this version's list {list(DESCRIPTORS)}", payload["descriptors"])
     if not _is_int(payload["descriptor_version"]) or payload["descriptor_version"] != DESCRIPTOR_VERSION:
         raise _bad("descriptor_version", f"{DESCRIPTOR_VERSION}, the way this handoverlib computes the descriptors "
                    "(retrain the model: `handover train`)", payload["descriptor_version"])
+    if payload["descriptors"] != list(DESCRIPTORS):
+        raise _bad("descriptors", f"this version's list {list(DESCRIPTORS)} (retrain the model: `handover train`)",
+                   payload["descriptors"])
     return (n_classes,)
 
 
