@@ -5,8 +5,9 @@ does it beat the object's plain geometry? :func:`shape_descriptors` segments the
 227x227 RG-D image (what differs from the local background in colour or in depth, no-reading
 holes included, the region nearest the centre, its holes filled) and measures its silhouette and
 height profile, and those of its fragment cloud (the fragments a glass is often found in, taken
-together: :func:`fragment_cloud`); :class:`DescriptorNet` is a linear classifier on them, standardised, that trains,
-saves and predicts like the networks (``classification.learner: descriptors``).
+together: :func:`fragment_cloud`); :class:`DescriptorNet` is a linear classifier on them,
+standardised, that trains, saves and predicts like the networks (``classification.learner:
+descriptors``).
 
 Units: px of the prepared image (0.5 px/mm at the thesis's camera height) and grey levels of its
 depth channel (the thesis's ``max`` normalisation: nearer is darker, 0 = no reading).
@@ -179,6 +180,13 @@ def object_mask(image: np.ndarray, *, background: np.ndarray | None = None, **th
     **thresholds
         Fields of :class:`MaskThresholds` that differ from its defaults.
 
+    Returns
+    -------
+    ndarray, uint8 (H, W)
+        1 on the object.
+
+    Notes
+    -----
     The hysteresis was chosen on the twin (default rig) by the descriptor model's test
     accuracy over its 12 test objects, 6 captures each: 0.90 without, 0.94 with weak pixels
     from 12 levels (10: 0.93, 14: 0.90).
