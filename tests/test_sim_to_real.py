@@ -11,7 +11,8 @@ import torch
 from handoverlib.classification import metrics
 from handoverlib.classification.augment import AugmentConfig, augment
 from handoverlib.classification.compact import CompactNet, augment_batch
-from handoverlib.classification.descriptors import (DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet, fragment_cloud,
+from handoverlib.classification.descriptors import (DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet, faint_lines,
+                                                    fragment_cloud,
                                                   object_mask, shape_descriptors)
 from handoverlib.classification.inference import predict_proba
 from handoverlib.classification.model_files import load_model, save_model
@@ -76,8 +77,9 @@ def test_a_glass_edge_reads_the_table_and_its_outline_is_broken(objects):
         return float((np.abs(read - table) > 15).mean())
 
     rig = CaptureRig().without("camera")
-    assert mixed_share(replace(rig, glass_edge_flies=False)) < 0.08    # the table, a few multipath readings
-    assert mixed_share(rig) > 0.12                                     # the default: flying pixels, as opaque
+    assert not rig.glass_edge_flies                                    # the default, as the real images
+    assert mixed_share(rig) < 0.08                                     # the table, a few multipath readings
+    assert mixed_share(replace(rig, glass_edge_flies=True)) > 0.12     # flying pixels, as opaque
     outline = np.zeros((424, 512), bool)
     cv2.rectangle(outline.view(np.uint8), (100, 100), (300, 250), 1, 1)
     kept = _broken(outline, 0.5, np.random.default_rng(0))
@@ -186,17 +188,18 @@ def test_a_faint_glass_outline_joins_its_glint_in_the_descriptors_mask():
     assert (object_mask(image, weak_threshold=None) > 0).sum() < 0.1 * glass.sum()     # the glint alone
 
 
-def _broken_outline_image():
-    """A glass's outline seen in pieces: a 85 x 43 px box drawn as two brackets, [ and ],
-    3 px strokes with 6 px gaps in the middle of its long sides, and a paper crease 40 px below."""
+def _broken_outline_image(gap=6):
+    """A glass's outline seen in pieces: a box 43 px high drawn as two brackets, [ and ],
+    3 px strokes with ``gap`` px gaps in the middle of its long sides (85 px wide at 6), and a
+    paper crease 40 px below."""
     image = np.full((227, 227, 3), 180, np.uint8)
-    for x0, x1, side in ((72, 110, 72), (117, 156, 154)):
+    for x0, x1, side in ((72, 110, 72), (111 + gap, 150 + gap, 148 + gap)):
         image[92:95, x0:x1 + 1, 1:] = 120
         image[132:135, x0:x1 + 1, 1:] = 120
         image[92:135, side:side + 3, 1:] = 120
     image[174:177, 40:190, 1:] = 120
     glass = np.zeros((227, 227), bool)
-    glass[91:136, 71:158] = True
+    glass[91:136, 71:152 + gap] = True
     return image, glass
 
 
@@ -204,17 +207,58 @@ def test_the_fragment_cloud_spans_a_glass_seen_in_pieces():
     image, glass = _broken_outline_image()
     piece, cloud = object_mask(image) > 0, fragment_cloud(image) > 0
     assert piece.sum() < 0.1 * glass.sum()                  # one bracket of the outline
-    assert cloud[100:126, 85:145].all() and not (cloud & ~glass).any()
-    assert not (fragment_cloud(image, gap_px=4) > 0)[100:126, 85:145].any()   # gaps wider than 4 px
+    # the faint-line response runs on up to half its length beyond a stroke's end: a 5 px halo
+    halo = cv2.dilate(glass.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0
+    assert cloud[100:126, 85:145].all() and not (cloud & ~halo).any() and cloud.sum() < 1.5 * glass.sum()
+    # a gap wider than gap_px and the lines' reach (half their length from each end) stays open
+    assert not (fragment_cloud(_broken_outline_image(gap=16)[0], gap_px=4) > 0)[100:126, 85:145].any()
     d = shape_descriptors(image)
-    assert d["cloud_area"] > 8 * d["area"] and d["solidity"] < 0.3 < 0.9 < d["cloud_solidity"]
+    assert d["cloud_area"] > 8 * d["area"] and d["solidity"] < 0.3 < 0.8 < d["cloud_solidity"]
     assert 1.7 < d["cloud_elongation"] < 2.3 and d["cloud_contrast"] < 0.5 * d["contrast"]   # the box, mostly paper
     with pytest.raises(ValueError, match="gap_px"):
         fragment_cloud(image, gap_px=0)
-    bar = _bar_image()
-    np.testing.assert_array_equal(fragment_cloud(bar), object_mask(bar))    # one region: itself
+    bar = _bar_image()                      # one region: itself, and the lines' halo at its ends
+    bar_mask, bar_cloud = object_mask(bar) > 0, fragment_cloud(bar) > 0
+    assert not (bar_mask & ~bar_cloud).any() and bar_cloud.sum() < 1.2 * bar_mask.sum()
+    assert not (bar_cloud & ~(cv2.dilate(bar_mask.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0)).any()
     bar_d = shape_descriptors(bar)
-    assert bar_d["cloud_area"] == bar_d["area"] and bar_d["cloud_contrast"] == bar_d["contrast"]
+    assert bar_d["cloud_area"] == bar_cloud.sum() and 0.8 * bar_d["contrast"] < bar_d["cloud_contrast"] < bar_d["contrast"]
+
+
+def _faint_outline_image():
+    """A glass seen edge-on only: a 1 px outline of an 81 x 41 px box, 9 levels darker than the
+    paper (noise 3 levels), a glint at one corner, and a soft paper wrinkle (10 levels, 4 px
+    sigma) far to the right."""
+    rng = np.random.default_rng(4)
+    image = np.clip(180 + rng.normal(0, 3, (227, 227, 3)), 0, 255).astype(np.uint8)
+    image[..., 0] = 180
+    outline = np.zeros((227, 227), np.uint8)
+    cv2.rectangle(outline, (74, 93), (154, 133), 1, 1)
+    image[outline > 0, 1:] -= 9
+    image[91:97, 72:78, 1:] = 240
+    wrinkle = np.zeros((227, 227), np.float32)
+    wrinkle[:, 200] = 1
+    wrinkle = cv2.GaussianBlur(wrinkle, (0, 0), 4)
+    image[..., 1:] = np.clip(image[..., 1:] + (10 / wrinkle.max() * wrinkle)[..., None], 0, 255).astype(np.uint8)
+    glass = np.zeros((227, 227), bool)
+    glass[91:136, 72:157] = True
+    return image, outline > 0, glass
+
+
+def test_faint_lines_find_a_glass_outline_the_mask_cannot_and_the_cloud_spans_it():
+    image, outline, glass = _faint_outline_image()
+    lines = faint_lines(image) > 0
+    assert (cv2.dilate(lines.astype(np.uint8), np.ones((3, 3), np.uint8))[outline] > 0).all()
+    near_glass = cv2.dilate(glass.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0
+    assert not (lines & ~near_glass).any()                                   # not the wrinkle, not the noise
+    assert (object_mask(image) > 0).sum() < 0.02 * glass.sum()              # the glint alone
+    cloud = fragment_cloud(image) > 0
+    assert cloud[100:126, 85:145].all() and not (cloud & ~near_glass).any()
+    d = shape_descriptors(image)
+    assert d["cloud_area"] > 50 * d["area"] and 1.6 < d["cloud_elongation"] < 2.2
+    assert not faint_lines(np.full((227, 227, 3), 180, np.uint8)).any()    # a noiseless blank image
+    with pytest.raises(ValueError, match="length_px"):
+        faint_lines(image, length_px=2)
 
 
 def test_balanced_accuracy_weighs_classes_alike():

@@ -4,8 +4,8 @@ A reviewer's first question to a network that predicts the handover class from a
 does it beat the object's plain geometry? :func:`shape_descriptors` segments the object in a
 227x227 RG-D image (what differs from the local background in colour or in depth, no-reading
 holes included, the region nearest the centre, its holes filled) and measures its silhouette and
-height profile, and those of its fragment cloud (the fragments a glass is often found in, taken
-together: :func:`fragment_cloud`); :class:`DescriptorNet` is a linear classifier on them,
+height profile, and those of its fragment cloud (the fragments and faint lines a glass is often
+found in, taken together: :func:`fragment_cloud`, :func:`faint_lines`); :class:`DescriptorNet` is a linear classifier on them,
 standardised, that trains, saves and predicts like the networks (``classification.learner:
 descriptors``).
 
@@ -48,7 +48,18 @@ takes as one object. Chosen on the twin (default rig) by the descriptor model's 
 accuracy over its 12 test objects (the profile's 3 folds), as the hysteresis was: see the README
 for the values tried (the validation folds do not tell them apart)."""
 
-DESCRIPTOR_VERSION = 3
+LINE_LENGTH_PX = 9
+"""The length (px) along which :func:`faint_lines` averages the fine colour residual."""
+
+LINE_SIGMAS = 4.0
+"""How far above the image's typical line response (its median, in robust standard deviations)
+:func:`faint_lines` takes a pixel as on a line."""
+
+LINE_MIN_PX = 15
+"""The fewest pixels a connected run of :func:`faint_lines` pixels needs to count (a speck of
+noise or a single dropout dot does not)."""
+
+DESCRIPTOR_VERSION = 4
 """The version of how :func:`shape_descriptors` computes :data:`DESCRIPTORS`, recorded in a
 descriptor model's file: a model is only used with the computation it was trained on. Raise it
 whenever a change to :func:`object_mask`, :func:`fragment_cloud`, :data:`CLOUD_GAP_PX` or
@@ -58,6 +69,7 @@ whenever a change to :func:`object_mask`, :func:`fragment_cloud`, :data:`CLOUD_G
    possibly this one, with a warning, and fail on their list of descriptors since version 3).
 2. The colour hysteresis (weak pixels from 12 levels, :func:`object_mask`).
 3. The fragment cloud's four descriptors (:func:`fragment_cloud`).
+4. The fragment cloud also links the faint thin lines of :func:`faint_lines`.
 """
 
 
@@ -195,6 +207,68 @@ def object_mask(image: np.ndarray, *, background: np.ndarray | None = None, **th
     return _central_region(_candidates(image, background, MaskThresholds(**thresholds)))
 
 
+def _line_kernels(length_px: int) -> list[np.ndarray]:
+    """Averaging kernels along a line of ``length_px`` through the centre, in 12 directions
+    (0-165 degrees, image axes), each summing to 1."""
+    centre = (length_px - 1) / 2
+    steps = np.linspace(-centre, centre, 4 * length_px)
+    kernels = []
+    for angle in np.radians(np.arange(0.0, 180.0, 15.0)):
+        kernel = np.zeros((length_px, length_px), np.float32)
+        kernel[np.rint(centre + steps * np.sin(angle)).astype(int), np.rint(centre + steps * np.cos(angle)).astype(int)] = 1
+        kernels.append(kernel / kernel.sum())
+    return kernels
+
+
+def faint_lines(image: np.ndarray, *, length_px: int = LINE_LENGTH_PX, sigmas: float = LINE_SIGMAS,
+                min_px: int = LINE_MIN_PX) -> np.ndarray:
+    """0/1 ``uint8`` mask of the thin faint lines of a prepared image's colour: a glass's wall
+    seen edge-on.
+
+    The fine residual of green and red (each minus its 5 px median, which keeps the paper's
+    shading and wrinkles out) is averaged along a line of ``length_px`` in 12 directions; a
+    pixel is on a line where the largest mean, over directions and both colours, stands
+    ``sigmas`` robust standard deviations above the image's median response, in a connected run
+    of at least ``min_px`` such pixels. Averaging along the line keeps a 1 px outline's
+    contrast and divides the noise by about the square root of its length, so an outline a few
+    levels deep stands out where :func:`object_mask`'s pixel thresholds (and its opening, which
+    erases anything under 3 px wide) see nothing.
+
+    Parameters
+    ----------
+    image : ndarray, uint8 (H, W, 3)
+        A prepared RG-D image (channel 0 = depth, not used).
+    length_px : int
+        The averaging length, px (odd values are centred); >= 3.
+    sigmas : float
+    min_px : int
+
+    Returns
+    -------
+    ndarray, uint8 (H, W)
+    """
+    if isinstance(length_px, bool) or not isinstance(length_px, (int, np.integer)) or length_px < 3:
+        raise ValueError(f"length_px must be an int >= 3, not {length_px!r}")
+    response = np.zeros(image.shape[:2], np.float32)
+    kernels = _line_kernels(int(length_px))
+    for c in (1, 2):
+        channel = np.ascontiguousarray(image[..., c])
+        residual = channel.astype(np.float32) - cv2.medianBlur(channel, 5).astype(np.float32)
+        for kernel in kernels:
+            response = np.maximum(response, np.abs(cv2.filter2D(residual, -1, kernel)))
+    spread = max(_robust_sigma(response.ravel()), 0.5)    # a noiseless image: 0.5 level, not every pixel
+    on_line = (response > np.median(response) + sigmas * spread).astype(np.uint8)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(on_line, connectivity=8)
+    long_enough = stats[:, cv2.CC_STAT_AREA] >= min_px
+    long_enough[0] = False
+    return long_enough[labels].astype(np.uint8)
+
+
+def _cloud_candidates(image: np.ndarray, candidate: np.ndarray) -> np.ndarray:
+    """0/1 ``uint8``: what :func:`fragment_cloud` may link, ``candidate`` and the faint lines."""
+    return candidate | faint_lines(image)
+
+
 def _cloud_of(region: np.ndarray, candidate: np.ndarray, gap_px: int) -> np.ndarray:
     """0/1 ``uint8``: ``region`` and every fragment of ``candidate`` linked to it by gaps of at
     most ``gap_px``, with what they enclose (see :func:`fragment_cloud`)."""
@@ -216,11 +290,12 @@ def fragment_cloud(image: np.ndarray, *, gap_px: int = CLOUD_GAP_PX, background:
                    **thresholds) -> np.ndarray:
     """0/1 ``uint8`` mask of the object's fragments taken together.
 
-    :func:`object_mask`'s region and every other candidate region linked to it by gaps of at
-    most ``gap_px``, with what they enclose once the gaps are bridged (a morphological closing
-    with a disc, filled before its erosion, so it also fills notches narrower than the gap).
-    A glass seen in colour is a broken outline and a few glints, and its depth mostly reads the
-    table: :func:`object_mask` then finds one fragment, while the cloud spans the glass. An
+    :func:`object_mask`'s region and every other candidate region, or run of
+    :func:`faint_lines`, linked to it by gaps of at most ``gap_px``, with what they enclose once
+    the gaps are bridged (a morphological closing with a disc, filled before its erosion, so it
+    also fills notches narrower than the gap). A glass seen in colour is a broken, faint outline
+    and a few glints, and its depth mostly reads the table: :func:`object_mask` then finds one
+    fragment, while the cloud spans the glass. An
     opaque object is one region, and its cloud is that region with whatever lies within
     ``gap_px`` of it.
 
@@ -244,7 +319,7 @@ def fragment_cloud(image: np.ndarray, *, gap_px: int = CLOUD_GAP_PX, background:
         raise ValueError(f"gap_px must be an int >= 1, not {gap_px!r}")
     background = backgrounds(image) if background is None else background
     candidate = _candidates(image, background, MaskThresholds(**thresholds))
-    return _cloud_of(_central_region(candidate), candidate, int(gap_px))
+    return _cloud_of(_central_region(candidate), _cloud_candidates(image, candidate), int(gap_px))
 
 
 class _Outline(NamedTuple):
@@ -299,7 +374,7 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
     inside = mask > 0
     read = inside & (depth > 0)
     height = (table - depth)[read] if read.any() else np.zeros(1, np.float32)
-    cloud = _cloud_of(mask, candidate, CLOUD_GAP_PX) > 0
+    cloud = _cloud_of(mask, _cloud_candidates(image, candidate), CLOUD_GAP_PX) > 0
     cloud_area, cloud_length, cloud_width, cloud_solidity, _ = _outline(*np.nonzero(cloud)[::-1])
     return {"area": area, "length": length, "width": width, "elongation": length / width,
             "solidity": solidity, "rect_fill": area / max(length * width, 1.0),
@@ -378,5 +453,6 @@ class DescriptorNet(nn.Module):
         return self.forward_head(self.forward_features(x))
 
 
-__all__ = ["CLOUD_GAP_PX", "DESCRIPTOR_VERSION", "DESCRIPTORS", "DescriptorNet", "MaskThresholds", "colour_difference",
-           "colour_noise", "depth_noise", "descriptor_table", "fragment_cloud", "object_mask", "shape_descriptors"]
+__all__ = ["CLOUD_GAP_PX", "DESCRIPTOR_VERSION", "DESCRIPTORS", "LINE_LENGTH_PX", "LINE_MIN_PX", "LINE_SIGMAS",
+           "DescriptorNet", "MaskThresholds", "colour_difference", "colour_noise", "depth_noise", "descriptor_table",
+           "faint_lines", "fragment_cloud", "object_mask", "shape_descriptors"]

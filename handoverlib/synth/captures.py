@@ -62,7 +62,11 @@ class CaptureRig:
     shadow_band : float
         Probability of a shadow band.
     colour_noise : (float, float)
-        Sensor noise of the colour image, grey levels (std).
+        Sensor noise of the colour image, grey levels (std). Set, like the glass below, by an
+        image statistic of the thesis's 14 prepared test images (never by a score): the median
+        absolute deviation of green around its local background is 2-3 levels there (median 3),
+        and 2-4.4 (median 3) on the twin's prepared captures with this range; the earlier
+        (1.5, 5.0) gave 1-4 (median 2).
     depth_noise : (float, float)
         Depth noise at 700 mm, mm (std; grows with the square of the distance).
     edge_dropout : (float, float)
@@ -72,15 +76,15 @@ class CaptureRig:
         Share of the remaining edge pixels read between the object and the table (same scaling).
     glass_visibility : (float, float)
         Opacity of glass in colour (0: invisible). The glass defaults (visibility, rim, holes,
-        rim dropout) and ``speckle`` are set so that the twin's glass matches the thesis's 8
-        prepared glass test images in two image statistics (never in a score): the pixels
-        contrasting by more than 24 levels in the central 120 px (median 297 on the default
-        twin's glass test captures, 342 real; the earlier ranges gave about 690) and the
-        readings 30 or more levels nearer than the table, holes after JPEG (median 243 px,
-        largest clump 49; real 123 and 34; the earlier clumps reached 460 px). Real glass reads
-        the table behind it, with few holes (``tools/glass_statistics.py`` measures both, and a
-        third: the area of the descriptor model's mask, median 2931 px here against 301 real,
-        see ``glass_edge_flies``).
+        rim dropout, rim gaps, no flying pixels) and ``speckle`` are set so that the twin's glass
+        matches the thesis's 8 prepared glass test images in image statistics (never in a score;
+        ``tools/glass_statistics.py`` measures them): the readings 30 or more levels nearer than
+        the table, holes after JPEG (median 110 px on the default twin's glass test captures,
+        largest clump 31; real 123 and 34; with flying pixels at the outline 243 and 49), the
+        area of the descriptor model's mask (median 1260 px, real 301; with whole outlines and
+        flying pixels 2931: the real glass is found in fragments), and the pixels contrasting
+        by more than 24 levels in the central 120 px (148 px, real 342; with whole outlines 297:
+        the one statistic the broken outline moves away from the real images).
     glass_rim : (float, float)
         Brightness factor of a glass's rim in colour (below 1 a dark outline, above 1 a glint).
     glass_holes : (float, float)
@@ -89,13 +93,9 @@ class CaptureRig:
         Share of a glass's rim pixels without a depth reading.
     glass_edge_flies : bool
         Whether a glass's outline has flying pixels (readings between the glass's top and the
-        table) like an opaque object's. The thesis's real glass images show no outline in depth,
-        so False is the truer twin: with it and ``glass_rim_gaps`` (0.3, 0.7) the descriptor
-        mask's median area on the glass test captures is 1060 px (real 301; here 2931), holes
-        107 px (real 123), but the contrast 148 px (real 342), and the twin's descriptor test
-        accuracy falls from 0.904 to 0.828 (beer glass 0.64, scissors 0.45) while the real
-        images' balanced accuracy does not move (final model 0.5625 -> 0.542, fold models 0.542
-        -> 0.563): kept as an option, not the default.
+        table) like an opaque object's. The thesis's real glass images show no band of readings
+        nearer than the table around a glass (only the faint colour outline, which the JPEG's
+        chroma subsampling carries into every channel), so the default is False.
     glass_multipath : float
         Share of a glass's readings offset 5-40 mm nearer (multipath through the glass).
     glass_rim_gaps : (float, float)
@@ -132,16 +132,16 @@ class CaptureRig:
     light_tint: float = 0.08
     sun_band: float = 0.5
     shadow_band: float = 0.4
-    colour_noise: tuple[float, float] = (1.5, 5.0)
+    colour_noise: tuple[float, float] = (2.5, 6.0)
     depth_noise: tuple[float, float] = (0.5, 3.0)
     edge_dropout: tuple[float, float] = (0.1, 0.6)
     flying_pixels: float = 0.3
     glass_visibility: tuple[float, float] = (0.02, 0.12)
     glass_holes: tuple[float, float] = (0.005, 0.05)
     glass_rim_dropout: float = 0.04
-    glass_rim_gaps: tuple[float, float] = (0.0, 0.0)
+    glass_rim_gaps: tuple[float, float] = (0.3, 0.7)
     glass_multipath: float = 0.05
-    glass_edge_flies: bool = True
+    glass_edge_flies: bool = False
     glass_rim: tuple[float, float] = (0.8, 1.1)
     specular: float = 0.7
     jpeg_quality: tuple[int, int] = (75, 95)
@@ -173,7 +173,8 @@ class CaptureRig:
                    colour_noise=(3.0, 3.0), depth_noise=(2.0, 2.0), edge_dropout=(0.6, 0.6), flying_pixels=0.0,
                    speckle=(0.004, 0.004),
                    glass_visibility=(0.45, 0.45), glass_holes=(0.85, 0.85), glass_rim=(0.7, 0.7), specular=0.0,
-                   glass_rim_dropout=0.15, jpeg_quality=(95, 95), tag_share=1.0, far_border=0.0,
+                   glass_rim_dropout=0.15, glass_rim_gaps=(0.0, 0.0), glass_edge_flies=True,
+                   jpeg_quality=(95, 95), tag_share=1.0, far_border=0.0,
                    object_colour=0.0, metal_reflection=(1.0, 1.0), registered=False)
 
     def without(self, *names: str) -> CaptureRig:
@@ -185,7 +186,8 @@ class CaptureRig:
                  "camera": dict(camera_height_mm=(670.0, 670.0), tilt_mm_per_px=0.0),
                  "depth": dict(depth_noise=(1.0, 1.0), edge_dropout=(0.5, 0.5), flying_pixels=0.0),
                  "glass": dict(glass_visibility=(0.45, 0.45), glass_holes=(0.85, 0.85), glass_rim=(0.7, 0.7),
-                               glass_rim_dropout=0.15, specular=0.0),
+                               glass_rim_dropout=0.15, glass_rim_gaps=(0.0, 0.0), glass_edge_flies=True,
+                               specular=0.0),
                  "colour": dict(object_colour=0.0, metal_reflection=(1.0, 1.0)),
                  "registration": dict(registered=False),
                  "jpeg": dict(jpeg_quality=(95, 95))}
