@@ -114,7 +114,7 @@ table44.round(3)
 #
 # The profile's learner (`classification.learner`) is chosen by the validation accuracy on the
 # twin's folds. Beside it: the compact CNN trained whole, the thesis's AlexNet from scratch (its fc
-# layers on frozen random conv features), a linear probe on those frozen features, and the linear
+# layers on frozen random conv features), a linear probe on those frozen features, and the kernel
 # model on the object's shape descriptors. The real thesis test images are scored, never trained
 # on and never used to choose anything.
 

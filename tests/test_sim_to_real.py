@@ -11,9 +11,8 @@ import torch
 from handoverlib.classification import metrics
 from handoverlib.classification.augment import AugmentConfig, augment
 from handoverlib.classification.compact import CompactNet, augment_batch
-from handoverlib.classification.descriptors import (DESCRIPTOR_VERSION, DESCRIPTORS, DescriptorNet, faint_lines,
-                                                    fragment_cloud,
-                                                  object_mask, shape_descriptors)
+from handoverlib.classification.descriptors import (DESCRIPTOR_VERSION, DESCRIPTORS, KERNEL_FEATURES, DescriptorNet,
+                                                    faint_lines, fragment_cloud, object_mask, shape_descriptors)
 from handoverlib.classification.inference import predict_proba
 from handoverlib.classification.model_files import load_model, save_model
 from handoverlib.classification.training import TrainConfig, train
@@ -287,6 +286,20 @@ def test_descriptor_model_learns_thin_from_wide_and_round_trips(tmp_path):
     torch.save(payload, tmp_path / "bad.pt")
     with pytest.raises(WeightsError, match="descriptors must be"):
         load_model(tmp_path / "bad.pt")
+
+
+def test_the_descriptor_models_head_approximates_a_gaussian_kernel():
+    # feature dot products ~ exp(-|z - z'|^2 / n): the kernel logistic regression it stands for
+    z = torch.randn(60, len(DESCRIPTORS), generator=torch.Generator().manual_seed(1)) * 0.8
+    phi = DescriptorNet(2, seed=0).kernel_features(z)
+    approx, exact = phi @ phi.T, torch.exp(-torch.cdist(z, z) ** 2 / len(DESCRIPTORS))
+    assert phi.shape == (60, KERNEL_FEATURES)
+    assert (approx - exact).abs().mean() < 0.02 and (approx - exact).abs().max() < 0.1
+    assert exact.min() < 0.2                                       # the pairs span the kernel's range
+    other = DescriptorNet(2, seed=1).kernel_features(z)
+    assert not torch.allclose(phi, other)                          # the seed draws the features
+    with pytest.raises(ValueError, match="weight_decay"):
+        TrainConfig(weight_decay=-0.1)
 
 
 @pytest.mark.parametrize("version", [1, DESCRIPTOR_VERSION + 1, "2", 2.5])

@@ -9,7 +9,7 @@ Submodules, in the order the data flows:
 ``dataset``       augmented image sets of a study, balancing, leakage-free folds
 ``alexnet``       the thesis's network (:class:`AlexNet`, :func:`build_alexnet`, :func:`set_trainable`)
 ``compact``       a small CNN trained whole with on-the-fly augmentation (:class:`CompactNet`)
-``descriptors``   the object's shape descriptors and a linear model on them (:class:`DescriptorNet`)
+``descriptors``   the object's shape descriptors and a kernel model on them (:class:`DescriptorNet`)
 ``weights``       pretrained weight files (:func:`load_weights`, :func:`read_npy_weights`)
 ``devices``       devices and bfloat16 autocast
 ``inference``     conv features, the inputs of the trainable part (:func:`network_inputs`), predictions

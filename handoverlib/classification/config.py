@@ -62,7 +62,7 @@ class ClassificationConfig:
     seed: int = field(default=0, metadata={"doc": "seed of the folds, augmentation and training (default: the profile's)"})
     learner: Literal["alexnet", "compact", "descriptors"] = field(default="alexnet", metadata={
         "doc": "alexnet (the thesis's network), compact (a small CNN trained whole, on-the-fly augmentation) "
-               "or descriptors (a linear model on the object's shape descriptors)"})
+               "or descriptors (a kernel model on the object's shape descriptors)"})
     compact_epochs: int = field(default=15, metadata={"min": 1, "doc": "epochs of the compact network"})
     compact_learning_rate: float = field(default=0.003, metadata={"above": 0,
         "doc": "peak learning rate of the compact network (one-cycle schedule)"})
@@ -89,9 +89,11 @@ class ClassificationConfig:
                                epochs=self.compact_epochs, dropout=self.compact_dropout, seed=self.seed + seed_offset,
                                device=self.device, trainable="all", autocast=self.autocast, schedule="one-cycle")
         if self.learner == "descriptors":
-            # a linear model on 11 numbers: large batches, few epochs
-            return TrainConfig(batch_size=max(self.batch_size, 128), learning_rate=0.1, epochs=80, dropout=0.0,
-                               seed=self.seed + seed_offset, device=self.device, trainable="all", autocast="off")
+            # a kernel head on 15 numbers: large batches; the L2 penalty is the kernel machine's
+            # regularisation (1 / (C n) with C = 4, n ~ 256 images; chosen on the twin, README)
+            return TrainConfig(batch_size=max(self.batch_size, 128), learning_rate=0.01, epochs=80, dropout=0.0,
+                               seed=self.seed + seed_offset, device=self.device, trainable="all", autocast="off",
+                               weight_decay=1e-3)
         return TrainConfig(batch_size=self.batch_size, learning_rate=self.learning_rate, epochs=self.epochs,
                            dropout=self.dropout, seed=self.seed + seed_offset, device=self.device,
                            trainable=self.trainable, autocast=self.autocast)

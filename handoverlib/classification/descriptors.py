@@ -5,9 +5,9 @@ does it beat the object's plain geometry? :func:`shape_descriptors` segments the
 227x227 RG-D image (what differs from the local background in colour or in depth, no-reading
 holes included, the region nearest the centre, its holes filled) and measures its silhouette and
 height profile, and those of its fragment cloud (the fragments and faint lines a glass is often
-found in, taken together: :func:`fragment_cloud`, :func:`faint_lines`); :class:`DescriptorNet` is a linear classifier on them,
-standardised, that trains, saves and predicts like the networks (``classification.learner:
-descriptors``).
+found in, taken together: :func:`fragment_cloud`, :func:`faint_lines`); :class:`DescriptorNet`
+is a kernel classifier on them, standardised, that trains, saves and predicts like the networks
+(``classification.learner: descriptors``).
 
 Units: px of the prepared image (0.5 px/mm at the thesis's camera height) and grey levels of its
 depth channel (the thesis's ``max`` normalisation: nearer is darker, 0 = no reading).
@@ -26,6 +26,7 @@ scissors 0.635 -> 0.583; not kept.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -59,17 +60,24 @@ LINE_MIN_PX = 15
 """The fewest pixels a connected run of :func:`faint_lines` pixels needs to count (a speck of
 noise or a single dropout dot does not)."""
 
-DESCRIPTOR_VERSION = 4
-"""The version of how :func:`shape_descriptors` computes :data:`DESCRIPTORS`, recorded in a
-descriptor model's file: a model is only used with the computation it was trained on. Raise it
-whenever a change to :func:`object_mask`, :func:`fragment_cloud`, :data:`CLOUD_GAP_PX` or
-:func:`shape_descriptors` changes a value.
+KERNEL_FEATURES = 4096
+"""The random Fourier features :class:`DescriptorNet` maps the descriptors to (its kernel's
+approximation: 1024 measured a little worse on the twin, README)."""
+
+DESCRIPTOR_VERSION = 5
+"""The version of how :func:`shape_descriptors` computes :data:`DESCRIPTORS` and how
+:class:`DescriptorNet` models them, recorded in a descriptor model's file: a model is only used
+with the computation it was trained on. Raise it whenever a change to :func:`object_mask`,
+:func:`fragment_cloud`, :func:`faint_lines`, their constants or :func:`shape_descriptors` changes
+a value, or the model's layout changes.
 
 1. The colour test without hysteresis (model files that record no version are read as
    possibly this one, with a warning, and fail on their list of descriptors since version 3).
 2. The colour hysteresis (weak pixels from 12 levels, :func:`object_mask`).
 3. The fragment cloud's four descriptors (:func:`fragment_cloud`).
 4. The fragment cloud also links the faint thin lines of :func:`faint_lines`.
+5. The model on them: :class:`DescriptorNet`'s kernel head (:data:`KERNEL_FEATURES` random
+   Fourier features) in place of a linear layer on the descriptors.
 """
 
 
@@ -396,12 +404,16 @@ def _signed_log(values: np.ndarray) -> np.ndarray:
 
 
 class DescriptorNet(nn.Module):
-    """A linear classifier on standardised shape descriptors, as a network the training loop,
+    """A kernel classifier on standardised shape descriptors, as a network the training loop,
     the model files and ``handover predict`` take like the others.
 
     :meth:`forward_features` turns images into their descriptors (:func:`shape_descriptors`,
     then ``sign * log1p``; fixed, nothing learns there, so the training loop computes them once);
-    :meth:`forward_head` standardises them (:meth:`fit_scaler`) and applies one linear layer.
+    :meth:`forward_head` standardises them (:meth:`fit_scaler`), maps them to
+    :data:`KERNEL_FEATURES` random Fourier features of a Gaussian (RBF) kernel, and applies one
+    linear layer: a kernel logistic regression, trained with an L2 penalty (the training loop's
+    ``weight_decay``). What separates a glass from a tool is not one side of a plane in the
+    descriptors (a wide cloud is a glass when faint, a spatula's head when dark).
 
     Parameters
     ----------
@@ -411,7 +423,15 @@ class DescriptorNet(nn.Module):
         (:func:`~handoverlib.classification.alexnet.images_to_tensor`); added back to get the
         ``uint8`` image the descriptors are measured on.
     seed : int, optional
-        Seeds the linear layer's initialisation.
+        Seeds the random features and the linear layer's initialisation (None: unseeded, as
+        when a model file's values replace them).
+
+    Notes
+    -----
+    The features are ``sqrt(2 / K) * cos(z @ W + b)`` of the standardised descriptors ``z``,
+    ``W`` normal with variance ``2 * gamma``, ``b`` uniform in ``[0, 2 pi)``: their dot products
+    approximate ``exp(-gamma * |z - z'|^2)`` (Rahimi and Recht, 2007), here with ``gamma`` one
+    over the number of descriptors (scikit-learn's ``gamma="scale"`` on standardised inputs).
     """
 
     fixed_features = True      # the descriptors are computed, not learned: cache them
@@ -419,14 +439,22 @@ class DescriptorNet(nn.Module):
     def __init__(self, n_classes: int, mean=BVLC_MEAN_BGR, *, seed: int | None = 0):
         super().__init__()
         self.n_classes = int(n_classes)
+        n = len(DESCRIPTORS)
+        draw = torch.Generator()
+        if seed is None:
+            draw.seed()
+        else:
+            draw.manual_seed(seed)
+        self.register_buffer("frequencies", torch.randn(n, KERNEL_FEATURES, generator=draw) * math.sqrt(2.0 / n))
+        self.register_buffer("phases", torch.rand(KERNEL_FEATURES, generator=draw) * (2 * math.pi))
         with torch.random.fork_rng(devices=[]):
             if seed is not None:
                 torch.manual_seed(seed)
-            self.linear = nn.Linear(len(DESCRIPTORS), self.n_classes)
+            self.linear = nn.Linear(KERNEL_FEATURES, self.n_classes)
         self.register_buffer("image_mean", torch.tensor(mean if mean is not None else (0.0, 0.0, 0.0),
                                                         dtype=torch.float32))
-        self.register_buffer("centre", torch.zeros(len(DESCRIPTORS)))
-        self.register_buffer("scale", torch.ones(len(DESCRIPTORS)))
+        self.register_buffer("centre", torch.zeros(n))
+        self.register_buffer("scale", torch.ones(n))
 
     def descriptors(self, images: np.ndarray) -> torch.Tensor:
         """(N, len(DESCRIPTORS)) float32 signed-log descriptors of uint8 images (N, H, W, 3)."""
@@ -445,14 +473,19 @@ class DescriptorNet(nn.Module):
         images = images.to(torch.uint8).permute(0, 2, 3, 1).numpy()
         return self.descriptors(images).to(x.device)
 
+    def kernel_features(self, standardised: torch.Tensor) -> torch.Tensor:
+        """The random Fourier features (N, :data:`KERNEL_FEATURES`) of standardised descriptors
+        (N, len(DESCRIPTORS)): see the class's notes."""
+        return math.sqrt(2.0 / KERNEL_FEATURES) * torch.cos(standardised @ self.frequencies + self.phases)
+
     def forward_head(self, features: torch.Tensor) -> torch.Tensor:
         """Logits (N, n_classes) of descriptors (N, len(DESCRIPTORS))."""
-        return self.linear((features - self.centre) / self.scale)
+        return self.linear(self.kernel_features((features - self.centre) / self.scale))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.forward_head(self.forward_features(x))
 
 
 __all__ = ["CLOUD_GAP_PX", "DESCRIPTOR_VERSION", "DESCRIPTORS", "LINE_LENGTH_PX", "LINE_MIN_PX", "LINE_SIGMAS",
-           "DescriptorNet", "MaskThresholds", "colour_difference", "colour_noise", "depth_noise", "descriptor_table",
+           "DescriptorNet", "KERNEL_FEATURES", "MaskThresholds", "colour_difference", "colour_noise", "depth_noise", "descriptor_table",
            "faint_lines", "fragment_cloud", "object_mask", "shape_descriptors"]

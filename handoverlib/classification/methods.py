@@ -7,8 +7,8 @@
 * ``alexnet``: the thesis's AlexNet, from scratch, the profile's trainable layers on frozen
   random conv features (the reproduced method);
 * ``linear-probe``: a logistic regression on those frozen random conv features (pool5);
-* ``descriptors``: a linear model on the object's shape descriptors
-  (:class:`~handoverlib.classification.descriptors.DescriptorNet`).
+* ``descriptors``: a kernel model (RBF, random Fourier features) on the object's shape
+  descriptors (:class:`~handoverlib.classification.descriptors.DescriptorNet`).
 
 and scores each on its validation folds, on the study's test objects (mean accuracy, its
 worst object, the glass objects) and, when given, on real prepared images (balanced accuracy:
@@ -33,7 +33,7 @@ METHODS = ("compact", "alexnet", "linear-probe", "descriptors")
 METHOD_NAMES = {"compact": "compact CNN, every layer trained, on-the-fly augmentation",
                 "alexnet": "AlexNet from scratch, fc layers trained (the thesis's network)",
                 "linear-probe": "linear probe on AlexNet's frozen random conv features",
-                "descriptors": ("linear model on shape descriptors (area, elongation, width profile, height, "
+                "descriptors": ("kernel model on shape descriptors (area, elongation, width profile, height, "
                                 "holes, fragment cloud)")}
 
 

@@ -88,6 +88,9 @@ class TrainConfig:
     schedule : {"constant", "one-cycle"}
         The learning rate: constant (the thesis), or one cycle (warm up to ``learning_rate``
         over the first 30% of the steps, then cosine annealing to ~0; the compact network's).
+    weight_decay : float
+        Adam's L2 penalty on every trained parameter (0: none, the thesis; the descriptor
+        model's kernel head needs one).
     """
 
     batch_size: int = 128
@@ -104,10 +107,13 @@ class TrainConfig:
     mean: tuple[float, float, float] | None = BVLC_MEAN_BGR
     eval_batch_size: int = 64
     schedule: str = "constant"
+    weight_decay: float = 0.0
 
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.eval_batch_size < 1 or self.epochs < 0:
             raise ValueError("batch sizes must be positive and epochs non-negative")
+        if not self.weight_decay >= 0.0:
+            raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
         if self.schedule not in SCHEDULES:
@@ -246,7 +252,7 @@ def train(model: AlexNet, train_images: Images, train_labels: np.ndarray, val_im
     params = [p for p in model.parameters() if p.requires_grad]
     if not params:
         raise ValueError("no trainable parameters: check config.trainable")
-    optimizer = torch.optim.Adam(params, lr=config.learning_rate)
+    optimizer = torch.optim.Adam(params, lr=config.learning_rate, weight_decay=config.weight_decay)
     steps = config.epochs * _batches(len(train_images), config)
     scheduler = (torch.optim.lr_scheduler.OneCycleLR(optimizer, config.learning_rate, total_steps=max(steps, 1))
                  if config.schedule == "one-cycle" else None)
