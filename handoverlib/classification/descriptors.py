@@ -435,6 +435,7 @@ class DescriptorNet(nn.Module):
     """
 
     fixed_features = True      # the descriptors are computed, not learned: cache them
+    feature_name = "shape descriptors"     # what the progress bar of their computation says
 
     def __init__(self, n_classes: int, mean=BVLC_MEAN_BGR, *, seed: int | None = 0):
         super().__init__()

@@ -64,8 +64,8 @@ def extract_features(model: AlexNet, images: np.ndarray, *, batch_size: int = 64
     device = torch.device(device)
     out = torch.empty((len(images), 0), dtype=torch.float32, device=device)
     chunks = []
-    with torch.no_grad(), tqdm(total=len(images), desc="conv features", unit="img", disable=not progress,
-                               leave=False) as bar:
+    label = getattr(model, "feature_name", "conv features")
+    with torch.no_grad(), tqdm(total=len(images), desc=label, unit="img", disable=not progress, leave=False) as bar:
         for part in batch_slices(len(images), batch_size):
             x = images_to_tensor(images[part], mean).to(device)
             with autocast_context(device, autocast):
