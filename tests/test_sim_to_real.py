@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from handoverlib.classification import metrics
+from handoverlib.classification.config import ClassificationConfig
 from handoverlib.classification.augment import AugmentConfig, augment
 from handoverlib.classification.compact import CompactNet, augment_batch
 from handoverlib.classification.descriptors import (DESCRIPTOR_VERSION, DESCRIPTORS, KERNEL_FEATURES, DescriptorNet,
@@ -298,8 +299,28 @@ def test_the_descriptor_models_head_approximates_a_gaussian_kernel():
     assert exact.min() < 0.2                                       # the pairs span the kernel's range
     other = DescriptorNet(2, seed=1).kernel_features(z)
     assert not torch.allclose(phi, other)                          # the seed draws the features
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("inf"), float("nan"), True, "0.1"])
+def test_a_training_configuration_refuses_a_bad_weight_decay(bad):
     with pytest.raises(ValueError, match="weight_decay"):
-        TrainConfig(weight_decay=-0.1)
+        TrainConfig(weight_decay=bad)
+
+
+def test_the_weight_decay_reaches_the_optimiser_and_the_profile_sets_the_descriptor_models_training():
+    images, labels = _toy_set()
+    norms = {}
+    for decay in (0.0, 0.5):
+        model = DescriptorNet(2, seed=0).fit_scaler(images)
+        train(model, images, labels, None, None, TrainConfig(batch_size=8, learning_rate=0.05, epochs=20, dropout=0.0,
+                                                            trainable="all", weight_decay=decay), progress=False)
+        norms[decay] = model.linear.weight.norm().item()
+    assert norms[0.5] < 0.5 * norms[0.0]
+    tc = ClassificationConfig(learner="descriptors", descriptor_epochs=7, descriptor_learning_rate=0.02,
+                              descriptor_weight_decay=0.0).train_config()
+    assert (tc.epochs, tc.learning_rate, tc.weight_decay, tc.dropout) == (7, 0.02, 0.0, 0.0)
+    default = ClassificationConfig(learner="descriptors").train_config()
+    assert (default.epochs, default.learning_rate, default.weight_decay) == (80, 0.01, 1e-3)    # the README's
 
 
 @pytest.mark.parametrize("version", [1, DESCRIPTOR_VERSION + 1, "2", 2.5])
@@ -328,6 +349,21 @@ def test_a_descriptor_model_of_the_eleven_descriptors_before_the_cloud_asks_to_b
     torch.save(payload, tmp_path / "old.pt")
     with pytest.raises(WeightsError, match="retrain the model"):
         load_model(tmp_path / "old.pt")
+
+
+def test_a_descriptor_model_of_the_linear_head_before_the_kernel_asks_to_be_retrained(tmp_path):
+    model = DescriptorNet(2, seed=0).fit_scaler(_toy_set()[0])
+    payload = torch.load(save_model(tmp_path / "d.pt", model, ["thin", "wide"], {}, {"size": 227}), weights_only=True)
+    state = {k: v for k, v in payload["state_dict"].items() if k not in ("frequencies", "phases")}
+    payload["state_dict"] = {**state, "linear.weight": torch.zeros(2, len(DESCRIPTORS))}   # version 4's layout
+    payload["descriptor_version"] = DESCRIPTOR_VERSION - 1
+    torch.save(payload, tmp_path / "v4.pt")
+    with pytest.raises(WeightsError, match=f"descriptor_version must be {DESCRIPTOR_VERSION}.*lays out the model.*retrain"):
+        load_model(tmp_path / "v4.pt")
+    payload["descriptor_version"] = DESCRIPTOR_VERSION          # relabelled, the layout still tells
+    torch.save(payload, tmp_path / "relabelled.pt")
+    with pytest.raises(WeightsError):
+        load_model(tmp_path / "relabelled.pt")
 
 
 def test_a_descriptor_model_file_from_before_the_version_loads_with_a_warning(tmp_path, caplog):
@@ -373,3 +409,23 @@ def test_augment_batch_keeps_depth_in_channel_zero_and_never_black_corners():
     depth = out[..., 0].reshape(6, -1).mean(axis=1)
     assert ((150 * 0.75 - 31 < depth) & (depth < 150 * 1.25 + 31)).all()
     assert len({tuple(np.round(o[..., 1:].reshape(-1, 2).mean(0), -1)) for o in out}) > 1
+
+
+def test_faint_lines_name_a_bad_image_or_setting():
+    image = _faint_outline_image()[0]
+    for bad in (image[..., 1], image.astype(np.float64), image[..., :2]):
+        with pytest.raises(ValueError, match="uint8 RG-D image"):
+            faint_lines(bad)
+    for kwargs in ({"sigmas": -1.0}, {"sigmas": 0}, {"sigmas": float("nan")}, {"min_px": 0}, {"min_px": 2.5}):
+        with pytest.raises(ValueError, match=next(iter(kwargs))):
+            faint_lines(image, **kwargs)
+
+
+def test_the_descriptor_models_scaler_fitted_to_cached_descriptors_is_the_one_of_the_images():
+    images = _toy_set()[0]
+    from_images = DescriptorNet(2, seed=0).fit_scaler(images)
+    from_cache = DescriptorNet(2, seed=0).fit_scaler_to(from_images.descriptors(images))
+    torch.testing.assert_close(from_images.centre, from_cache.centre)
+    torch.testing.assert_close(from_images.scale, from_cache.scale)
+    with pytest.raises(ValueError, match="shape"):
+        DescriptorNet(2).fit_scaler_to(torch.zeros(5, 3))

@@ -1,4 +1,4 @@
-"""How the twin's glass looks next to the thesis's real glass test images, in two image
+"""How the twin's glass looks next to the thesis's real glass test images, in image
 statistics of the prepared 227x227 RG-D images (no classifier, no score):
 
 * ``contrast_px``: pixels of the central 120x120 px whose green or red differs from the local
@@ -9,7 +9,11 @@ statistics of the prepared 227x227 RG-D images (no classifier, no score):
   of them;
 * ``mask_px``: the area of the descriptor model's mask
   (:func:`~handoverlib.classification.descriptors.object_mask`): the whole glass when its outline
-  is whole, a fragment when the outline is broken.
+  is whole, a fragment when the outline is broken;
+* ``noise``: the colour's noise, grey levels
+  (:func:`~handoverlib.classification.descriptors.colour_noise`: the larger robust standard
+  deviation, 1.4826 x the median absolute deviation, of green and red around their local
+  background).
 
     .venv/bin/python tools/glass_statistics.py data/synthetic/default ../shared/thesis-data/test-images-sample
 
@@ -30,7 +34,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from handoverlib.classification.descriptors import backgrounds, colour_difference, object_mask
+from handoverlib.classification.descriptors import backgrounds, colour_difference, colour_noise, object_mask
 from handoverlib.classification.experiments import capture_input
 from handoverlib.classification.rgbd import locate_in_capture, read_capture, read_prepared
 from handoverlib.errors import CaptureError
@@ -41,7 +45,7 @@ REAL_NAMES = ("beerglass", "carrafe", "glass", "wineglass")
 log = logging.getLogger("glass_statistics")
 
 
-def glass_statistics(image: np.ndarray) -> dict[str, int]:
+def glass_statistics(image: np.ndarray) -> dict[str, float]:
     """The statistics of the module for one prepared RG-D image (channel 0 = depth)."""
     background = backgrounds(image)
     contrast = colour_difference(image, background)
@@ -49,7 +53,8 @@ def glass_statistics(image: np.ndarray) -> dict[str, int]:
     n, _, stats, _ = cv2.connectedComponentsWithStats(nearer.astype(np.uint8), connectivity=8)
     return {"contrast_px": int((contrast[53:173, 53:173] > 24).sum()), "holes_px": int(nearer.sum()),
             "largest_hole_px": int(stats[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0,
-            "mask_px": int(object_mask(image, background=background).sum())}
+            "mask_px": int(object_mask(image, background=background).sum()),
+            "noise": round(colour_noise(image, background), 2)}
 
 
 def twin_rows(study: Study) -> list[dict]:
@@ -82,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     table = pd.DataFrame(twin_rows(Study.open(args.twin)) + real_rows(Path(args.real)))
     print(table.to_string(index=False))
-    print(table.groupby("source")[["contrast_px", "holes_px", "largest_hole_px", "mask_px"]].median())
+    print(table.groupby("source")[["contrast_px", "holes_px", "largest_hole_px", "mask_px", "noise"]]
+          .agg(["median", "min", "max"]).T)
     return 0
 
 

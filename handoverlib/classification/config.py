@@ -69,6 +69,12 @@ class ClassificationConfig:
     compact_dropout: float = field(default=0.3, metadata={"min": 0, "below": 1, "doc": "dropout of the compact network"})
     compact_input_size: int = field(default=96, metadata={"min": 16, "max": 512,
         "doc": "side the compact network resizes each 227 px image to"})
+    descriptor_epochs: int = field(default=80, metadata={"min": 1, "doc": "epochs of the descriptor model"})
+    descriptor_learning_rate: float = field(default=0.01, metadata={"above": 0,
+        "doc": "Adam's learning rate of the descriptor model (batches of at least 128)"})
+    descriptor_weight_decay: float = field(default=1e-3, metadata={"min": 0,
+        "doc": "L2 penalty of the descriptor model's kernel head, biases included (1 / (C n) of a "
+               "kernel logistic regression on n images: C ~ 4 at the default profile's ~256)"})
     jpeg_quality: tuple[int, int] = field(default=(95, 95), metadata={"min": 1, "max": 100,
         "doc": "[lowest, highest] quality of the JPEG round trip of every prepared image (thesis: cv2.imwrite's 95)"})
     methods: tuple[Literal["compact", "alexnet", "linear-probe", "descriptors"], ...] = field(
@@ -90,10 +96,11 @@ class ClassificationConfig:
                                device=self.device, trainable="all", autocast=self.autocast, schedule="one-cycle")
         if self.learner == "descriptors":
             # a kernel head on 15 numbers: large batches; the L2 penalty is the kernel machine's
-            # regularisation (1 / (C n) with C = 4, n ~ 256 images; chosen on the twin, README)
-            return TrainConfig(batch_size=max(self.batch_size, 128), learning_rate=0.01, epochs=80, dropout=0.0,
-                               seed=self.seed + seed_offset, device=self.device, trainable="all", autocast="off",
-                               weight_decay=1e-3)
+            # regularisation (chosen on the twin, README)
+            return TrainConfig(batch_size=max(self.batch_size, 128), learning_rate=self.descriptor_learning_rate,
+                               epochs=self.descriptor_epochs, dropout=0.0, seed=self.seed + seed_offset,
+                               device=self.device, trainable="all", autocast="off",
+                               weight_decay=self.descriptor_weight_decay)
         return TrainConfig(batch_size=self.batch_size, learning_rate=self.learning_rate, epochs=self.epochs,
                            dropout=self.dropout, seed=self.seed + seed_offset, device=self.device,
                            trainable=self.trainable, autocast=self.autocast)

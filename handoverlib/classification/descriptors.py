@@ -44,8 +44,9 @@ DESCRIPTORS = ("area", "length", "width", "elongation", "solidity", "rect_fill",
                "cloud_contrast")
 
 CLOUD_GAP_PX = 8
-"""The largest gap (px of the prepared image) between fragments that :func:`fragment_cloud`
-takes as one object. Chosen on the twin (default rig) by the descriptor model's mean test
+"""The largest gap (px of the prepared image) between candidate regions that :func:`fragment_cloud`
+takes as one object (between runs of :func:`faint_lines`, whose response reaches past a stroke's
+ends, gaps up to ``CLOUD_GAP_PX + LINE_LENGTH_PX - 1`` = 16 px are bridged). Chosen on the twin (default rig) by the descriptor model's mean test
 accuracy over its 12 test objects (the profile's 3 folds), as the hysteresis was: see the README
 for the values tried (the validation folds do not tell them apart)."""
 
@@ -215,6 +216,14 @@ def object_mask(image: np.ndarray, *, background: np.ndarray | None = None, **th
     return _central_region(_candidates(image, background, MaskThresholds(**thresholds)))
 
 
+def _check_rgbd(image) -> None:
+    """Raise ValueError unless ``image`` is a ``uint8`` (H, W, 3) array."""
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        shape = getattr(image, "shape", None)
+        raise ValueError(f"expected a uint8 RG-D image (H, W, 3), got {getattr(image, 'dtype', type(image).__name__)} "
+                         f"of shape {shape}")
+
+
 def _line_kernels(length_px: int) -> list[np.ndarray]:
     """Averaging kernels along a line of ``length_px`` through the centre, in 12 directions
     (0-165 degrees, image axes), each summing to 1."""
@@ -249,14 +258,28 @@ def faint_lines(image: np.ndarray, *, length_px: int = LINE_LENGTH_PX, sigmas: f
     length_px : int
         The averaging length, px (odd values are centred); >= 3.
     sigmas : float
+        How far above the image's median response a pixel's must be, in robust standard
+        deviations (1.4826 x the median absolute deviation; at least 0.5 grey level); > 0.
     min_px : int
+        The fewest pixels (8-connected) a run needs to count; >= 1.
 
     Returns
     -------
     ndarray, uint8 (H, W)
+        1 on the lines.
+
+    Raises
+    ------
+    ValueError
+        An image that is not ``uint8`` (H, W, 3), or a setting out of its range.
     """
+    _check_rgbd(image)
     if isinstance(length_px, bool) or not isinstance(length_px, (int, np.integer)) or length_px < 3:
         raise ValueError(f"length_px must be an int >= 3, not {length_px!r}")
+    if isinstance(sigmas, bool) or not isinstance(sigmas, (int, float, np.number)) or not 0 < sigmas < math.inf:
+        raise ValueError(f"sigmas must be a finite number > 0, not {sigmas!r}")
+    if isinstance(min_px, bool) or not isinstance(min_px, (int, np.integer)) or min_px < 1:
+        raise ValueError(f"min_px must be an int >= 1, not {min_px!r}")
     response = np.zeros(image.shape[:2], np.float32)
     kernels = _line_kernels(int(length_px))
     for c in (1, 2):
@@ -303,9 +326,13 @@ def fragment_cloud(image: np.ndarray, *, gap_px: int = CLOUD_GAP_PX, background:
     the gaps are bridged (a morphological closing with a disc, filled before its erosion, so it
     also fills notches narrower than the gap). A glass seen in colour is a broken, faint outline
     and a few glints, and its depth mostly reads the table: :func:`object_mask` then finds one
-    fragment, while the cloud spans the glass. An
-    opaque object is one region, and its cloud is that region with whatever lies within
-    ``gap_px`` of it.
+    fragment, while the cloud spans the glass. An opaque object is one region, and its cloud is
+    that region with whatever lies within ``gap_px`` of it, and a halo of up to half
+    :data:`LINE_LENGTH_PX` where its edge is a faint line too.
+
+    The faint lines' response runs on about ``(LINE_LENGTH_PX - 1) / 2`` px beyond a stroke's
+    ends, so between two runs of faint lines the widest gap bridged is about
+    ``gap_px + LINE_LENGTH_PX - 1`` (measured: 12 px at ``gap_px=4``, 16 px at the default 8).
 
     Parameters
     ----------
@@ -463,7 +490,14 @@ class DescriptorNet(nn.Module):
 
     def fit_scaler(self, images: np.ndarray) -> DescriptorNet:
         """Set the standardisation to the descriptors' mean and std over ``images`` (uint8)."""
-        values = self.descriptors(images)
+        return self.fit_scaler_to(self.descriptors(images))
+
+    def fit_scaler_to(self, descriptors: torch.Tensor) -> DescriptorNet:
+        """Set the standardisation to the mean and std of signed-log descriptors already computed
+        (N, len(DESCRIPTORS)), e.g. the training loop's cached :meth:`forward_features`."""
+        values = torch.as_tensor(descriptors, dtype=torch.float32).cpu()
+        if values.ndim != 2 or values.shape[1] != len(DESCRIPTORS) or len(values) < 2:
+            raise ValueError(f"expected descriptors of shape (N >= 2, {len(DESCRIPTORS)}), got {tuple(values.shape)}")
         self.centre.copy_(values.mean(0))
         self.scale.copy_(values.std(0).clamp_min(1e-3))
         return self
@@ -476,8 +510,11 @@ class DescriptorNet(nn.Module):
 
     def kernel_features(self, standardised: torch.Tensor) -> torch.Tensor:
         """The random Fourier features (N, :data:`KERNEL_FEATURES`) of standardised descriptors
-        (N, len(DESCRIPTORS)): see the class's notes."""
-        return math.sqrt(2.0 / KERNEL_FEATURES) * torch.cos(standardised @ self.frequencies + self.phases)
+        (N, len(DESCRIPTORS)): see the class's notes. Float32 even under autocast: the cosine of
+        a bfloat16 projection would be off by whole percent."""
+        with torch.autocast(device_type=standardised.device.type, enabled=False):
+            projection = standardised.float() @ self.frequencies + self.phases
+        return math.sqrt(2.0 / KERNEL_FEATURES) * torch.cos(projection)
 
     def forward_head(self, features: torch.Tensor) -> torch.Tensor:
         """Logits (N, n_classes) of descriptors (N, len(DESCRIPTORS))."""

@@ -205,17 +205,20 @@ class ExperimentInputs:
         return copy.deepcopy(self.network)
 
 
-def starting_network(data: ClassificationData, config: ClassificationConfig) -> torch.nn.Module:
-    """The compact network (``config.learner == "compact"``, freshly initialised), or AlexNet with
-    the pretrained weights (when given) or, from scratch, He-initialised and rescaled to unit
-    variance on a sample of the training images
+def starting_network(data: ClassificationData, config: ClassificationConfig, *, fit_scaler: bool = True
+                     ) -> torch.nn.Module:
+    """The compact network (``config.learner == "compact"``, freshly initialised), the descriptor
+    model (``"descriptors"``, standardised over every training image's descriptors, no label;
+    ``fit_scaler=False`` leaves that to the caller, e.g. to descriptors it computes anyway), or
+    AlexNet with the pretrained weights (when given) or, from scratch, He-initialised and
+    rescaled to unit variance on a sample of the training images
     (:func:`~handoverlib.classification.alexnet.scale_to_unit_variance`)."""
     if config.learner == "compact":
         return build_compact(len(data.classes), dropout=config.compact_dropout, seed=config.seed,
                              input_size=config.compact_input_size)
     if config.learner == "descriptors":
-        # standardised over every training image: their descriptors' spread, no label
-        return DescriptorNet(len(data.classes), seed=config.seed).fit_scaler(data.train.images)
+        network = DescriptorNet(len(data.classes), seed=config.seed)
+        return network.fit_scaler(data.train.images) if fit_scaler else network
     network = build_alexnet(len(data.classes), config.weights, trainable=config.trainable, dropout=config.dropout,
                             seed=config.seed, init=config.init)
     if config.weights is None:
@@ -231,12 +234,14 @@ def experiment_inputs(data: ClassificationData, config: ClassificationConfig, pr
     The conv pass, when the conv layers are frozen, runs once, in float32, on ``config.device``,
     where the features stay.
     """
-    network = starting_network(data, config)
     tc = config.train_config()
     device = resolve_device(config.device)
-    network.to(device)
+    descriptors = config.learner == "descriptors"      # computed once, here, and the scaler fitted to them
+    network = starting_network(data, config, fit_scaler=not descriptors).to(device)
     made = [network_inputs(network, images, mean=tc.mean, batch_size=tc.eval_batch_size, device=device,
                            progress=progress) for images in (data.train.images, data.test.images)]
+    if descriptors:
+        network.fit_scaler_to(made[0].data)
     network.to("cpu")
     return ExperimentInputs(network, *made)
 

@@ -367,7 +367,7 @@ def _check_descriptor_architecture(payload: dict) -> tuple[int]:
         raise _bad("n_classes", f"an int from 1 to {MAX_CLASSES}", n_classes)
     if not _is_int(payload["descriptor_version"]) or payload["descriptor_version"] != DESCRIPTOR_VERSION:
         raise _bad("descriptor_version", f"{DESCRIPTOR_VERSION}, the way this handoverlib computes the descriptors "
-                   "(retrain the model: `handover train`)", payload["descriptor_version"])
+                   "and lays out the model on them (retrain the model: `handover train`)", payload["descriptor_version"])
     if payload["descriptors"] != list(DESCRIPTORS):
         raise _bad("descriptors", f"this version's list {list(DESCRIPTORS)} (retrain the model: `handover train`)",
                    payload["descriptors"])
@@ -378,8 +378,8 @@ def _load_descriptors(path: Path, payload: dict) -> SavedModel:
     """:func:`load_model` for a descriptor model's file: its descriptors must be this version's."""
     if "descriptor_version" not in payload:
         log.warning("%s records no descriptor_version: it may have been trained on descriptors computed "
-                    "differently (before version %d); retrain it if its predictions look wrong",
-                    path, DESCRIPTOR_VERSION)
+                    "differently (the version is recorded since version 2); retrain it if its predictions look wrong",
+                    path)
         payload = {**payload, "descriptor_version": DESCRIPTOR_VERSION}
     (n_classes,), (classes, class_objects, preprocessing) = _checked(path, payload, _DESCRIPTOR_KEYS,
                                                                      _check_descriptor_architecture)

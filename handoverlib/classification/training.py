@@ -89,8 +89,8 @@ class TrainConfig:
         The learning rate: constant (the thesis), or one cycle (warm up to ``learning_rate``
         over the first 30% of the steps, then cosine annealing to ~0; the compact network's).
     weight_decay : float
-        Adam's L2 penalty on every trained parameter (0: none, the thesis; the descriptor
-        model's kernel head needs one).
+        Adam's L2 penalty on every trained parameter, biases included (0: none, the thesis; the
+        descriptor model's kernel head needs one).
     """
 
     batch_size: int = 128
@@ -112,8 +112,9 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.batch_size < 1 or self.eval_batch_size < 1 or self.epochs < 0:
             raise ValueError("batch sizes must be positive and epochs non-negative")
-        if not self.weight_decay >= 0.0:
-            raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
+        if (isinstance(self.weight_decay, bool) or not isinstance(self.weight_decay, (int, float))
+                or not 0.0 <= self.weight_decay < math.inf):
+            raise ValueError(f"weight_decay must be a finite number >= 0, got {self.weight_decay!r}")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
         if self.schedule not in SCHEDULES:
