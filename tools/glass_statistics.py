@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     table = pd.DataFrame(twin_rows(Study.open(args.twin)) + real_rows(Path(args.real)))
     print(table.to_string(index=False))
     print(table.groupby("source")[["contrast_px", "holes_px", "largest_hole_px", "mask_px", "noise"]]
-          .agg(["median", "min", "max"]).T)
+          .agg(["median", "mean", "min", "max"]).T)
     return 0
 
 

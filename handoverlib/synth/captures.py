@@ -62,11 +62,13 @@ class CaptureRig:
     shadow_band : float
         Probability of a shadow band.
     colour_noise : (float, float)
-        Sensor noise of the colour image, grey levels (std). Set, like the glass below, by an
-        image statistic of the thesis's 14 prepared test images (never by a score): the median
-        absolute deviation of green around its local background is 2-3 levels there (median 3),
-        and 2-4.4 (median 3) on the twin's prepared captures with this range; the earlier
-        (1.5, 5.0) gave 1-4 (median 2).
+        Sensor noise of the colour image, grey levels (std, before the JPEG and the resampling
+        of the prepared image, which smooth it). Set, like the glass below, by an image
+        statistic of the thesis's 14 prepared test images (never by a score): the median
+        absolute deviation of green around its local background (:func:`~handoverlib.
+        classification.descriptors.backgrounds`) is 2-3 levels there, mean 2.64; on the twin's
+        prepared captures (its 12 test objects and every third training object, 4 captures each)
+        2.59 with this range, 1.84 with generator 10's (2.5, 6.0), 2.82 with (4.5, 8.5).
     depth_noise : (float, float)
         Depth noise at 700 mm, mm (std; grows with the square of the distance).
     edge_dropout : (float, float)
@@ -132,7 +134,7 @@ class CaptureRig:
     light_tint: float = 0.08
     sun_band: float = 0.5
     shadow_band: float = 0.4
-    colour_noise: tuple[float, float] = (2.5, 6.0)
+    colour_noise: tuple[float, float] = (4.0, 8.0)
     depth_noise: tuple[float, float] = (0.5, 3.0)
     edge_dropout: tuple[float, float] = (0.1, 0.6)
     flying_pixels: float = 0.3
@@ -159,6 +161,8 @@ class CaptureRig:
             raise ValueError(f"capture backgrounds {unknown or kinds}: use {', '.join(BACKGROUNDS)}")
         if any(p < 0 for _, p in self.backgrounds) or sum(p for _, p in self.backgrounds) <= 0:
             raise ValueError("capture background probabilities must be >= 0 and not all 0")
+        if not 0.0 <= self.glass_rim_gaps[0] <= self.glass_rim_gaps[1] <= 1.0:
+            raise ValueError(f"capture rig glass_rim_gaps {self.glass_rim_gaps}: shares of the rim, from 0 to 1")
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name != "backgrounds" and isinstance(value, tuple) and value[0] > value[1]:
@@ -179,7 +183,10 @@ class CaptureRig:
 
     def without(self, *names: str) -> CaptureRig:
         """This rig with the named randomisations fixed at a neutral value (for ablations):
-        ``"background"`` (paper only), ``"light"``, ``"camera"``, ``"depth"``, ``"glass"``, ``"colour"`` (the object's), ``"registration"`` (off), ``"jpeg"``."""
+        ``"background"`` (paper only), ``"light"``, ``"camera"``, ``"depth"``, ``"glass"``, ``"colour"`` (the object's), ``"registration"`` (off), ``"jpeg"``.
+
+        ``"glass"`` fixes the glass's look at generator 9's, a whole rim with flying pixels all
+        round (``glass_rim_gaps=(0, 0)``, ``glass_edge_flies=True``), not only its randomisation."""
         fixed = {"background": dict(backgrounds=(("paper", 1.0),)),
                  "light": dict(exposure=(1.0, 1.0), light_tint=0.0, sun_band=0.0, shadow_band=0.0, wrinkles=False,
                                paper_tone=(215.0, 215.0)),

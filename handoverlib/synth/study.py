@@ -132,7 +132,7 @@ class SynthConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 10
+GENERATOR_VERSION = 11
 
 
 # ----------------------------------------------------------------------------- objects
