@@ -261,6 +261,20 @@ def test_faint_lines_find_a_glass_outline_the_mask_cannot_and_the_cloud_spans_it
         faint_lines(image, length_px=2)
 
 
+def test_the_clouds_coverage_tells_a_glass_seen_through_from_a_faint_opaque_object():
+    glass = shape_descriptors(_faint_outline_image()[0])
+    bar = shape_descriptors(_bar_image())
+    dark = _bar_image()                          # a black bar on the dark mat: 12 levels off it
+    dark[..., 1:] = np.where(dark[..., 1:] == 200, 40, 28)
+    dark[..., 1:] = np.clip(dark[..., 1:] + np.random.default_rng(2).normal(0, 1.5, (227, 227, 2)), 0, 255)
+    faint = shape_descriptors(dark)
+    assert glass["cloud_coverage"] < 0.2 and bar["cloud_coverage"] > 0.85           # its halo uncovered
+    assert faint["contrast"] < 0.2 * bar["contrast"] and faint["cloud_coverage"] > 0.8
+    noisy = dark.copy()                          # noise as large as the bar's contrast: not covered
+    noisy[..., 1:] = np.clip(dark[..., 1:] + np.random.default_rng(3).normal(0, 6, (227, 227, 2)), 0, 255)
+    assert shape_descriptors(noisy)["cloud_coverage"] < faint["cloud_coverage"]
+
+
 def test_balanced_accuracy_weighs_classes_alike():
     assert metrics.balanced_accuracy(["A", "A", "A", "B"], ["A", "A", "A", "A"]) == 0.5
     assert metrics.balanced_accuracy([0, 1, 1], [0, 1, 0]) == 0.75
@@ -356,7 +370,7 @@ def test_a_descriptor_model_of_the_linear_head_before_the_kernel_asks_to_be_retr
     payload = torch.load(save_model(tmp_path / "d.pt", model, ["thin", "wide"], {}, {"size": 227}), weights_only=True)
     state = {k: v for k, v in payload["state_dict"].items() if k not in ("frequencies", "phases")}
     payload["state_dict"] = {**state, "linear.weight": torch.zeros(2, len(DESCRIPTORS))}   # version 4's layout
-    payload["descriptor_version"] = DESCRIPTOR_VERSION - 1
+    payload["descriptor_version"] = 4
     torch.save(payload, tmp_path / "v4.pt")
     with pytest.raises(WeightsError, match=f"descriptor_version must be {DESCRIPTOR_VERSION}.*lays out the model.*retrain"):
         load_model(tmp_path / "v4.pt")

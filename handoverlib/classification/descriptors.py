@@ -41,7 +41,7 @@ from handoverlib.classification.rgbd import connected_to
 
 DESCRIPTORS = ("area", "length", "width", "elongation", "solidity", "rect_fill", "width_ratio", "holes",
                "height_mean", "height_max", "contrast", "cloud_area", "cloud_elongation", "cloud_solidity",
-               "cloud_contrast")
+               "cloud_contrast", "cloud_coverage")
 
 CLOUD_GAP_PX = 8
 """The largest gap (px of the prepared image) between candidate regions that :func:`fragment_cloud`
@@ -61,11 +61,23 @@ LINE_MIN_PX = 15
 """The fewest pixels a connected run of :func:`faint_lines` pixels needs to count (a speck of
 noise or a single dropout dot does not)."""
 
+COVERAGE_SIGMAS = 3.0
+"""How far from the local background (in robust standard deviations of the image's colour noise,
+:func:`colour_noise`) a pixel of the fragment cloud must be to count as covered in
+``cloud_coverage`` (:func:`shape_descriptors`); at least :data:`COVERAGE_MIN_LEVELS`. Set to
+the 3 of the mask's depth test (:class:`MaskThresholds` ``noise_sigmas``) before it was measured;
+the mask's weak colour test in its place (4, at least 12 levels) measured a little worse on the
+twin (README)."""
+
+COVERAGE_MIN_LEVELS = 6.0
+"""The least colour difference (grey levels) that counts as covered in ``cloud_coverage``, however
+clean the image (JPEG's own error is a few levels)."""
+
 KERNEL_FEATURES = 4096
 """The random Fourier features :class:`DescriptorNet` maps the descriptors to (its kernel's
 approximation: 1024 measured a little worse on the twin, README)."""
 
-DESCRIPTOR_VERSION = 5
+DESCRIPTOR_VERSION = 6
 """The version of how :func:`shape_descriptors` computes :data:`DESCRIPTORS` and how
 :class:`DescriptorNet` models them, recorded in a descriptor model's file: a model is only used
 with the computation it was trained on. Raise it whenever a change to :func:`object_mask`,
@@ -79,6 +91,8 @@ a value, or the model's layout changes.
 4. The fragment cloud also links the faint thin lines of :func:`faint_lines`.
 5. The model on them: :class:`DescriptorNet`'s kernel head (:data:`KERNEL_FEATURES` random
    Fourier features) in place of a linear layer on the descriptors.
+6. ``cloud_coverage``: the share of the fragment cloud that differs from the background
+   (:data:`COVERAGE_SIGMAS`).
 """
 
 
@@ -390,7 +404,12 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
     ``height_mean``, ``height_max`` how much nearer than the table it is (depth levels);
     ``contrast`` its mean colour difference from the background (glass is faint);
     ``cloud_area``, ``cloud_elongation``, ``cloud_solidity`` and ``cloud_contrast`` the same of
-    its :func:`fragment_cloud` (a glass found in fragments). All 0 when no object is found.
+    its :func:`fragment_cloud` (a glass found in fragments); ``cloud_coverage`` the share of the
+    cloud's pixels whose colour differs from the background by :data:`COVERAGE_SIGMAS` times the
+    image's colour noise (at least :data:`COVERAGE_MIN_LEVELS`): an opaque object covers its
+    cloud, however faint it is against its background (a black spatula on the dark mat), a glass
+    shows the background through it and covers only its outline and glints. All 0 when no object
+    is found.
     """
     background = backgrounds(image)
     candidate = _candidates(image, background, MaskThresholds())
@@ -411,13 +430,15 @@ def shape_descriptors(image: np.ndarray) -> dict[str, float]:
     height = (table - depth)[read] if read.any() else np.zeros(1, np.float32)
     cloud = _cloud_of(mask, _cloud_candidates(image, candidate), CLOUD_GAP_PX) > 0
     cloud_area, cloud_length, cloud_width, cloud_solidity, _ = _outline(*np.nonzero(cloud)[::-1])
+    covered = contrast[cloud] > max(COVERAGE_MIN_LEVELS, COVERAGE_SIGMAS * colour_noise(image, background))
     return {"area": area, "length": length, "width": width, "elongation": length / width,
             "solidity": solidity, "rect_fill": area / max(length * width, 1.0),
             "width_ratio": float(profile.max() / max(np.median(profile), 1.0)),
             "holes": float(1 - read.sum() / inside.sum()), "height_mean": float(np.mean(height)),
             "height_max": float(np.percentile(height, 95)), "contrast": float(contrast[inside].mean()),
             "cloud_area": cloud_area, "cloud_elongation": cloud_length / cloud_width,
-            "cloud_solidity": cloud_solidity, "cloud_contrast": float(contrast[cloud].mean())}
+            "cloud_solidity": cloud_solidity, "cloud_contrast": float(contrast[cloud].mean()),
+            "cloud_coverage": float(covered.mean())}
 
 
 def descriptor_table(images: np.ndarray) -> pd.DataFrame:
@@ -524,6 +545,7 @@ class DescriptorNet(nn.Module):
         return self.forward_head(self.forward_features(x))
 
 
-__all__ = ["CLOUD_GAP_PX", "DESCRIPTOR_VERSION", "DESCRIPTORS", "LINE_LENGTH_PX", "LINE_MIN_PX", "LINE_SIGMAS",
-           "DescriptorNet", "KERNEL_FEATURES", "MaskThresholds", "colour_difference", "colour_noise", "depth_noise", "descriptor_table",
-           "faint_lines", "fragment_cloud", "object_mask", "shape_descriptors"]
+__all__ = ["CLOUD_GAP_PX", "COVERAGE_MIN_LEVELS", "COVERAGE_SIGMAS", "DESCRIPTOR_VERSION", "DESCRIPTORS",
+           "KERNEL_FEATURES", "LINE_LENGTH_PX", "LINE_MIN_PX", "LINE_SIGMAS", "DescriptorNet", "MaskThresholds",
+           "colour_difference", "colour_noise", "depth_noise", "descriptor_table", "faint_lines", "fragment_cloud",
+           "object_mask", "shape_descriptors"]
