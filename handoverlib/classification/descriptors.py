@@ -46,9 +46,10 @@ DESCRIPTORS = ("area", "length", "width", "elongation", "solidity", "rect_fill",
 CLOUD_GAP_PX = 8
 """The largest gap (px of the prepared image) between candidate regions that :func:`fragment_cloud`
 takes as one object (between runs of :func:`faint_lines`, whose response reaches past a stroke's
-ends, gaps up to ``CLOUD_GAP_PX + LINE_LENGTH_PX - 1`` = 16 px are bridged). Chosen on the twin (default rig) by the descriptor model's mean test
-accuracy over its 12 test objects (the profile's 3 folds), as the hysteresis was: see the README
-for the values tried (the validation folds do not tell them apart)."""
+ends, gaps up to ``CLOUD_GAP_PX + LINE_LENGTH_PX - 1`` = 16 px are bridged). Chosen on the twin
+(default rig) by the descriptor model's mean test accuracy over its 12 test objects (the
+profile's 3 folds), as the hysteresis was: see the README for the values tried (the validation
+folds do not tell them apart)."""
 
 LINE_LENGTH_PX = 9
 """The length (px) along which :func:`faint_lines` averages the fine colour residual."""

@@ -185,8 +185,11 @@ class CaptureRig:
         """This rig with the named randomisations fixed at a neutral value (for ablations):
         ``"background"`` (paper only), ``"light"``, ``"camera"``, ``"depth"``, ``"glass"``, ``"colour"`` (the object's), ``"registration"`` (off), ``"jpeg"``.
 
-        ``"glass"`` fixes the glass's look at generator 9's, a whole rim with flying pixels all
-        round (``glass_rim_gaps=(0, 0)``, ``glass_edge_flies=True``), not only its randomisation."""
+        ``"glass"`` fixes the glass's look at the twin's before the thesis rig (the dark-mat
+        glass: opaque-looking, visibility 0.45, 85% of it without depth, a whole rim with flying
+        pixels all round), not only its randomisation; generator 9's faint glass differed from
+        today's only in its whole rim and flying pixels (``glass_rim_gaps=(0, 0)``,
+        ``glass_edge_flies=True``)."""
         fixed = {"background": dict(backgrounds=(("paper", 1.0),)),
                  "light": dict(exposure=(1.0, 1.0), light_tint=0.0, sun_band=0.0, shadow_band=0.0, wrinkles=False,
                                paper_tone=(215.0, 215.0)),
