@@ -167,7 +167,27 @@ def test_a_noisy_depth_channel_does_not_flood_the_descriptors_mask():
     bar[55:175, 100:125] = True
     mask = object_mask(image) > 0
     assert mask[65:165, 108:117].all() and not (mask & ~bar).any()
-    assert (object_mask(image, noise_sigmas=0) > 0).sum() > 3 * bar.sum()      # a fixed 3 levels floods
+    # a fixed 3 levels floods, unless the depth test's opening takes out its lone pixels
+    assert (object_mask(image, noise_sigmas=0, depth_opening=1) > 0).sum() > 3 * bar.sum()
+    assert (object_mask(image, noise_sigmas=0) > 0).sum() < bar.sum()
+
+
+def test_lone_nearer_pixels_around_a_thin_object_do_not_join_its_mask():
+    # a thin dark bar, flat in depth, with JPEG's ringing from its colour edges into the depth
+    # channel: a quarter of the pixels within 5 px of it read 12 levels nearer, one by one
+    image = np.full((227, 227, 3), 200, np.uint8)
+    image[..., 0] = 150
+    image[60:170, 108:116, 1:] = 60
+    bar = np.zeros((227, 227), np.uint8)
+    bar[60:170, 108:116] = 1
+    halo = (cv2.dilate(bar, np.ones((11, 11), np.uint8)) > 0) & (bar == 0)
+    image[halo & (np.random.default_rng(1).random((227, 227)) < 0.25), 0] = 138
+    mask = object_mask(image) > 0
+    assert mask[bar > 0].all() and not (mask & (cv2.dilate(bar, np.ones((3, 3), np.uint8)) == 0)).any()
+    assert (object_mask(image, depth_opening=1) > 0).sum() > 2 * bar.sum()      # each dot counted: a blob
+    assert shape_descriptors(image)["elongation"] > 10
+    with pytest.raises(ValueError, match="depth_opening"):
+        object_mask(image, depth_opening=0)
 
 
 def test_a_faint_glass_outline_joins_its_glint_in_the_descriptors_mask():

@@ -78,7 +78,7 @@ KERNEL_FEATURES = 4096
 """The random Fourier features :class:`DescriptorNet` maps the descriptors to (its kernel's
 approximation: 1024 measured a little worse on the twin, README)."""
 
-DESCRIPTOR_VERSION = 6
+DESCRIPTOR_VERSION = 7
 """The version of how :func:`shape_descriptors` computes :data:`DESCRIPTORS` and how
 :class:`DescriptorNet` models them, recorded in a descriptor model's file: a model is only used
 with the computation it was trained on. Raise it whenever a change to :func:`object_mask`,
@@ -94,6 +94,8 @@ a value, or the model's layout changes.
    Fourier features) in place of a linear layer on the descriptors.
 6. ``cloud_coverage``: the share of the fragment cloud that differs from the background
    (:data:`COVERAGE_SIGMAS`).
+7. The depth test opened on its own (:class:`MaskThresholds` ``depth_opening``): lone nearer
+   pixels no longer join the mask.
 """
 
 
@@ -152,8 +154,16 @@ class MaskThresholds:
     weak_sigmas : float
     depth_threshold : float
         Depth this much nearer than the local table (or ``noise_sigmas`` times the channel's own
-        noise, :func:`depth_noise`, whichever is more): object.
+        noise, :func:`depth_noise`, whichever is more): object, where such pixels fill a square of
+        ``depth_opening`` px (a morphological opening of the depth test alone).
     noise_sigmas : float
+    depth_opening : int
+        The side (px) of that square; 1: every such pixel. Most lone nearer pixels are not the
+        object: JPEG carries the colour's edges into the depth channel (the prepared image's blue),
+        and flying pixels scatter around an edge. On the default twin's prepared images 85-96% of
+        the depth test's pixels have no 3x3 square of them (60-65% of those within 3 px of a
+        strong colour edge, which covers 9% of an image), on the 14 real test images 97% (60%);
+        the mask's closing merged them into a blob around a thin object.
     """
 
     colour_threshold: float = 24.0
@@ -161,6 +171,12 @@ class MaskThresholds:
     weak_sigmas: float = 4.0
     depth_threshold: float = 3.0
     noise_sigmas: float = 3.0
+    depth_opening: int = 3
+
+    def __post_init__(self):
+        if isinstance(self.depth_opening, bool) or not isinstance(self.depth_opening, (int, np.integer)) \
+                or self.depth_opening < 1:
+            raise ValueError(f"depth_opening must be an int >= 1, not {self.depth_opening!r}")
 
 
 def _candidates(image: np.ndarray, background: np.ndarray, t: MaskThresholds) -> np.ndarray:
@@ -173,9 +189,11 @@ def _candidates(image: np.ndarray, background: np.ndarray, t: MaskThresholds) ->
         colour |= connected_to(weak, colour)
     table = background[..., 0]
     threshold = max(t.depth_threshold, t.noise_sigmas * depth_noise(image, background))
-    nearer = (table.astype(np.int16) - depth.astype(np.int16)) > threshold
+    nearer = ((table.astype(np.int16) - depth.astype(np.int16)) > threshold) & (depth > 0)
+    square = np.ones((t.depth_opening, t.depth_opening), np.uint8)
+    nearer = cv2.morphologyEx(nearer.astype(np.uint8), cv2.MORPH_OPEN, square) > 0
     holes = (depth == 0) & (cv2.blur((depth == 0).astype(np.float32), (5, 5)) > 0.15)
-    candidate = (colour | (nearer & (depth > 0)) | holes).astype(np.uint8)
+    candidate = (colour | nearer | holes).astype(np.uint8)
     candidate = cv2.morphologyEx(candidate, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     return cv2.morphologyEx(candidate, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
 
@@ -203,10 +221,10 @@ def _central_region(candidate: np.ndarray) -> np.ndarray:
 def object_mask(image: np.ndarray, *, background: np.ndarray | None = None, **thresholds) -> np.ndarray:
     """0/1 ``uint8`` mask of the object in a prepared RG-D image (channel 0 = depth).
 
-    A pixel is object when its colour or depth stands out from the local background
-    (:class:`MaskThresholds`), or when it has no depth reading next to other such pixels. The
-    region nearest the image centre (by its distance to it, weighted by its size) is kept and its
-    holes filled. All zeros when nothing stands out.
+    A pixel is object when its colour or depth stands out from the local background (its depth
+    in a square of such pixels: :class:`MaskThresholds`), or when it has no depth reading next to
+    other such pixels. The region nearest the image centre (by its distance to it, weighted by its
+    size) is kept and its holes filled. All zeros when nothing stands out.
 
     Parameters
     ----------
