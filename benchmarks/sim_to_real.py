@@ -1,6 +1,6 @@
 """Which twin changes move the real-image number: the capture rig's ablations, measured.
 
-``python benchmarks/sim_to_real.py [--profile default] [--learners descriptors,compact] [--variants ...]``
+``python benchmarks/sim_to_real.py [--profile default] [--learners descriptors,compact] [--variants ...] [--seeds 0,1]``
 
 For each variant of the twin's RGB-D capture rig (:class:`handoverlib.synth.captures.CaptureRig`:
 the thesis rig, the rig with one randomisation or artefact held fixed or off, the dark-mat
@@ -9,7 +9,9 @@ of its study (the recordings and the clustering's classes stay the same), and ea
 cross-validated on the same leakage-free folds (:func:`handoverlib.classification.methods.compare_methods`).
 Printed per variant and learner: twin validation and test accuracy, the worst test object,
 the glass objects, and the balanced accuracy on the real thesis test images, which are only
-evaluated (nothing is chosen by them). Nothing is written into the repository.
+evaluated (nothing is chosen by them). With ``--seeds`` every variant is rendered once per
+capture seed (the study's own seed by default): the spread between seeds is how far one twin's
+test accuracy can be trusted. Nothing is written into the repository.
 """
 from __future__ import annotations
 
@@ -53,7 +55,15 @@ def main(argv=None) -> int:
     parser.add_argument("--profile", default="default")
     parser.add_argument("--learners", default="descriptors,compact")
     parser.add_argument("--variants", default="|".join(VARIANTS), help="names of VARIANTS separated by |")
+    parser.add_argument("--seeds", help="capture seeds separated by commas (default: the profile's study seed)")
     args = parser.parse_args(argv)
+    unknown = [name for name in args.variants.split("|") if name not in VARIANTS]
+    if unknown:
+        parser.error(f"unknown variants {unknown}: {' | '.join(VARIANTS)}")
+    try:
+        seeds = [int(seed) for seed in args.seeds.split(",")] if args.seeds else []
+    except ValueError:
+        parser.error(f"--seeds takes integers separated by commas, not {args.seeds!r}")
     logging.basicConfig(level=logging.WARNING)
     profile = load_profile(args.profile)
     source = Study(prepare_study(profile))
@@ -62,8 +72,9 @@ def main(argv=None) -> int:
     real_table, real_images = read_prepared_folder(profile.workspace.thesis_data / "test-images-sample")
     keep = real_table["class"].isin(set(classes.object_class.values())).to_numpy()
     real = RealImages(real_images[keep], real_table["class"].to_numpy()[keep])
+    seeds = seeds or [profile.settings.study.seed]
     rows = []
-    for name in args.variants.split("|"):
+    for seed, name in ((seed, name) for seed in seeds for name in args.variants.split("|")):
         started = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="handover-sim2real-") as tmp:
             study_dir = Path(tmp) / "study"
@@ -71,7 +82,7 @@ def main(argv=None) -> int:
             for part in ("study.yaml", "objects", "truth"):
                 src = source.root / part
                 (shutil.copytree if src.is_dir() else shutil.copy)(src, study_dir / part)
-            synth = replace(profile.settings.study, **VARIANTS[name])
+            synth = replace(profile.settings.study, seed=seed, **VARIANTS[name])
             write_captures(study_dir, reference_objects(synth, profile.workspace.thesis_data / "objects"), synth)
             study = Study(study_dir)
             with TagDetector() as detector:
@@ -80,11 +91,16 @@ def main(argv=None) -> int:
             table = compare_methods(data, config, real=real, glass=tuple(glass_objects(source)),
                                     methods=tuple(args.learners.split(",")))
         for method, row in table.iterrows():
-            rows.append({"variant": name, "learner": method, **row.drop("description").to_dict()})
-        print(f"{name}: {time.perf_counter() - started:.0f} s", file=sys.stderr)
-    frame = pd.DataFrame(rows).set_index(["variant", "learner"])
+            rows.append({"variant": name, "seed": seed, "learner": method, **row.drop("description").to_dict()})
+        print(f"{name}, seed {seed}: {time.perf_counter() - started:.0f} s", file=sys.stderr)
+    frame = pd.DataFrame(rows).set_index(["variant", "seed", "learner"])
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(frame.drop(columns=["folds"]).round(3).to_string())
+        if len(seeds) > 1:
+            numbers = frame.drop(columns=["folds", "worst_object"])
+            spread = numbers.groupby(level=["variant", "learner"], sort=False).agg(["mean", "std"])
+            print("\nover the seeds:")
+            print(spread[["validation", "test", "worst_test_object", "real_balanced_accuracy"]].round(3).to_string())
     return 0
 
 
