@@ -169,7 +169,7 @@ def test_a_noisy_depth_channel_does_not_flood_the_descriptors_mask():
     assert mask[65:165, 108:117].all() and not (mask & ~bar).any()
     # a fixed 3 levels floods, unless the depth test's opening takes out its lone pixels
     assert (object_mask(image, noise_sigmas=0, depth_opening=1) > 0).sum() > 3 * bar.sum()
-    assert (object_mask(image, noise_sigmas=0) > 0).sum() < bar.sum()
+    assert not ((object_mask(image, noise_sigmas=0) > 0) & ~bar).any()
 
 
 def test_lone_nearer_pixels_around_a_thin_object_do_not_join_its_mask():
