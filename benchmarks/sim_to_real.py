@@ -10,8 +10,10 @@ cross-validated on the same leakage-free folds (:func:`handoverlib.classificatio
 Printed per variant and learner: twin validation and test accuracy, the worst test object,
 the glass objects, and the balanced accuracy on the real thesis test images, which are only
 evaluated (nothing is chosen by them). With ``--seeds`` every variant is rendered once per
-capture seed (the study's own seed by default): the spread between seeds is how far one twin's
-test accuracy can be trusted. Nothing is written into the repository.
+seed (the study's own seed by default): the objects' renders (their parts' texture noise) and
+their captures are drawn again from it, the recordings, the classes and the study's files stay
+as they are; the spread between seeds is how far one twin's test accuracy can be trusted.
+Nothing is written into the repository.
 """
 from __future__ import annotations
 
@@ -63,7 +65,9 @@ def main(argv=None) -> int:
     try:
         seeds = [int(seed) for seed in args.seeds.split(",")] if args.seeds else []
     except ValueError:
-        parser.error(f"--seeds takes integers separated by commas, not {args.seeds!r}")
+        seeds = [-1]
+    if any(seed < 0 for seed in seeds) or len(set(seeds)) < len(seeds):
+        parser.error(f"--seeds takes distinct integers >= 0 separated by commas, not {args.seeds!r}")
     logging.basicConfig(level=logging.WARNING)
     profile = load_profile(args.profile)
     source = Study(prepare_study(profile))

@@ -186,8 +186,9 @@ def test_lone_nearer_pixels_around_a_thin_object_do_not_join_its_mask():
     assert mask[bar > 0].all() and not (mask & (cv2.dilate(bar, np.ones((3, 3), np.uint8)) == 0)).any()
     assert (object_mask(image, depth_opening=1) > 0).sum() > 2 * bar.sum()      # each dot counted: a blob
     assert shape_descriptors(image)["elongation"] > 10
-    with pytest.raises(ValueError, match="depth_opening"):
-        object_mask(image, depth_opening=0)
+    for bad in (0, 2, -1, True, 3.0):
+        with pytest.raises(ValueError, match="depth_opening must be an odd int"):
+            object_mask(image, depth_opening=bad)
 
 
 def test_a_faint_glass_outline_joins_its_glint_in_the_descriptors_mask():

@@ -306,6 +306,8 @@ def test_a_scene_sized_region_falls_back_to_the_middle_square_made_as_the_models
     from handoverlib.transfer.predict import central_object_mask, prepared_object_mask
 
     depth = _flat(700.0) + rng.normal(0, 1.0, (424, 512)).astype(np.float32)
+    # 40 mm: after the JPEG round trip the depth channel scatters by ~3 levels, and an object
+    # at its threshold (25 mm, 9 levels) is read in scattered pixels the mask's opening drops
     depth[180:240, 200:320] -= 40.0
     colour = rng.integers(60, 90, (424, 512, 3), dtype=np.uint8)
     colour[180:240, 200:320] = (40, 40, 200)

@@ -18,8 +18,9 @@ A prepared image is a JPEG, and JPEG does not keep an isolated 0: in the thesis'
 a no-reading dot (black in colour too) reads 0-78 levels in depth (median 26; the table ~120),
 and only 0-98 pixels of an image are exactly 0; on the twin's glass captures the round trip
 leaves 0-7 of 160-210 zero pixels at 0 when they are dots and small clumps (large no-reading
-areas stay 0). So such dots count as readings far nearer than the table (in the mask's depth
-test and in ``height_max``), and ``holes`` counts only large clumps. Calling "no reading"
+areas stay 0). So such dots count as readings far nearer than the table (in ``height_max``, and
+in the mask's depth test where they fill a square of ``MaskThresholds.depth_opening``: a lone dot
+no longer does), and ``holes`` counts only large clumps. Calling "no reading"
 what lies below half the table's level (JPEG-proof) was measured on the default twin
 (descriptor learner, the same folds): test accuracy 0.907 -> 0.901, glass 0.894 -> 0.910,
 scissors 0.635 -> 0.583; not kept.
@@ -95,7 +96,7 @@ a value, or the model's layout changes.
 6. ``cloud_coverage``: the share of the fragment cloud that differs from the background
    (:data:`COVERAGE_SIGMAS`).
 7. The depth test opened on its own (:class:`MaskThresholds` ``depth_opening``): lone nearer
-   pixels no longer join the mask.
+   pixels no longer join the mask or the fragment cloud.
 """
 
 
@@ -158,7 +159,8 @@ class MaskThresholds:
         ``depth_opening`` px (a morphological opening of the depth test alone).
     noise_sigmas : float
     depth_opening : int
-        The side (px) of that square; 1: every such pixel. Most lone nearer pixels are not the
+        The side (px) of that square, odd (an even one would shift the result by a pixel); 1:
+        every such pixel (descriptor version 6's test). Most lone nearer pixels are not the
         object: JPEG carries the colour's edges into the depth channel (the prepared image's blue),
         and flying pixels scatter around an edge. On the default twin's prepared images 85-96% of
         the depth test's pixels have no 3x3 square of them (60-65% of those within 3 px of a
@@ -175,8 +177,8 @@ class MaskThresholds:
 
     def __post_init__(self):
         if isinstance(self.depth_opening, bool) or not isinstance(self.depth_opening, (int, np.integer)) \
-                or self.depth_opening < 1:
-            raise ValueError(f"depth_opening must be an int >= 1, not {self.depth_opening!r}")
+                or self.depth_opening < 1 or self.depth_opening % 2 == 0:
+            raise ValueError(f"depth_opening must be an odd int >= 1, not {self.depth_opening!r}")
 
 
 def _candidates(image: np.ndarray, background: np.ndarray, t: MaskThresholds) -> np.ndarray:
