@@ -52,22 +52,28 @@ VARIANTS = {
 }
 
 
+def _seed_list(text: str) -> list[int]:
+    """``--seeds``: distinct integers >= 0 separated by commas."""
+    try:
+        seeds = [int(seed) for seed in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0 or len(set(seeds)) < len(seeds):
+        raise argparse.ArgumentTypeError(f"distinct integers >= 0 separated by commas, not {text!r}")
+    return seeds
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--profile", default="default")
     parser.add_argument("--learners", default="descriptors,compact")
     parser.add_argument("--variants", default="|".join(VARIANTS), help="names of VARIANTS separated by |")
-    parser.add_argument("--seeds", help="capture seeds separated by commas (default: the profile's study seed)")
+    parser.add_argument("--seeds", type=_seed_list, default=[],
+                        help="capture seeds separated by commas (default: the profile's study seed)")
     args = parser.parse_args(argv)
     unknown = [name for name in args.variants.split("|") if name not in VARIANTS]
     if unknown:
         parser.error(f"unknown variants {unknown}: {' | '.join(VARIANTS)}")
-    try:
-        seeds = [int(seed) for seed in args.seeds.split(",")] if args.seeds else []
-    except ValueError:
-        seeds = [-1]
-    if any(seed < 0 for seed in seeds) or len(set(seeds)) < len(seeds):
-        parser.error(f"--seeds takes distinct integers >= 0 separated by commas, not {args.seeds!r}")
     logging.basicConfig(level=logging.WARNING)
     profile = load_profile(args.profile)
     source = Study(prepare_study(profile))
@@ -76,7 +82,7 @@ def main(argv=None) -> int:
     real_table, real_images = read_prepared_folder(profile.workspace.thesis_data / "test-images-sample")
     keep = real_table["class"].isin(set(classes.object_class.values())).to_numpy()
     real = RealImages(real_images[keep], real_table["class"].to_numpy()[keep])
-    seeds = seeds or [profile.settings.study.seed]
+    seeds = args.seeds or [profile.settings.study.seed]
     rows = []
     for seed, name in ((seed, name) for seed in seeds for name in args.variants.split("|")):
         started = time.perf_counter()
