@@ -23,8 +23,10 @@ $(STAMP): environment.lock pyproject.toml tools/lab-overrides.json
 	@mkdir -p $(VENV)/share/jupyter/lab/settings && cp tools/lab-overrides.json $(VENV)/share/jupyter/lab/settings/overrides.json
 	@touch $@
 
-## test: the whole test suite (real-data tests skip with a reason when ../shared/thesis-data is absent)
+## test: the import layers (import-linter, pyproject.toml), then the whole test suite (real-data tests
+##       skip with a reason when ../shared/thesis-data is absent)
 test: env
+	$(VENV)/bin/lint-imports
 	$(PY) -m pytest
 
 ## test-fast: the suite without the end-to-end tests (notebooks, JupyterLab, Voila, report page)

@@ -61,7 +61,7 @@ import numpy as np
 import simplejpeg
 
 from handoverlib.engine import keep_frame_buffers
-from handoverlib.frames.extract import ExtractionSettings, FrameResult, extract_frame
+from handoverlib.frames.extract import ExtractionConfig, FrameResult, extract_frame
 from handoverlib.frames.geometry import crop_around
 from handoverlib.imageio import decode_image
 from handoverlib.frames.objects import ObjectLibrary, load_objects, write_object_library
@@ -77,7 +77,7 @@ log = logging.getLogger(__name__)
 def extract_frame_thesis_way(frame: np.ndarray, objects: ObjectLibrary, detector: TagDetector) -> FrameResult:
     """The baseline: the ``thesis-code`` convention, which does what the author's extractor does
     (masked full-frame scan, the tag detected again in the crop, the author's segmentation)."""
-    return extract_frame(frame, objects, detector, ExtractionSettings(convention="thesis-code"))
+    return extract_frame(frame, objects, detector, ExtractionConfig(convention="thesis-code"))
 
 
 def benchmark_objects(folder: Path, detector: TagDetector) -> ObjectLibrary:
@@ -231,7 +231,7 @@ def bench_extract(profile: str = "default", sessions: int = 2, baseline_frames: 
 
 def _hashing_seconds(frames: list[Path]) -> float:
     """Time to hash every frame's content once (what one pass's cache keys cost), page cache warm."""
-    from handoverlib.study.extraction import file_digest
+    from handoverlib.study.cache import file_digest
 
     start = time.perf_counter()
     for path in frames:
@@ -348,21 +348,21 @@ def explorer_samples(n: int, seed: int = 0):
 
 
 def bench_explorer(n_samples: int = 3500, repeats: int = 5) -> dict[str, float]:
-    from handoverlib.clustering.explorer import ClusterExplorer, ExplorerSettings
+    from handoverlib.clustering.explorer import ClusterExplorer, ExplorerConfig
 
     samples = explorer_samples(n_samples)
     explorer = ClusterExplorer(samples)
     start = time.perf_counter()
-    explorer.view(ExplorerSettings())
+    explorer.view(ExplorerConfig())
     first = time.perf_counter() - start
     cached, cold = [], []
     for i in range(repeats):
         k = 3 + i % 10
         start = time.perf_counter()
-        explorer.view(ExplorerSettings(k=k))
+        explorer.view(ExplorerConfig(k=k))
         cached.append(time.perf_counter() - start)
         start = time.perf_counter()
-        ClusterExplorer(samples).view(ExplorerSettings(k=k))
+        ClusterExplorer(samples).view(ExplorerConfig(k=k))
         cold.append(time.perf_counter() - start)
     out = {"samples": n_samples, "first_view_s": first, "new_k_cached_s": float(np.median(cached)),
            "new_k_recomputed_s": float(np.median(cold))}
@@ -505,7 +505,8 @@ def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: floa
     """Study extraction frames/s against the engine and the number of workers (1, 2 here), the
     decode-only ceiling, Dask's per-task overhead, and a projection to a HOH-sized study."""
     from handoverlib.study import Study
-    from handoverlib.study.extraction import StudyExtractionSettings, extract_study
+    from handoverlib.study.extraction import extract_study
+    from handoverlib.study.settings import StudyExtractionConfig
     from handoverlib.workflow.profiles import load_profile, prepare_study
 
     root = prepare_study(load_profile(profile, WORKSPACE))
@@ -526,12 +527,12 @@ def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: floa
             out = Path(tmp) / f"out-{engine}-{workers}".replace(" ", "-")
             if engine == "processes":
                 start = time.perf_counter()
-                extract_study(subset, out, StudyExtractionSettings(), workers=workers, progress=False)
+                extract_study(subset, out, StudyExtractionConfig(), workers=workers, progress=False)
             else:        # a running cluster, as a user's is: its start-up is not timed
                 with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
                     start = time.perf_counter()
-                    extract_study(subset, out, StudyExtractionSettings(), workers=workers, progress=False,
+                    extract_study(subset, out, StudyExtractionConfig(), workers=workers, progress=False,
                                   scheduler=cluster.scheduler_address)
             rates[(engine, workers)] = len(frames) / (time.perf_counter() - start)
         workers_peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024

@@ -2,7 +2,7 @@
 
 ``python benchmarks/sim_to_real.py [--profile default] [--learners descriptors,compact] [--variants ...] [--seeds 0,1]``
 
-For each variant of the twin's RGB-D capture rig (:class:`handoverlib.synth.captures.CaptureRig`:
+For each variant of the twin's RGB-D capture rig (:class:`handoverlib.synth.rig.CaptureRigConfig`:
 the thesis rig, the rig with one randomisation or artefact held fixed or off, the dark-mat
 setting the twin had before), the profile's captures are rendered again into a temporary copy
 of its study (the recordings and the clustering's classes stay the same), and each learner is
@@ -34,7 +34,7 @@ sys.path.insert(0, str(REPO))
 from handoverlib.classification.classes import glass_objects  # noqa: E402
 from handoverlib.classification.experiments import prepare_data  # noqa: E402
 from handoverlib.classification.methods import RealImages, compare_methods  # noqa: E402
-from handoverlib.classification.rgbd import read_prepared_folder  # noqa: E402
+from handoverlib.rgbd.prepare import read_prepared_folder
 from handoverlib.frames.tags import TagDetector  # noqa: E402
 from handoverlib.study.layout import Study  # noqa: E402
 from handoverlib.synth.study import reference_objects, write_captures  # noqa: E402

@@ -9,12 +9,14 @@ are sections; ``tuple`` fields accept YAML lists; ``float`` fields accept intege
 from __future__ import annotations
 
 import dataclasses
+import functools
+import numbers
 import operator
 import types
 import typing
 from typing import Any, Literal, Mapping, TypeVar, Union
 
-from handoverlib.errors import ProfileError
+from handoverlib.errors import ProfileError, SettingsError
 
 T = TypeVar("T")
 
@@ -74,14 +76,14 @@ def from_mapping(cls: type[T], data: Mapping[str, Any] | None, where: str = "") 
     if data is None:
         data = {}
     if not isinstance(data, Mapping):
-        raise ProfileError(f"{where or 'settings'}: a section is a mapping of keys to values, not {data!r}")
+        raise SettingsError(f"{where or 'settings'}: a section is a mapping of keys to values, not {data!r}")
     hints = typing.get_type_hints(cls)
     known = {f.name: f for f in dataclasses.fields(cls) if f.init}
     values = {}
     for key, value in data.items():
         name = f"{where}.{key}" if where else str(key)
         if key not in known:
-            raise ProfileError(f"{name}: unknown key (known: {', '.join(known)})")
+            raise SettingsError(f"{name}: unknown key (known: {', '.join(known)})")
         values[key] = convert(value, hints[key], name)
         check_bounds(values[key], known[key].metadata, name)
     return cls(**values)
@@ -100,7 +102,7 @@ def check_bounds(value: Any, metadata: Mapping, name: str) -> None:
             continue
         for key, (sign, holds) in BOUNDS.items():
             if key in metadata and not holds(number, metadata[key]):
-                raise ProfileError(f"{name} must be {sign} {metadata[key]}, not {value!r}")
+                raise SettingsError(f"{name} must be {sign} {metadata[key]}, not {value!r}")
 
 
 def bounds_text(metadata: Mapping) -> str:
@@ -124,34 +126,37 @@ def convert(value: Any, hint: Any, name: str) -> Any:
                 return convert(value, arg, name)
             except ProfileError:
                 continue
-        raise ProfileError(f"{name} must be {describe(hint)}, not {type(value).__name__} {value!r}")
+        raise SettingsError(f"{name} must be {describe(hint)}, not {type(value).__name__} {value!r}")
     if origin is Literal:
         if value not in args:
-            raise ProfileError(f"{name} must be one of {', '.join(map(repr, args))}, not {value!r}")
+            raise SettingsError(f"{name} must be one of {', '.join(map(repr, args))}, not {value!r}")
         return value
     if dataclasses.is_dataclass(hint):
         return value if isinstance(value, hint) else from_mapping(hint, value, name)
     if origin is tuple or hint is tuple:
         if not isinstance(value, (list, tuple)):
-            raise ProfileError(f"{name} must be a list, not {type(value).__name__} {value!r}")
+            raise SettingsError(f"{name} must be a list, not {type(value).__name__} {value!r}")
         if args and args[-1] is not Ellipsis and len(args) != len(value):
-            raise ProfileError(f"{name} must be a list of {len(args)} values, not {value!r}")
+            raise SettingsError(f"{name} must be a list of {len(args)} values, not {value!r}")
         item_types = args[:1] * len(value) if args and args[-1] is Ellipsis else args or (Any,) * len(value)
         return tuple(convert(v, t, f"{name}[{i}]") for i, (v, t) in enumerate(zip(value, item_types)))
     if origin is list or hint is list:
         if not isinstance(value, (list, tuple)):
-            raise ProfileError(f"{name} must be a list, not {type(value).__name__} {value!r}")
+            raise SettingsError(f"{name} must be a list, not {type(value).__name__} {value!r}")
         return [convert(v, args[0], f"{name}[{i}]") for i, v in enumerate(value)] if args else list(value)
     if origin is dict or hint is dict:
         if not isinstance(value, Mapping):
-            raise ProfileError(f"{name} must be a mapping, not {type(value).__name__} {value!r}")
+            raise SettingsError(f"{name} must be a mapping, not {type(value).__name__} {value!r}")
         if not args:
             return dict(value)
         return {convert(k, args[0], f"{name} key"): convert(v, args[1], f"{name}.{k}") for k, v in value.items()}
     if hint is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
+    if hint in (int, float) and isinstance(value, numbers.Integral if hint is int else numbers.Real) \
+            and not isinstance(value, bool):
+        return value                    # NumPy's numbers too, from Python callers
     if isinstance(hint, type) and (not isinstance(value, hint) or (isinstance(value, bool) and hint is not bool)):
-        raise ProfileError(f"{name} must be {describe(hint)}, not {type(value).__name__} {value!r}")
+        raise SettingsError(f"{name} must be {describe(hint)}, not {type(value).__name__} {value!r}")
     return value
 
 
@@ -169,6 +174,54 @@ def describe(hint: Any) -> str:
     if dataclasses.is_dataclass(hint):
         return "a section"
     return getattr(hint, "__name__", str(hint))
+
+
+@functools.lru_cache(maxsize=None)
+def _schema(cls: type) -> tuple[tuple[str, Any, Mapping], ...]:
+    """(name, type hint, metadata) of each init field of a settings dataclass (resolved once)."""
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, hints[f.name], f.metadata) for f in dataclasses.fields(cls) if f.init)
+
+
+def validate(settings: Any, where: str = "") -> None:
+    """Check every field of a settings dataclass against its annotation (type, ``Literal``
+    choices, nested sections) and its metadata's bounds (``min``, ``above``, ``max``, ``below``).
+
+    The values are checked, never changed (an ``int`` stays where a ``float`` is declared).
+
+    Raises
+    ------
+    SettingsError
+        The first field that fails, named ``<where>.<field>``.
+    """
+    prefix = where or _section_name(type(settings))
+    for name, hint, metadata in _schema(type(settings)):
+        value = getattr(settings, name)
+        key = f"{prefix}.{name}" if prefix else name
+        convert(value, hint, key)
+        check_bounds(value, metadata, key)
+
+
+def _section_name(cls: type) -> str:
+    """How an error names a settings class's fields: its ``SECTION`` (the profile's key) if it has one."""
+    return getattr(cls, "SECTION", "")
+
+
+class Validated:
+    """Base of every settings dataclass: its ``__post_init__`` runs :func:`validate`, so a value of
+    the wrong type or out of bounds is a :class:`~handoverlib.errors.SettingsError` however the
+    settings are built. A subclass with checks across fields adds them in :meth:`check`
+    (raising :class:`~handoverlib.errors.SettingsError`)."""
+
+    #: The profile key of the section (``"clustering"``), put before the field in an error; "" for none.
+    SECTION: typing.ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        validate(self)
+        self.check()
+
+    def check(self) -> None:
+        """Checks across fields (none by default)."""
 
 
 def to_mapping(settings: Any) -> dict[str, Any]:

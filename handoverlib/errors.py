@@ -27,6 +27,12 @@ class ProfileError(HandoverError):
     """A parameter profile with an unknown key, a wrong type or a missing data folder."""
 
 
+class SettingsError(ProfileError, ValueError):
+    """A settings value of the wrong type, outside its choices or bounds, or inconsistent with
+    another: what every settings dataclass raises, whether built from a profile or from Python
+    (:class:`handoverlib.config.Validated`). A :class:`ValueError` too, as a bad argument is."""
+
+
 class CaptureError(HandoverError):
     """An RGB-D capture or prepared image of the wrong size, type or content (e.g. no object found)."""
 
@@ -41,3 +47,11 @@ class DatasetError(HandoverError):
 
 class DeviceError(HandoverError, ValueError):
     """A compute device asked for that this machine does not have (``cuda`` without a GPU)."""
+
+
+class ClusteringError(HandoverError, ValueError):
+    """Input the clustering cannot work with (empty, NaN, too large to scale, fewer distinct samples
+    than clusters, a bad ``k_range``), or a samples table or folder it cannot read or write.
+
+    A :class:`ValueError` too, as scikit-learn expects of an estimator's bad input.
+    """

@@ -27,7 +27,7 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 
 # %%
 import pandas as pd
-from handoverlib import figures
+from handoverlib.frames import figures
 from handoverlib.frames.objects import load_objects
 from handoverlib.workflow.notebook import open_section
 

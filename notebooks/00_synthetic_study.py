@@ -29,10 +29,10 @@ reports_dir = None     # None: the repository's reports/; outputs go to <reports
 overrides = {}         # values over the profile's, e.g. {"classification": {"epochs": 1}}
 
 # %%
-import numpy as np, pandas as pd
-from handoverlib import figures
-from handoverlib.imageio import read_image
-from handoverlib.study.extraction import read_study_frame
+import pandas as pd
+from handoverlib.synth import figures
+from handoverlib.rgbd.capture import read_capture
+from handoverlib.study.observation import read_study_frame
 from handoverlib.synth.catalogue import TEST
 from handoverlib.synth.drawing import render_object
 from handoverlib.synth.evaluate import evaluate_frames, summarise, truth_homography, truth_polygon
@@ -90,16 +90,18 @@ fig
 # ## RGB-D captures: the twin next to the thesis's real Kinect shots (when ../shared/thesis-data is present)
 
 # %%
+def panel(title, colour, depth):
+    capture = read_capture(colour, depth)
+    return (title, capture.colour, capture.depth)
+
 def twin_capture(name, k=0):
-    colour, depth = twin.captures("train")[name][k]
-    return (f"twin {name}", read_image(colour, mirrored=True), np.fromfile(depth, "<f4").reshape(424, 512)[:, ::-1])
+    return panel(f"twin {name}", *twin.captures("train")[name][k])
 
 rows = [twin_capture("knife"), twin_capture("glass")]
 real = nb.workspace.thesis_data / "captures"
 if (real / "captures.csv").is_file():
     for shot, name in (("0", "knife"), ("glass", "glass")):
-        rows.append((f"real {name}", read_image(real / "registered" / f"{shot}.jpg", mirrored=True),
-                     np.fromfile(real / "depth" / shot, "<f4").reshape(424, 512)[:, ::-1]))
+        rows.append(panel(f"real {name}", real / "registered" / f"{shot}.jpg", real / "depth" / shot))
 else:
     print("thesis assets not found: showing the twin's captures only")
 fig = figures.plot_captures(rows)

@@ -30,10 +30,11 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 # %%
 from IPython.display import display
 import pandas as pd
-from handoverlib import figures
-from handoverlib.frames.extract import Observation
-from handoverlib.study.extraction import StudyExtractionSettings, dropped_by_filter, extract_study, observe_frame, skin_ranges
-from handoverlib.frames.extract import ExtractionSettings
+from handoverlib.frames import figures
+from handoverlib.study.extraction import dropped_by_filter, extract_study, skin_ranges
+from handoverlib.study.observation import observation_panel
+from handoverlib.study.settings import StudyExtractionConfig
+from handoverlib.frames.extract import ExtractionConfig
 from handoverlib.study import StudyError
 from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
 from handoverlib.workflow.notebook import open_section
@@ -41,9 +42,9 @@ from handoverlib.workflow.notebook import open_section
 nb = open_section(profile, "extraction", reports_dir=reports_dir, overrides=overrides)
 study = nb.study
 result = nb.extraction()                  # cached in data/extracted/<profile>/, shared with the later notebooks
-frame_settings = ExtractionSettings(convention=nb.settings.convention)
+frame_settings = ExtractionConfig(convention=nb.settings.convention)
 baseline = extract_study(study, nb.profile.extraction_dir("thesis"),
-                         StudyExtractionSettings(frame=frame_settings, filter="thesis", calibration="fixed"))
+                         StudyExtractionConfig(frame=frame_settings, filter="thesis", calibration="fixed"))
 result.samples.to_csv(nb.path("samples.csv"), index=False)
 result.rejections.to_csv(nb.path("rejections.csv"), index=False)
 print(f"{len(result.frames)} frames -> {len(result.samples)} samples; thesis-style (every flagged frame): {len(baseline.samples)}")
@@ -81,14 +82,10 @@ from handoverlib.frames.tags import TagDetector
 
 ranges = skin_ranges(result.skin)
 detector = TagDetector()                # one for the figures of this notebook
-def example(rows, title):
-    if rows.empty:                      # a small study may have no sample of this object
-        return None
-    row = rows.iloc[len(rows) // 2]
-    frame, obs = observe_frame(study, row["session"], row["frame"], detector, ranges.get(row["giver"]), frame_settings)
-    if not isinstance(obs, Observation):
-        return None
-    return (title, frame, obs.tag.centre, figures.draw_grasp(obs.object_image, obs.grasp))
+def example(rows, title):               # the middle sample of rows, None for none (a small study may have none)
+    row = rows.iloc[len(rows) // 2] if len(rows) else None
+    return None if row is None else observation_panel(study, row["session"], row["frame"], detector,
+                                                      ranges.get(row["giver"]), frame_settings, title=title)[0]
 
 panels = [example(result.samples[result.samples["object"] == name], f"{name}, handover moment") for name in ("bottle", "hammer")]
 # taken by the thesis-style run, rejected by the filter: the last such frame of a hammer handover

@@ -32,9 +32,9 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 from IPython.display import display
 import json
 import pandas as pd
-from handoverlib import figures
+from handoverlib.clustering import figures
 from handoverlib.classification.classes import true_classes as study_true_classes
-from handoverlib.clustering.estimator import class_agreement
+from handoverlib.clustering.comparison import class_agreement
 from handoverlib.clustering.settings import cluster_samples
 from handoverlib.frames.objects import load_objects
 from handoverlib.workflow.notebook import open_section

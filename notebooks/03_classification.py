@@ -5,6 +5,8 @@
 #     - classification
 #     - clustering
 #     - convention
+#     - new_objects
+#     - scheduler
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     notebook_metadata_filter: handover,kernelspec,jupytext,-all
@@ -38,13 +40,12 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 from IPython.display import display
 import time
 import pandas as pd
-from handoverlib import figures
+from handoverlib.classification import figures
 from handoverlib.classification import metrics
-from handoverlib.classification.experiments import (cross_validate, leave_one_object_out,
-                                                    save_trained, train_final)
+from handoverlib.classification.experiments import cross_validate, leave_one_object_out
 from handoverlib.frames.tags import TagDetector
 from handoverlib.workflow.notebook import open_section
-from handoverlib.workflow.pipeline import prepare_classification
+from handoverlib.workflow.pipeline import MODEL_FILE, prepare_classification, train_final_model
 
 nb = open_section(profile, "classification", reports_dir=reports_dir, overrides=overrides)
 study = nb.study
@@ -57,7 +58,9 @@ print(prepared.summary())
 # ## Fig 3.9: colour, depth and the RG-D image the network sees
 
 # %%
-from handoverlib.classification.rgbd import locate_in_capture, read_capture, rgbd_panels
+from handoverlib.rgbd.locate import locate_in_capture
+from handoverlib.rgbd.capture import read_capture
+from handoverlib.rgbd.prepare import rgbd_panels
 rows = []
 with TagDetector() as detector:
     for split in ("train", "test"):
@@ -121,7 +124,7 @@ table44.round(3)
 # %%
 from handoverlib.classification.classes import glass_objects
 from handoverlib.classification.methods import RealImages, compare_methods
-from handoverlib.classification.rgbd import read_prepared_folder
+from handoverlib.rgbd.prepare import read_prepared_folder
 real_dir = nb.workspace.thesis_data / "test-images-sample"
 real = None
 if (real_dir / "labels.csv").is_file():
@@ -200,14 +203,13 @@ if config.leave_one_object_out:
 # ## The final model (every training image) and the real thesis test images (sim-to-real)
 
 # %%
-from handoverlib.classification.experiments import evaluate_prepared
+from handoverlib.classification.final import evaluate_prepared
 started = time.perf_counter()
-model, history = train_final(data, config, inputs=inputs)
-path = save_trained(nb.path("model.pt"), model, data, config)
+final = train_final_model(study, nb.profile, nb.path(MODEL_FILE), prepared=prepared)
 timings["final model"] = time.perf_counter() - started
-print(f"model written to {path}")
+print(f"model written to {final.model_path}, its handover settings to {final.settings_path}")
 if real is not None:
-    sim_to_real = evaluate_prepared(model, data.classes, real_dir)
+    sim_to_real = evaluate_prepared(final.saved.model, data.classes, real_table, real_images)
     nb.table("real_test_images", sim_to_real, index=False)
     balanced = metrics.balanced_accuracy(sim_to_real["class"], sim_to_real["predicted"])
     nb.record(real_test_images_accuracy=float(sim_to_real["correct"].mean()), real_test_images=len(sim_to_real),

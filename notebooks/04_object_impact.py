@@ -34,7 +34,7 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 from IPython.display import display
 import time
 import pandas as pd
-from handoverlib import figures
+from handoverlib.classification import figures
 from handoverlib.classification.experiments import THESIS_IMPACT_PAIRS, object_impact
 from handoverlib.workflow.notebook import open_section
 from handoverlib.workflow.pipeline import prepare_classification

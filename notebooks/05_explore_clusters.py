@@ -30,8 +30,8 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 
 # %%
 import time
-from handoverlib import figures
-from handoverlib.clustering.explorer import ClusterExplorer, ExplorerSettings
+from handoverlib.clustering import figures
+from handoverlib.clustering.explorer import ClusterExplorer, ExplorerConfig
 from handoverlib.study.extraction import skin_ranges
 from handoverlib.workflow.explorer_app import ExplorerApp
 from handoverlib.workflow.notebook import open_section
@@ -44,7 +44,7 @@ explorer = ClusterExplorer(extraction.samples, k_range=chosen.k_range, n_init=ch
                            rule=chosen.rule, convention=nb.settings.convention)
 n_components = chosen.n_components if isinstance(chosen.n_components, int) else 3
 app = ExplorerApp(explorer, objects={o.name: o for o in study.objects.values()}, study=study,
-                  skin=skin_ranges(extraction.skin), settings=ExplorerSettings(n_components=n_components),
+                  skin=skin_ranges(extraction.skin), settings=ExplorerConfig(n_components=n_components),
                   workspace=nb.workspace, source=nb.profile.name)   # "study": the other profiles already extracted
 app.widget
 
@@ -58,6 +58,6 @@ nb.figure("explorer", fig)
 swept = [int(k) for k in view.sweep["k"] if k != view.settings.k]
 if swept:                                 # a sweep of one k has no other to move to
     started = time.perf_counter()
-    explorer.view(ExplorerSettings(n_components=n_components, k=min(swept, key=lambda k: abs(k - view.settings.k))))
+    explorer.view(ExplorerConfig(n_components=n_components, k=min(swept, key=lambda k: abs(k - view.settings.k))))
     print(f"{len(explorer.samples)} samples: a new k answered in {time.perf_counter() - started:.3f} s (sweep cached)")
 fig

@@ -34,7 +34,7 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 
 # %%
 from IPython.display import display
-from handoverlib import figures
+from handoverlib.clustering import figures
 from handoverlib.classification.classes import true_classes as study_true_classes
 from handoverlib.clustering.conventions import compare_conventions
 from handoverlib.study.layout import StudyError

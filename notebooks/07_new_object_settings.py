@@ -7,6 +7,8 @@
 #     - convention
 #     - new_objects
 #     - scheduler
+#     uses:
+#     - classification
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     notebook_metadata_filter: handover,kernelspec,jupytext,-all
@@ -43,25 +45,21 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 # %%
 from dataclasses import asdict
 import pandas as pd
-from handoverlib import figures
-from handoverlib.classification import load_model
-from handoverlib.classification.experiments import save_trained, train_final
+from handoverlib.transfer import figures
 from handoverlib.transfer import (evaluate_settings, read_setting_truth, segmentation_errors, summarise_errors,
                                   summarise_segmentation)
 from handoverlib.workflow.notebook import open_section
-from handoverlib.workflow.pipeline import learn_profile_settings, prepare_classification
+from handoverlib.workflow.pipeline import final_model, learn_profile_settings
 
 nb = open_section(profile, "new_object_settings", reports_dir=reports_dir, overrides=overrides)
 study = nb.study
-prepared = prepare_classification(study, nb.profile, require_test=False, inputs=False)
-model, _ = train_final(prepared.data, prepared.config)
-saved = load_model(save_trained(nb.path("model.pt"), model, prepared.data, prepared.config))
-settings = learn_profile_settings(study, nb.profile, saved.class_objects)
+final = final_model(study, nb.profile)          # notebook 03's, or trained here when it has not run
+saved, settings = final.saved, final.settings
 if settings is None:
     raise RuntimeError(f"{study.root} has no recordings: there are no observed handovers to learn settings from")
-settings.save(nb.path("settings.json"))
 end_threshold = nb.settings.new_objects.end_threshold
-print(prepared.summary())
+print(f"the final model {final.model_path}: "
+      + "; ".join(f"{c}: {', '.join(o)}" for c, o in saved.class_objects.items()))
 
 # %% [markdown]
 # ## The settings each class's handovers show, in the objects' own frames
@@ -148,7 +146,7 @@ segmentation.round(3)
 # %%
 truth = read_setting_truth(twin).set_index(["object", "capture"])
 captures = {f"{o}/{k}": (o, k) for o, k in truth.index}
-from handoverlib.classification.rgbd import read_capture
+from handoverlib.rgbd.capture import read_capture
 from handoverlib.transfer.evaluate import study_captures
 
 colours = {f"{o}/{k}": read_capture(c, d).colour for o, k, c, d in study_captures(twin)}
@@ -182,7 +180,7 @@ estimators.round(3)
 # new objects, turned back into approximate captures (depth from their blue channel).
 
 # %%
-from handoverlib.classification.rgbd import read_prepared_folder
+from handoverlib.rgbd.prepare import read_prepared_folder
 from handoverlib.transfer import predict_settings
 from handoverlib.transfer.predict import capture_from_prepared
 

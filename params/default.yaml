@@ -14,7 +14,7 @@ study:                       # the twin's knobs (SynthConfig in handoverlib/synt
   captures_per_object: 8
   test_captures_per_object: 8
   objects_source: modelled   # or real: the thesis's reference photographs for the 15 objects
-clustering:                  # ClusteringSettings in handoverlib/clustering/settings.py
+clustering:                  # ClusteringConfig in handoverlib/clustering/settings.py
   n_components: 3            # the thesis kept 3 principal components
   k_range: [2, 15]
   n_init: 10

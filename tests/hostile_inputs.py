@@ -93,7 +93,8 @@ class Fixtures:
 
     def _model(self, path: Path) -> Path:
         from handoverlib.classification.alexnet import AlexNet
-        from handoverlib.classification.experiments import ClassificationConfig, preprocessing_settings
+        from handoverlib.classification.experiments import ClassificationConfig
+        from handoverlib.classification.final import preprocessing_settings
         from handoverlib.classification.model_files import save_model
         save_model(path, AlexNet(n_classes=2), ["A", "B"], {"A": ["hammer"], "B": ["cup"]},
                    preprocessing_settings(ClassificationConfig()))

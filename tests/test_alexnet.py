@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from handoverlib.classification.alexnet import (BVLC_MEAN_BGR, LAYERS, THESIS_TRAINABLE, AlexNet, build_alexnet,
-                                                count_parameters, features_frozen, images_to_tensor, set_trainable)
+from handoverlib.classification.constants import BVLC_MEAN_BGR, LAYERS, THESIS_TRAINABLE
+from handoverlib.classification.alexnet import (AlexNet, build_alexnet, count_parameters, features_frozen,
+                                                images_to_tensor, set_trainable)
 from handoverlib.classification.weights import load_weights, read_npy_weights
 from handoverlib.errors import HandoverError, WeightsError
 

@@ -9,10 +9,11 @@ import pytest
 import yaml
 
 from handoverlib.imageio import write_image
-from handoverlib.study.extraction import StudyExtractionSettings, extract_study
+from handoverlib.study.extraction import extract_study
+from handoverlib.study.settings import StudyExtractionConfig
 from test_extract import patch_for, render
 
-SETTINGS = StudyExtractionSettings(filter="thesis", calibration="fixed")
+SETTINGS = StudyExtractionConfig(filter="thesis", calibration="fixed")
 
 
 def _study(root, objects_dir, objects, rng):
@@ -92,7 +93,7 @@ def test_a_damaged_or_poisoned_cache_is_recomputed_never_executed(study, tmp_pat
                 return (open, (str(planted), "w"))
         table.write_bytes(pickle.dumps(Planted()))
         table.with_suffix(".npz").write_bytes(pickle.dumps(Planted()))
-    with caplog.at_level(logging.WARNING, logger="handoverlib.study.extraction"):
+    with caplog.at_level(logging.WARNING, logger="handoverlib.study.cache"):
         second = _extract(study, tmp_path / "out")
     assert not planted.exists()
     assert any("recomputing" in r.getMessage() for r in caplog.records)

@@ -3,14 +3,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.classification.classes import labels_of_test_objects, true_classes
+from handoverlib.classification.classes import (labels_of_test_objects, name_classes, thesis_classes, training_classes,
+                                                true_classes)
 from handoverlib.classification.dataset import leaked_photos, split_folds
-from handoverlib.classification.experiments import (ClassificationConfig, cross_validate, evaluate_prepared,
-                                                    experiment_inputs, leave_one_object_out, name_classes,
-                                                    object_impact, prepare_data, predict_files, save_trained,
-                                                    thesis_classes, train_final, training_classes)
+from handoverlib.classification.experiments import (ClassificationConfig, cross_validate, experiment_inputs,
+                                                    leave_one_object_out, object_impact, prepare_data)
+from handoverlib.classification.final import evaluate_prepared, predict_files, save_trained, train_final
 from handoverlib.classification.model_files import load_model
 from handoverlib.errors import DatasetError
+from handoverlib.rgbd.prepare import read_prepared_folder
 
 TINY = ClassificationConfig(copies_per_photo=2, folds=2, epochs=2, batch_size=16, trainable=("fc8", "head"),
                             impact_steps=(1, 2), learning_rate=3e-5)
@@ -121,9 +122,12 @@ def test_model_file_round_trip_and_predict_command(ci_data, tiny_model, ci_study
 
 
 def test_a_capture_is_prepared_for_a_model_as_its_training_images_were(ci_study):
-    from handoverlib.classification.augment import jpeg_round_trip
-    from handoverlib.classification.experiments import capture_input, preprocessing_settings, read_input_image
-    from handoverlib.classification.rgbd import locate_in_capture, read_capture, rgd_image
+    from handoverlib.rgbd.prepare import jpeg_round_trip
+    from handoverlib.rgbd.prepare import capture_input
+    from handoverlib.classification.final import preprocessing_settings, read_input_image
+    from handoverlib.rgbd.locate import locate_in_capture
+    from handoverlib.rgbd.capture import read_capture
+    from handoverlib.rgbd.prepare import rgd_image
     from handoverlib.transfer.predict import network_input, object_mask
 
     colour = next(iter(ci_study.captures("test").values()))[0][0]
@@ -145,7 +149,7 @@ def test_a_capture_is_prepared_for_a_model_as_its_training_images_were(ci_study)
 
 @pytest.mark.thesis_data
 def test_a_twin_model_predicts_the_real_test_images(ci_data, tiny_model, thesis_data, tmp_path):
-    result = evaluate_prepared(tiny_model, ci_data.classes, thesis_data / "test-images-sample")
+    result = evaluate_prepared(tiny_model, ci_data.classes, *read_prepared_folder(thesis_data / "test-images-sample"))
     assert len(result) == 14 and set(result["class"]) == {"A", "B"}
     assert result["probability"].between(0.5, 1).all()
 

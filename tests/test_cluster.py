@@ -3,9 +3,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.clustering.estimator import (CHECK_ESTIMATOR_EXPECTED_FAILURES, CLUSTERERS, ClusteringError,
-                                              HandoverClustering, assign_objects, assignment_table, cluster_settings,
-                                              knee_distances, make_clusterer)
+from handoverlib.clustering.assignment import assign_objects, assignment_table, cluster_settings
+from handoverlib.clustering.comparison import CLUSTERERS, make_clusterer
+from handoverlib.clustering.estimator import CHECK_ESTIMATOR_EXPECTED_FAILURES, HandoverClustering, knee_distances
+from handoverlib.errors import ClusteringError
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
 CENTRES = {  # three handover styles in the 5 clustered features
@@ -46,7 +47,7 @@ def test_plurality_majority_and_noise():
     majority = assign_objects(heat, rule="majority")
     assert majority.loc["b", "cluster"] == -1 and majority.loc["b", "cluster_kind"] == "unassigned"
     assert plurality.loc["a", "cluster_kind"] == "class" and plurality.loc["c", "cluster_kind"] == "outlier"
-    from handoverlib.clustering.estimator import cluster_kinds
+    from handoverlib.clustering.assignment import cluster_kinds
     assert cluster_kinds(heat, plurality)[3] == "noise"
 
 
@@ -110,7 +111,7 @@ def test_cluster_command_writes_the_tables(tmp_path, rng, capsys):
 
 
 def test_other_clusterers_agree_on_well_separated_styles(rng):
-    from handoverlib.clustering.estimator import class_agreement, compare_clusterers
+    from handoverlib.clustering.comparison import class_agreement, compare_clusterers
 
     table = samples(rng)
     model = HandoverClustering(k_range=(2, 8)).fit(table)
@@ -132,7 +133,7 @@ def test_other_clusterers_agree_on_well_separated_styles(rng):
 
 
 def test_class_setting_is_drawn_where_the_grasp_is(synthetic_objects):
-    from handoverlib.figures import setting_image
+    from handoverlib.clustering.figures import setting_image
 
     obj = synthetic_objects[2]
     setting = pd.Series({"rotation_deg": 90.0, "direction_x": 0.0, "direction_y": -1.0, "distance_ratio": 0.2,

@@ -3,7 +3,7 @@ import numpy as np
 import pandas as pd
 
 from handoverlib.clustering.conventions import _matching, compare_conventions
-from handoverlib.clustering.settings import ClusteringSettings
+from handoverlib.clustering.settings import ClusteringConfig
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
 
@@ -25,7 +25,7 @@ def _samples(seed, shift):
 
 def test_the_same_classes_under_two_conventions_agree_fully():
     comparison = compare_conventions({"corrected": _samples(0, 0.0), "thesis-code": _samples(1, 0.5)},
-                                     ClusteringSettings(k_range=(2, 4)),
+                                     ClusteringConfig(k_range=(2, 4)),
                                      {f"o{i}": str(i % 3) for i in range(9)})
     assert comparison.summary.loc["ari_vs_other_convention"].tolist() == [1.0, 1.0]
     assert comparison.summary.loc["ari_vs_truth"].tolist() == [1.0, 1.0]

@@ -3,7 +3,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.clustering.explorer import ClusterExplorer, ExplorerError, ExplorerSettings, heat_map_html
+from handoverlib.clustering.explorer import ClusterExplorer, ExplorerError, ExplorerConfig, heat_map_html
 from handoverlib.frames.features import CLUSTERED_FEATURES
 from handoverlib.workflow.explorer_app import ExplorerApp, ExplorerSource, cached_profiles, load_source
 from handoverlib.workflow.workspace import Workspace
@@ -38,30 +38,30 @@ def test_the_automatic_choice_finds_the_three_styles(explorer):
 
 
 def test_a_new_k_answers_from_the_cached_sweep(explorer):
-    explorer.view(ExplorerSettings(k=3))
+    explorer.view(ExplorerConfig(k=3))
     model = next(iter(explorer._models.values()))
-    view = explorer.view(ExplorerSettings(k=5))
+    view = explorer.view(ExplorerConfig(k=5))
     assert len(explorer._models) == 1 and next(iter(explorer._models.values())) is model
     assert view.heat.shape[1] == 5 and view.points["cluster"].nunique() == 5
 
 
 def test_features_objects_and_clusterers_change_the_views(explorer):
-    two = explorer.view(ExplorerSettings(features=("rotation_z", "distance_ratio"), n_components=3))
+    two = explorer.view(ExplorerConfig(features=("rotation_z", "distance_ratio"), n_components=3))
     assert two.settings.n_components == 2 and "pc3" not in two.points
-    some = explorer.view(ExplorerSettings(objects=("knife", "cup"), k=2))
+    some = explorer.view(ExplorerConfig(objects=("knife", "cup"), k=2))
     assert sorted(some.heat.index) == ["cup", "knife"] and len(some.points) == 120
-    ward = explorer.view(ExplorerSettings(k=3, clusterer="ward"))
+    ward = explorer.view(ExplorerConfig(k=3, clusterer="ward"))
     assert ward.assignment.groupby("cluster").size().tolist() == [2, 2, 2]
     with pytest.raises(ExplorerError, match="no samples of spoon"):
-        explorer.view(ExplorerSettings(objects=("spoon",)))
+        explorer.view(ExplorerConfig(objects=("spoon",)))
     with pytest.raises(ExplorerError, match="outside the sweep"):
-        explorer.view(ExplorerSettings(k=12))
+        explorer.view(ExplorerConfig(k=12))
     with pytest.raises(ExplorerError, match="ward needs 2 <= k < 60"):
-        explorer.view(ExplorerSettings(objects=("knife",), k=60, clusterer="ward"))
+        explorer.view(ExplorerConfig(objects=("knife",), k=60, clusterer="ward"))
 
 
 def test_the_heat_map_table_names_its_k_and_boxes_each_objects_cluster(explorer):
-    text = heat_map_html(explorer.view(ExplorerSettings(k=4)))
+    text = heat_map_html(explorer.view(ExplorerConfig(k=4)))
     assert "data-k='4'" in text and text.count("<tr>") == 7 and text.count("border:2px") == 6
 
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from handoverlib.frames.extract import (ExtractionSettings, Observation, ObjectPose, Rejection,
+from handoverlib.frames.extract import (ExtractionConfig, Observation, ObjectPose, Rejection,
                                  RejectionReason, extract_frame, extract_frame_file, locate_object)
 from handoverlib.imageio import decode_image
 from handoverlib.synth.render import SKIN_BGR, encode_jpeg, paste_warped, similarity_homography, tag_marker
@@ -42,7 +42,7 @@ def rotation_errors(objects, detector, rng):
     for i, (deg, scale) in enumerate((d, s) for d in ROTATIONS for s in SCALES):
         frame = render(objects[ids[i % len(ids)]], deg, scale, rng)
         for convention in errors:
-            pose = locate_object(frame, objects, detector, ExtractionSettings(convention=convention))
+            pose = locate_object(frame, objects, detector, ExtractionConfig(convention=convention))
             assert isinstance(pose, ObjectPose), (deg, scale, pose)
             errors[convention].append(angle_error(pose.rotation, deg))
     return {k: np.array(v) for k, v in errors.items()}

@@ -12,9 +12,11 @@ import pytest
 import yaml
 
 from handoverlib.errors import UnreadableImageError
-from handoverlib.frames.extract import ExtractionSettings, Observation, extract_frame_file
+from handoverlib.frames.extract import ExtractionConfig, Observation, extract_frame_file
 from handoverlib.frames.features import RAW_FEATURES
-from handoverlib.study.extraction import StudyExtractionSettings, extract_study, observe_frame, skin_ranges
+from handoverlib.study.extraction import extract_study, skin_ranges
+from handoverlib.study.observation import observe_frame
+from handoverlib.study.settings import StudyExtractionConfig
 from handoverlib.study.layout import Study, StudyError
 from handoverlib.study.sources import read_frame, read_frames, session_source
 from handoverlib.frames.grasp import SkinRange, find_grasp
@@ -28,7 +30,7 @@ def test_accuracy_and_filter_against_the_truth(ci_study, ci_extraction, tmp_path
     truth = ci_study.truth("frames")
     errors = evaluate_samples(ci_extraction.samples, truth)
     per_phase, filtered = evaluate_filter(ci_extraction.frames, truth)
-    baseline = extract_study(ci_study, tmp_path / "thesis", StudyExtractionSettings(filter="thesis", calibration="fixed"),
+    baseline = extract_study(ci_study, tmp_path / "thesis", StudyExtractionConfig(filter="thesis", calibration="fixed"),
                              workers=2, progress=False)
     _, unfiltered = evaluate_filter(baseline.frames, truth)
     print(f"\nfilter: precision {filtered['precision']:.3f} recall {filtered['recall']:.3f}; thesis-style "
@@ -104,7 +106,7 @@ def _bad_input_study(root, objects_dir, objects, rng):
 
 def test_bad_frames_are_rejected_with_their_reason(tmp_path, synthetic_objects_dir, synthetic_objects, rng):
     study = _bad_input_study(tmp_path / "study", synthetic_objects_dir, synthetic_objects, rng)
-    result = extract_study(study, tmp_path / "out", StudyExtractionSettings(filter="thesis", calibration="fixed"),
+    result = extract_study(study, tmp_path / "out", StudyExtractionConfig(filter="thesis", calibration="fixed"),
                            workers=1, progress=False)
     reasons = dict(zip(result.rejections["frame"], result.rejections["reason"]))
     assert reasons["00003.jpg"] == "unreadable-image"
@@ -123,7 +125,7 @@ def test_the_samples_table_is_the_per_frame_extraction(ci_study, ci_extraction, 
     for row in samples.itertuples():
         skin = ranges.get(row.giver, SkinRange())
         path = ci_study.root / "recordings" / row.session / "rgb" / row.frame
-        result = extract_frame_file(path, ci_study.objects, detector, ExtractionSettings(skin=skin))
+        result = extract_frame_file(path, ci_study.objects, detector, ExtractionConfig(skin=skin))
         assert isinstance(result, Observation), (row.session, row.frame, result)
         np.testing.assert_array_equal(result.features.raw(), [getattr(row, n) for n in RAW_FEATURES])
         assert result.rotation_degrees == row.rotation_deg
@@ -148,7 +150,7 @@ def video_study(tmp_path_factory, ci_study):
     for path in frames:
         writer.write(read_image(path))
     writer.release()
-    video = extract_study(root, root.parent / "out", StudyExtractionSettings(filter="thesis", calibration="fixed"),
+    video = extract_study(root, root.parent / "out", StudyExtractionConfig(filter="thesis", calibration="fixed"),
                           workers=1, progress=False)
     return Study.open(root), frames, video
 
@@ -240,7 +242,7 @@ def test_damaged_kept_objects_are_decoded_again(ci_study, ci_extraction, tmp_pat
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(b"PK\x03\x04 damaged")
     monkeypatch.setattr(extraction, "_write_kept_objects", damaged)
-    with caplog.at_level("WARNING", logger="handoverlib.study.extraction"):
+    with caplog.at_level("WARNING", logger="handoverlib.study.cache"):
         result = extract_study(ci_study, tmp_path / "out", workers=1, progress=False)
     assert "decoding those frames again" in caplog.text
     pd.testing.assert_frame_equal(result.samples, ci_extraction.samples)

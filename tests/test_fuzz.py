@@ -118,12 +118,12 @@ def test_any_bytes_decode_or_are_an_unreadable_image(data, prefix):
                                st.lists(st.one_of(st.floats(), st.integers(), st.text(max_size=3), st.none()),
                                         min_size=12, max_size=12), min_size=1))
 def test_any_samples_table_clusters_or_is_a_named_error(columns):
-    from handoverlib.clustering.settings import ClusteringSettings, cluster_samples
+    from handoverlib.clustering.settings import ClusteringConfig, cluster_samples
 
     table = pd.DataFrame(columns)
     try:
         checked = _checked_samples(table)
-        cluster_samples(checked, ClusteringSettings(k_range=(2, 3)))
+        cluster_samples(checked, ClusteringConfig(k_range=(2, 3)))
     except HandoverError:
         return
 

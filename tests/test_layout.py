@@ -181,8 +181,25 @@ def test_a_notebook_reruns_for_the_profile_keys_it_reads_and_no_others():
     assert {stem for stem, keys in reads.items() if "clustering" in keys} == {
         "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters", "06_text_vs_code",
         "07_new_object_settings"}
-    assert {stem for stem, keys in reads.items() if "new_objects" in keys} == {"07_new_object_settings"}
+    # notebook 03 trains the final model and learns its handover settings; 07 reads them
+    assert {stem for stem, keys in reads.items() if "new_objects" in keys} == {"03_classification",
+                                                                               "07_new_object_settings"}
     assert "objects_dir" in reads["00_reference_objects"] and "convention" in reads["01_extraction"]
+
+
+def test_a_notebook_that_uses_another_sections_outputs_reruns_after_it(tmp_path):
+    """Notebook 07 reads notebook 03's final model (``handover.uses``): 03's new stamp makes 07's key new."""
+    import json
+
+    from handoverlib.workflow.runner import sections_used
+
+    files = sorted(NOTEBOOKS)
+    notebook = read_notebook(REPO / "notebooks" / "07_new_object_settings.py")
+    assert sections_used(notebook, files, tmp_path) == {"section classification": ""}
+    (tmp_path / ".stamps").mkdir()
+    (tmp_path / ".stamps" / "03_classification.json").write_text(json.dumps({"key": "abc"}))
+    assert sections_used(notebook, files, tmp_path) == {"section classification": "abc"}
+    assert sections_used(read_notebook(REPO / "notebooks" / "02_clustering.py"), files, tmp_path) == {}
 
 
 def test_a_stamp_covers_the_modules_a_notebook_runs_and_no_others():

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.classification.metrics import (accuracy, classification_table, confusion_matrix, fold_summary, per_object_accuracy,
-                                 per_object_fold_summary, summarise)
+from handoverlib.classification.metrics import (accuracy, balanced_accuracy, classification_table, confusion_matrix,
+                                                fold_summary, per_object_accuracy, per_object_fold_summary, summarise)
 
 TRUE = [0, 0, 0, 1, 1, 1, 1, 0]
 PRED = [0, 1, 0, 1, 0, 0, 1, 0]
@@ -73,3 +73,8 @@ def test_per_object_fold_summary():
     np.testing.assert_allclose(table.loc["fork"], [0.5, 1.0, 0.75, 0.25])
     np.testing.assert_allclose(table.loc["cup", "std"], (1 - 2 / 3) / 2)
     assert isinstance(table, pd.DataFrame)
+
+
+def test_balanced_accuracy_weighs_classes_alike():
+    assert balanced_accuracy(["A", "A", "A", "B"], ["A", "A", "A", "A"]) == 0.5
+    assert balanced_accuracy([0, 1, 1], [0, 1, 0]) == 0.75

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 import torch
 
-from handoverlib.classification import model_files
+from handoverlib.classification import alexnet
 from handoverlib.classification.alexnet import AlexNet
 from handoverlib.classification.devices import resolve_device
-from handoverlib.classification.experiments import ClassificationConfig, preprocessing_settings
+from handoverlib.classification.experiments import ClassificationConfig
+from handoverlib.classification.final import preprocessing_settings
 from handoverlib.classification.inference import predict_proba
 from handoverlib.classification.model_files import load_model, save_model
 from handoverlib.classification.weights import state_dict_shapes
@@ -62,7 +63,7 @@ def no_network(monkeypatch):
     """Fail the test if :func:`load_model` builds a network (bad files must be refused before)."""
     def refuse(*args, **kwargs):
         raise AssertionError(f"a network was built from a bad model file ({args}, {kwargs})")
-    monkeypatch.setattr(model_files, "AlexNet", refuse)
+    monkeypatch.setattr(alexnet, "AlexNet", refuse)      # what the AlexNet spec builds
 
 
 def write(path: Path, payload: dict, **changes) -> Path:

@@ -8,7 +8,7 @@ from conftest import REPO, WORKSPACE
 from handoverlib.classification import ClassificationConfig
 from handoverlib.errors import ProfileError
 from handoverlib.synth import SynthConfig
-from handoverlib.workflow.profiles import (ClassificationSection, ProfileSettings, load_profile, schema_markdown,
+from handoverlib.workflow.profiles import (ClassificationSectionConfig, ProfileConfig, load_profile, schema_markdown,
                                            settings_from_values)
 from handoverlib.workflow.workspace import Workspace, WorkspaceError
 
@@ -18,7 +18,7 @@ def test_every_shipped_profile_is_valid(thesis_data):
     assert {"default", "ci", "thesis", "thesis-assets"} <= set(names)
     for name in names:
         profile = load_profile(name, WORKSPACE)
-        assert isinstance(profile.settings, ProfileSettings) and profile.name == name
+        assert isinstance(profile.settings, ProfileConfig) and profile.name == name
 
 
 @pytest.mark.parametrize("values, message", [
@@ -76,7 +76,7 @@ def test_one_schema_whatever_the_entry_point():
     with pytest.raises(ProfileError, match=r"study\.jpeg_quality must be int"):
         SynthConfig.from_dict({"jpeg_quality": "high"})
     library = {f.name for f in dataclasses.fields(ClassificationConfig)}
-    section = {f.name for f in dataclasses.fields(ClassificationSection)}
+    section = {f.name for f in dataclasses.fields(ClassificationSectionConfig)}
     assert section - library == {"classes", "prepared_test"}
     stage = load_profile("ci", WORKSPACE).classification_config()
     assert type(stage) is ClassificationConfig and stage.epochs == 2

@@ -11,31 +11,21 @@ import pytest
 from handoverlib.errors import CaptureError
 from handoverlib.imageio import read_image, write_image
 from handoverlib.frames.objects import load_objects, write_object_library
-from handoverlib.classification.rgbd import (
-    DepthSegmentation,
-    RGBDCapture,
-    detect_tags,
-    locate_by_depth,
-    locate_in_capture,
-    normalise_depth,
-    read_capture,
-    read_depth,
-    read_prepared,
-    read_prepared_folder,
-    rgbd_panels,
-    rgd_full,
-    rgd_image,
-    segment_by_depth,
-)
-from handoverlib.synth.captures import CaptureRig, render_capture
+from handoverlib.rgbd.segmentation import SegmentationConfig, segment_by_depth
+from handoverlib.rgbd.capture import RGBDCapture, read_capture, read_depth
+from handoverlib.rgbd.locate import detect_tags, locate_by_depth, locate_in_capture
+from handoverlib.rgbd.prepare import (normalise_depth, read_prepared, read_prepared_folder, rgbd_panels, rgd_full,
+                                      rgd_image)
+from handoverlib.synth.captures import render_capture
 from handoverlib.synth.catalogue import CATALOGUE
 from handoverlib.synth.drawing import render_object
+from handoverlib.synth.rig import CaptureRigConfig
 
 # hammer, knife, cup, glass (see-through: almost no depth) and the test fork (4 mm: no tag in the
 # library, too thin for depth) and spatula (no tag in the library)
 TAGS = {2: "hammer", 12: "knife", 23: "cup", 20: "glass", 108: "spatula"}
 CAPTURES_PER_OBJECT = 2
-RIG = CaptureRig().without("camera")    # the thesis's camera height: the tests measure sizes in px
+RIG = CaptureRigConfig().without("camera")    # the thesis's camera height: the tests measure sizes in px
 
 
 def write_depth(path, depth):
@@ -230,7 +220,7 @@ def test_an_opaque_objects_cast_shadow_is_not_taken_for_it():
     mask = segment_by_depth(depth, colour=colour) > 0
     assert mask[160:240, 205:235].all() and not mask[150:250, 246:262].any()
     # colour alone (the relief test off) takes the shadow for part of the object
-    assert segment_by_depth(depth, DepthSegmentation(relief_mm=0), colour=colour)[150:250, 246:262].mean() > 100
+    assert segment_by_depth(depth, SegmentationConfig(relief_mm=0), colour=colour)[150:250, 246:262].mean() > 100
 
 
 def test_a_thin_object_is_found_not_a_flat_mark_on_the_paper():
@@ -243,7 +233,7 @@ def test_a_thin_object_is_found_not_a_flat_mark_on_the_paper():
     bar[115:305, 375:397] = True
     assert mask[130:290, 383:389].all() and not (mask & ~bar).any()
     # colour alone (the relief test off) takes the stain, larger and nearer the middle
-    assert not segment_by_depth(depth, DepthSegmentation(relief_mm=0), colour=colour)[130:290, 383:389].any()
+    assert not segment_by_depth(depth, SegmentationConfig(relief_mm=0), colour=colour)[130:290, 383:389].any()
 
 
 def test_a_glass_is_found_by_its_faint_body_joined_to_its_rim():
@@ -259,7 +249,7 @@ def test_a_glass_is_found_by_its_faint_body_joined_to_its_rim():
     mask = segment_by_depth(depth, colour=colour) > 0
     assert (mask & glass).sum() >= 0.85 * glass.sum() and not (mask & ~glass).any()
     # without the hysteresis only the clumps and the wall are found
-    assert (segment_by_depth(depth, DepthSegmentation(weak_contrast=0), colour=colour) > 0).sum() < 0.2 * glass.sum()
+    assert (segment_by_depth(depth, SegmentationConfig(weak_contrast=0), colour=colour) > 0).sum() < 0.2 * glass.sum()
 
 
 def test_a_glass_that_reads_only_the_table_is_found_by_colour():
@@ -270,7 +260,7 @@ def test_a_glass_that_reads_only_the_table_is_found_by_colour():
     glass[170:250, 236:274] = True
     mask = segment_by_depth(depth, colour=colour) > 0
     assert (mask & glass).sum() >= 0.85 * glass.sum() and not (mask & ~glass).any()
-    assert not segment_by_depth(depth, DepthSegmentation(glass_by_colour=False), colour=colour).any()
+    assert not segment_by_depth(depth, SegmentationConfig(glass_by_colour=False), colour=colour).any()
     blank_colour, blank_depth = _paper_scene(np.random.default_rng(8))
     assert not segment_by_depth(blank_depth, colour=blank_colour).any()          # plain paper: nothing
 

@@ -31,8 +31,9 @@ def _unavailable(message: str):
 @pytest.fixture(scope="module")
 def oracle_run(thesis_data, tmp_path_factory):
     """The real-objects ci twin, the author's pipeline on it and handoverlib's thesis-code extraction."""
-    from handoverlib.frames.extract import ExtractionSettings
-    from handoverlib.study.extraction import StudyExtractionSettings, extract_study
+    from handoverlib.frames.extract import ExtractionConfig
+    from handoverlib.study.extraction import extract_study
+    from handoverlib.study.settings import StudyExtractionConfig
     from handoverlib.synth import generate_study
     from handoverlib.workflow.profiles import load_profile
 
@@ -45,7 +46,7 @@ def oracle_run(thesis_data, tmp_path_factory):
     config = dataclasses.replace(load_profile("ci", WORKSPACE).settings.study, objects_source="real")
     study = generate_study(config, root / "study", progress=False, workers=2, real_objects=thesis_data / "objects")
     author, seconds = oracle.run_oracle(WORKSPACE.thesis_code, study, root / "author", processes=2)
-    settings = StudyExtractionSettings(frame=ExtractionSettings(convention="thesis-code"), filter="thesis",
+    settings = StudyExtractionConfig(frame=ExtractionConfig(convention="thesis-code"), filter="thesis",
                                        calibration="fixed")
     ours = extract_study(study, root / "ours", settings, workers=2, progress=False)
     comparison = oracle.compare_frames(author, ours.frames)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from handoverlib.classification.alexnet import CONV_LAYERS, AlexNet, set_trainable
+from handoverlib.classification.constants import CONV_LAYERS
+from handoverlib.classification.alexnet import AlexNet, set_trainable
 from handoverlib.classification.devices import bfloat16_is_faster, resolve_autocast, resolve_device
 from handoverlib.classification.inference import NetworkInputs, extract_features, network_inputs, predict, predict_proba
 from handoverlib.classification.model_files import load_model, save_model

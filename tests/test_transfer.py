@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from handoverlib.classification.rgbd import RGBDCapture
+from handoverlib.rgbd.capture import RGBDCapture
 from handoverlib.transfer import (NoDepthError, NoObjectError, Setting, SettingsFileError, TwoObjectsError,
                                   align_frame, box_iou, circular_mean, estimate_angle, load_settings, object_mask,
                                   place_setting, principal_frame, reference_frame)
@@ -261,9 +261,9 @@ def test_the_object_is_what_stands_out_of_the_table_around_it_not_a_drift_or_an_
     capture = RGBDCapture(colour, depth, "mat")
     found = object_mask(capture) > 0
     assert (found & obj).sum() / (found | obj).sum() > 0.8
-    from handoverlib.classification.rgbd import DepthSegmentation, segment_by_depth
+    from handoverlib.rgbd.segmentation import SegmentationConfig, segment_by_depth
 
-    before = segment_by_depth(depth, DepthSegmentation(step_mm=0), colour=colour) > 0    # the largest region
+    before = segment_by_depth(depth, SegmentationConfig(step_mm=0), colour=colour) > 0    # the largest region
     assert (before & obj).sum() < 0.1 * obj.sum()
 
 
@@ -300,8 +300,8 @@ def test_a_curved_object_keeps_what_lies_in_its_opening_and_a_patch_of_no_readin
 
 
 def test_a_scene_sized_region_falls_back_to_the_middle_square_made_as_the_models_inputs(rng, monkeypatch):
-    from handoverlib.classification.experiments import capture_input
-    from handoverlib.classification.rgbd import crop_box
+    from handoverlib.rgbd.prepare import capture_input
+    from handoverlib.rgbd.prepare import crop_box
     from handoverlib.transfer import predict
     from handoverlib.transfer.predict import central_object_mask, prepared_object_mask
 
@@ -351,7 +351,8 @@ def test_a_broken_settings_file_is_a_named_error(tmp_path):
 
 @pytest.fixture(scope="module")
 def learned(ci_study, ci_extraction):
-    from handoverlib.classification.experiments import ClassificationConfig, prepare_data, train_final
+    from handoverlib.classification.experiments import ClassificationConfig, prepare_data
+    from handoverlib.classification.final import train_final
 
     truth = ci_study.truth("objects")
     classes = dict(zip(truth.loc[truth["training"], "object"], truth.loc[truth["training"], "class"]))
@@ -390,7 +391,7 @@ def test_settings_round_trip_and_the_class_settings_follow_the_twin(learned, tmp
 
 
 def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, ci_extraction, tmp_path):
-    from handoverlib.classification.experiments import save_trained
+    from handoverlib.classification.final import save_trained
     from handoverlib.classification import load_model
     from handoverlib.transfer import (ERROR_COLUMNS, METHODS, evaluate_settings, segmentation_errors,
                                       summarise_segmentation)
@@ -429,7 +430,7 @@ def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, ci_e
 
 
 def _settings_command(learned, tmp_path, captures, capsys):
-    from handoverlib.classification.experiments import save_trained
+    from handoverlib.classification.final import save_trained
     from handoverlib.workflow.cli import main
 
     model, data, config, settings = learned

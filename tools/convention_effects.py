@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from handoverlib.frames.extract import ExtractionSettings, Observation, analyse_frame
+from handoverlib.frames.extract import ExtractionConfig, Observation, analyse_frame
 from handoverlib.frames.features import object_centre
 from handoverlib.frames.grasp import grasp_from_contour, mask_regions, segment_skin, warp_mask_into_crop
 from handoverlib.frames.tags import TagDetector, detect_in_roi, detect_masked_full_frame
@@ -41,7 +41,7 @@ def _grasp(crop, H, mask, warp: str, back: str, remask: bool, anchor: str, skin)
 def frame_effects(study: Study) -> pd.DataFrame:
     objects = study.objects
     rows = []
-    code, text = ExtractionSettings(convention="thesis-code"), ExtractionSettings()
+    code, text = ExtractionConfig(convention="thesis-code"), ExtractionConfig()
     with TagDetector() as detector:
         for session in study.sessions:
             for path in session.frames():

@@ -2,16 +2,16 @@
 statistics of the prepared 227x227 RG-D images (no classifier, no score):
 
 * ``contrast_px``: pixels of the central 120x120 px whose green or red differs from the local
-  background (:func:`~handoverlib.classification.descriptors.backgrounds`) by more than 24
+  background (:func:`~handoverlib.rgbd.mask.backgrounds`) by more than 24
   levels (the descriptor mask's colour threshold): how visible the glass is in colour;
 * ``holes_px`` and ``largest_hole_px``: pixels whose depth reads 30 or more levels nearer than
   the local table (a missing reading after the JPEG round trip) and the largest connected clump
   of them;
 * ``mask_px``: the area of the descriptor model's mask
-  (:func:`~handoverlib.classification.descriptors.object_mask`): the whole glass when its outline
+  (:func:`~handoverlib.rgbd.mask.object_mask`): the whole glass when its outline
   is whole, a fragment when the outline is broken;
 * ``noise``: the colour's noise, grey levels
-  (:func:`~handoverlib.classification.descriptors.colour_noise`: the larger robust standard
+  (:func:`~handoverlib.rgbd.mask.colour_noise`: the larger robust standard
   deviation, 1.4826 x the median absolute deviation, of green and red around their local
   background).
 
@@ -34,9 +34,11 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from handoverlib.classification.descriptors import backgrounds, colour_difference, colour_noise, object_mask
-from handoverlib.classification.experiments import capture_input
-from handoverlib.classification.rgbd import locate_in_capture, read_capture, read_prepared
+from handoverlib.rgbd.mask import backgrounds, colour_difference, colour_noise, object_mask
+from handoverlib.rgbd.prepare import capture_input
+from handoverlib.rgbd.locate import locate_in_capture
+from handoverlib.rgbd.capture import read_capture
+from handoverlib.rgbd.prepare import read_prepared
 from handoverlib.errors import CaptureError
 from handoverlib.study import Study
 

@@ -23,7 +23,8 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from handoverlib.classification.rgbd import locate_by_tag, read_capture
+from handoverlib.rgbd.locate import locate_by_tag
+from handoverlib.rgbd.capture import read_capture
 from handoverlib.errors import CaptureError
 from handoverlib.frames.objects import load_objects
 from handoverlib.frames.tags import TagDetector

@@ -1,5 +1,5 @@
 """Write params/README.md: the prose below and the key tables generated from the profile schema
-(``handoverlib.workflow.profiles.ProfileSettings``). ``make params-doc`` runs it; a test checks
+(``handoverlib.workflow.profiles.ProfileConfig``). ``make params-doc`` runs it; a test checks
 that the committed README holds the tables the schema gives."""
 from pathlib import Path
 

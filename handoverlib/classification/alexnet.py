@@ -51,24 +51,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from handoverlib.classification.config import CONV_LAYERS, FC_LAYERS, LAYERS, THESIS_TRAINABLE
+from handoverlib.classification.constants import (BVLC_MEAN_BGR, CONV_LAYERS, FC_LAYERS, FEATURES, INPUT_SIZE, LAYERS,
+                                                  THESIS_TRAINABLE)
+from handoverlib.classification.model_schema import ModelSpec, bad, check_dropout, check_n_classes, is_int
+from handoverlib.classification.weights import check_state_dict, load_weights, state_dict_shapes
+from handoverlib.errors import WeightsError
 
 log = logging.getLogger(__name__)
-
-INPUT_SIZE = 227
-"""Side of the square input image in pixels."""
-
-
-BVLC_MEAN_BGR = (104.00698793, 116.66876762, 122.67891434)
-"""Per-channel mean of caffe's ``ilsvrc_2012_mean.binaryproto`` in B, G, R order (0..255).
-
-The ``bvlc_alexnet`` weights expect BGR input in 0..255 minus this mean. The RG-D images keep the
-positions: channel 0 (depth, in place of blue) minus 104.0, channel 1 (green) minus 116.7,
-channel 2 (red) minus 122.7. The thesis author's code subtracted no mean; pass ``mean=None``
-for that."""
-
-FEATURES = 256 * 6 * 6
-"""Length of the flattened pool5 output fed to fc6."""
 
 #: Weight initialisations of :class:`AlexNet` (see :meth:`AlexNet.reset_parameters`).
 INITS = ("krizhevsky", "he")
@@ -293,7 +282,6 @@ def build_alexnet(n_classes: int, weights: str | Path | None = None, *,
     dropout, seed, **kwargs
         Passed to :class:`AlexNet`.
     """
-    from handoverlib.classification.weights import load_weights   # weights.py builds on this module
 
     model = AlexNet(n_classes, dropout, seed=seed, **kwargs)
     if weights is None:
@@ -347,3 +335,43 @@ def scale_to_unit_variance(model: AlexNet, images: np.ndarray, mean: tuple[float
 __all__ = ["AlexNet", "BVLC_MEAN_BGR", "CONV_LAYERS", "FC_LAYERS", "FEATURES", "INITS", "INPUT_SIZE", "LAYERS",
            "THESIS_TRAINABLE", "build_alexnet", "count_parameters", "describe", "features_frozen",
            "images_to_tensor", "scale_to_unit_variance", "set_trainable"]
+
+
+# ----------------------------------------------------------------------------- model files
+MAX_FC_SIZE = 16_384
+"""The widest fc6, fc7 or fc8 a model file may describe (four times AlexNet's 4096)."""
+
+_ACTIVATIONS = ("relu", "softmax", "none")
+
+
+def _describe(model: AlexNet) -> dict:
+    return {"fc_sizes": list(model.fc_sizes), "fc8_activation": model.fc8_activation, "dropout": float(model.drop6.p)}
+
+
+def _check_architecture(payload) -> tuple[int, tuple[int, int, int], str, float]:
+    """``n_classes``, ``fc_sizes``, ``fc8_activation`` and ``dropout``, each typed and bounded."""
+    n_classes, fc_sizes = check_n_classes(payload["n_classes"]), payload["fc_sizes"]
+    if (not isinstance(fc_sizes, (list, tuple)) or len(fc_sizes) != 3
+            or not all(is_int(s) and 1 <= s <= MAX_FC_SIZE for s in fc_sizes)):
+        raise bad("fc_sizes", f"a list of 3 ints from 1 to {MAX_FC_SIZE} (fc6, fc7, fc8)", fc_sizes)
+    if not isinstance(payload["fc8_activation"], str) or payload["fc8_activation"] not in _ACTIVATIONS:
+        raise bad("fc8_activation", "one of " + ", ".join(map(repr, _ACTIVATIONS)), payload["fc8_activation"])
+    return n_classes, tuple(fc_sizes), payload["fc8_activation"], check_dropout(payload["dropout"])
+
+
+def _build(path: Path, payload, values) -> AlexNet:
+    n_classes, fc_sizes, fc8_activation, dropout = values
+    check_state_dict(payload["state_dict"], state_dict_shapes(n_classes, fc_sizes), path, complete=True)
+    model = AlexNet(n_classes, dropout, fc_sizes=fc_sizes, fc8_activation=fc8_activation, seed=0)
+    try:
+        model.load_state_dict(payload["state_dict"])
+    except RuntimeError as exc:
+        raise WeightsError(f"{path}: weights do not fit the stored architecture ({exc})") from exc
+    model.pretrained, model.weights_source = True, str(path)
+    return model
+
+
+MODEL_SPEC = ModelSpec("handoverlib.classification.alexnet/1", AlexNet,
+                       ("format", "state_dict", "n_classes", "fc_sizes", "fc8_activation", "dropout", "classes",
+                        "class_objects", "preprocessing"), _describe, _check_architecture, _build)
+"""An AlexNet model file (its ``format`` tag kept as written by earlier versions)."""

@@ -3,7 +3,7 @@
 The thesis rotated and cropped the 227 px image itself, which leaves black triangles in the
 corners, and then removed those images by hand. Here every augmented image is sampled in one
 affine warp straight from a larger source (the whole RG-D capture, see
-:func:`handoverlib.classification.rgbd.rgd_full`) around the object's centre:
+:func:`handoverlib.rgbd.prepare.rgd_full`) around the object's centre:
 
 * the crop window (227 px, rotated by the angle) is moved, if needed, so that it lies inside the
   source (``border="shift"``): no pixel is invented, the object is then off-centre by the shift;
@@ -25,7 +25,9 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from handoverlib.imageio import decode_image
+from handoverlib.config import Validated
+from handoverlib.errors import SettingsError
+from handoverlib.rgbd.prepare import jpeg_round_trip
 
 Flip = Literal["none", "horizontal", "vertical", "both"]
 FLIPS: tuple[str, ...] = ("none", "horizontal", "vertical", "both")
@@ -33,7 +35,7 @@ _FLIP_MATRIX = {"none": (1, 1), "horizontal": (-1, 1), "vertical": (1, -1), "bot
 
 
 @dataclass(frozen=True)
-class AugmentConfig:
+class AugmentConfig(Validated):
     """How each photograph is augmented.
 
     Attributes
@@ -72,22 +74,22 @@ class AugmentConfig:
     interpolation: str = "linear"
     jpeg_quality: tuple[int, int] | None = None
 
-    def __post_init__(self):
+    def check(self):
         if self.copies < 1:
-            raise ValueError(f"copies must be at least 1, not {self.copies}")
+            raise SettingsError(f"copies must be at least 1, not {self.copies}")
         bad = [f for f in self.flips if f not in FLIPS]
         if bad or not self.flips:
-            raise ValueError(f"unknown flips {bad}: use some of {FLIPS}")
+            raise SettingsError(f"unknown flips {bad}: use some of {FLIPS}")
         if self.rotation_deg[0] > self.rotation_deg[1]:
-            raise ValueError(f"rotation range {self.rotation_deg} is reversed")
+            raise SettingsError(f"rotation range {self.rotation_deg} is reversed")
         if self.crop_jitter_px < 0:
-            raise ValueError("crop_jitter_px must be >= 0")
+            raise SettingsError("crop_jitter_px must be >= 0")
         if self.border not in ("shift", "reflect"):
-            raise ValueError(f"unknown border {self.border!r}: use 'shift' or 'reflect'")
+            raise SettingsError(f"unknown border {self.border!r}: use 'shift' or 'reflect'")
         if self.interpolation not in ("linear", "nearest"):
-            raise ValueError(f"unknown interpolation {self.interpolation!r}")
+            raise SettingsError(f"unknown interpolation {self.interpolation!r}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality[0] <= self.jpeg_quality[1] <= 100:
-            raise ValueError(f"jpeg_quality {self.jpeg_quality}: a range within 1..100")
+            raise SettingsError(f"jpeg_quality {self.jpeg_quality}: a range within 1..100")
 
     @classmethod
     def thesis(cls) -> AugmentConfig:
@@ -127,15 +129,6 @@ def sample_params(n: int, rng: np.random.Generator, config: AugmentConfig = Augm
     return out
 
 
-def jpeg_round_trip(image: np.ndarray, quality: int) -> np.ndarray:
-    """``image`` written as a JPEG at ``quality`` (OpenCV, 4:2:0) and read back (the package's
-    one JPEG decode, :func:`~handoverlib.imageio.decode_image`)."""
-    ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-    if not ok:
-        raise ValueError("OpenCV could not encode the image as JPEG")
-    return decode_image(data.tobytes(), name="JPEG round trip", grayscale=image.ndim == 2 or image.shape[2] == 1)
-
-
 def _half_extent(size: int, angle_deg: float) -> float:
     """Half the side of the axis-aligned box around a ``size`` square turned by ``angle_deg``."""
     a = np.radians(angle_deg)
@@ -152,7 +145,7 @@ def window_centre(shape: tuple[int, ...], centre: Sequence[float], params: Augme
                   border: str = "shift") -> np.ndarray:
     """Centre (x, y) of the rotated crop window in the source, px.
 
-    The object's centre is snapped the way :func:`handoverlib.classification.rgbd.crop_square` does (so the
+    The object's centre is snapped the way :func:`handoverlib.rgbd.prepare.crop_square` does (so the
     plain copy is exactly that crop), moved by the jitter and, with ``border="shift"``, moved
     inside the source.
     """

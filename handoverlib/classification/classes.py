@@ -6,13 +6,58 @@ study's ``test_objects``.
 """
 from __future__ import annotations
 
+import logging
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
-from handoverlib.errors import HandoverError
+from handoverlib.errors import DatasetError, HandoverError
 from handoverlib.study.layout import Study, StudyError
+
+log = logging.getLogger(__name__)
+
+
+def training_classes(assignment: pd.DataFrame) -> dict[str, int]:
+    """Object -> cluster for the clusters holding two or more objects (``cluster_kind == "class"``)."""
+    kept = assignment[(assignment["cluster"] >= 0) & (assignment["cluster_kind"] == "class")]
+    if kept["cluster"].nunique() < 2:
+        raise DatasetError(f"the assignment has {kept['cluster'].nunique()} classes of two or more objects; "
+                           "a classifier needs at least two")
+    return {str(o): int(c) for o, c in kept["cluster"].items()}
+
+
+def name_classes(object_cluster: Mapping[str, int], reference: Mapping[str, str] | None) -> dict[int, str]:
+    """Name every cluster by the label most of its objects carry in ``reference`` (object -> label).
+
+    ``reference`` is what the test labels are written in: the twin's true classes, or the
+    thesis's published assignment. Without it, or for a cluster none of whose objects is in it,
+    the name is ``"cluster <c>"``. When two clusters earn one name, the larger keeps it and the
+    other becomes ``"<name> (cluster <c>)"`` (logged): no test object carries that label, so
+    its predictions count as errors, which is what such a split costs.
+    """
+    sizes = pd.Series(list(object_cluster.values())).value_counts()
+    names: dict[int, str] = {}
+    for c in sorted(set(object_cluster.values()), key=lambda c: (-sizes[c], c)):
+        labels = [reference[o] for o, k in object_cluster.items() if k == c and reference and o in reference]
+        name = pd.Series(labels).mode().iloc[0] if labels else f"cluster {c}"
+        if name in names.values():
+            log.warning("clusters share the label %r: cluster %d is named %r", name, c, f"{name} (cluster {c})")
+            name = f"{name} (cluster {c})"
+        names[c] = name
+    return dict(sorted(names.items()))
+
+
+def thesis_classes(reference_results: Mapping) -> dict[str, str]:
+    """Object -> class letter from the thesis's published assignment (Table 4.2).
+
+    Its cluster "one" is the test labels' class A (thin tools), "three" class B (containers);
+    the single-object clusters keep their number as a name.
+    """
+    letters = {"one": "A", "three": "B"}
+    assignment = reference_results["clustering_results"]["cluster_assignment"]
+    return {obj: letters.get(name, name) for name, objs in assignment.items() for obj in objs}
 
 
 def true_classes(study: Study) -> dict[str, str] | None:
@@ -63,8 +108,6 @@ def classes_from_clustering(study: Study, assignment: pd.DataFrame, reference: d
     the thesis's objects, through the thesis's published assignment: the labels the test objects
     carry were written in those names.
     """
-    from handoverlib.classification.experiments import name_classes, thesis_classes, training_classes
-
     object_cluster = training_classes(assignment)
     labels = true_classes(study)
     if labels is None:
@@ -75,8 +118,6 @@ def classes_from_clustering(study: Study, assignment: pd.DataFrame, reference: d
 
 def classes_from_thesis(study: Study, reference: dict | None) -> TrainingClasses:
     """The thesis's published class assignment (Table 4.2), classes of two or more objects only."""
-    from handoverlib.classification.experiments import thesis_classes
-
     if reference is None:
         raise HandoverError("classes from the thesis need its published numbers (reference-results.yaml), "
                             "and none were given")

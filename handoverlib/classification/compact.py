@@ -19,12 +19,17 @@ images, which a frozen-feature network cannot use.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
+
+from handoverlib.classification.model_schema import UNSAVED, ModelSpec, bad, check_dropout, check_n_classes, is_int
+from handoverlib.classification.weights import check_state_dict
+from handoverlib.errors import WeightsError
 
 DEFAULT_WIDTHS: tuple[int, ...] = (16, 32, 64, 96)
 DEFAULT_INPUT_SIZE = 96
@@ -136,3 +141,36 @@ def build_compact(n_classes: int, *, dropout: float = 0.3, seed: int = 0, widths
 
 
 __all__ = ["CompactNet", "DEFAULT_INPUT_SIZE", "DEFAULT_WIDTHS", "augment_batch", "build_compact", "state_dict_shapes"]
+
+
+# ----------------------------------------------------------------------------- model files
+def _describe(model: CompactNet) -> dict:
+    return {"widths": list(model.widths), "input_size": model.input_size, "dropout": float(model.drop.p)}
+
+
+def _check_architecture(payload) -> tuple[int, tuple[int, ...], int, float]:
+    """``n_classes``, ``widths``, ``input_size`` and ``dropout`` of a compact model file, typed and bounded."""
+    n_classes, widths, size = check_n_classes(payload["n_classes"]), payload["widths"], payload["input_size"]
+    if (not isinstance(widths, (list, tuple)) or not 1 <= len(widths) <= 8
+            or not all(is_int(w) and 1 <= w <= MAX_WIDTH for w in widths)):
+        raise bad("widths", f"a list of 1 to 8 ints from 1 to {MAX_WIDTH}", widths)
+    if not is_int(size) or not 16 <= size <= MAX_INPUT_SIZE:
+        raise bad("input_size", f"an int from 16 to {MAX_INPUT_SIZE}", size)
+    return n_classes, tuple(widths), size, check_dropout(payload["dropout"])
+
+
+def _build(path: Path, payload, values) -> CompactNet:
+    n_classes, widths, size, dropout = values
+    expected = {k: v for k, v in state_dict_shapes(n_classes, widths).items() if not k.endswith(UNSAVED)}
+    check_state_dict(payload["state_dict"], expected, path, complete=True)
+    model = CompactNet(n_classes, dropout, widths=widths, input_size=size, seed=None)
+    missing, _ = model.load_state_dict(payload["state_dict"], strict=False)
+    if any(not k.endswith(UNSAVED) for k in missing):
+        raise WeightsError(f"{path}: weights do not fit the stored architecture (missing {missing[:3]})")
+    return model
+
+
+MODEL_SPEC = ModelSpec("handoverlib.classification.compact/1", CompactNet,
+                       ("format", "state_dict", "n_classes", "widths", "input_size", "dropout", "classes",
+                        "class_objects", "preprocessing"), _describe, _check_architecture, _build)
+"""A :class:`CompactNet` model file."""

@@ -1,5 +1,5 @@
 """The classification stage's settings (:class:`ClassificationConfig`, a profile's
-``classification:`` section) and the names of the network's layers.
+``classification:`` section).
 
 Light on purpose: a profile is read without loading PyTorch (the stage imports it when it runs).
 """
@@ -9,22 +9,15 @@ from dataclasses import dataclass, field
 from functools import partial
 from typing import TYPE_CHECKING, Literal
 
-from handoverlib.errors import ProfileError
+from handoverlib.classification.constants import LAYERS, THESIS_TRAINABLE
+from handoverlib.config import Validated
+from handoverlib.errors import SettingsError
 
 if TYPE_CHECKING:
     from handoverlib.classification.training import TrainConfig
 
-CONV_LAYERS = ("conv1", "conv2", "conv3", "conv4", "conv5")
-FC_LAYERS = ("fc6", "fc7", "fc8")
-LAYERS = CONV_LAYERS + FC_LAYERS + ("head",)
-"""The addressable layer names, input to output."""
-
-THESIS_TRAINABLE = ("fc6", "fc7", "fc8", "head")
-"""The layers the thesis fine-tuned (reference-results.yaml: "fc6, fc7, fc8 and the new layer trained")."""
-
-
 @dataclass(frozen=True)
-class ClassificationConfig:
+class ClassificationConfig(Validated):
     """Settings of the classification stage; the defaults are the thesis's (section 4.2.2).
 
     ``copies_per_photo`` augmented images are made from every capture; ``balance`` is
@@ -81,11 +74,13 @@ class ClassificationConfig:
         default=("compact", "alexnet", "linear-probe", "descriptors"), metadata={
             "doc": "the learners the methods table compares side by side (notebook 03)"})
 
-    def __post_init__(self):
+    SECTION = "classification"
+
+    def check(self):
         if self.trainable != "all":
             unknown = [layer for layer in self.trainable if layer not in LAYERS]
             if unknown:
-                raise ProfileError(f"classification.trainable: unknown layers {unknown} (layers: {', '.join(LAYERS)})")
+                raise SettingsError(f"classification.trainable: unknown layers {unknown} (layers: {', '.join(LAYERS)})")
 
     def train_config(self, seed_offset: int = 0) -> TrainConfig:
         from handoverlib.classification.training import TrainConfig

@@ -1,7 +1,7 @@
 """The classification data set: augmented RG-D images, balancing and folds (thesis 3.4, 4.2).
 
 An image set is a table with one row per image and a parallel ``uint8`` array
-(N, 227, 227, 3) (RG-D, channel 0 = depth, see :mod:`handoverlib.classification.rgbd`). Columns:
+(N, 227, 227, 3) (RG-D, channel 0 = depth, see :mod:`handoverlib.rgbd`). Columns:
 
 ``photo``   source photograph, ``"<object>/<capture>"``: every augmented copy of one photograph
             shares it
@@ -39,7 +39,9 @@ from tqdm.auto import tqdm
 from handoverlib.classification.augment import AugmentConfig, augment_with, sample_params
 from handoverlib.errors import DatasetError, HandoverError
 from handoverlib.frames.objects import ReferenceObject
-from handoverlib.classification.rgbd import PREPARED_SIZE, RGBDCapture, locate_in_capture, read_capture, rgd_full
+from handoverlib.rgbd.prepare import PREPARED_SIZE, rgd_full
+from handoverlib.rgbd.capture import RGBDCapture, read_capture
+from handoverlib.rgbd.locate import locate_in_capture
 from handoverlib.study.layout import Study
 from handoverlib.frames.tags import TagDetector
 
@@ -117,12 +119,12 @@ def build_image_set(source: CaptureSource, classes: Mapping[str, str],
         one photograph do not depend on the others.
     references, detector
         Reference objects and a tag detector for
-        :func:`~handoverlib.classification.rgbd.locate_in_capture`; only the reference with the
+        :func:`~handoverlib.rgbd.locate.locate_in_capture`; only the reference with the
         photographed object's name is used. Without them: depth only.
     size : int
         Output side, px; the crop is taken at the capture's native scale.
     depth_method : {"max", "table"}
-        Depth normalisation (:func:`~handoverlib.classification.rgbd.normalise_depth`).
+        Depth normalisation (:func:`~handoverlib.rgbd.prepare.normalise_depth`).
     progress : bool
         Show a tqdm bar over photographs.
 

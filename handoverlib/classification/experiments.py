@@ -3,9 +3,9 @@
 From the clustering's object -> class assignment and a study's RG-D captures to trained networks
 and every number of section 4.2:
 
-1. :func:`training_classes` keeps the classes with two or more objects (the thesis trained on
+1. :func:`~handoverlib.classification.classes.training_classes` keeps the classes with two or more objects (the thesis trained on
    its two large classes; a single-object class cannot generalise to new objects) and
-   :func:`name_classes` names them by the labels the test objects carry (the thesis labelled its
+   :func:`~handoverlib.classification.classes.name_classes` names them by the labels the test objects carry (the thesis labelled its
    12 new objects by hand with the classes it had found).
 2. :func:`prepare_data` turns every capture into augmented RG-D images
    (:func:`handoverlib.classification.dataset.build_image_set`), balances the training images
@@ -16,6 +16,9 @@ and every number of section 4.2:
    measures validation and test accuracy per fold, per object and per class.
 4. :func:`leave_one_object_out` and :func:`object_impact` retrain on subsets of the training
    objects (Tables 4.7-4.9).
+
+The model a user applies to new objects, trained on every training image, is
+:mod:`handoverlib.classification.final`'s.
 
 Every experiment starts from one network and turns the images into what its trainable layers
 consume once (:func:`experiment_inputs`, built on
@@ -36,68 +39,23 @@ import pandas as pd
 import torch
 
 from handoverlib.classification import metrics
-from handoverlib.classification.alexnet import BVLC_MEAN_BGR, build_alexnet, scale_to_unit_variance
-from handoverlib.classification.augment import AugmentConfig, jpeg_round_trip
-from handoverlib.classification.config import ClassificationConfig
+from handoverlib.classification.alexnet import build_alexnet, scale_to_unit_variance
+from handoverlib.classification.augment import AugmentConfig
 from handoverlib.classification.compact import build_compact
-from handoverlib.classification.descriptors import DescriptorNet
+from handoverlib.classification.config import ClassificationConfig
 from handoverlib.classification.dataset import ImageSet, balance, build_image_set, split_folds
+from handoverlib.classification.descriptors import DescriptorNet
 from handoverlib.classification.devices import resolve_device
 from handoverlib.classification.inference import NetworkInputs, network_inputs, predict_proba
-from handoverlib.classification.model_files import save_model
-from handoverlib.classification.rgbd import (PREPARED_SIZE, RGBDCapture, locate_in_capture, read_capture, read_prepared,
-                                             read_prepared_folder, rgd_image)
 from handoverlib.classification.training import History, train
-from handoverlib.errors import CaptureError, DatasetError, HandoverError
-from handoverlib.imageio import read_image
+from handoverlib.errors import DatasetError
+from handoverlib.rgbd.prepare import read_prepared_folder
 
 log = logging.getLogger(__name__)
 
 #: The thesis's order of adding object pairs (Table 4.7; scalpel and pen left out).
 THESIS_IMPACT_PAIRS: tuple[tuple[str, str], ...] = (
     ("glass", "hammer"), ("bottle", "knife"), ("can", "scissors"), ("pitcher", "brush"), ("cup", "screwdriver"))
-
-
-# ----------------------------------------------------------------------------- classes
-def training_classes(assignment: pd.DataFrame) -> dict[str, int]:
-    """Object -> cluster for the clusters holding two or more objects (``cluster_kind == "class"``)."""
-    kept = assignment[(assignment["cluster"] >= 0) & (assignment["cluster_kind"] == "class")]
-    if kept["cluster"].nunique() < 2:
-        raise DatasetError(f"the assignment has {kept['cluster'].nunique()} classes of two or more objects; "
-                           "a classifier needs at least two")
-    return {str(o): int(c) for o, c in kept["cluster"].items()}
-
-
-def name_classes(object_cluster: Mapping[str, int], reference: Mapping[str, str] | None) -> dict[int, str]:
-    """Name every cluster by the label most of its objects carry in ``reference`` (object -> label).
-
-    ``reference`` is what the test labels are written in: the twin's true classes, or the
-    thesis's published assignment. Without it, or for a cluster none of whose objects is in it,
-    the name is ``"cluster <c>"``. When two clusters earn one name, the larger keeps it and the
-    other becomes ``"<name> (cluster <c>)"`` (logged): no test object carries that label, so
-    its predictions count as errors, which is what such a split costs.
-    """
-    sizes = pd.Series(list(object_cluster.values())).value_counts()
-    names: dict[int, str] = {}
-    for c in sorted(set(object_cluster.values()), key=lambda c: (-sizes[c], c)):
-        labels = [reference[o] for o, k in object_cluster.items() if k == c and reference and o in reference]
-        name = pd.Series(labels).mode().iloc[0] if labels else f"cluster {c}"
-        if name in names.values():
-            log.warning("clusters share the label %r: cluster %d is named %r", name, c, f"{name} (cluster {c})")
-            name = f"{name} (cluster {c})"
-        names[c] = name
-    return dict(sorted(names.items()))
-
-
-def thesis_classes(reference_results: Mapping) -> dict[str, str]:
-    """Object -> class letter from the thesis's published assignment (Table 4.2).
-
-    Its cluster "one" is the test labels' class A (thin tools), "three" class B (containers);
-    the single-object clusters keep their number as a name.
-    """
-    letters = {"one": "A", "three": "B"}
-    assignment = reference_results["clustering_results"]["cluster_assignment"]
-    return {obj: letters.get(name, name) for name, objs in assignment.items() for obj in objs}
 
 
 # ----------------------------------------------------------------------------- data
@@ -135,7 +93,7 @@ def prepare_data(study, object_class: Mapping[str, str], test_labels: Mapping[st
     study : Study
         Its ``captures`` (training objects) and ``test-captures`` (objects never recorded).
     object_class : mapping
-        Training object -> class name (:func:`training_classes` + :func:`name_classes`).
+        Training object -> class name (:func:`~handoverlib.classification.classes.training_classes` + :func:`~handoverlib.classification.classes.name_classes`).
     test_labels : mapping
         Test object -> class name (the study's ``test_objects``); objects of other classes are left out.
     prepared_test : path, optional
@@ -430,91 +388,3 @@ def object_impact(data: ClassificationData, config: ClassificationConfig,
         raise DatasetError("object impact: no step could be trained (pairs' objects missing from the training "
                            "set, or too few photographs of a class for 2 folds)")
     return pd.DataFrame(summary).set_index("objects"), pd.concat(per_object, axis=1)
-
-
-# ----------------------------------------------------------------------------- the final model
-def preprocessing_settings(config: ClassificationConfig) -> dict:
-    """How an input image is made, stored with the model so a user's images get the same."""
-    return {"size": PREPARED_SIZE, "channels": ["depth", "green", "red"], "channel_order": "OpenCV (B=depth, G, R)",
-            "depth_normalisation": "max", "mean_bgr": list(BVLC_MEAN_BGR), "prepared_images_mirrored": True,
-            "augmentation_copies": config.copies_per_photo, "jpeg_quality": int(max(config.jpeg_quality))}
-
-
-def capture_input(capture: RGBDCapture, centre, preprocessing: Mapping) -> np.ndarray:
-    """A model's input for the object at ``centre`` (unmirrored capture px) of a raw capture,
-    made as its training and test images were: the prepared RG-D square (:func:`rgd_image`) and
-    a JPEG round trip at the model's ``preprocessing["jpeg_quality"]``, the least lossy quality
-    of its training range (the thesis's prepared files are JPEG 95). The round trip matters: it
-    sets the noise of the image that the descriptor mask's thresholds scale with, and the
-    network never saw an image without it. A model file saved before the key existed gets none."""
-    image = rgd_image(capture, centre, int(preprocessing.get("size", PREPARED_SIZE)))
-    quality = int(preprocessing.get("jpeg_quality", 0))
-    return jpeg_round_trip(image, quality) if quality else image
-
-
-def train_final(data: ClassificationData, config: ClassificationConfig, *, inputs: ExperimentInputs | None = None,
-                progress: bool = True) -> tuple[torch.nn.Module, History]:
-    """One network trained on every balanced training image (no validation fold): the model a
-    user applies to new objects."""
-    inputs = inputs or experiment_inputs(data, config, progress)
-    model = inputs.fresh_network()
-    history = train(model, inputs.train, data.labels(data.train.table), None, None, config.train_config(),
-                    config.augment_fn(), progress=progress)
-    return model, history
-
-
-def save_trained(path: str | Path, model: torch.nn.Module, data: ClassificationData,
-                 config: ClassificationConfig) -> Path:
-    """Write the model, its classes with their training objects and its preprocessing."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    return save_model(path, model, data.classes, data.class_objects, preprocessing_settings(config))
-
-
-def read_input_image(path: str | Path, preprocessing: Mapping | None = None) -> np.ndarray:
-    """A prepared RG-D image, or a raw registered capture (``.../registered/<n>.jpg`` with its
-    depth at ``.../depth/<n>``) made into one as a model's ``preprocessing`` says
-    (:func:`capture_input`; object found from depth). Default: 227 px, no JPEG round trip."""
-    preprocessing = preprocessing or {}
-    size = int(preprocessing.get("size", PREPARED_SIZE))
-    path = Path(path)
-    image = read_image(path)
-    if image.shape[:2] == (size, size):
-        return read_prepared(path, size=size)
-    depth = path.parent.parent / "depth" / path.stem
-    if not depth.is_file():
-        raise CaptureError(f"{path}: neither a prepared {size}x{size} RG-D image nor a capture with its depth "
-                           f"at {depth}")
-    capture = read_capture(path, depth)
-    return capture_input(capture, locate_in_capture(capture).centre, preprocessing)
-
-
-def predict_files(saved, paths: Sequence[str | Path], batch_size: int = 32) -> pd.DataFrame:
-    """Predicted class of every image file: path, class, the training objects of that class,
-    probability. Unreadable files get a row with the error instead."""
-    rows, images, index = [], [], []
-    for p in paths:
-        try:
-            images.append(read_input_image(p, saved.preprocessing))
-            index.append(len(rows))
-            rows.append({"path": str(p)})
-        except HandoverError as exc:
-            rows.append({"path": str(p), "error": str(exc)})
-    if images:
-        proba = predict_proba(saved.model, np.stack(images), batch_size)
-        for i, pr in zip(index, proba):
-            c = saved.classes[int(pr.argmax())]
-            rows[i].update({"class": c, "objects": ",".join(saved.class_objects.get(c, [])),
-                            "probability": float(pr.max())})
-    return pd.DataFrame(rows)
-
-
-def evaluate_prepared(model: torch.nn.Module, classes: Sequence[str], folder: str | Path) -> pd.DataFrame:
-    """Predict every prepared image of ``folder`` (``labels.csv``: image, object, class) with a
-    trained network; images of classes the network does not know are left out."""
-    table, images = read_prepared_folder(folder)
-    keep = table["class"].isin(classes).to_numpy()
-    table = table[keep].reset_index(drop=True)
-    proba = predict_proba(model, images[keep], 32)
-    predicted = [classes[i] for i in proba.argmax(axis=1)]
-    return table.assign(predicted=predicted, probability=proba.max(axis=1),
-                        correct=table["class"].to_numpy() == np.array(predicted))

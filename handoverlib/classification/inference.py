@@ -26,7 +26,8 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from handoverlib.classification.alexnet import BVLC_MEAN_BGR, AlexNet, features_frozen, images_to_tensor
+from handoverlib.classification.constants import BVLC_MEAN_BGR
+from handoverlib.classification.alexnet import AlexNet, features_frozen, images_to_tensor
 from handoverlib.classification.devices import autocast_context, resolve_autocast, resolve_device
 
 log = logging.getLogger(__name__)

@@ -34,12 +34,13 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from handoverlib.classification.alexnet import (BVLC_MEAN_BGR, FEATURES, THESIS_TRAINABLE, AlexNet, features_frozen,
-                                                set_trainable)
+from handoverlib.classification.constants import BVLC_MEAN_BGR, FEATURES, THESIS_TRAINABLE
+from handoverlib.classification.alexnet import AlexNet, features_frozen, set_trainable
 from handoverlib.classification.devices import AUTOCAST_MODES, autocast_context, resolve_autocast, resolve_device
 from handoverlib.classification.inference import AugmentFn, NetworkInputs, batch_slices, inputs_logits, network_inputs
-from handoverlib.classification.model_files import atomic_torch_save
-from handoverlib.errors import DatasetError, WeightsError
+from handoverlib.config import Validated
+from handoverlib.errors import DatasetError, SettingsError, WeightsError
+from handoverlib.files import atomic_write
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +52,7 @@ Images = np.ndarray | NetworkInputs
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(Validated):
     """Settings of one training run; the defaults are the thesis's (section 4.2.2).
 
     Parameters
@@ -110,21 +111,24 @@ class TrainConfig:
     weight_decay: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.batch_size < 1 or self.eval_batch_size < 1 or self.epochs < 0:
-            raise ValueError("batch sizes must be positive and epochs non-negative")
-        if (isinstance(self.weight_decay, bool) or not isinstance(self.weight_decay, (int, float))
-                or not 0.0 <= self.weight_decay < math.inf):
-            raise ValueError(f"weight_decay must be a finite number >= 0, got {self.weight_decay!r}")
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
-        if self.schedule not in SCHEDULES:
-            raise ValueError(f"schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
-        if self.autocast not in AUTOCAST_MODES:
-            raise ValueError(f"autocast must be 'off', 'bfloat16' or 'auto', got {self.autocast!r}")
         if not isinstance(self.trainable, str):
             object.__setattr__(self, "trainable", tuple(self.trainable))
         if self.checkpoint_dir is not None:
             object.__setattr__(self, "checkpoint_dir", Path(self.checkpoint_dir))
+        super().__post_init__()
+
+    def check(self) -> None:
+        if self.batch_size < 1 or self.eval_batch_size < 1 or self.epochs < 0:
+            raise SettingsError("batch sizes must be positive and epochs non-negative")
+        if (isinstance(self.weight_decay, bool) or not isinstance(self.weight_decay, (int, float))
+                or not 0.0 <= self.weight_decay < math.inf):
+            raise SettingsError(f"weight_decay must be a finite number >= 0, got {self.weight_decay!r}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise SettingsError(f"dropout must be in [0, 1), got {self.dropout}")
+        if self.schedule not in SCHEDULES:
+            raise SettingsError(f"schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
+        if self.autocast not in AUTOCAST_MODES:
+            raise SettingsError(f"autocast must be 'off', 'bfloat16' or 'auto', got {self.autocast!r}")
 
 
 @dataclass
@@ -370,7 +374,8 @@ def _write_checkpoint(config, model, optimizer, shuffle, history, epochs_done, a
         "augment_rng": _plain(augment_rng.bit_generator.state),
         "history": {k: v for k, v in asdict(history).items() if isinstance(v, list)},
     }
-    atomic_torch_save(state, config.checkpoint_dir / CHECKPOINT_NAME)
+    with atomic_write(config.checkpoint_dir / CHECKPOINT_NAME) as file:
+        torch.save(state, file)
     log.debug("checkpoint after epoch %d written to %s", epochs_done, config.checkpoint_dir)
 
 

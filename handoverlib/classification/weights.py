@@ -17,12 +17,16 @@ import importlib
 import logging
 import pickle
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
-from handoverlib.classification.alexnet import CONV_LAYERS, FEATURES, LAYERS, AlexNet
+from handoverlib.classification.constants import CONV_LAYERS, FEATURES, LAYERS
 from handoverlib.errors import WeightsError
+
+if TYPE_CHECKING:                  # an annotation only: alexnet imports this module to load weights
+    from handoverlib.classification.alexnet import AlexNet
 
 log = logging.getLogger(__name__)
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from handoverlib.clustering.estimator import _object_labels, class_agreement
-from handoverlib.clustering.settings import ClusteredSamples, ClusteringSettings, cluster_samples
+from handoverlib.clustering.comparison import class_agreement, object_labels
+from handoverlib.clustering.settings import ClusteredSamples, ClusteringConfig, cluster_samples
 
 
 @dataclass
@@ -84,7 +84,7 @@ def _is_nan(value) -> bool:
     return isinstance(value, float) and np.isnan(value)
 
 
-def compare_conventions(samples: Mapping[str, pd.DataFrame], settings: ClusteringSettings,
+def compare_conventions(samples: Mapping[str, pd.DataFrame], settings: ClusteringConfig,
                         true_classes: Mapping[str, str] | None = None) -> ConventionComparison:
     """Cluster each convention's samples with the same ``settings`` and compare the classes.
 
@@ -92,7 +92,7 @@ def compare_conventions(samples: Mapping[str, pd.DataFrame], settings: Clusterin
     ----------
     samples : mapping
         Convention -> samples table of the same study (:func:`~handoverlib.study.extraction.extract_study`).
-    settings : ClusteringSettings
+    settings : ClusteringConfig
         The profile's clustering settings; the same k range, seed and rule for every convention.
     true_classes : mapping, optional
         Object -> true class (the twin's); adds the agreement with the truth.
@@ -101,7 +101,7 @@ def compare_conventions(samples: Mapping[str, pd.DataFrame], settings: Clusterin
     rows, labels = {}, {}
     for convention, clustered in clusterings.items():
         model = clustered.model
-        labels[convention] = _object_labels(clustered.assignment)
+        labels[convention] = object_labels(clustered.assignment)
         sweep = model.sweep_
         rows[convention] = {"samples": len(samples[convention]), "objects": int(samples[convention]["object"].nunique()),
                             "chosen_k": int(model.k_), "elbow_range": [int(k) for k in model.choice()["elbow_range"]],

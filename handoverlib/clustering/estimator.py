@@ -12,11 +12,9 @@ is chosen the way the thesis did by eye, automatically:
 2. **k** = the k of highest mean silhouette inside the elbow range. The plain silhouette
    maximum over the whole range is reported next to it.
 
-:func:`assign_objects` gives every object the cluster most of its samples fall in (the heat map
-of Fig 4.5); :func:`cluster_settings` turns the clusters back into handover settings;
-:func:`compare_clusterers` sets a Gaussian mixture (k by BIC) and Ward's agglomerative
-clustering beside k-means, with their agreement (adjusted Rand index) with k-means and the truth;
-:func:`make_clusterer` builds those clusterers (one definition for the comparison and the explorer).
+The object assignment (the heat map of Fig 4.5, each object's cluster, each cluster's handover
+settings) is :mod:`handoverlib.clustering.assignment`'s; other clusterers set beside k-means and
+the agreement with known classes (adjusted Rand index) are :mod:`handoverlib.clustering.comparison`'s.
 """
 from __future__ import annotations
 
@@ -27,25 +25,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from sklearn.base import BaseEstimator, ClusterMixin, TransformerMixin
-from sklearn.cluster import AgglomerativeClustering, KMeans
+from sklearn.cluster import KMeans
 from sklearn.decomposition import PCA
-from sklearn.metrics import adjusted_rand_score, silhouette_samples
-from sklearn.mixture import GaussianMixture
+from sklearn.metrics import silhouette_samples
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from handoverlib.errors import HandoverError
+from handoverlib.errors import ClusteringError
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
 log = logging.getLogger(__name__)
-
-
-class ClusteringError(HandoverError, ValueError):
-    """Input the clustering cannot work with (empty, NaN, too large to scale, fewer distinct samples
-    than clusters, a bad ``k_range``), or a samples table or folder it cannot read or write.
-
-    A :class:`ValueError` too, as scikit-learn expects of an estimator's bad input.
-    """
 
 
 #: The scikit-learn estimator checks :class:`HandoverClustering` is known to fail, name -> why;
@@ -53,35 +42,6 @@ class ClusteringError(HandoverError, ValueError):
 #: Empty: every check of scikit-learn 1.9's ``check_estimator`` passes (array-API input is skipped
 #: by scikit-learn itself unless ``SCIPY_ARRAY_API`` is set).
 CHECK_ESTIMATOR_EXPECTED_FAILURES: dict[str, str] = {}
-
-CLUSTERERS = ("k-means", "gaussian mixture", "agglomerative (ward)")
-
-
-def make_clusterer(method: str, n_clusters: int, random_state: int = 0):
-    """An unfitted scikit-learn clusterer of ``n_clusters`` clusters, with ``fit_predict``.
-
-    Parameters
-    ----------
-    method : {"k-means", "gaussian mixture", "agglomerative (ward)"}
-        k-means (10 restarts), a full-covariance Gaussian mixture (3 restarts, ``reg_covar=1e-4``)
-        or Ward's agglomerative clustering: the clusterers :func:`compare_clusterers` sets side by side.
-    n_clusters : int
-        Clusters (mixture components).
-    random_state : int
-        Seed (Ward's clustering is deterministic and takes none).
-
-    Returns
-    -------
-    KMeans, GaussianMixture or AgglomerativeClustering
-    """
-    if method == "k-means":
-        return KMeans(n_clusters=int(n_clusters), n_init=10, random_state=random_state)
-    if method == "gaussian mixture":
-        return GaussianMixture(n_components=int(n_clusters), covariance_type="full", n_init=3,
-                               random_state=random_state, reg_covar=1e-4)
-    if method == "agglomerative (ward)":
-        return AgglomerativeClustering(n_clusters=int(n_clusters), linkage="ward")
-    raise ValueError(f"unknown clusterer {method!r}: use one of {', '.join(CLUSTERERS)}")
 
 
 def knee_distances(k: np.ndarray, inertia: np.ndarray) -> np.ndarray:
@@ -352,152 +312,3 @@ class HandoverClustering(ClusterMixin, TransformerMixin, BaseEstimator):
 def _is_int(value) -> bool:
     """A whole number (a NumPy integer too), not a bool."""
     return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
-
-
-# ----------------------------------------------------------------------------- objects
-def assignment_table(objects: pd.Series, labels: np.ndarray, k: int) -> pd.DataFrame:
-    """The heat map of Fig 4.5: samples of each object (rows) in each cluster (columns 0..k-1).
-
-    A sample without an object (null) is a :class:`ClusteringError`, not dropped.
-    """
-    objects = pd.Series(np.asarray(objects), name="object")
-    labels = np.asarray(labels)
-    if len(objects) != len(labels):
-        raise ClusteringError(f"{len(objects)} objects for {len(labels)} cluster labels: give one per sample")
-    if objects.isna().any():
-        raise ClusteringError(f"{int(objects.isna().sum())} of {len(objects)} samples have no object (null); "
-                              "name their object or drop them")
-    table = pd.crosstab(objects, pd.Series(labels, name="cluster"))
-    return table.reindex(columns=range(k), fill_value=0)
-
-
-def assign_objects(heat: pd.DataFrame, rule: str = "plurality") -> pd.DataFrame:
-    """Each object's cluster from its row of the heat map.
-
-    ``rule="plurality"`` (the thesis's exception, default) gives an object without a majority its
-    largest cluster and flags it; ``"majority"`` leaves it unassigned (cluster -1). Clusters are
-    then named by how many objects they hold: ``class`` (2 or more), ``outlier`` (1), ``noise`` (0).
-    """
-    if rule not in ("plurality", "majority"):
-        raise ValueError(f"unknown rule {rule!r}: use 'plurality' or 'majority'")
-    if heat.empty:
-        raise ClusteringError("no objects to assign")
-    share = heat.div(heat.sum(axis=1), axis=0)
-    best = share.idxmax(axis=1)
-    majority = share.max(axis=1) > 0.5
-    cluster = best.where(majority | (rule == "plurality"), -1)
-    out = pd.DataFrame({"cluster": cluster.astype(int), "share": share.max(axis=1).round(3),
-                        "samples": heat.sum(axis=1), "by_plurality": ~majority})
-    out["cluster_kind"] = out["cluster"].map(cluster_kinds(heat, out)).fillna("unassigned")
-    return out
-
-
-def cluster_kinds(heat: pd.DataFrame, assignment: pd.DataFrame) -> pd.Series:
-    """Every cluster's kind: ``class``, ``outlier`` or ``noise`` (no object assigned)."""
-    counts = assignment.loc[assignment["cluster"] >= 0, "cluster"].value_counts()
-    return pd.Series({c: "class" if counts.get(c, 0) >= 2 else "outlier" if counts.get(c, 0) == 1 else "noise"
-                      for c in heat.columns}, name="kind")
-
-
-def cluster_settings(samples: pd.DataFrame, labels: np.ndarray, convention: str = "corrected") -> pd.DataFrame:
-    """Mean handover features of each cluster, as settings a robot uses.
-
-    ``rotation_deg``: presented rotation (degrees, clockwise on screen); ``grasp_offset``: the
-    grasp centre relative to the object centre as a fraction of the object's diagonal (x, y);
-    ``grasp_area_ratio``: grasp area over object area.
-    """
-    turn = 180.0 if convention == "thesis-code" else 360.0
-    frame = samples.assign(cluster=labels)
-    rows = []
-    for c, g in frame.groupby("cluster"):
-        # rotation as a circular mean, so a cluster straddling the jump is not averaged to 0
-        angle = np.radians(g["rotation_z"] * turn)
-        direction = np.array([g["direction_x"].mean(), g["direction_y"].mean()])
-        norm = np.hypot(*direction)
-        unit = direction / norm if norm > 0 else direction
-        rows.append({"cluster": int(c), "samples": len(g),
-                     "rotation_deg": float(np.degrees(np.arctan2(np.sin(angle).mean(), np.cos(angle).mean()))),
-                     "distance_ratio": float(g["distance_ratio"].mean()), "area_ratio": float(g["area_ratio"].mean()),
-                     "direction_x": float(unit[0]), "direction_y": float(unit[1]),
-                     "grasp_offset_x": float(unit[0] * g["distance_ratio"].mean()),
-                     "grasp_offset_y": float(unit[1] * g["distance_ratio"].mean()),
-                     **_grasp_shape(g)})
-    return pd.DataFrame(rows).set_index("cluster")
-
-
-def _grasp_shape(g: pd.DataFrame) -> dict[str, float]:
-    """Mean aspect (width / height) and angle (degrees) of a cluster's grasp rectangles, if known."""
-    if not {"grasp_width", "grasp_height", "grasp_angle"} <= set(g):
-        return {}
-    aspect = np.exp(np.log(g["grasp_width"].clip(lower=1e-6) / g["grasp_height"].clip(lower=1e-6)).mean())
-    return {"grasp_aspect": float(aspect), "grasp_angle": float(g["grasp_angle"].mean())}
-
-
-# ----------------------------------------------------------------------------- agreement
-def _object_labels(assignment: pd.DataFrame) -> pd.Series:
-    """Objects' clusters as labels, each unassigned object (-1) a label of its own."""
-    return pd.Series([str(c) if c >= 0 else f"unassigned:{o}" for o, c in assignment["cluster"].items()],
-                     index=assignment.index)
-
-
-def class_agreement(assignment: pd.DataFrame, classes) -> float:
-    """Adjusted Rand index between objects' clusters and known classes (a mapping object -> class).
-
-    Only objects present in both count; each unassigned object counts as a cluster of its own.
-    """
-    classes = pd.Series(dict(classes) if not isinstance(classes, pd.Series) else classes)
-    common = [o for o in assignment.index if o in classes.index]
-    if len(common) < 2:
-        raise ClusteringError("fewer than two objects are both assigned and classified")
-    return float(adjusted_rand_score(classes.loc[common].astype(str), _object_labels(assignment).loc[common]))
-
-
-@dataclass
-class ClustererComparison:
-    """Other clusterers beside k-means: a summary row per method and every object's cluster per method."""
-
-    summary: pd.DataFrame
-    assignments: pd.DataFrame
-    bic: pd.Series
-
-
-def gaussian_mixture_sweep(Z: np.ndarray, ks, random_state: int = 0, n_init: int = 3) -> tuple[pd.Series, dict]:
-    """BIC of a full-covariance Gaussian mixture (:func:`make_clusterer`) for every k, and the labels of each."""
-    bic, labels = {}, {}
-    for k in ks:
-        gmm = make_clusterer("gaussian mixture", k, random_state).set_params(n_init=n_init).fit(Z)
-        bic[int(k)] = float(gmm.bic(Z))
-        labels[int(k)] = gmm.predict(Z)
-    return pd.Series(bic, name="bic").rename_axis("k"), labels
-
-
-def compare_clusterers(model: "HandoverClustering", samples: pd.DataFrame, classes=None,
-                       rule: str = "plurality") -> ClustererComparison:
-    """k-means (the fitted ``model``), a Gaussian mixture (k of lowest BIC) and Ward's
-    agglomerative clustering (k-means's k) on the same scaled PCA features.
-
-    The summary gives, per method, k, how it was chosen, the adjusted Rand index with k-means over
-    samples and over objects' assignments, and, when ``classes`` (object -> true class) is given,
-    over objects against the truth.
-    """
-    Z = model.transform(samples)
-    objects = samples["object"]
-    bic, gmm_labels = gaussian_mixture_sweep(Z, model.sweep_.k, model.random_state)
-    k_gmm = int(bic.idxmin())
-    ward = make_clusterer("agglomerative (ward)", model.k_).fit_predict(Z)
-    methods = {"k-means": (model.labels_, model.k_, "elbow + silhouette"),
-               "gaussian mixture": (gmm_labels[k_gmm], k_gmm, "lowest BIC"),
-               "agglomerative (ward)": (ward, model.k_, "k of k-means")}
-    assignments, rows = {}, []
-    for name, (labels, k, how) in methods.items():
-        assignments[name] = assign_objects(assignment_table(objects, labels, k), rule)
-    for name, (labels, k, how) in methods.items():
-        row = {"method": name, "k": k, "k_chosen_by": how,
-               "ari_samples_vs_kmeans": float(adjusted_rand_score(model.labels_, labels)),
-               "ari_objects_vs_kmeans": float(adjusted_rand_score(_object_labels(assignments["k-means"]),
-                                                                   _object_labels(assignments[name])))}
-        if classes is not None:
-            row["ari_objects_vs_truth"] = class_agreement(assignments[name], classes)
-        rows.append(row)
-    table = pd.DataFrame({name: a["cluster"] for name, a in assignments.items()})
-    return ClustererComparison(pd.DataFrame(rows).set_index("method"), table, bic)

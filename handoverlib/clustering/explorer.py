@@ -20,7 +20,9 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from handoverlib.clustering.estimator import HandoverClustering, assign_objects, assignment_table, cluster_settings
+from handoverlib.clustering.assignment import assign_objects, assignment_table, cluster_settings
+from handoverlib.clustering.estimator import HandoverClustering
+from handoverlib.config import Validated
 from handoverlib.errors import HandoverError
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
@@ -34,7 +36,7 @@ class ExplorerError(HandoverError):
 
 
 @dataclass(frozen=True)
-class ExplorerSettings:
+class ExplorerConfig(Validated):
     """What the analyst chose.
 
     Parameters
@@ -63,9 +65,9 @@ class ExplorerSettings:
 
 @dataclass
 class ExplorerView:
-    """Everything the explorer shows for one :class:`ExplorerSettings` (``k`` resolved)."""
+    """Everything the explorer shows for one :class:`ExplorerConfig` (``k`` resolved)."""
 
-    settings: ExplorerSettings
+    settings: ExplorerConfig
     sweep: pd.DataFrame            # k, inertia, mean_silhouette (k-means)
     choice: dict                   # the automatic choice of k
     points: pd.DataFrame           # pc1..pcN, cluster, object, session, frame, sample (row of the samples table)
@@ -86,7 +88,7 @@ class ClusterExplorer:
     n_init, random_state : int
         k-means restarts and seed.
     rule : str
-        Object assignment rule (:func:`~handoverlib.clustering.estimator.assign_objects`).
+        Object assignment rule (:func:`~handoverlib.clustering.assignment.assign_objects`).
     convention : str
         Feature conventions, for the settings' rotation.
     """
@@ -123,7 +125,7 @@ class ClusterExplorer:
             raise ExplorerError(f"no samples of {', '.join(unknown)}")
         return np.flatnonzero(self.samples["object"].isin(objects).to_numpy())
 
-    def model(self, settings: ExplorerSettings) -> HandoverClustering:
+    def model(self, settings: ExplorerConfig) -> HandoverClustering:
         """The fitted scaler + PCA + k-means sweep of a choice (computed once, then cached)."""
         if not settings.features:
             raise ExplorerError("choose at least one feature")
@@ -139,7 +141,7 @@ class ClusterExplorer:
             log.info("swept k for %s", key)
         return self._models[key]
 
-    def labels(self, settings: ExplorerSettings, k: int) -> np.ndarray:
+    def labels(self, settings: ExplorerConfig, k: int) -> np.ndarray:
         """Cluster labels of the chosen samples for ``k`` with the chosen clusterer (cached)."""
         model = self.model(settings)
         if settings.clusterer == "k-means":
@@ -153,12 +155,12 @@ class ClusterExplorer:
             Z = model.transform(self.samples.iloc[self._rows(settings.objects)])
             if not 2 <= k < len(Z):
                 raise ExplorerError(f"{settings.clusterer} needs 2 <= k < {len(Z)} (the samples chosen)")
-            from handoverlib.clustering.estimator import make_clusterer
+            from handoverlib.clustering.comparison import make_clusterer
             method = "agglomerative (ward)" if settings.clusterer == "ward" else settings.clusterer
             self._labels[key] = make_clusterer(method, k, self.random_state).fit_predict(Z)
         return self._labels[key]
 
-    def view(self, settings: ExplorerSettings = ExplorerSettings()) -> ExplorerView:
+    def view(self, settings: ExplorerConfig = ExplorerConfig()) -> ExplorerView:
         """All the views of one choice."""
         model = self.model(settings)
         k = model.k_ if settings.k is None else int(settings.k)
@@ -207,15 +209,13 @@ def sample_figure(study, row: pd.Series, detector, skin=None):
     """A sample's frame (zoomed on the tag) and its masked object with the grasp drawn
     (``detector``: the caller's tag detector; ``skin``: the giver's calibrated range, None: the
     thesis's fixed one)."""
-    from handoverlib import figures
-    from handoverlib.frames.extract import Observation
-    from handoverlib.study.extraction import observe_frame
+    from handoverlib.frames.figures import plot_observations
+    from handoverlib.study.observation import observation_panel
 
-    frame, obs = observe_frame(study, row["session"], row["frame"], detector, skin)
-    if not isinstance(obs, Observation):
+    panel, result = observation_panel(study, row["session"], row["frame"], detector, skin, title=f"{row['object']}")
+    if panel is None:
         raise ExplorerError(f"{row['session']}/{row['frame']}: the extraction rejects it now "
-                            f"({obs.reason.value}: {obs.detail})")
-    fig = figures.plot_observations([(f"{row['object']}", frame, obs.tag.centre,
-                                      figures.draw_grasp(obs.object_image, obs.grasp))])
+                            f"({result.reason.value}: {result.detail})")
+    fig = plot_observations([panel])
     fig.set_size_inches(6, 2.6)
     return fig

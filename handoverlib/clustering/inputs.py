@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from handoverlib.clustering.estimator import ClusteringError
+from handoverlib.errors import ClusteringError
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
 #: The first (and last) bytes of every Parquet file.

@@ -4,7 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
-from handoverlib.errors import ProfileError
+from handoverlib.config import Validated
+from handoverlib.errors import SettingsError
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
 if TYPE_CHECKING:
@@ -14,7 +15,7 @@ if TYPE_CHECKING:
 
 
 @dataclass(frozen=True)
-class ClusteringSettings:
+class ClusteringConfig(Validated):
     """How samples become handover classes; the defaults are the thesis's (section 3.3.3).
 
     ``n_components``, ``k_range`` and ``n_init`` are :class:`HandoverClustering`'s keywords
@@ -28,16 +29,18 @@ class ClusteringSettings:
     rule: Literal["plurality", "majority"] = field(default="plurality", metadata={
         "doc": "objects without a majority cluster: plurality (the thesis's exception) or majority (unassigned)"})
 
-    def __post_init__(self):
+    SECTION = "clustering"
+
+    def check(self):
         if not 2 <= self.k_range[0] <= self.k_range[1]:
-            raise ProfileError("clustering.k_range must be [smallest, largest] with 2 <= smallest <= largest")
+            raise SettingsError("clustering.k_range must be [smallest, largest] with 2 <= smallest <= largest")
         if isinstance(self.n_components, float) and not 0 < self.n_components < 1:
-            raise ProfileError("clustering.n_components: a float is a share of variance in (0, 1)")
+            raise SettingsError("clustering.n_components: a float is a share of variance in (0, 1)")
         if isinstance(self.n_components, int) and not 1 <= self.n_components <= len(CLUSTERED_FEATURES):
-            raise ProfileError(f"clustering.n_components: an int is a number of components, 1 to "
+            raise SettingsError(f"clustering.n_components: an int is a number of components, 1 to "
                                f"{len(CLUSTERED_FEATURES)} (the clustered features)")
         if self.n_init < 1:
-            raise ProfileError("clustering.n_init must be at least 1")
+            raise SettingsError("clustering.n_init must be at least 1")
 
     def estimator_params(self) -> dict:
         """The keywords of :class:`~handoverlib.clustering.HandoverClustering`."""
@@ -54,10 +57,11 @@ class ClusteredSamples:
     rule: str
 
 
-def cluster_samples(samples, settings: ClusteringSettings) -> ClusteredSamples:
+def cluster_samples(samples, settings: ClusteringConfig) -> ClusteredSamples:
     """Cluster a samples table with a profile's ``clustering`` settings: the model, the heat map
     (samples of each object in each cluster) and each object's cluster by ``settings.rule``."""
-    from handoverlib.clustering.estimator import HandoverClustering, assign_objects, assignment_table
+    from handoverlib.clustering.assignment import assign_objects, assignment_table
+    from handoverlib.clustering.estimator import HandoverClustering
 
     model = HandoverClustering(**settings.estimator_params()).fit(samples)
     heat = assignment_table(samples["object"], model.labels_, model.k_)

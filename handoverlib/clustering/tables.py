@@ -13,7 +13,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from handoverlib.clustering.estimator import ClusteringError, HandoverClustering, cluster_settings, compare_clusterers
+from handoverlib.clustering.assignment import cluster_settings
+from handoverlib.clustering.comparison import compare_clusterers
+from handoverlib.clustering.estimator import HandoverClustering
+from handoverlib.errors import ClusteringError
 
 log = logging.getLogger(__name__)
 

@@ -15,6 +15,7 @@ from typing import Protocol, Union
 import numpy as np
 
 from handoverlib import thesis
+from handoverlib.config import Validated
 from handoverlib.errors import DegenerateHomographyError, UnreadableImageError
 from handoverlib.frames.features import HandoverFeatures, handover_features
 from handoverlib.frames.geometry import Convention, check_convention, crop_around, fit_homography, object_rotation
@@ -39,7 +40,7 @@ class RejectionReason(str, enum.Enum):
 
 
 @dataclass(frozen=True)
-class ExtractionSettings:
+class ExtractionConfig(Validated):
     """Settings of per-frame extraction (defaults: the thesis's, with the corrected conventions).
 
     Attributes
@@ -63,7 +64,7 @@ class ExtractionSettings:
     min_grasp_area: float = 0.0
     convention: Convention = "corrected"
 
-    def __post_init__(self):
+    def check(self):
         check_convention(self.convention)
 
 
@@ -139,7 +140,7 @@ class ObjectPose:
 
 
 def locate_object(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
-                  settings: ExtractionSettings = ExtractionSettings()) -> ObjectPose | Rejection:
+                  settings: ExtractionConfig = ExtractionConfig()) -> ObjectPose | Rejection:
     """Find the one known tag in the ROI of a flipped frame and the object's pose from it.
 
     ``"corrected"`` detects in the ROI cropped out of the frame, crops around the tag with zero
@@ -226,7 +227,7 @@ class FrameAnalysis:
 
 
 def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
-                  settings: ExtractionSettings = ExtractionSettings()) -> FrameAnalysis:
+                  settings: ExtractionConfig = ExtractionConfig()) -> FrameAnalysis:
     """The per-frame chain on one **flipped** BGR frame: tag -> pose -> masked object -> grasp -> features.
 
     Parameters
@@ -237,7 +238,7 @@ def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
         Reference objects by tag id.
     detector : TagDetector
         Any object with ``detect(image) -> list[TagDetection]``; one per process.
-    settings : ExtractionSettings
+    settings : ExtractionConfig
 
     Returns
     -------
@@ -270,7 +271,7 @@ class GraspMeasurement:
 
 
 def measure_grasp(object_image: np.ndarray, obj: ReferenceObject, rotation: float,
-                  settings: ExtractionSettings = ExtractionSettings()) -> GraspMeasurement:
+                  settings: ExtractionConfig = ExtractionConfig()) -> GraspMeasurement:
     """Skin regions, grasp and features of the object seen in reference pose.
 
     The last stage of :func:`analyse_frame`; the study extraction also runs it alone, on the
@@ -285,7 +286,7 @@ def measure_grasp(object_image: np.ndarray, obj: ReferenceObject, rotation: floa
     obj : ReferenceObject
     rotation : float
         The object's in-plane rotation, radians (:attr:`ObjectPose.rotation`).
-    settings : ExtractionSettings
+    settings : ExtractionConfig
         ``skin``, ``min_grasp_area`` and ``convention`` are used.
     """
     regions = tuple(skin_regions(object_image, settings.skin, settings.min_grasp_area, settings.convention))
@@ -296,7 +297,7 @@ def measure_grasp(object_image: np.ndarray, obj: ReferenceObject, rotation: floa
 
 
 def extract_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
-                  settings: ExtractionSettings = ExtractionSettings()) -> FrameResult:
+                  settings: ExtractionConfig = ExtractionConfig()) -> FrameResult:
     """The handover observation of one **flipped** BGR frame, or its rejection.
 
     :func:`analyse_frame`'s result; the parameters are the same.
@@ -305,7 +306,7 @@ def extract_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
 
 
 def extract_frame_file(path: str | Path, objects: ObjectLibrary, detector: Detector,
-                       settings: ExtractionSettings = ExtractionSettings(), *,
+                       settings: ExtractionConfig = ExtractionConfig(), *,
                        mirrored: bool = True) -> FrameResult:
     """:func:`extract_frame` on an image file (flipped first when ``mirrored``, as Kinect frames are).
 

@@ -27,6 +27,7 @@ import numpy as np
 
 from handoverlib import thesis
 from handoverlib.errors import HandoverError, ObjectsDatabaseError
+from handoverlib.files import write_text_atomically
 from handoverlib.imageio import decode_image, read_bounded, read_image, write_image
 
 log = logging.getLogger(__name__)
@@ -196,9 +197,7 @@ def format_objects_line(record: ObjectRecord) -> str:
 
 def write_objects_db(records: list[ObjectRecord], path: str | Path) -> None:
     """Write ``records`` as an ``objects.db`` file in the thesis's format."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("".join(format_objects_line(r) + "\n" for r in records))
+    write_text_atomically(path, "".join(format_objects_line(r) + "\n" for r in records))
 
 
 def binarize_mask(mask: np.ndarray, threshold: int = thesis.MASK_THRESHOLD) -> np.ndarray:

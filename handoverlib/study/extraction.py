@@ -20,24 +20,20 @@ those. A worker that cannot read that file (another machine's disk, a damaged fi
 frames again, with a log line; the tables are the same either way.
 
 Work runs on an :class:`~handoverlib.engine.Engine` (one for both passes) over chunks of frames
-with a progress bar. Each session's result is cached
-under ``<out>/cache/`` as data (parquet + npz, never pickles; written atomically; keyed by the
-settings and the content of every frame and reference file), so an interrupted run continues
-where it stopped, a changed setting or file recomputes what it affects, and a damaged cache is
-recomputed.
+with a progress bar. Each session's result is cached under ``<out>/cache/``
+(:mod:`handoverlib.study.cache`: data, never pickles; keyed by the settings and the content of
+every frame and reference file), so an interrupted run continues where it stopped, a changed
+setting or file recomputes what it affects, and a damaged cache is recomputed. The settings are
+:class:`~handoverlib.study.settings.StudyExtractionConfig`; a frame's row is
+:mod:`handoverlib.study.observation`'s.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import os
-import stat
-import uuid
 import zlib
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Literal
 
 import cv2
 import numpy as np
@@ -45,161 +41,23 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from handoverlib.errors import HandoverError
-from handoverlib.frames.extract import (Detector, ExtractionSettings, FrameAnalysis, FrameResult, GraspMeasurement,
-                                        RejectionReason, analyse_frame, extract_frame, measure_grasp)
+from handoverlib.frames.extract import RejectionReason, analyse_frame
 from handoverlib.frames.features import RAW_FEATURES, handover_features
-from handoverlib.frames.grasp import Grasp, SkinRange, mask_regions, segment_skin
-from handoverlib.frames.objects import ObjectLibrary, ReferenceObject
+from handoverlib.frames.grasp import Grasp, SkinRange
+from handoverlib.frames.objects import ObjectLibrary
 from handoverlib.engine import Engine
-from handoverlib.study.skin import calibrate_skin, occluder_pixels
-from handoverlib.imageio import MAX_FILE_BYTES, check_output_folder
-from handoverlib.study.sources import VIDEO_SUFFIXES, frame_names, read_frame, read_frames, session_source
-from handoverlib.study.layout import Session, Study, StudyError
-from handoverlib.frames.tags import TagDetection, TagDetector
+from handoverlib.study.cache import (_digest, _kept_path, _objects_key, _read_cache, _read_kept_objects,
+                                     _session_key, _source_listing, _write_atomically, _write_kept_objects,
+                                     kept_object)
+from handoverlib.study.observation import frame_row, located_row
+from handoverlib.study.settings import StudyExtractionConfig
+from handoverlib.study.skin import calibrate_skin
+from handoverlib.imageio import check_output_folder
+from handoverlib.study.sources import frame_names, read_frames, session_source
+from handoverlib.study.layout import Session, Study
+from handoverlib.frames.tags import TagDetector
 
 log = logging.getLogger(__name__)
-
-CACHE_VERSION = 4
-
-
-@dataclass(frozen=True)
-class StudyExtractionSettings:
-    """Settings of :func:`extract_study` (per-frame ones in ``frame``)."""
-
-    frame: ExtractionSettings = field(default_factory=ExtractionSettings)
-    filter: Literal["auto", "thesis"] = "auto"
-    calibration: Literal["per-giver", "fixed"] = "per-giver"
-    max_still_px: float = 8.0
-    two_hands_ratio: float = 0.3
-    mirrored: bool = True
-    chunk_size: int = 48
-
-
-# ----------------------------------------------------------------------------- one frame
-def frame_row(analysis: FrameAnalysis, settings: ExtractionSettings, rng: np.random.Generator,
-              receiver_skin: SkinRange | None = None) -> tuple[dict, np.ndarray]:
-    """A frame's row (observation or rejection, plus the filter's cues) and its occluder colours.
-
-    Parameters
-    ----------
-    analysis : FrameAnalysis
-        :func:`~handoverlib.frames.extract.analyse_frame` of the frame with ``settings``.
-    settings : ExtractionSettings
-        The settings of the analysis; ``settings.skin`` is the giver's skin range.
-    rng : numpy.random.Generator
-        Samples the occluder pixels (the skin calibration's input).
-    receiver_skin : SkinRange, optional
-        The receiver's skin range: the two-hands cue counts regions of the giver's or the
-        receiver's skin, since after calibration one person's range may not see the other's hand.
-    """
-    result, pose, obj = analysis.result, analysis.pose, analysis.reference
-    if pose is None:
-        row = {"status": "rejected", "reason": result.reason.value}
-        if result.tag is not None:
-            row.update(tag_id=result.tag.tag_id, tag_cx=result.tag.centre[0], tag_cy=result.tag.centre[1])
-        return row, np.zeros((0, 3), np.uint8)
-    pixels = occluder_pixels(analysis.object_image, obj.image, obj.mask, rng)
-    measured = GraspMeasurement(analysis.skin_regions, getattr(result, "grasp", None), getattr(result, "features", None))
-    return located_row(pose.tag, obj, pose.rotation, analysis.object_image, settings, receiver_skin, measured), pixels
-
-
-def located_row(tag: TagDetection, obj: ReferenceObject, rotation: float, object_image: np.ndarray,
-                settings: ExtractionSettings, receiver_skin: SkinRange | None = None,
-                measured: GraspMeasurement | None = None) -> dict:
-    """The row of a frame whose object was located: its pose, then its grasp (or ``no-skin``).
-
-    ``measured`` is :func:`~handoverlib.frames.extract.measure_grasp` of ``object_image`` with
-    ``settings``, computed here when not given (the second pass, on a first pass's object image).
-    """
-    measured = measured or measure_grasp(object_image, obj, rotation, settings)
-    row = {"tag_id": obj.tag_id, "object": obj.name, "tag_cx": tag.centre[0], "tag_cy": tag.centre[1],
-           "rotation_deg": float(np.degrees(rotation)),
-           **{f"tag_{a}{i}": float(tag.corners[i, j]) for i in range(4) for j, a in enumerate("xy")}}
-    if measured.grasp is None:
-        row.update(status="rejected", reason=RejectionReason.NO_SKIN.value)
-        return row
-    areas = [cv2.contourArea(c) for c in _hand_regions(object_image, measured.regions, settings, receiver_skin)]
-    grasp, features = measured.grasp, measured.features
-    row.update(status="observation", reason="", grasp_cx=grasp.centre[0], grasp_cy=grasp.centre[1],
-               skin_regions=len(areas), second_region_ratio=float(areas[1] / areas[0]) if len(areas) > 1 else 0.0,
-               **{n: getattr(features, n) for n in RAW_FEATURES if n != "tag_id"})
-    return row
-
-
-def _hand_regions(object_image: np.ndarray, regions: tuple[np.ndarray, ...], settings: ExtractionSettings,
-                  receiver_skin: SkinRange | None) -> list[np.ndarray]:
-    """The skin regions on the object of the giver's or the receiver's skin, largest first
-    (``regions``: the giver's)."""
-    if receiver_skin is None or receiver_skin == settings.skin:
-        return list(regions)
-    both = cv2.bitwise_or(segment_skin(object_image, settings.skin, settings.convention),
-                          segment_skin(object_image, receiver_skin, settings.convention))
-    return mask_regions(both, settings.min_grasp_area)
-
-
-# ----------------------------------------------------------------------------- the first pass's object images
-# The second pass (calibrated skin) needs of a located frame only its pose and the object seen in
-# reference pose: the first pass keeps those, so no frame is decoded or searched for its tag twice.
-# Kept as the non-black bounding box of the object image with a pose vector, one pair of arrays per
-# frame in one .npz per session (read lazily, a chunk's frames at a time).
-_POSE_FIELDS = 14          # rotation (rad), box x0, y0, tag centre x, y, 4 corners x, y, tag id
-
-
-def kept_object(analysis: FrameAnalysis) -> tuple[np.ndarray, np.ndarray]:
-    """``(pose vector, box of the object image)`` of a located frame, for :func:`restore_object`."""
-    image, tag = analysis.object_image, analysis.pose.tag
-    rows, cols = image.shape[:2]
-    # the box of the non-zero bytes with the 3 channels side by side, then in whole pixels
-    x3, y, w3, h = cv2.boundingRect(image.reshape(rows, cols * 3))
-    x, w = x3 // 3, (-(-(x3 + w3) // 3) - x3 // 3) if w3 else 0
-    vector = np.array([analysis.pose.rotation, x, y, *tag.centre, *tag.corners.ravel(), tag.tag_id], np.float64)
-    return vector, np.ascontiguousarray(image[y:y + h, x:x + w])
-
-
-def restore_object(vector: np.ndarray, box: np.ndarray, objects: ObjectLibrary
-                   ) -> tuple[TagDetection, ReferenceObject, float, np.ndarray]:
-    """The tag, reference object, rotation and full object image that :func:`kept_object` kept.
-
-    Raises
-    ------
-    ValueError
-        The arrays are not what :func:`kept_object` writes (damaged file).
-    """
-    if vector.shape != (_POSE_FIELDS,) or not np.isfinite(vector).all() or box.dtype != np.uint8 or box.ndim != 3:
-        raise ValueError("not a kept object")
-    tag_id, (x, y) = int(vector[13]), vector[1:3].astype(int)
-    if tag_id not in objects:
-        raise ValueError(f"tag {tag_id} is not in the objects db")
-    obj = objects[tag_id]
-    image = np.zeros(obj.mask.shape[:2] + (3,), np.uint8)
-    if x < 0 or y < 0 or image[y:y + box.shape[0], x:x + box.shape[1]].shape != box.shape:
-        raise ValueError("the kept box does not fit the reference image")
-    image[y:y + box.shape[0], x:x + box.shape[1]] = box
-    tag = TagDetection(tag_id, vector[5:13].reshape(4, 2).copy(), vector[3:5].copy())
-    return tag, obj, float(vector[0]), image
-
-
-def _write_kept_objects(path: Path, kept: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    arrays = {}
-    for name, (vector, box) in kept.items():
-        arrays[f"pose:{name}"], arrays[f"box:{name}"] = vector, box
-    with tmp.open("wb") as f:
-        np.savez(f, **arrays)
-    os.replace(tmp, path)
-
-
-def _read_kept_objects(path: str, names: tuple[str, ...], objects: ObjectLibrary) -> dict:
-    """The kept objects of ``names`` found in the file (restored); {} when it cannot be read."""
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            present = set(archive.files)
-            return {name: restore_object(archive[f"pose:{name}"], archive[f"box:{name}"], objects)
-                    for name in names if f"pose:{name}" in present and f"box:{name}" in present}
-    except Exception as exc:      # absent here (another machine's disk) or damaged: decode the frames again
-        log.warning("kept objects %s unusable (%s: %s); decoding those frames again", path, type(exc).__name__, exc)
-        return {}
 
 
 # ----------------------------------------------------------------------------- workers
@@ -224,13 +82,13 @@ class Chunk:
 class _Worker:
     objects: ObjectLibrary
     detector: TagDetector
-    settings: StudyExtractionSettings
+    settings: StudyExtractionConfig
 
 
 _W = _Worker()
 
 
-def _init(objects_dir: str, names: dict, settings: StudyExtractionSettings) -> None:
+def _init(objects_dir: str, names: dict, settings: StudyExtractionConfig) -> None:
     from handoverlib.frames.objects import load_objects
     cv2.setNumThreads(1)
     _W.objects, _W.detector, _W.settings = load_objects(objects_dir, names), TagDetector(), settings
@@ -267,89 +125,9 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, dict]:
     return chunk, ordered + extra, np.concatenate(pools) if pools else np.zeros((0, 3), np.uint8), kept
 
 
-# ----------------------------------------------------------------------------- caching
-# A session's cache is data, never code: a parquet table and an .npz of pixels (no pickles), named
-# by a key over the settings and the *content* of every frame and reference file, so a frame
-# replaced by another of the same size, or an edited mask, recomputes. A cache that cannot be read
-# is recomputed (with a log line), never trusted or executed.
-def _digest(*parts) -> str:
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def file_digest(path: Path) -> str:
-    """A content hash of a regular file (BLAKE2b, 128 bits); a short reason for anything else
-    (a FIFO or device is not read, nor a file above the image size limit: the frame is rejected
-    later, by name)."""
-    try:
-        info = os.stat(path)
-    except OSError as exc:
-        return f"unreadable:{exc.errno}"
-    if not stat.S_ISREG(info.st_mode):
-        return "not-a-regular-file"
-    if info.st_size > MAX_FILE_BYTES and path.suffix.lower() not in VIDEO_SUFFIXES:
-        return f"too-large:{info.st_size}:{info.st_mtime_ns}"
-    digest = hashlib.blake2b(digest_size=16)
-    try:
-        with open(path, "rb") as f:
-            while chunk := f.read(1 << 20):
-                digest.update(chunk)
-    except OSError as exc:
-        return f"unreadable:{exc.errno}"
-    return digest.hexdigest()
-
-
-def _source_listing(source: Path) -> list:
-    """Every file of a session's source with its content hash (a folder's frames, or the video)."""
-    if source.is_dir():
-        return [(p.name, file_digest(p)) for p in sorted(source.iterdir())]
-    return [source.name, file_digest(source)] if source.exists() else []
-
-
-def _session_key(session: Session, listing: list, skin: SkinRange, settings: StudyExtractionSettings,
-                 objects_key: str) -> str:
-    frame = asdict(replace(settings.frame, skin=skin))
-    return _digest(CACHE_VERSION, session.name, listing, frame, settings.mirrored, objects_key)
-
-
-def _objects_key(study: Study) -> str:
-    """Content of every file of the objects folder (the db, each reference image and mask) and
-    the object names of ``study.yaml`` (the rows carry them)."""
-    folder = study.root / "objects"
-    files = sorted(p for p in folder.iterdir()) if folder.is_dir() else []
-    return _digest([(p.name, file_digest(p)) for p in files], study.object_names)
-
-
-def _write_atomically(path: Path, frame: pd.DataFrame, pixels: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    unique = f".{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"      # concurrent runs never share a temporary file
-    tmp, tmp_pixels = path.with_suffix(".parquet" + unique), path.with_suffix(".npz" + unique)
-    frame.to_parquet(tmp, index=False)
-    with tmp_pixels.open("wb") as f:
-        np.savez(f, pixels=pixels)
-    os.replace(tmp_pixels, path.with_suffix(".npz"))
-    os.replace(tmp, path)          # the table last: its presence means the pair is complete
-
-
-def _read_cache(path: Path) -> tuple[pd.DataFrame, np.ndarray] | None:
-    """A session's cached table and pixels, or None (absent, or unreadable: then recomputed)."""
-    pixels_path = path.with_suffix(".npz")
-    if not path.is_file() or not pixels_path.is_file():
-        return None
-    try:
-        table = pd.read_parquet(path)
-        with np.load(pixels_path, allow_pickle=False) as archive:
-            pixels = archive["pixels"]
-        if pixels.dtype != np.uint8 or pixels.ndim != 2 or pixels.shape[1] != 3 or not {"frame", "status"} <= set(table):
-            raise ValueError("unexpected contents")
-    except Exception as exc:           # any damage: recompute the session, never trust the file
-        log.warning("cache %s is unreadable (%s: %s); recomputing its session", path.name, type(exc).__name__, exc)
-        return None
-    return table, pixels
-
-
 # ----------------------------------------------------------------------------- passes
 def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]], study: Study, out: Path,
-          settings: StudyExtractionSettings, engine: Engine, label: str, progress: bool,
+          settings: StudyExtractionConfig, engine: Engine, label: str, progress: bool,
           only: dict[str, list[str]] | None = None,
           listings: dict[str, list] | None = None, keep_objects: bool = False,
           kept: dict[str, Path] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
@@ -417,12 +195,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
     return results
 
 
-def _kept_path(cache: Path) -> Path:
-    """The located objects a first-pass session cache keeps for the second pass."""
-    return cache.with_suffix(".objects.npz")
-
-
-def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Path, settings: StudyExtractionSettings,
+def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Path, settings: StudyExtractionConfig,
                      engine: Engine, progress: bool, listings: dict, kept: dict[str, Path]) -> tuple[dict, list[dict]]:
     """Each giver's skin range from the first pass's occluder pixels, and the located frames
     measured again with it (from the kept objects): the sessions' tables and the skin rows."""
@@ -455,7 +228,7 @@ def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Pa
 
 
 # ----------------------------------------------------------------------------- the filter
-def handover_moments(frames: pd.DataFrame, settings: StudyExtractionSettings) -> pd.Series:
+def handover_moments(frames: pd.DataFrame, settings: StudyExtractionConfig) -> pd.Series:
     """Why each observation is not a handover moment ("" when it is), by the filter's cues."""
     reason = pd.Series("", index=frames.index, dtype=object)
     observed = frames["status"] == "observation"
@@ -514,7 +287,7 @@ class StudyExtraction:
 
 
 def extract_study(study: Study | str | Path, out: str | Path,
-                  settings: StudyExtractionSettings = StudyExtractionSettings(), *,
+                  settings: StudyExtractionConfig = StudyExtractionConfig(), *,
                   workers: int | None = None, progress: bool = True, scheduler: str | None = None) -> StudyExtraction:
     """Extract every session of ``study`` into ``out``: ``samples.parquet``, ``rejections.parquet``,
     ``frames.parquet`` (every frame with the filter's cues) and ``skin.csv`` (each giver's range).
@@ -564,52 +337,6 @@ def extract_study(study: Study | str | Path, out: str | Path,
     skin.to_csv(out / "skin.csv", index=False)
     log.info("%s: %d samples, %d rejections", study.name, len(samples), len(rejections))
     return StudyExtraction(frames, samples, rejections.reset_index(drop=True), skin)
-
-
-def observe_frame(study: Study, session: str, frame: str, detector: Detector, skin: SkinRange | None = None,
-                  settings: ExtractionSettings = ExtractionSettings(), *,
-                  mirrored: bool = True) -> tuple[np.ndarray, FrameResult]:
-    """One frame of a study through the per-frame chain again (to draw a sample): ``(frame, result)``.
-
-    Parameters
-    ----------
-    study : Study
-    session, frame : str
-        The sample's ``session`` and ``frame`` (a file name, or a video frame's ``"%05d"`` index).
-    detector : TagDetector
-        The caller's detector (one per process).
-    skin : SkinRange, optional
-        The giver's skin range (None: ``settings.skin``).
-    settings : ExtractionSettings
-    mirrored : bool
-        The recordings are mirrored (:attr:`StudyExtractionSettings.mirrored`).
-
-    Raises
-    ------
-    StudyError
-        The study has no such session.
-    UnreadableImageError
-        The session has no readable frame of that name.
-    """
-    image = read_study_frame(study, session, frame, mirrored=mirrored)
-    return image, extract_frame(image, study.objects, detector, replace(settings, skin=skin or settings.skin))
-
-
-def read_study_frame(study: Study, session: str, frame: str, *, mirrored: bool = True) -> np.ndarray:
-    """One frame of a study's session, read through its source (JPEG folder or video), flipped
-    when ``mirrored``.
-
-    Raises
-    ------
-    StudyError
-        The study has no such session.
-    UnreadableImageError
-        The session has no readable frame of that name.
-    """
-    found = [s for s in study.sessions if s.name == session]
-    if not found:
-        raise StudyError(f"{study.root}: no session {session!r}")
-    return read_frame(session_source(found[0].folder), frame, mirrored=mirrored)
 
 
 def skin_ranges(skin: pd.DataFrame) -> dict[str, SkinRange]:

@@ -47,6 +47,13 @@ class Session:
         return sorted((self.folder / "rgb").glob("*.jpg"))
 
 
+def depth_of(registered: Path) -> Path:
+    """The raw depth file of a registered colour capture: ``<shot>/registered/<n>.jpg`` has its
+    depth at ``<shot>/depth/<n>`` (the Kinect captures' layout, the thesis's and the twin's)."""
+    registered = Path(registered)
+    return registered.parent.parent / "depth" / registered.stem
+
+
 @dataclass(frozen=True)
 class Study:
     """A study folder; parts are read when first asked for."""
@@ -121,6 +128,6 @@ class Study:
         folder = self.root / ("captures" if split == "train" else "test-captures")
         out = {}
         for obj in sorted(p for p in folder.glob("*") if p.is_dir()):
-            pairs = [(c, obj / "depth" / c.stem) for c in sorted((obj / "registered").glob("*.jpg"), key=_frame_order)]
+            pairs = [(c, depth_of(c)) for c in sorted((obj / "registered").glob("*.jpg"), key=_frame_order)]
             out[obj.name.replace("-", " ")] = pairs
         return out

@@ -2,8 +2,10 @@
 
 ``catalogue`` (the objects in mm), ``drawing`` and ``render`` (objects and markers drawn),
 ``behaviour`` (how people hand each object over: the latent truth), ``scene`` (the frames of a
-handover), ``captures`` (RGB-D photographs), ``study`` (:func:`generate_study`, ``handover synth``)
-and ``evaluate`` (the extraction measured against the truth).
+handover), ``rig`` (the RGB-D capture rig's settings and randomisations), ``captures`` (RGB-D
+photographs), ``truth`` (the truth tables: true geometry, grasps, capture settings), ``study``
+(:class:`SynthConfig`, :func:`generate_study`, ``handover synth``), ``evaluate`` (the extraction
+measured against the truth) and ``figures`` (its plots).
 
 :class:`SynthConfig` and :func:`generate_study` are imported on first use, so the drawing helpers
 (``handoverlib.synth.render``) load without the whole generator.

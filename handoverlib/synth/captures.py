@@ -1,13 +1,8 @@
 """RGB-D captures: an object lying on a table, photographed top-down by a Kinect v2 (thesis 3.4).
 
-The thesis photographed its training and test objects top-down on white paper on a table
-(its published test images show it: a bright, nearly uniform background, the table's depth in
-the blue channel). The twin renders that rig by default and randomises, within physically
-plausible ranges, everything that must not decide the class (:class:`CaptureRig`): the
-background (white paper with its tone and wrinkles, the author's dark cutting mat of the
-published Kinect shots, a bare wooden table), the light (exposure, colour, a sunlit band and a
-shadow from the window, a gradient), the camera (height, hence scale, and tilt), sensor noise,
-depth artefacts and JPEG quality.
+:func:`render_capture` renders one capture under a :class:`~handoverlib.synth.rig.CaptureRigConfig`
+(the rig and the ranges it randomises: background, light, camera, sensor noise, depth artefacts,
+JPEG quality), by default the thesis's: top-down on white paper on a table.
 
 Output: registered colour 512x424 (BGR) and raw float32 depth 512x424 in millimetres
 (0 = no reading), with Kinect v2 artefacts: noise growing with distance, no reading or flying
@@ -17,194 +12,17 @@ that drops out, the colour camera's blind band.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
 from handoverlib.synth.drawing import RenderedObject
+from handoverlib.synth.rig import CaptureRigConfig
 
 WIDTH, HEIGHT = 512, 424
 CAPTURE_PX_PER_MM = 0.5          # the real captures: a 250 mm knife spans ~120 px at ~670 mm
 REFERENCE_HEIGHT_MM = 670.0      # camera height of that scale
-BACKGROUNDS = ("paper", "mat", "wood")
-
-
-@dataclass(frozen=True)
-class CaptureRig:
-    """The capture rig and the ranges it is randomised in (domain randomisation).
-
-    Each range ``(lo, hi)`` is drawn uniformly per capture; set ``lo == hi`` to fix it. A
-    switch set to ``False`` removes that randomisation (the ablations of the classification
-    report do this).
-
-    Attributes
-    ----------
-    backgrounds : tuple of (str, float)
-        Background kinds and their probabilities: ``"paper"`` (white paper on a table, the
-        thesis's training and test photographs), ``"mat"`` (the author's dark cutting mat with a
-        red frame on a wooden floor, his published Kinect shots), ``"wood"`` (a bare table).
-    camera_height_mm : (float, float)
-        Camera above the table, mm; the scale is 0.5 px/mm at 670 mm.
-    tilt_mm_per_px : float
-        Largest depth slope of the table across the image (camera tilt), mm per px, in a random
-        direction (the thesis's published shots: 0.1-0.4 mm/px, the table's plane fitted).
-    paper_tone : (float, float)
-        Grey level of the paper under neutral light.
-    wrinkles : bool
-        Low-frequency shading and creases on the paper.
-    exposure : (float, float)
-        Gain of the whole colour image.
-    light_tint : float
-        Largest per-channel colour cast of the light (fraction).
-    sun_band : float
-        Probability of a sunlit band from the window across the picture.
-    shadow_band : float
-        Probability of a shadow band.
-    colour_noise : (float, float)
-        Sensor noise of the colour image, grey levels (std, before the JPEG and the resampling
-        of the prepared image, which smooth it). Set, like the glass below, by an image
-        statistic of the thesis's 14 prepared test images (never by a score): the median
-        absolute deviation of green around its local background (:func:`~handoverlib.
-        classification.descriptors.backgrounds`) is 2-3 levels there, mean 2.64; on the twin's
-        prepared captures (its 12 test objects and every third training object, 4 captures each)
-        2.59 with this range, 1.84 with generator 10's (2.5, 6.0), 2.82 with (4.5, 8.5).
-    depth_noise : (float, float)
-        Depth noise at 700 mm, mm (std; grows with the square of the distance).
-    edge_dropout : (float, float)
-        Share of the object's edge pixels without a depth reading, for an object standing 60 mm
-        or more out of the table (less in proportion below: a flat tool makes almost no edge).
-    flying_pixels : float
-        Share of the remaining edge pixels read between the object and the table (same scaling).
-    glass_visibility : (float, float)
-        Opacity of glass in colour (0: invisible). The glass defaults (visibility, rim, holes,
-        rim dropout, rim gaps, no flying pixels) and ``speckle`` are set so that the twin's glass
-        matches the thesis's 8 prepared glass test images in image statistics (never in a score;
-        ``tools/glass_statistics.py`` measures them): the readings 30 or more levels nearer than
-        the table, holes after JPEG (median 110 px on the default twin's glass test captures,
-        largest clump 31; real 123 and 34; with flying pixels at the outline 243 and 49), the
-        area of the descriptor model's mask (median 1260 px, real 301; with whole outlines and
-        flying pixels 2931: the real glass is found in fragments), and the pixels contrasting
-        by more than 24 levels in the central 120 px (148 px, real 342; with whole outlines 297:
-        the one statistic the broken outline moves away from the real images).
-    glass_rim : (float, float)
-        Brightness factor of a glass's rim in colour (below 1 a dark outline, above 1 a glint).
-    glass_holes : (float, float)
-        Share of a glass object's pixels without a depth reading (the rest read the table behind).
-    glass_rim_dropout : float
-        Share of a glass's rim pixels without a depth reading.
-    glass_edge_flies : bool
-        Whether a glass's outline has flying pixels (readings between the glass's top and the
-        table) like an opaque object's. The thesis's real glass images show no band of readings
-        nearer than the table around a glass (only the faint colour outline, which the JPEG's
-        chroma subsampling carries into every channel), so the default is False.
-    glass_multipath : float
-        Share of a glass's readings offset 5-40 mm nearer (multipath through the glass).
-    glass_rim_gaps : (float, float)
-        Share of a glass's outline left undrawn in colour, in gaps tens of px long (a real glass's
-        wall shows only where the light catches it edge-on: its outline is broken). 0: whole.
-    specular : float
-        Probability of specular highlights on glass and metal (and of metal's depth dropout).
-    jpeg_quality : (int, int)
-        Quality of the stored colour JPEG.
-    far_border : float
-        Probability that the table ends inside the picture, the floor beyond it 150-900 mm
-        further (what sets the thesis's depth normalisation: the table lands at 120-210 of 255
-        in its test images).
-    object_colour : float
-        Probability that the object's opaque, coloured parts take another hue, saturation and
-        brightness (the class is in the shape, not the paint).
-    metal_reflection : (float, float)
-        Brightness factor of metal parts (steel seen from above mirrors the room: often dark).
-    speckle : (float, float)
-        Share of isolated no-reading pixels anywhere.
-    registered : bool
-        Colour registered onto depth, as the Kinect does: black wherever depth has no reading.
-    tag_share : float
-        Share of the training objects' captures with the tag on the object (the thesis's objects
-        carried their tag for the recordings; the new objects never had one).
-    """
-
-    backgrounds: tuple[tuple[str, float], ...] = (("paper", 0.7), ("mat", 0.15), ("wood", 0.15))
-    camera_height_mm: tuple[float, float] = (600.0, 800.0)
-    tilt_mm_per_px: float = 0.45
-    paper_tone: tuple[float, float] = (165.0, 235.0)
-    wrinkles: bool = True
-    exposure: tuple[float, float] = (0.72, 1.05)
-    light_tint: float = 0.08
-    sun_band: float = 0.5
-    shadow_band: float = 0.4
-    colour_noise: tuple[float, float] = (4.0, 8.0)
-    depth_noise: tuple[float, float] = (0.5, 3.0)
-    edge_dropout: tuple[float, float] = (0.1, 0.6)
-    flying_pixels: float = 0.3
-    glass_visibility: tuple[float, float] = (0.02, 0.12)
-    glass_holes: tuple[float, float] = (0.005, 0.05)
-    glass_rim_dropout: float = 0.04
-    glass_rim_gaps: tuple[float, float] = (0.3, 0.7)
-    glass_multipath: float = 0.05
-    glass_edge_flies: bool = False
-    glass_rim: tuple[float, float] = (0.8, 1.1)
-    specular: float = 0.7
-    jpeg_quality: tuple[int, int] = (75, 95)
-    tag_share: float = 0.5
-    far_border: float = 0.9
-    object_colour: float = 0.6
-    metal_reflection: tuple[float, float] = (0.3, 1.1)
-    registered: bool = True
-    speckle: tuple[float, float] = (0.0001, 0.001)
-
-    def __post_init__(self):
-        kinds = [k for k, _ in self.backgrounds]
-        unknown = sorted(set(kinds) - set(BACKGROUNDS))
-        if unknown or not kinds:
-            raise ValueError(f"capture backgrounds {unknown or kinds}: use {', '.join(BACKGROUNDS)}")
-        if any(p < 0 for _, p in self.backgrounds) or sum(p for _, p in self.backgrounds) <= 0:
-            raise ValueError("capture background probabilities must be >= 0 and not all 0")
-        if not 0.0 <= self.glass_rim_gaps[0] <= self.glass_rim_gaps[1] <= 1.0:
-            raise ValueError(f"capture rig glass_rim_gaps {self.glass_rim_gaps}: shares of the rim, from 0 to 1")
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name != "backgrounds" and isinstance(value, tuple) and value[0] > value[1]:
-                raise ValueError(f"capture rig {f.name}: range {value} runs backwards")
-
-    @classmethod
-    def dark_mat(cls) -> CaptureRig:
-        """The twin before it shot like the thesis: the author's dark mat only, fixed light and
-        camera, opaque-looking glass (kept to measure what the new rig changes)."""
-        return cls(backgrounds=(("mat", 1.0),), camera_height_mm=(670.0, 670.0), tilt_mm_per_px=0.0,
-                   wrinkles=False, exposure=(1.0, 1.0), light_tint=0.0, sun_band=0.0, shadow_band=0.0,
-                   colour_noise=(3.0, 3.0), depth_noise=(2.0, 2.0), edge_dropout=(0.6, 0.6), flying_pixels=0.0,
-                   speckle=(0.004, 0.004),
-                   glass_visibility=(0.45, 0.45), glass_holes=(0.85, 0.85), glass_rim=(0.7, 0.7), specular=0.0,
-                   glass_rim_dropout=0.15, glass_rim_gaps=(0.0, 0.0), glass_edge_flies=True,
-                   jpeg_quality=(95, 95), tag_share=1.0, far_border=0.0,
-                   object_colour=0.0, metal_reflection=(1.0, 1.0), registered=False)
-
-    def without(self, *names: str) -> CaptureRig:
-        """This rig with the named randomisations fixed at a neutral value (for ablations):
-        ``"background"`` (paper only), ``"light"``, ``"camera"``, ``"depth"``, ``"glass"``, ``"colour"`` (the object's), ``"registration"`` (off), ``"jpeg"``.
-
-        ``"glass"`` fixes the glass's look at the twin's before the thesis rig (the dark-mat
-        glass: opaque-looking, visibility 0.45, 85% of it without depth, a whole rim with flying
-        pixels all round), not only its randomisation; generator 9's faint glass differed from
-        today's only in its whole rim and flying pixels (``glass_rim_gaps=(0, 0)``,
-        ``glass_edge_flies=True``)."""
-        fixed = {"background": dict(backgrounds=(("paper", 1.0),)),
-                 "light": dict(exposure=(1.0, 1.0), light_tint=0.0, sun_band=0.0, shadow_band=0.0, wrinkles=False,
-                               paper_tone=(215.0, 215.0)),
-                 "camera": dict(camera_height_mm=(670.0, 670.0), tilt_mm_per_px=0.0),
-                 "depth": dict(depth_noise=(1.0, 1.0), edge_dropout=(0.5, 0.5), flying_pixels=0.0),
-                 "glass": dict(glass_visibility=(0.45, 0.45), glass_holes=(0.85, 0.85), glass_rim=(0.7, 0.7),
-                               glass_rim_dropout=0.15, glass_rim_gaps=(0.0, 0.0), glass_edge_flies=True,
-                               specular=0.0),
-                 "colour": dict(object_colour=0.0, metal_reflection=(1.0, 1.0)),
-                 "registration": dict(registered=False),
-                 "jpeg": dict(jpeg_quality=(95, 95))}
-        unknown = sorted(set(names) - set(fixed))
-        if unknown:
-            raise ValueError(f"unknown randomisations {unknown}: {', '.join(fixed)}")
-        return replace(self, **{k: v for n in names for k, v in fixed[n].items()})
 
 
 @dataclass(frozen=True)
@@ -212,7 +30,7 @@ class RenderedCapture:
     """The twin's record of one rendered RGB-D capture: the images and where the object truly is.
 
     The study writes the images to disk (mirrored, like the Kinect), where the classification
-    stage reads them back as :class:`handoverlib.classification.rgbd.RGBDCapture`.
+    stage reads them back as :class:`handoverlib.rgbd.capture.RGBDCapture`.
 
     Attributes
     ----------
@@ -229,7 +47,7 @@ class RenderedCapture:
     mask : ndarray, shape (424, 512), bool
         The object's true silhouette.
     background : str
-        The background kind (:data:`BACKGROUNDS`).
+        The background kind (:data:`~handoverlib.synth.rig.BACKGROUNDS`).
     jpeg_quality : int
         The quality the colour image is to be stored at.
     tagged : bool
@@ -270,7 +88,7 @@ def _band(rng: np.random.Generator, width: tuple[float, float], softness: float)
     return np.clip((half - np.abs(u)) / softness + 0.5, 0, 1).astype(np.float32)
 
 
-def _paper(rig: CaptureRig, rng: np.random.Generator) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+def _paper(rig: CaptureRigConfig, rng: np.random.Generator) -> tuple[np.ndarray, tuple[int, int, int, int]]:
     tone = _uniform(rng, rig.paper_tone)
     colour = np.empty((HEIGHT, WIDTH, 3), np.float32)
     colour[:] = tone * (1 + rng.uniform(-0.03, 0.03, 3))
@@ -314,7 +132,7 @@ def _mat(rng: np.random.Generator) -> tuple[np.ndarray, tuple[int, int, int, int
     return colour, mat
 
 
-def _background(rig: CaptureRig, rng: np.random.Generator) -> tuple[str, np.ndarray, tuple[int, int, int, int]]:
+def _background(rig: CaptureRigConfig, rng: np.random.Generator) -> tuple[str, np.ndarray, tuple[int, int, int, int]]:
     kinds = [k for k, _ in rig.backgrounds]
     p = np.array([w for _, w in rig.backgrounds], np.float64)
     kind = kinds[int(rng.choice(len(kinds), p=p / p.sum()))]
@@ -347,7 +165,7 @@ def _place(obj: RenderedObject, area, scale: float, rng: np.random.Generator) ->
     return H, centre, rotation
 
 
-def render_capture(obj: RenderedObject, rng: np.random.Generator, rig: CaptureRig = CaptureRig(), *,
+def render_capture(obj: RenderedObject, rng: np.random.Generator, rig: CaptureRigConfig = CaptureRigConfig(), *,
                    tagged: bool | None = None) -> RenderedCapture:
     """One top-down capture of ``obj`` lying at a random place and rotation, under ``rig``.
 
@@ -357,7 +175,7 @@ def render_capture(obj: RenderedObject, rng: np.random.Generator, rig: CaptureRi
         The object in reference pose (its silhouette is what the camera sees from above).
     rng : Generator
         Everything random of this capture is drawn from it.
-    rig : CaptureRig
+    rig : CaptureRigConfig
         The rig and its randomisation ranges.
     tagged : bool, optional
         Show the tag on the object; default: drawn with ``rig.tag_share`` for a training object,

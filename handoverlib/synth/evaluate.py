@@ -7,9 +7,9 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from handoverlib.frames.extract import ExtractionSettings, Observation, analyse_frame
+from handoverlib.frames.extract import ExtractionConfig, Observation, analyse_frame
 from handoverlib.frames.tags import TagDetector
-from handoverlib.study.extraction import read_study_frame
+from handoverlib.study.observation import read_study_frame
 from handoverlib.study.layout import Study
 
 
@@ -28,7 +28,7 @@ def angle_difference(a_deg, b_deg):
     return np.abs((np.asarray(a_deg) - np.asarray(b_deg) + 180) % 360 - 180)
 
 
-def evaluate_frames(study: Study, frames: pd.DataFrame, settings: ExtractionSettings = ExtractionSettings(),
+def evaluate_frames(study: Study, frames: pd.DataFrame, settings: ExtractionConfig = ExtractionConfig(),
                     progress: bool = False) -> pd.DataFrame:
     """Run the per-frame extraction on ``frames`` (rows of ``truth/frames.csv``) and compare.
 

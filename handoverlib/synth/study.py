@@ -12,10 +12,12 @@
 
 Everything is drawn from ``config.seed`` through per-task seeds, so the same config gives the
 same bytes whatever the number of worker processes.
+
+The truth tables' rows are computed by :mod:`handoverlib.synth.truth`; this module holds the
+settings (:class:`SynthConfig`) and renders and writes the study folder.
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import logging
@@ -32,25 +34,26 @@ import yaml
 from tqdm.auto import tqdm
 
 from handoverlib import thesis
-from handoverlib.config import from_mapping, read_yaml_mapping
+from handoverlib.config import Validated, from_mapping, read_yaml_mapping
 from handoverlib.engine import map_tasks
-from handoverlib.errors import HandoverError, ProfileError
+from handoverlib.errors import HandoverError, ProfileError, SettingsError
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import encode_jpeg
 from handoverlib.frames.tags import Roi, TagDetector
-from handoverlib.synth.behaviour import (BEHAVIOURS, ObjectGeometry, Participant, TrueGrasp, make_participants,
-                                        sample_handover, true_setting)
-from handoverlib.synth.captures import CaptureRig, render_capture
+from handoverlib.synth.behaviour import BEHAVIOURS, Participant, make_participants, sample_handover
+from handoverlib.synth.captures import render_capture
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
 from handoverlib.synth.drawing import RenderedObject, from_reference, render_object
-from handoverlib.transfer.frame import angle_of, reference_frame
-from handoverlib.synth.scene import PHASES, FramePose, SessionScene, hand_polygon, render_frame, session_scene
+from handoverlib.synth.rig import CaptureRigConfig
+from handoverlib.synth.scene import PHASES, FramePose, SessionScene, render_frame, session_scene
+from handoverlib.synth.truth import (_grasp_truth, _silhouette_truth, _tag_corners, _write_csv, capture_setting_truth,
+                                    object_geometry)
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class SynthConfig:
+class SynthConfig(Validated):
     """Scale knobs and seed of a synthetic study (the ``study:`` block of a profile).
 
     Attributes
@@ -75,11 +78,11 @@ class SynthConfig:
         "modelled" (drawn from primitives) or "real" (the thesis's reference photographs where
         they exist, modelled otherwise).
     capture_rig : str
-        "thesis" (top-down on white paper, randomised: :class:`~handoverlib.synth.captures.CaptureRig`)
+        "thesis" (top-down on white paper, randomised: :class:`~handoverlib.synth.rig.CaptureRigConfig`)
         or "dark-mat" (the author's published setting only, fixed: the twin before issue 16).
     capture_fixed : list of str
         Randomisations of the thesis rig held fixed (ablations): background, light, camera,
-        depth, glass, colour, registration, jpeg (:meth:`~handoverlib.synth.captures.CaptureRig.without`).
+        depth, glass, colour, registration, jpeg (:meth:`~handoverlib.synth.rig.CaptureRigConfig.without`).
     """
 
     seed: int = field(default=0, metadata={"doc": "seed of the twin (default: the profile's)"})
@@ -103,23 +106,25 @@ class SynthConfig:
     capture_fixed: list[str] = field(default_factory=list, metadata={
         "doc": "randomisations of the thesis rig held fixed: background, light, camera, depth, glass, colour, registration, jpeg"})
 
-    def __post_init__(self):
+    SECTION = "study"
+
+    def check(self):
         if set(self.frames_per_phase) != set(PHASES) or min(self.frames_per_phase.values()) < 1:
-            raise ProfileError(f"study.frames_per_phase needs each of {PHASES} at least once")
+            raise SettingsError(f"study.frames_per_phase needs each of {PHASES} at least once")
         if self.participants < 2:
-            raise ProfileError("study.participants must be at least 2 (a giver and a receiver)")
+            raise SettingsError("study.participants must be at least 2 (a giver and a receiver)")
         if len(self.frame_size) != 2 or len(self.tag_px) != 2 or self.tag_px[0] > self.tag_px[1]:
-            raise ProfileError("study.frame_size and study.tag_px are [width, height] and [smallest, largest]")
+            raise SettingsError("study.frame_size and study.tag_px are [width, height] and [smallest, largest]")
         try:
             self.rig()
         except ValueError as exc:
-            raise ProfileError(f"study.capture_fixed: {exc}") from None
+            raise SettingsError(f"study.capture_fixed: {exc}") from None
 
-    def rig(self) -> CaptureRig:
+    def rig(self) -> CaptureRigConfig:
         """The capture rig these settings describe."""
         if self.capture_rig == "dark-mat":
-            return CaptureRig.dark_mat()
-        return CaptureRig().without(*self.capture_fixed)
+            return CaptureRigConfig.dark_mat()
+        return CaptureRigConfig().without(*self.capture_fixed)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None, where: str = "study") -> "SynthConfig":
@@ -224,89 +229,6 @@ def _init_worker(config, objects, participants, out):
     _CTX.config, _CTX.objects, _CTX.participants, _CTX.out = config, objects, participants, out
 
 
-def object_geometry(obj: RenderedObject) -> ObjectGeometry:
-    """Balance point, diagonal over length and area profile of a reference object's mask."""
-    x, y, w, h = cv2.boundingRect(obj.mask)
-    rows = (obj.mask[y:y + h, x:x + w] > 0).sum(axis=1).astype(np.float64)
-    m = cv2.moments(obj.mask, binaryImage=True)
-    return ObjectGeometry((m["m10"] / m["m00"] - x) / w - 0.5, (m["m01"] / m["m00"] - y) / h, float(w), float(h),
-                          rows / rows.sum())
-
-
-def hand_on_object(obj: RenderedObject, grasp: TrueGrasp, *, avoid_label: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """The hand's outline (reference px) and the object pixels under it (0/1 mask)."""
-    polygon = hand_polygon(obj, grasp, avoid_label=avoid_label)
-    band = np.zeros_like(obj.mask)
-    cv2.fillPoly(band, [np.round(polygon).astype(np.int32)], 255)
-    return polygon, ((band > 0) & (obj.mask > 0)).astype(np.uint8)
-
-
-def grasp_box(on_object: np.ndarray) -> np.ndarray | None:
-    """The corners (4, 2) of the rotated rectangle OpenCV fits to the hand pixels on the object
-    (what a perfect skin segmentation would report), or None when the hand misses the object."""
-    ys, xs = np.nonzero(on_object)
-    if not xs.size:
-        return None
-    return cv2.boxPoints(cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))).astype(np.float64)
-
-
-def _grasp_truth(obj: RenderedObject, grasp: TrueGrasp) -> dict[str, float]:
-    """The true grasp in reference pose: the hand clipped to the object.
-
-    ``grasp_polygon``: the hand's outline (x y pairs, reference px); ``grasp_cx/cy``: centroid of
-    the hand pixels on the object; ``grasp_area``: their count; ``grasp_rect_*``: the rotated
-    rectangle OpenCV fits to them, what a perfect skin segmentation would report."""
-    polygon, on_object = hand_on_object(obj, grasp)
-    ys, xs = np.nonzero(on_object)
-    out = {"grasp_polygon": " ".join(f"{v:.1f}" for v in polygon.ravel())}
-    if xs.size:
-        (rx, ry), (rw, rh), ra = cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))
-        out.update(grasp_cx=round(float(xs.mean()), 2), grasp_cy=round(float(ys.mean()), 2), grasp_area=int(xs.size),
-                   grasp_rect_cx=round(rx, 2), grasp_rect_cy=round(ry, 2), grasp_rect_area=round(rw * rh, 1))
-    else:
-        out.update(grasp_cx=float("nan"), grasp_cy=float("nan"), grasp_area=0,
-                   grasp_rect_cx=float("nan"), grasp_rect_cy=float("nan"), grasp_rect_area=0.0)
-    return out
-
-
-def _points(points: np.ndarray) -> str:
-    return " ".join(f"{v:.2f}" for v in np.asarray(points).ravel())
-
-
-def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float, *, tagged: bool) -> dict[str, Any]:
-    """The object's true handover setting (:func:`~handoverlib.synth.behaviour.true_setting`)
-    in a capture that shows it through ``H`` (reference px -> unmirrored capture px) at
-    ``rotation`` degrees from its reference pose, with its tag's label or not (``tagged``).
-
-    The setting is that of the object as photographed (:meth:`RenderedObject.as_photographed`):
-    an untagged object's balance point, size and grasp are its own, with no label on it (until
-    generator 9 they included the label a test object never carries: its grasp truth sat 0.27
-    of the diagonal from the photographed silhouette's centre, not the 0.32 of its behaviour).
-
-    ``true_rotation_deg``: the presented rotation from the reference pose; ``apply_rotation_deg``:
-    the rotation that brings the capture's pose to it (degrees, clockwise on screen, in
-    (-180, 180]); ``grasp_box``: the giver's true grasp rectangle (:func:`grasp_box`; the hand
-    keeps off a label that is there), capture px; ``diagonal_px``: the diagonal of the object's
-    bounding box in its reference pose, in capture px; ``up_deg``: the direction of the up of
-    the object's :func:`~handoverlib.transfer.frame.reference_frame` in the capture (degrees
-    clockwise from up). A real reference photograph (``obj.untagged`` None) always shows its tag."""
-    tagged = tagged or obj.untagged is None
-    obj = obj.as_photographed(tagged)
-    setting = true_setting(BEHAVIOURS[obj.spec.behaviour], object_geometry(obj))
-    _, on_object = hand_on_object(obj, setting.giver_grasp, avoid_label=tagged)
-    box = grasp_box(on_object)
-    box = cv2.perspectiveTransform(box[None], H)[0] if box is not None else np.full((4, 2), np.nan)
-    _, _, w, h = cv2.boundingRect(obj.mask)
-    scale = float(np.sqrt(abs(np.linalg.det(H[:2, :2]))))
-    up = H[:2, :2] @ reference_frame(obj.mask).up
-    apply = (setting.rotation - rotation + 180) % 360 - 180
-    return {"homography": " ".join(f"{v:.9g}" for v in (H / H[2, 2]).ravel()),
-            "true_rotation_deg": round(setting.rotation, 3), "apply_rotation_deg": round(apply if apply != -180 else 180.0, 3),
-            "grasp_cx": round(float(box[:, 0].mean()), 2), "grasp_cy": round(float(box[:, 1].mean()), 2),
-            "grasp_box": _points(box), "diagonal_px": round(float(np.hypot(w, h)) * scale, 2),
-            "up_deg": round(angle_of(up), 3)}
-
-
 def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:
     """Render and write every frame of one session; returns its truth rows (frames, handovers)."""
     config, objects, people = _CTX.config, _CTX.objects, _CTX.participants
@@ -355,22 +277,7 @@ def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:
     return frames, handovers
 
 
-def _tag_corners(obj: RenderedObject) -> np.ndarray:
-    cx, cy = obj.tag_centre_px
-    r = obj.tag_side_px / 2
-    return np.array([[cx - r, cy - r], [cx + r, cy - r], [cx + r, cy + r], [cx - r, cy + r]], np.float64)
-
-
 # ----------------------------------------------------------------------------- captures
-def _silhouette_truth(mask: np.ndarray) -> dict[str, float]:
-    """Centroid (unmirrored capture px) and area (px) of a capture's true object silhouette."""
-    m = cv2.moments(mask.astype(np.uint8), binaryImage=True)
-    if m["m00"] == 0:
-        return {"mask_cx": float("nan"), "mask_cy": float("nan"), "mask_area": 0}
-    return {"mask_cx": round(m["m10"] / m["m00"], 2), "mask_cy": round(m["m01"] / m["m00"], 2),
-            "mask_area": int(m["m00"])}
-
-
 def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthConfig) -> list[dict]:
     rows = []
     rig = config.rig()
@@ -393,14 +300,6 @@ def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthC
 
 
 # ----------------------------------------------------------------------------- the study
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else [])
-        writer.writeheader()
-        writer.writerows(rows)
-
-
 def study_description(config: SynthConfig, name: str, sessions: list[str]) -> dict:
     return {
         "name": name, "kind": "synthetic", "seed": config.seed, "fingerprint": config.fingerprint(),

@@ -4,8 +4,8 @@ and placed on an object never seen, from one RGB-D photograph.
 ``frame`` (an object's frame from its silhouette, which end is up), ``estimators`` (circular
 and robust centres), ``learn`` (settings from the observed handovers, the settings file),
 ``place`` (a setting in a picture's pixels), ``predict`` (:func:`predict_settings`, ``handover
-settings``) and ``evaluate`` (against the twin's truth, with the thesis's and the
-nearest-object baselines).
+settings``), ``evaluate`` (against the twin's truth, with the thesis's and the
+nearest-object baselines) and ``figures`` (settings drawn on captures, errors per method).
 
 The names below are imported on first use, so the twin's generator reads object frames
 (``handoverlib.transfer.frame``) without loading the classifier.
@@ -19,7 +19,7 @@ _EXPORTS = {
                  "summarise_segmentation"),
     "frame": ("Alignment", "FrameError", "ObjectFrame", "align_frame", "principal_frame", "reference_frame",
               "untagged_silhouette"),
-    "learn": ("Setting", "SettingsFileError", "SettingsModel", "TransferSettings", "learn_settings", "load_settings",
+    "learn": ("Setting", "SettingsFileError", "SettingsModel", "TransferConfig", "learn_settings", "load_settings",
               "observed_settings", "silhouettes"),
     "place": ("PlacedSetting", "box_iou", "on_object", "place_setting", "place_thesis_mean"),
     "predict": ("NoDepthError", "NoObjectError", "Rejection", "SettingPrediction", "TwoObjectsError", "object_mask",

@@ -4,7 +4,7 @@ Per capture and method: the rotation error (degrees, circular, of the rotation t
 grasp-centre error (px over the object's diagonal) and the grasp rectangles' IoU. The twin's
 truth of an object is its behaviour's main style applied to its geometry as photographed (no
 tag's label on a new object), with no person's bias
-(:func:`handoverlib.synth.study.capture_setting_truth`).
+(:func:`handoverlib.synth.truth.capture_setting_truth`).
 """
 from __future__ import annotations
 
@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from handoverlib.classification.rgbd import DepthSegmentation, read_capture
+from handoverlib.rgbd.segmentation import SegmentationConfig
+from handoverlib.rgbd.capture import read_capture
 from handoverlib.errors import HandoverError
 from handoverlib.transfer.estimators import angular_difference
 from handoverlib.transfer.learn import SettingsModel
@@ -181,7 +182,7 @@ def _placed(prediction: SettingPrediction, true, settings: SettingsModel, oracle
 
 
 def evaluate_settings(saved, settings: SettingsModel, study, *, split: str = "test",
-                      depth_config: DepthSegmentation = DepthSegmentation(), oracle: Oracle = "none",
+                      depth_config: SegmentationConfig = SegmentationConfig(), oracle: Oracle = "none",
                       end_threshold: float = END_THRESHOLD, progress: bool = True) -> SettingsEvaluation:
     """Predict the setting of every ``split`` capture of a twin ``study`` and score ours and the
     two baselines (:data:`METHODS`) against its truth; a rejected capture scores as a miss for

@@ -29,7 +29,9 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from handoverlib.config import Validated
 from handoverlib.errors import HandoverError
+from handoverlib.files import write_text_atomically
 from handoverlib.imageio import read_bounded
 from handoverlib.transfer.ends import END_FEATURES, EndRule, choose_end_rule
 from handoverlib.transfer.estimators import Estimator, estimate_angle, location
@@ -37,6 +39,8 @@ from handoverlib.transfer.frame import (TEMPLATE_SIZE, ObjectFrame, frame_templa
                                         untagged_silhouette, wrap_degrees)
 
 Unit = Literal["diagonal", "length"]
+#: The settings file's name beside its model (``handover train`` writes both).
+SETTINGS_FILE = "settings.json"
 SETTINGS_FORMAT = "handoverlib-settings/1"
 MAX_SETTINGS_BYTES = 16 << 20      # a settings file of many classes and objects is well under 1 MB
 OBSERVED_COLUMNS = ("object", "rotation_deg", "along", "across", "area_share", "across_fill")
@@ -56,7 +60,7 @@ def size_of(frame: ObjectFrame, unit: Unit) -> float:
 
 
 @dataclass(frozen=True)
-class TransferSettings:
+class TransferConfig(Validated):
     """How settings are learned and placed (a profile's ``new_objects:`` section)."""
 
     unit: Unit = field(default="diagonal", metadata={
@@ -232,11 +236,7 @@ class SettingsModel:
                    "ends": {c: {"rule": r.rule, "coef": list(r.coef), "accuracy": r.accuracy} for c, r in self.ends.items()},
                    "references": {o: {**{f.name: getattr(r, f.name) for f in fields(r) if f.name != "template"},
                                       "template": np.round(r.template, 3).tolist()} for o, r in self.references.items()}}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_name(path.name + ".partial")
-        partial.write_text(json.dumps(payload, indent=1, default=float, allow_nan=False))
-        partial.replace(path)
-        return path
+        return write_text_atomically(path, json.dumps(payload, indent=1, default=float, allow_nan=False))
 
 
 #: The values of the settings file that are (low, high) pairs; every other value is one number.

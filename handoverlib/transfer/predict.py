@@ -1,7 +1,7 @@
 """The handover setting of a new object from one registered RGB-D photograph.
 
 :func:`predict_settings`: segment the object (depth above the table, colour where depth is
-missing: :func:`~handoverlib.classification.rgbd.segment_by_depth`), name its class with the
+missing: :func:`~handoverlib.rgbd.segmentation.segment_by_depth`), name its class with the
 trained network, find its frame by matching its silhouette with its class's training objects
 (:func:`~handoverlib.transfer.frame.align_frame`), and place the class's learned setting on it
 (:func:`~handoverlib.transfer.place.place_setting`). A capture that cannot give a setting is a
@@ -17,11 +17,13 @@ from types import MappingProxyType
 
 import numpy as np
 
-from handoverlib.classification.rgbd import (DepthSegmentation, RGBDCapture, crop_box, other_objects,
-                                             segment_by_depth)
 from handoverlib.errors import CaptureError, HandoverError
+from handoverlib.rgbd.capture import RGBDCapture
+from handoverlib.rgbd.mask import object_mask as prepared_image_mask
+from handoverlib.rgbd.prepare import capture_input, crop_box
+from handoverlib.rgbd.segmentation import SegmentationConfig, other_objects, segment_by_depth
 from handoverlib.transfer.frame import Alignment, FrameError, align_frame, candidate_frames
-from handoverlib.transfer.learn import SettingsModel, TransferSettings
+from handoverlib.transfer.learn import SettingsModel, TransferConfig
 from handoverlib.transfer.place import PlacedSetting, place_setting, place_thesis_mean
 
 log = logging.getLogger(__name__)
@@ -31,7 +33,7 @@ MIN_DEPTH_SHARE = 0.05
 #: A segmented region larger than this share of the picture is the scene (a mat, a table's edge), not the object.
 MAX_OBJECT_SHARE = 1 / 8
 #: An end choice with less confidence than this is reported as undecided (a profile's ``new_objects.end_threshold``).
-END_THRESHOLD = TransferSettings().end_threshold
+END_THRESHOLD = TransferConfig().end_threshold
 
 
 class NoDepthError(CaptureError):
@@ -93,7 +95,7 @@ class Rejection:
     reason: str
 
 
-def object_mask(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentation(),
+def object_mask(capture: RGBDCapture, config: SegmentationConfig = SegmentationConfig(),
                 preprocessing: Mapping = MappingProxyType({})) -> np.ndarray:
     """The one object's 0/255 mask in ``capture``.
 
@@ -135,21 +137,17 @@ def capture_from_prepared(image: np.ndarray, name: str = "", max_depth_mm: float
 
 def prepared_object_mask(image: np.ndarray) -> np.ndarray:
     """The 0/255 mask of the object in a prepared RG-D image: the descriptor learner's
-    segmentation (:func:`~handoverlib.classification.descriptors.object_mask`), the one that
+    segmentation (:func:`~handoverlib.rgbd.mask.object_mask`), the one that
     reads the thesis's prepared test images."""
-    from handoverlib.classification.descriptors import object_mask as descriptor_mask
-
-    return np.where(descriptor_mask(image) > 0, 255, 0).astype(np.uint8)
+    return np.where(prepared_image_mask(image) > 0, 255, 0).astype(np.uint8)
 
 
 def central_object_mask(capture: RGBDCapture, preprocessing: Mapping = MappingProxyType({})) -> np.ndarray:
     """The object in the prepared square at the middle of ``capture`` (:func:`prepared_object_mask`),
     as a mask of the whole capture: for a scene whose biggest raised thing is not the object (the
     thesis's shots: a cutting mat on a table, the object in its middle). The square is made as
-    the classifier's inputs are (``preprocessing``, :func:`~handoverlib.classification.experiments.capture_input`:
+    the classifier's inputs are (``preprocessing``, :func:`~handoverlib.rgbd.prepare.capture_input`:
     its JPEG round trip sets the noise the mask's thresholds scale with)."""
-    from handoverlib.classification.experiments import capture_input
-
     centre = (capture.colour.shape[1] / 2, capture.colour.shape[0] / 2)
     image = capture_input(capture, centre, preprocessing)
     size = image.shape[0]
@@ -161,14 +159,12 @@ def central_object_mask(capture: RGBDCapture, preprocessing: Mapping = MappingPr
 
 def network_input(saved, capture: RGBDCapture, mask: np.ndarray) -> np.ndarray:
     """The classifier's prepared input for the object of ``mask`` in ``capture``, made as its
-    training images were (:func:`~handoverlib.classification.experiments.capture_input`)."""
-    from handoverlib.classification.experiments import capture_input
-
+    training images were (:func:`~handoverlib.rgbd.prepare.capture_input`)."""
     return capture_input(capture, np.argwhere(mask > 0).mean(axis=0)[::-1], saved.preprocessing)
 
 
 def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapture], *,
-                     depth_config: DepthSegmentation = DepthSegmentation(),
+                     depth_config: SegmentationConfig = SegmentationConfig(),
                      end_threshold: float = END_THRESHOLD,
                      images: Sequence[np.ndarray] | None = None) -> tuple[list[SettingPrediction], list[Rejection]]:
     """The handover setting of each capture's object (see the module).
@@ -180,7 +176,7 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
     settings : SettingsModel
         The learned settings (:func:`~handoverlib.transfer.learn.load_settings`), of the same classes.
     captures : sequence of RGBDCapture
-        Unmirrored captures (:func:`~handoverlib.classification.rgbd.read_capture`).
+        Unmirrored captures (:func:`~handoverlib.rgbd.capture.read_capture`).
     images : sequence of ndarray, optional
         The network's prepared input of each capture, when it is given rather than made from the
         capture (the thesis's prepared test images, :func:`capture_from_prepared`); the object is
@@ -195,7 +191,7 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
     if unknown:
         raise HandoverError(f"the settings know no class {', '.join(sorted(unknown))} of the model: "
                             "learn them from the same classes")
-    from handoverlib.classification.inference import predict_proba
+    from handoverlib.classification.inference import predict_proba     # PyTorch: only once a class is predicted
 
     kept, masks, inputs, rejections = [], [], [], []
     for i, capture in enumerate(captures):

@@ -7,6 +7,6 @@ benchmarks and a frame-level script need) loads without the classification stage
 """
 from handoverlib._lazy import lazy_exports
 
-_EXPORTS = {"profiles": ("Profile", "ProfileSettings", "load_profile", "prepare_study"),
+_EXPORTS = {"profiles": ("Profile", "ProfileConfig", "load_profile", "prepare_study"),
             "workspace": ("Workspace", "WorkspaceError")}
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -52,12 +52,12 @@ from handoverlib.workflow.workspace import Workspace
 
 
 def _extract_frame(args: argparse.Namespace) -> int:
-    from handoverlib.frames.extract import ExtractionSettings, Observation, extract_frame_file
+    from handoverlib.frames.extract import ExtractionConfig, Observation, extract_frame_file
     from handoverlib.frames.objects import load_objects
     from handoverlib.frames.tags import TagDetector
 
     objects = load_objects(args.objects)
-    settings = ExtractionSettings(convention=args.convention)
+    settings = ExtractionConfig(convention=args.convention)
     with TagDetector() as detector:
         result = extract_frame_file(args.frame, objects, detector, settings, mirrored=not args.not_mirrored)
     out = {"frame": str(args.frame), "convention": args.convention, **result.to_dict()}
@@ -118,10 +118,11 @@ def _synth(args: argparse.Namespace) -> int:
 
 
 def _extract(args: argparse.Namespace) -> int:
-    from handoverlib.frames.extract import ExtractionSettings
-    from handoverlib.study.extraction import StudyExtractionSettings, extract_study
+    from handoverlib.frames.extract import ExtractionConfig
+    from handoverlib.study.extraction import extract_study
+    from handoverlib.study.settings import StudyExtractionConfig
 
-    settings = StudyExtractionSettings(frame=ExtractionSettings(convention=args.convention),
+    settings = StudyExtractionConfig(frame=ExtractionConfig(convention=args.convention),
                                        filter=args.filter, calibration=args.calibration)
     out = args.out or args.study / "extracted"
     result = extract_study(args.study, out, settings, workers=args.workers, scheduler=args.scheduler)
@@ -192,25 +193,17 @@ def _truth_classes(path: Path) -> dict[str, str]:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from handoverlib.classification.experiments import save_trained, train_final
     from handoverlib.study import Study
-    from handoverlib.workflow.pipeline import prepare_classification
+    from handoverlib.workflow.pipeline import train_final_model
     from handoverlib.workflow.profiles import load_profile, prepare_study
 
     profile = load_profile(args.profile, Workspace.find())
-    prepared = prepare_classification(Study.open(prepare_study(profile)), profile, require_test=False,
-                                      inputs=False)
-    data, config = prepared.data, prepared.config
-    model, history = train_final(data, config)
-    out = args.out or profile.report_dir / "classification" / "model.pt"
-    save_trained(out, model, data, config)
-    from handoverlib.workflow.pipeline import learn_profile_settings
-
-    settings = learn_profile_settings(Study.open(prepare_study(profile)), profile, data.class_objects)
-    if settings is not None:
-        print(f"{settings.save(Path(out).with_name(SETTINGS_FILE))}: handover settings of {len(settings.classes)} classes")
+    final = train_final_model(Study.open(prepare_study(profile)), profile, args.out)
+    if final.settings is not None:
+        print(f"{final.settings_path}: handover settings of {len(final.settings.classes)} classes")
+    history, data = final.history, final.prepared.data
     accuracy = f", final training accuracy {history.train_acc[-1]:.3f}" if history.train_acc else ""
-    print(f"{out}: classes {', '.join(f'{c} ({len(o)} objects)' for c, o in data.class_objects.items())}; "
+    print(f"{final.model_path}: classes {', '.join(f'{c} ({len(o)} objects)' for c, o in data.class_objects.items())}; "
           f"{len(data.train.table)} training images{accuracy}")
     return 0
 
@@ -231,7 +224,6 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 #: The settings file `handover train` writes beside the model, and `handover settings` reads by default.
-SETTINGS_FILE = "settings.json"
 
 
 def _safe_name(name: str) -> str:
@@ -255,17 +247,18 @@ def drawing_names(captures: Sequence[str]) -> dict[str, str]:
 
 def _settings(args: argparse.Namespace) -> int:
     from handoverlib.classification import load_model
-    from handoverlib.classification.rgbd import read_capture
     from handoverlib.errors import HandoverError
+    from handoverlib.rgbd.capture import read_capture
+    from handoverlib.study.layout import depth_of
     from handoverlib.transfer import load_settings, predict_settings
+    from handoverlib.transfer.learn import SETTINGS_FILE
 
     saved = load_model(args.model)
     settings = load_settings(args.settings or args.model.with_name(SETTINGS_FILE))
     captures, failed = [], 0
     for path in args.captures:
-        depth = path.parent.parent / "depth" / path.stem
         try:
-            captures.append(read_capture(path, depth, name=str(path)))
+            captures.append(read_capture(path, depth_of(path), name=str(path)))
         except HandoverError as exc:
             failed += 1
             print(json.dumps({"capture": str(path), "rejected": type(exc).__name__, "reason": str(exc)}))
@@ -280,12 +273,15 @@ def _settings(args: argparse.Namespace) -> int:
             import matplotlib
 
             matplotlib.use("Agg")
-            from handoverlib import figures
+            import matplotlib.pyplot as plt
+
+            from handoverlib.plots import save_figure
+            from handoverlib.transfer.figures import plot_setting
 
             args.draw.mkdir(parents=True, exist_ok=True)
-            fig = figures.plot_setting(by_name[prediction.capture], prediction)
-            figures.save_figure(fig, args.draw, file_names[prediction.capture], formats=("png",))
-            figures.plt.close(fig)
+            fig = plot_setting(by_name[prediction.capture], prediction)
+            save_figure(fig, args.draw, file_names[prediction.capture], formats=("png",))
+            plt.close(fig)
     return 1 if failed or rejections else 0
 
 
@@ -309,11 +305,11 @@ def build_parser() -> argparse.ArgumentParser:
     """The command line; each stage's defaults are its settings dataclass's (one home per setting)."""
     from typing import get_args, get_type_hints
 
-    from handoverlib.frames.extract import ExtractionSettings
-    from handoverlib.study.extraction import StudyExtractionSettings
+    from handoverlib.frames.extract import ExtractionConfig
+    from handoverlib.study.settings import StudyExtractionConfig
 
-    FRAME_DEFAULTS, STUDY_DEFAULTS = ExtractionSettings(), StudyExtractionSettings()   # noqa: N806
-    study_hints = get_type_hints(StudyExtractionSettings)
+    FRAME_DEFAULTS, STUDY_DEFAULTS = ExtractionConfig(), StudyExtractionConfig()   # noqa: N806
+    study_hints = get_type_hints(StudyExtractionConfig)
     parser = argparse.ArgumentParser(prog="handover", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"handoverlib {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
@@ -384,11 +380,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("settings", help="the handover setting (rotation, grasp) of new objects from registered "
                                         "RGB-D captures, as JSON lines")
     p.add_argument("--model", type=Path, required=True, help="a model.pt written by `handover train`")
+    from handoverlib.transfer.learn import SETTINGS_FILE, TransferConfig
     p.add_argument("--settings", type=Path, help=f"the learned settings (default: {SETTINGS_FILE} beside the model)")
     p.add_argument("--draw", type=Path, metavar="DIR", help="also write each capture with its setting drawn, DIR/<capture>.png")
-    from handoverlib.transfer.learn import TransferSettings
 
-    threshold = TransferSettings().end_threshold
+    threshold = TransferConfig().end_threshold
     p.add_argument("--end-threshold", type=float, default=threshold, metavar="C",
                    help=f"an end choice less confident than C (0-1) is reported undecided (default {threshold})")
     p.add_argument("captures", nargs="+", type=Path, help="registered colour images with their depth in ../depth/<name>")

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from handoverlib.clustering.explorer import (CLUSTERERS, ClusterExplorer, ExplorerError, ExplorerSettings,
+from handoverlib.clustering.explorer import (CLUSTERERS, ClusterExplorer, ExplorerError, ExplorerConfig,
                                              heat_map_html, sample_figure)
 from handoverlib.errors import HandoverError
 from handoverlib.frames.features import CLUSTERED_FEATURES
@@ -88,7 +88,7 @@ class ExplorerApp:
     skin : mapping giver -> SkinRange, optional
         The extraction's calibrated skin ranges (``extraction.skin_ranges``), so the grasp shown
         is the one the sample was measured with.
-    settings : ExplorerSettings
+    settings : ExplorerConfig
         Where the controls start.
     workspace : Workspace, optional
         Offer its profiles with a cached extraction (:func:`cached_profiles`) in a "study"
@@ -102,7 +102,7 @@ class ExplorerApp:
     """
 
     def __init__(self, explorer: ClusterExplorer, objects=None, study=None, skin=None,
-                 settings: ExplorerSettings = ExplorerSettings(), workspace: Workspace | None = None,
+                 settings: ExplorerConfig = ExplorerConfig(), workspace: Workspace | None = None,
                  source: str | None = None):
         import ipywidgets as w
 
@@ -164,12 +164,12 @@ class ExplorerApp:
         return box
 
     # ------------------------------------------------------------------ state
-    def settings(self) -> ExplorerSettings:
+    def settings(self) -> ExplorerConfig:
         """The choice the controls show."""
         c = self.controls
         features = tuple(c["features"].value)
         objects = tuple(c["objects"].value)
-        return ExplorerSettings(features, bool(c["scale"].value), min(int(c["n_components"].value), max(len(features), 1)),
+        return ExplorerConfig(features, bool(c["scale"].value), min(int(c["n_components"].value), max(len(features), 1)),
                                 int(c["k"].value), c["clusterer"].value,
                                 None if set(objects) == set(self.explorer.objects) else objects)
 
@@ -225,18 +225,18 @@ class ExplorerApp:
 
     # ------------------------------------------------------------------ views
     def _draw(self) -> None:
-        from handoverlib import figures
+        from handoverlib.clustering.figures import plot_k_sweep, settings_mosaic
 
         v = self.view
         self.status.value = (f"{len(v.points)} samples of {v.heat.shape[0]} objects; k = {v.settings.k} "
                              f"(automatic: {v.choice['k']}, elbow {v.choice['elbow_range']})")
         self.heat.value = heat_map_html(v)
-        fig = figures.plot_k_sweep(v.sweep, {**v.choice, "k": v.settings.k})
+        fig = plot_k_sweep(v.sweep, {**v.choice, "k": v.settings.k})
         fig.set_size_inches(7, 3)
         _show(self.curves, fig, 560)
         self._update_scatter()
         if self.objects:
-            mosaic = figures.settings_mosaic(self.objects, v.assignment, v.settings_table)
+            mosaic = settings_mosaic(self.objects, v.assignment, v.settings_table)
             _show_png(self.settings_image, cv2.imencode(".png", mosaic)[1].tobytes(), mosaic.shape[1])
         else:
             self.settings_image.layout.display = "none"

@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from handoverlib.files import write_text_atomically
 from handoverlib.workflow.comparison import RESULTS_FILE, comparison_table, read_results
 from handoverlib.workflow.profiles import Profile, load_profile, prepare_study
 from handoverlib.workflow.registry import COMPARISONS, item
@@ -67,7 +67,7 @@ class Section:
 
     @property
     def settings(self):
-        """The profile's :class:`~handoverlib.workflow.profiles.ProfileSettings`."""
+        """The profile's :class:`~handoverlib.workflow.profiles.ProfileConfig`."""
         return self.profile.settings
 
     @cached_property
@@ -113,12 +113,12 @@ class Section:
     # ------------------------------------------------------------------ outputs
     def figure(self, key: str, fig, data: pd.DataFrame | None = None, index: bool = True):
         """Save a registered figure (PNG + SVG), and the numbers drawn in it as ``<key>.csv``; returns ``fig``."""
-        from handoverlib import figures
+        from handoverlib.plots import save_figure
 
         entry = item(key, self.name)
         if entry.kind != "figure":
             raise ValueError(f"{key!r} is a table: save it with Section.table(key, table)")
-        figures.save_figure(fig, self.output_dir, entry.key)
+        save_figure(fig, self.output_dir, entry.key)
         if data is not None:
             data.to_csv(self.output_dir / f"{entry.key}.csv", index=index)
         return fig
@@ -140,9 +140,7 @@ class Section:
         results = read_results(self.output_dir)
         results.update(json.loads(json.dumps(values, default=_plain)))
         path = self.output_dir / RESULTS_FILE
-        temporary = path.with_suffix(".json.tmp")
-        temporary.write_text(json.dumps(results, indent=1, sort_keys=True))
-        os.replace(temporary, path)
+        write_text_atomically(path, json.dumps(results, indent=1, sort_keys=True))
 
     @property
     def results(self) -> dict:

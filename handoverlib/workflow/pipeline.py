@@ -23,10 +23,11 @@ def study_extraction(study: Study, cache_dir: Path, convention: str = "corrected
     """The filtered, calibrated extraction of a study (:class:`~handoverlib.study.extraction.StudyExtraction`),
     cached per session in ``cache_dir`` (a profile's :meth:`~handoverlib.workflow.profiles.Profile.extraction_dir`),
     run on the Dask cluster at ``scheduler`` when given (a profile's ``scheduler``)."""
-    from handoverlib.frames.extract import ExtractionSettings
-    from handoverlib.study.extraction import StudyExtractionSettings, extract_study
+    from handoverlib.frames.extract import ExtractionConfig
+    from handoverlib.study.extraction import extract_study
+    from handoverlib.study.settings import StudyExtractionConfig
 
-    settings = StudyExtractionSettings(frame=ExtractionSettings(convention=convention))
+    settings = StudyExtractionConfig(frame=ExtractionConfig(convention=convention))
     return extract_study(study, cache_dir, settings, progress=progress, scheduler=scheduler)
 
 
@@ -114,3 +115,72 @@ def learn_profile_settings(study: Study, profile, class_objects, progress: bool 
     masks = silhouettes(study.objects.values())
     object_class = {o: c for c, objects in class_objects.items() for o in objects}
     return learn_settings(samples, masks, object_class, **{**profile.settings.new_objects.learn_params(), **learn})
+
+
+#: The file of a profile's final model; the handover settings learned with it lie beside it (``SETTINGS_FILE``).
+MODEL_FILE = "model.pt"
+
+
+@dataclass
+class FinalModel:
+    """A profile's final classifier and the handover settings of its classes, as files and loaded.
+
+    ``history`` and ``prepared`` are those of the training when this run trained it (None when it
+    was read from its files); ``settings`` is None for a study with no recordings."""
+
+    model_path: Path
+    saved: object                  # classification.model_files.SavedModel
+    settings_path: Path | None
+    settings: object | None        # transfer.learn.SettingsModel
+    history: object | None = None  # classification.training.History
+    prepared: PreparedClassification | None = None
+
+
+def final_model_dir(profile) -> Path:
+    """Where a profile's final model lives: its classification section's folder."""
+    return profile.report_dir / "classification"
+
+
+def train_final_model(study: Study, profile, model_path: Path | None = None, *,
+                      prepared: PreparedClassification | None = None, progress: bool = True) -> FinalModel:
+    """Train a profile's final model on every training image, save it at ``model_path`` (default
+    :data:`MODEL_FILE` in :func:`final_model_dir`), learn its classes' handover settings and save
+    them beside it (:data:`~handoverlib.transfer.learn.SETTINGS_FILE`): the one path of notebook 03, notebook 07 and
+    ``handover train``.
+
+    ``prepared``: the classification already prepared (:func:`prepare_classification`; its network
+    inputs, when computed, are reused); otherwise it is prepared here, without the test images.
+    """
+    from handoverlib.classification.final import save_trained, train_final
+    from handoverlib.classification.model_files import load_model
+    from handoverlib.transfer.learn import SETTINGS_FILE
+
+    model_path = Path(model_path) if model_path is not None else final_model_dir(profile) / MODEL_FILE
+    settings_path = model_path.with_name(SETTINGS_FILE)
+    if prepared is None:
+        prepared = prepare_classification(study, profile, require_test=False, inputs=False, progress=progress)
+    model, history = train_final(prepared.data, prepared.config, inputs=prepared.inputs, progress=progress)
+    save_trained(model_path, model, prepared.data, prepared.config)
+    settings = learn_profile_settings(study, profile, prepared.data.class_objects, progress)
+    if settings is not None:
+        settings.save(settings_path)
+    else:
+        settings_path.unlink(missing_ok=True)       # none of an earlier training stays beside the new model
+    return FinalModel(model_path, load_model(model_path), settings_path if settings is not None else None, settings,
+                      history, prepared)
+
+
+def final_model(study: Study, profile, *, progress: bool = True) -> FinalModel:
+    """A profile's final model and settings: read from :func:`final_model_dir` when notebook 03
+    (or ``handover train``) wrote them there, else trained and written there
+    (:func:`train_final_model`), so that ``make figures`` trains it once."""
+    from handoverlib.classification.model_files import load_model
+    from handoverlib.transfer.learn import SETTINGS_FILE, load_settings
+
+    folder = final_model_dir(profile)
+    model_path, settings_path = folder / MODEL_FILE, folder / SETTINGS_FILE
+    if not model_path.is_file() or (study.sessions and not settings_path.is_file()):
+        return train_final_model(study, profile, model_path, progress=progress)
+    log.info("the final model of %s read from %s", profile.name, folder)
+    settings = load_settings(settings_path) if settings_path.is_file() else None
+    return FinalModel(model_path, load_model(model_path), settings_path if settings is not None else None, settings)

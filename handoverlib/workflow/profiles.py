@@ -1,7 +1,7 @@
 """Parameter profiles (``params/<name>.yaml``): one schema, loaded, validated, made ready to run.
 
-The schema is :class:`ProfileSettings`: a dataclass per section (:class:`~handoverlib.synth.SynthConfig`
-for ``study``, :class:`~handoverlib.clustering.ClusteringSettings`, :class:`ClassificationSection`),
+The schema is :class:`ProfileConfig`: a dataclass per section (:class:`~handoverlib.synth.SynthConfig`
+for ``study``, :class:`~handoverlib.clustering.ClusteringConfig`, :class:`ClassificationSectionConfig`),
 types from the annotations and choices from ``Literal``. Whatever the entry point (the command
 line, the runner, a notebook), an unknown key, a wrong type or a missing data folder is a
 :class:`~handoverlib.errors.ProfileError` naming the key, raised before any work.
@@ -20,16 +20,16 @@ from typing import Any, Literal
 
 
 from handoverlib.classification.config import ClassificationConfig
-from handoverlib.clustering.settings import ClusteringSettings
-from handoverlib.config import from_mapping, read_yaml_mapping, to_mapping
-from handoverlib.errors import ProfileError
+from handoverlib.clustering.settings import ClusteringConfig
+from handoverlib.config import Validated, from_mapping, read_yaml_mapping, to_mapping
+from handoverlib.errors import ProfileError, SettingsError
 from handoverlib.synth.study import SynthConfig
-from handoverlib.transfer.learn import TransferSettings
+from handoverlib.transfer.learn import TransferConfig
 from handoverlib.workflow.workspace import Workspace
 
 
 @dataclass(frozen=True)
-class ClassificationSection(ClassificationConfig):
+class ClassificationSectionConfig(ClassificationConfig):
     """The profile's ``classification:`` section: the stage's settings plus where its labels and
     extra test images come from (read by :mod:`handoverlib.workflow.pipeline`)."""
 
@@ -48,7 +48,7 @@ class ClassificationSection(ClassificationConfig):
 
 
 @dataclass(frozen=True)
-class ProfileSettings:
+class ProfileConfig(Validated):
     """Every key of a profile; see ``params/README.md`` (generated from these fields)."""
 
     description: str = field(default="", metadata={"doc": "one line saying what the profile is for"})
@@ -69,21 +69,21 @@ class ProfileSettings:
                "workers of that Dask cluster (they must see the study's folder); 'local': a Dask LocalCluster"})
     study: SynthConfig | None = field(default=None, metadata={
         "doc": "the synthetic twin's knobs (null: the profile has no twin)"})
-    clustering: ClusteringSettings = field(default_factory=ClusteringSettings, metadata={
+    clustering: ClusteringConfig = field(default_factory=ClusteringConfig, metadata={
         "doc": "the clustering stage"})
-    classification: ClassificationSection = field(default_factory=ClassificationSection, metadata={
+    classification: ClassificationSectionConfig = field(default_factory=ClassificationSectionConfig, metadata={
         "doc": "the classification stage"})
-    new_objects: TransferSettings = field(default_factory=TransferSettings, metadata={
+    new_objects: TransferConfig = field(default_factory=TransferConfig, metadata={
         "doc": "handover settings for new objects (`handover settings`, notebook 07)"})
 
-    def __post_init__(self):
+    def check(self):
         if self.assets_dir is not None and self.study_dir is not None:
-            raise ProfileError("assets_dir and study_dir: set one (assets_dir assembles the study)")
+            raise SettingsError("assets_dir and study_dir: set one (assets_dir assembles the study)")
 
 
 #: The schema's sections, for the generated documentation.
-SECTIONS = {"study": SynthConfig, "clustering": ClusteringSettings, "classification": ClassificationSection,
-            "new_objects": TransferSettings}
+SECTIONS = {"study": SynthConfig, "clustering": ClusteringConfig, "classification": ClassificationSectionConfig,
+            "new_objects": TransferConfig}
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ class Profile:
         The file's stem: names the profile's twin, extraction cache and report folders.
     path : Path
         The YAML file.
-    settings : ProfileSettings
+    settings : ProfileConfig
     values : dict
         The merged mapping (``extends`` resolved), as the profile page shows it.
     workspace : Workspace
@@ -104,7 +104,7 @@ class Profile:
 
     name: str
     path: Path
-    settings: ProfileSettings
+    settings: ProfileConfig
     values: dict
     workspace: Workspace
 
@@ -201,8 +201,8 @@ def merge(base: dict, override: dict) -> dict:
     return merged
 
 
-def settings_from_values(values: dict[str, Any], where: str = "") -> ProfileSettings:
-    """Validate a profile's mapping into :class:`ProfileSettings`; the sections' seeds default to the profile's."""
+def settings_from_values(values: dict[str, Any], where: str = "") -> ProfileConfig:
+    """Validate a profile's mapping into :class:`ProfileConfig`; the sections' seeds default to the profile's."""
     values = dict(values)
     seed = values.get("seed", 0)
     if "classification" not in values:
@@ -211,7 +211,7 @@ def settings_from_values(values: dict[str, Any], where: str = "") -> ProfileSett
         if isinstance(values.get(section), dict) and "seed" not in values[section]:
             values[section] = {**values[section], "seed": seed}
     try:
-        return from_mapping(ProfileSettings, values)
+        return from_mapping(ProfileConfig, values)
     except ProfileError as exc:
         raise ProfileError(f"{where}: {exc}" if where else str(exc)) from None
 
@@ -303,7 +303,7 @@ def schema_markdown() -> str:
             rows.append(f"| `{prefix}{f.name}` | {kind} | {shown} | {f.metadata.get('doc', '')} |")
         return "\n".join(rows)
 
-    parts = ["## Top level", "", table(ProfileSettings)]
+    parts = ["## Top level", "", table(ProfileConfig)]
     for name, cls in SECTIONS.items():
         parts += ["", f"## `{name}:`", "", (cls.__doc__ or "").strip().splitlines()[0], "", table(cls, f"{name}.")]
     return "\n".join(parts) + "\n"

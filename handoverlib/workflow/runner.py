@@ -38,6 +38,7 @@ import pandas as pd
 from handoverlib import __version__
 from handoverlib.config import to_mapping
 from handoverlib.errors import HandoverError
+from handoverlib.files import write_text_atomically
 from handoverlib.workflow.notebook import OVERRIDDEN
 from handoverlib.workflow.profiles import Profile, load_profile, prepare_study
 from handoverlib.workflow.workspace import Workspace
@@ -209,6 +210,16 @@ def notebook_key(path: Path, notebook, values: dict[str, Any], inputs: dict[str,
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest(), read
 
 
+def sections_used(notebook, files: Sequence[Path], out_dir: Path) -> dict[str, str]:
+    """The stamp keys of the sections whose outputs a notebook reads (its metadata ``handover.uses``:
+    section names, e.g. notebook 07 reads notebook 03's final model): a new run of one of them
+    makes the notebook's key new too."""
+    uses = notebook.metadata.get("handover", {}).get("uses", [])
+    by_section = {section_name(f): f for f in files}
+    return {f"section {name}": _read_stamp(_stamp_path(out_dir, by_section[name])).get("key", "")
+            for name in uses if name in by_section}
+
+
 def not_applicable(notebook, profile: Profile) -> list[str]:
     """What a notebook needs that the profile lacks (its metadata ``handover.requires``: names of
     :class:`Profile` attributes that must not be None, e.g. ``twin_dir``)."""
@@ -295,7 +306,8 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
             runs.append(NotebookRun(path, output, 0.0, skipped=True, applies=False))
             log.info("%-40s does not apply to this profile (it has no %s)", path.name, ", ".join(missing))
             continue
-        key, read = notebook_key(path, notebook, values, {**inputs, "library": source_fingerprint(notebook)})
+        key, read = notebook_key(path, notebook, values, {**inputs, "library": source_fingerprint(notebook),
+                                                          **sections_used(notebook, files, out_dir)})
         stamp_path = _stamp_path(out_dir, path)
         stamp = _read_stamp(stamp_path)
         produced = (all((out_dir / f).is_file() for f in stamp.get("outputs", []))
@@ -322,11 +334,10 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
                                  f"{output})") from exc
         seconds = time.perf_counter() - start
         runs.append(NotebookRun(path, output, seconds))
-        stamp_path.parent.mkdir(exist_ok=True)
         outputs = sorted(p.relative_to(out_dir).as_posix() for p in section.rglob("*") if p.is_file()) \
             if section.is_dir() else []
-        stamp_path.write_text(json.dumps({"key": key, "seconds": seconds, "reads": read, "outputs": outputs,
-                                          "finished": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1))
+        write_text_atomically(stamp_path, json.dumps({"key": key, "seconds": seconds, "reads": read, "outputs": outputs,
+                                                     "finished": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1))
         log.info("%-40s %7.1f s", path.name, seconds)
     ran = sum(r.seconds for r in runs if not r.skipped)
     log.info("%-40s %7.1f s -> %s", "total (notebooks run)", ran, out_dir)

@@ -1,158 +1,22 @@
-"""RGB-D captures and the network's R,G,Depth input (thesis section 3.4, Fig 3.9).
+"""The object of an RGB-D capture found without its tag: the table plane, and the region that stands
+out of the table around it in depth or in colour (:func:`segment_by_depth`).
 
-Conventions
------------
-* A capture is a Kinect v2 shot: registered colour ``<k>.jpg`` (512x424, BGR) and raw depth
-  ``depth/<k>`` (little-endian float32, 512x424, millimetres, 0 = no reading). Both are stored
-  **mirrored**; the readers here flip them, so every array and coordinate in this module is in the
-  unmirrored frame, px, x to the right, y down (the frame of :mod:`handoverlib.frames.tags` and
-  ``objects.db``).
-* An RG-D image is ``uint8`` in OpenCV channel order with channel 0 (where blue was) replaced by
-  the normalised depth: ``[..., 0]`` depth, ``[..., 1]`` green, ``[..., 2]`` red. That is the
-  layout of the thesis's prepared images (``thesis-data/test-images-sample``) as ``cv2.imread``
-  returns them.
-* Depth normalisation ``"max"`` is the author's code (``cv2.normalize(depth, NORM_INF)``, then
-  x255): depth divided by the largest depth of the whole capture, so nearer is darker and a
-  no-reading pixel stays 0 (black). ``"table"`` is a local alternative with far more grey levels
-  on the object: see :func:`normalise_depth`.
-* Prepared thesis images are 227x227 crops of the capture at its native scale (the author cropped
-  227 px around the object, no resizing). By the author's code (``cv2.imread`` of the mirrored
-  registered capture, no flip, ``cv2.imwrite``) they are stored **mirrored**; their content (new
-  objects without tags or text) cannot confirm it, whereas the registered captures can: their tags
-  decode only after flipping (0 of 27 as stored, 20 of 27 flipped, 23 with 2x upsampling).
+Arrays and coordinates are in the unmirrored capture frame (:mod:`handoverlib.rgbd.capture`), depth in mm.
 """
 from __future__ import annotations
 
-import logging
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Literal
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
-import pandas as pd
 
+from handoverlib.config import Validated
 from handoverlib.errors import CaptureError
-from handoverlib.frames.geometry import fit_homography
-from handoverlib.imageio import read_bounded, read_image
-from handoverlib.frames.objects import ReferenceObject, largest_contour
-from handoverlib.frames.tags import TagDetector
-
-log = logging.getLogger(__name__)
-
-DEPTH_SHAPE: tuple[int, int] = (424, 512)     # rows, cols of a Kinect v2 depth frame
-PREPARED_SIZE = 227                           # AlexNet input side, px
-DepthNorm = Literal["max", "table"]
-LABEL_COLUMNS = ("image", "object", "object_id", "class")
-
-
-# ----------------------------------------------------------------------------- reading
-@dataclass(frozen=True)
-class RGBDCapture:
-    """One RGB-D photograph, as read from disk (:func:`read_capture`), in the unmirrored frame.
-
-    Attributes
-    ----------
-    colour : ndarray, shape (424, 512, 3), uint8
-        Registered colour, BGR.
-    depth : ndarray, shape (424, 512), float32
-        Depth in mm, 0 where the sensor had no reading.
-    name : str
-        Identifier, e.g. ``"hammer/3"``.
-    """
-
-    colour: np.ndarray = field(repr=False)
-    depth: np.ndarray = field(repr=False)
-    name: str = ""
-
-
-def read_depth(path: str | Path, shape: tuple[int, int] = DEPTH_SHAPE, *,
-               mirrored: bool = True) -> np.ndarray:
-    """Read a raw Kinect depth file: little-endian float32, ``shape`` (rows, cols), mm.
-
-    Parameters
-    ----------
-    path : path-like
-        The raw file (no header).
-    shape : (int, int)
-        Rows and columns; the file must hold exactly ``rows * cols * 4`` bytes.
-    mirrored : bool
-        The file is mirrored (every Kinect depth file is): return it flipped horizontally.
-
-    Raises
-    ------
-    CaptureError
-        Missing file, or a byte size other than the expected one (both sizes are named).
-    """
-    path = Path(path)
-    expected = int(np.prod(shape)) * 4
-    data = read_bounded(path, expected, error=CaptureError)      # a regular file, never more than one depth frame
-    if len(data) != expected:
-        raise CaptureError(f"{path}: depth file of {len(data)} bytes, expected {expected} "
-                           f"({shape[1]}x{shape[0]} float32)")
-    depth = np.frombuffer(data, "<f4").reshape(shape).astype(np.float32)
-    depth = np.where(np.isfinite(depth), depth, 0).astype(np.float32)
-    return np.ascontiguousarray(depth[:, ::-1]) if mirrored else depth
-
-
-def read_capture(colour_path: str | Path, depth_path: str | Path, *, name: str | None = None,
-                 mirrored: bool = True) -> RGBDCapture:
-    """Read a registered colour image and its depth file into a :class:`RGBDCapture` (unmirrored).
-
-    Raises
-    ------
-    CaptureError
-        A colour image whose size is not the depth's, or a bad depth file.
-    UnreadableImageError
-        A missing or undecodable colour image.
-    """
-    colour = read_image(colour_path, mirrored=mirrored)
-    depth = read_depth(depth_path, mirrored=mirrored)
-    if colour.shape[:2] != depth.shape:
-        raise CaptureError(f"{colour_path}: colour of {colour.shape[1]}x{colour.shape[0]} px, "
-                           f"expected {depth.shape[1]}x{depth.shape[0]} (the depth frame)")
-    if name is None:
-        name = f"{Path(colour_path).parent.parent.name}/{Path(colour_path).stem}"
-    return RGBDCapture(colour, depth, name)
-
-
-# ----------------------------------------------------------------------------- locating
-@dataclass(frozen=True)
-class ObjectLocation:
-    """Where the object lies in a capture (unmirrored px).
-
-    Attributes
-    ----------
-    centre : ndarray, shape (2,)
-        Object centre (x, y): the reference centre of mass through the tag homography
-        (``method="tag"``) or the centroid of the segmented region (``method="depth"``).
-    method : {"tag", "depth"}
-        What found it.
-    angle_deg : float
-        Orientation of the long side of the object's minimum-area rectangle, degrees in
-        [-90, 90), positive turning +x towards +y (clockwise as shown).
-    extent : (float, float)
-        Long and short side of that rectangle, px.
-    mask : ndarray, shape (rows, cols), uint8
-        0/255 object mask in the capture.
-    tag_id : int or None
-        The tag that located it (``method="tag"``).
-    homography : ndarray, shape (3, 3), or None
-        Reference-image px -> capture px (``method="tag"``).
-    """
-
-    centre: np.ndarray
-    method: str
-    angle_deg: float
-    extent: tuple[float, float]
-    mask: np.ndarray = field(repr=False)
-    tag_id: int | None = None
-    homography: np.ndarray | None = field(default=None, repr=False)
+from handoverlib.frames.objects import largest_contour
 
 
 @dataclass(frozen=True)
-class DepthSegmentation:
+class SegmentationConfig(Validated):
     """Settings of the depth fallback (mm and px).
 
     Attributes
@@ -251,60 +115,6 @@ class DepthSegmentation:
     surrounded: float = 0.75
 
 
-def _rect(mask: np.ndarray) -> tuple[float, tuple[float, float]] | None:
-    contour = largest_contour(mask)
-    if contour is None:
-        return None
-    (_, _), (w, h), angle = cv2.minAreaRect(contour)
-    if h > w:                                   # make the angle that of the long side
-        w, h, angle = h, w, angle + 90.0
-    angle = (angle + 90.0) % 180.0 - 90.0
-    return float(angle), (float(w), float(h))
-
-
-def _centroid(mask: np.ndarray) -> np.ndarray:
-    m = cv2.moments(mask, binaryImage=True)
-    return np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
-
-
-def detect_tags(detector: TagDetector, colour: np.ndarray, scales: Sequence[float] = (1, 2),
-                wanted: set[int] | None = None):
-    """Tags in ``colour``, trying each upsampling factor in ``scales`` until one of ``wanted`` is found.
-
-    The tags on the 512x424 captures are only ~20 px wide: on the thesis's real captures 2x
-    (bicubic) upsampling decodes 23 of 27 instead of 20. Coordinates are in ``colour``'s px.
-    """
-    grey = cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY) if colour.ndim == 3 else colour
-    for s in scales:
-        img = grey if s == 1 else cv2.resize(grey, None, fx=s, fy=s, interpolation=cv2.INTER_CUBIC)
-        found = [d for d in detector.detect(img) if wanted is None or d.tag_id in wanted]
-        if found:
-            # a pixel centre at i in the upsampled image is at (i + 0.5) / s - 0.5 in the original
-            return [type(d)(d.tag_id, (d.corners + 0.5) / s - 0.5, (d.centre + 0.5) / s - 0.5,
-                             d.decision_margin, d.hamming) for d in found]
-    return []
-
-
-def locate_by_tag(capture: RGBDCapture, references: Mapping[int, ReferenceObject],
-                  detector: TagDetector, scales: Sequence[float] = (1, 2)) -> ObjectLocation | None:
-    """Locate the object through its tag: homography reference tag -> capture tag, warped mask.
-
-    Returns ``None`` when no tag of ``references`` is found. With several, the best decoded
-    (largest decision margin) wins.
-    """
-    found = detect_tags(detector, capture.colour, scales, set(references))
-    if not found:
-        return None
-    det = max(found, key=lambda d: d.decision_margin)
-    ref = references[det.tag_id]
-    H = fit_homography(ref.tag_corners, det.corners)
-    rows, cols = capture.depth.shape
-    mask = cv2.warpPerspective(ref.mask, H, (cols, rows), flags=cv2.INTER_LINEAR)
-    mask = np.where(mask > 127, 255, 0).astype(np.uint8)
-    centre = cv2.perspectiveTransform(ref.centre.reshape(1, 1, 2).astype(np.float64), H).reshape(2)
-    rect = _rect(mask) or (0.0, (0.0, 0.0))
-    return ObjectLocation(centre, "tag", rect[0], rect[1], mask, det.tag_id, H)
-
 
 def table_plane(depth: np.ndarray, tol_mm: float = 12.0, iterations: int = 3,
                 step: int = 4, quadratic: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -393,7 +203,7 @@ def _largest(mask: np.ndarray, min_area: int) -> np.ndarray:
     return labels == best
 
 
-def _standing_out(candidate: np.ndarray, depth: np.ndarray, plane: np.ndarray, config: DepthSegmentation
+def _standing_out(candidate: np.ndarray, depth: np.ndarray, plane: np.ndarray, config: SegmentationConfig
                   ) -> np.ndarray:
     """The regions of ``candidate`` (0/1) that are objects lying on the table, bool (empty when
     none).
@@ -471,7 +281,7 @@ def _central(mask: np.ndarray, min_area: int, max_area: int, support: np.ndarray
     return labels == best + 1 if score[best] > 0 else np.zeros(mask.shape, bool)
 
 
-def raised_above_table(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(),
+def raised_above_table(depth: np.ndarray, config: SegmentationConfig = SegmentationConfig(),
                        plane: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Which readings stand out of the table (``raised``) and which lie on it (``flat``), both
     bool: a 5 px median of the height above :func:`table_plane` (``plane``, when already fitted)
@@ -495,7 +305,7 @@ def _cleaned(mask: np.ndarray) -> np.ndarray:
     return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
 
 
-def _depth_candidate(depth: np.ndarray, config: DepthSegmentation, holes: bool | None = None
+def _depth_candidate(depth: np.ndarray, config: SegmentationConfig, holes: bool | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What stands out of the table in depth (cleaned, 0/1), the table's area (bool) and its
     fitted plane (mm); with ``holes`` (default ``config.holes_as_object``) the dense no-reading
@@ -513,7 +323,7 @@ def _depth_candidate(depth: np.ndarray, config: DepthSegmentation, holes: bool |
     return _cleaned(candidate), on_table, plane
 
 
-def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
+def other_objects(depth: np.ndarray, mask: np.ndarray, config: SegmentationConfig = SegmentationConfig(), *,
                   colour: np.ndarray | None = None, min_share: float = 0.5, gap_px: int = 40) -> list[int]:
     """Areas (px, largest first) of the things other than the object ``mask`` that stand out of
     the table in depth: regions at least ``min_share`` of the object's area (and 8 x
@@ -539,7 +349,7 @@ def other_objects(depth: np.ndarray, mask: np.ndarray, config: DepthSegmentation
     return sorted(out, reverse=True)
 
 
-def _hysteresis(difference: np.ndarray, strong: np.ndarray, config: DepthSegmentation, where: np.ndarray) -> np.ndarray:
+def _hysteresis(difference: np.ndarray, strong: np.ndarray, config: SegmentationConfig, where: np.ndarray) -> np.ndarray:
     """The pixels of ``where`` whose colour ``difference`` exceeds ``config.weak_contrast`` in a
     region connected to ``strong`` (``strong`` itself where the hysteresis is off)."""
     if not 0 < config.weak_contrast < config.colour_contrast:
@@ -547,7 +357,7 @@ def _hysteresis(difference: np.ndarray, strong: np.ndarray, config: DepthSegment
     return strong | connected_to((difference > config.weak_contrast) & where, strong)
 
 
-def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegmentation(), *,
+def segment_by_depth(depth: np.ndarray, config: SegmentationConfig = SegmentationConfig(), *,
                      colour: np.ndarray | None = None) -> np.ndarray:
     """0/255 mask of the object lying on the table.
 
@@ -626,210 +436,3 @@ def segment_by_depth(depth: np.ndarray, config: DepthSegmentation = DepthSegment
     return np.where(region, 255, 0).astype(np.uint8)
 
 
-def locate_by_depth(capture: RGBDCapture, config: DepthSegmentation = DepthSegmentation()) -> ObjectLocation | None:
-    """Locate the object as the region that stands out of the table around it, in depth or in
-    colour (:func:`segment_by_depth`); ``None`` if none."""
-    mask = segment_by_depth(capture.depth, config, colour=capture.colour)
-    if not mask.any():
-        return None
-    angle, extent = _rect(mask)
-    return ObjectLocation(_centroid(mask), "depth", angle, extent, mask)
-
-
-def locate_in_capture(capture: RGBDCapture, references: Mapping[int, ReferenceObject] | None = None,
-                      detector: TagDetector | None = None, *, scales: Sequence[float] = (1, 2),
-                      depth_config: DepthSegmentation = DepthSegmentation()) -> ObjectLocation:
-    """Find the object in an RGB-D capture: by its tag when possible, else by depth.
-
-    (Locating the object in a Kinect video frame of a handover is
-    :func:`handoverlib.frames.extract.locate_object`.)
-
-    Parameters
-    ----------
-    capture : RGBDCapture
-        Unmirrored capture.
-    references : mapping tag id -> ReferenceObject, optional
-        The reference objects whose tags may appear (e.g. ``study.objects``, or a one-entry dict
-        for the object known to be photographed). Without it, or without ``detector``, only the
-        depth fallback runs.
-    detector : TagDetector, optional
-        One detector per process, passed in.
-    scales : sequence of float
-        Upsampling factors tried in order for tag detection.
-    depth_config : DepthSegmentation
-        Settings of the fallback.
-
-    Raises
-    ------
-    CaptureError
-        Neither method found an object.
-    """
-    if references and detector is not None:
-        found = locate_by_tag(capture, references, detector, scales)
-        if found is not None:
-            return found
-        log.debug("%s: no tag found, falling back to depth", capture.name)
-    found = locate_by_depth(capture, depth_config)
-    if found is None:
-        raise CaptureError(f"{capture.name}: no object found (no tag, nothing above the table)")
-    return found
-
-
-# ----------------------------------------------------------------------------- RG-D images
-def normalise_depth(depth: np.ndarray, method: DepthNorm = "max", *, table_mm: float | None = None,
-                    near_mm: float = 150.0, far_mm: float = 50.0) -> np.ndarray:
-    """Depth (mm) -> ``uint8`` grey, nearer darker; a no-reading pixel (0) is always 0.
-
-    Parameters
-    ----------
-    depth : ndarray, float
-        Depth in mm, 0 = no reading.
-    method : {"max", "table"}
-        ``"max"``: the thesis code, ``round(255 * depth / depth.max())`` over the array given
-        (pass the whole capture to match the thesis; a table ~700 mm away with a far wall at
-        ~2400 mm lands near 75, objects only a few grey levels below it).
-        ``"table"``: ``[table_mm - near_mm, table_mm + far_mm]`` mapped linearly onto 1..255 and
-        clipped, so an object up to ``near_mm`` tall spans most of the range; 0 stays reserved
-        for no reading.
-    table_mm : float, optional
-        Table depth for ``"table"``; default the median of the valid pixels.
-    """
-    depth = np.asarray(depth, np.float32)
-    valid = depth > 0
-    if not valid.any():
-        return np.zeros(depth.shape, np.uint8)
-    if method == "max":
-        out = np.rint(255.0 * depth / depth.max())
-    elif method == "table":
-        table = float(np.median(depth[valid])) if table_mm is None else float(table_mm)
-        lo = table - near_mm
-        out = np.clip(np.rint(1 + 254 * (depth - lo) / (near_mm + far_mm)), 1, 255)
-    else:
-        raise ValueError(f"unknown depth normalisation {method!r}: use 'max' or 'table'")
-    return np.where(valid, out, 0).astype(np.uint8)
-
-
-def rgd_full(capture: RGBDCapture, method: DepthNorm = "max", *, centre: Sequence[float] | None = None,
-             window: int = PREPARED_SIZE, fill_holes: bool = False, **norm) -> np.ndarray:
-    """The whole capture as RG-D: ``uint8`` (rows, cols, 3), channel 0 = normalised depth.
-
-    ``"max"`` normalises over the whole capture (the thesis); ``"table"`` takes the table depth
-    as the median over a ``window`` square around ``centre`` (default the image centre).
-    ``fill_holes`` inpaints no-reading pixels (Telea, 3 px) instead of leaving them black, which
-    the thesis did not do. Extra keywords go to :func:`normalise_depth`.
-    """
-    depth = capture.depth
-    if method == "table" and "table_mm" not in norm:
-        rows, cols = depth.shape
-        cx, cy = centre if centre is not None else (cols / 2, rows / 2)
-        x0, y0 = int(max(cx - window / 2, 0)), int(max(cy - window / 2, 0))
-        patch = depth[y0:y0 + window, x0:x0 + window]
-        norm["table_mm"] = float(np.median(patch[patch > 0])) if (patch > 0).any() else None
-    grey = normalise_depth(depth, method, **norm)
-    if fill_holes:
-        grey = cv2.inpaint(grey, (depth <= 0).astype(np.uint8), 3, cv2.INPAINT_TELEA)
-    out = capture.colour.copy()
-    out[..., 0] = grey
-    return out
-
-
-def crop_box(shape: tuple[int, ...], centre: Sequence[float], side: int) -> tuple[int, int]:
-    """Top-left ``(x0, y0)`` of a ``side`` square centred on ``centre`` and moved inside the image.
-
-    The window is shifted (not padded) where it would leave the image, so no crop has an empty
-    border; the object is then off-centre by the shift.
-
-    Raises
-    ------
-    CaptureError
-        ``side`` is larger than the image.
-    """
-    rows, cols = shape[:2]
-    if side > rows or side > cols:
-        raise CaptureError(f"a {side} px crop does not fit a {cols}x{rows} capture")
-    x0 = int(np.clip(int(round(centre[0])) - side // 2, 0, cols - side))
-    y0 = int(np.clip(int(round(centre[1])) - side // 2, 0, rows - side))
-    return x0, y0
-
-
-def crop_square(image: np.ndarray, centre: Sequence[float], side: int, size: int | None = None) -> np.ndarray:
-    """A ``side`` px square around ``centre`` (kept inside the image), resized to ``size`` if given."""
-    x0, y0 = crop_box(image.shape, centre, side)
-    crop = image[y0:y0 + side, x0:x0 + side]
-    if size is not None and size != side:
-        crop = cv2.resize(crop, (size, size), interpolation=cv2.INTER_AREA if side > size else cv2.INTER_LINEAR)
-    return np.ascontiguousarray(crop)
-
-
-def rgd_image(capture: RGBDCapture, centre: Sequence[float], size: int = PREPARED_SIZE, *,
-              crop: int | None = None, method: DepthNorm = "max", fill_holes: bool = False,
-              **norm) -> np.ndarray:
-    """The prepared network input: an RG-D square around the object, ``uint8`` (size, size, 3).
-
-    Parameters
-    ----------
-    capture : RGBDCapture
-        Unmirrored capture.
-    centre : (float, float)
-        Object centre, capture px (e.g. :attr:`ObjectLocation.centre`).
-    size : int
-        Output side, px (227 for AlexNet).
-    crop : int, optional
-        Side of the square cut from the capture, px; default ``size``: the thesis's native scale
-        (0.5 px/mm on the twin, so objects up to ~450 mm long fit). A larger crop is resized.
-    method, fill_holes, **norm
-        Depth normalisation, see :func:`rgd_full` and :func:`normalise_depth`.
-    """
-    full = rgd_full(capture, method, centre=centre, window=crop or size, fill_holes=fill_holes, **norm)
-    return crop_square(full, centre, crop or size, size)
-
-
-def rgbd_panels(capture: RGBDCapture, centre: Sequence[float], size: int = PREPARED_SIZE, *,
-                crop: int | None = None, method: DepthNorm = "max", **norm
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The three panels of Fig 3.9, same crop: colour (BGR), depth (grey ``uint8``), RG-D."""
-    rgd = rgd_image(capture, centre, size, crop=crop, method=method, **norm)
-    colour = crop_square(capture.colour, centre, crop or size, size)
-    return colour, rgd[..., 0].copy(), rgd
-
-
-# ----------------------------------------------------------------------------- prepared images
-def read_prepared(path: str | Path, *, size: int = PREPARED_SIZE, mirrored: bool = True) -> np.ndarray:
-    """Read a prepared RG-D image (``uint8`` (size, size, 3), channel 0 = depth, OpenCV order).
-
-    ``mirrored`` (default, as the thesis's prepared images are stored) flips it into the
-    unmirrored frame.
-
-    Raises
-    ------
-    CaptureError
-        An image that is not ``size`` x ``size`` with 3 channels.
-    """
-    image = read_image(path, mirrored=mirrored)
-    if image.shape != (size, size, 3):
-        raise CaptureError(f"{path}: prepared image of shape {image.shape}, expected ({size}, {size}, 3)")
-    return image
-
-
-def read_prepared_folder(folder: str | Path, *, labels: str = "labels.csv", size: int = PREPARED_SIZE,
-                         mirrored: bool = True) -> tuple[pd.DataFrame, np.ndarray]:
-    """Read a folder of prepared images and its ``labels.csv`` (image, object, object_id, class).
-
-    Returns the table (file order) and the image stack, ``uint8`` (N, size, size, 3).
-
-    Raises
-    ------
-    CaptureError
-        No labels file, a missing column, or a bad image.
-    """
-    folder = Path(folder)
-    path = folder / labels
-    if not path.is_file():
-        raise CaptureError(f"{folder}: no {labels}")
-    table = pd.read_csv(path)
-    missing = [c for c in LABEL_COLUMNS if c not in table.columns]
-    if missing:
-        raise CaptureError(f"{path}: missing columns {missing}")
-    images = np.stack([read_prepared(folder / name, size=size, mirrored=mirrored) for name in table["image"]]) \
-        if len(table) else np.zeros((0, size, size, 3), np.uint8)
-    return table, images

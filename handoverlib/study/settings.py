@@ -1,0 +1,25 @@
+"""The study extraction's settings (:func:`~handoverlib.study.extraction.extract_study`'s ``settings``).
+
+One frozen dataclass below the extraction and its cache, so the cache's keys can name the
+settings they cover without importing the extraction.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from handoverlib.config import Validated
+from handoverlib.frames.extract import ExtractionConfig
+
+
+@dataclass(frozen=True)
+class StudyExtractionConfig(Validated):
+    """Settings of :func:`extract_study` (per-frame ones in ``frame``)."""
+
+    frame: ExtractionConfig = field(default_factory=ExtractionConfig)
+    filter: Literal["auto", "thesis"] = "auto"
+    calibration: Literal["per-giver", "fixed"] = "per-giver"
+    max_still_px: float = 8.0
+    two_hands_ratio: float = 0.3
+    mirrored: bool = True
+    chunk_size: int = 48
