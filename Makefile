@@ -5,7 +5,7 @@ PY      := $(VENV)/bin/python
 PROFILE ?= default
 STAMP   := $(VENV)/.installed
 
-.PHONY: env test test-fast figures lab explore bench lock params-doc clean thesis-assets
+.PHONY: env test test-fast figures lab explore bench lock params-doc clean thesis-assets docs
 
 ## env: create .venv from environment.lock (once; again only when the lock's content changes)
 env: $(STAMP)
@@ -33,10 +33,21 @@ test: env
 test-fast: env
 	$(PY) -m pytest -m "not slow"
 
-## figures: run every notebook headless for PROFILE (default: default) into reports/$(PROFILE)/
+## figures: run every notebook headless for PROFILE (default: default) into reports/$(PROFILE)/; for the
+##          default profile, its headline results into docs/results.md and the README
 ##          (notebooks whose inputs are unchanged are skipped; FORCE=1 runs them all)
 figures: env
 	$(VENV)/bin/handover figures --profile $(PROFILE) $(if $(filter 1 yes true,$(FORCE)),--force,)
+	@# the default profile's headline numbers -> docs/results.md, docs/results.json and the README's table
+	$(if $(filter default,$(PROFILE)),$(VENV)/bin/handover results --profile default,)
+
+## docs: the documentation site -> docs/_build/html/index.html (Sphinx, numpydoc, PyData theme; warnings are
+##       errors): the user guide, the API reference, and the ci profile's notebooks as make figures executed them
+docs: env
+	$(VENV)/bin/handover figures --profile ci
+	rm -rf docs/notebooks-ci && mkdir -p docs/notebooks-ci && cp reports/ci/*.ipynb docs/notebooks-ci/
+	$(VENV)/bin/sphinx-build -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
 
 ## thesis-assets: download the thesis's published assets (checksums verified) into data/thesis-assets/
 thesis-assets: env
@@ -69,5 +80,5 @@ lock: env
 
 ## clean: remove reports, generated data and caches (the venv stays; rm -rf .venv for that)
 clean:
-	rm -rf reports data .pytest_cache build *.egg-info
+	rm -rf reports data .pytest_cache build *.egg-info docs/_build docs/api docs/notebooks-ci
 	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -25,11 +25,14 @@
 # # Predicting the handover class of new objects (thesis section 4.2)
 #
 # Every RG-D photograph of a training object becomes augmented 227x227 images (colour with its blue
-# channel replaced by depth) labelled with the class the clustering gave the object; AlexNet is
-# trained on them (only the layers the profile names learn) and tested on the objects that were
-# never handed over. Folds are split by source photograph, so no copy of a validation photograph is
-# trained on; the thesis's split (copies shared across folds) is run too, to show what it did to the
-# validation accuracy. Every number stands next to the thesis's.
+# channel replaced by depth) labelled with the class the clustering gave the object; the profile's
+# learner (`classification.learner`: the thesis's AlexNet, a compact CNN, or a kernel model on the
+# object's shape descriptors) is trained on them and tested on the objects that were never handed
+# over. Folds are split by source photograph, so no copy of a validation photograph is trained on;
+# the thesis's split (copies shared across folds) is run too, to show what it did to the validation
+# accuracy. Every number stands next to the thesis's. The final model, trained on every image, is
+# written with its classes' handover settings (`model.pt`, `settings.json`) for notebook 07 and
+# `handover settings`.
 
 # %% tags=["parameters"]
 profile = "default"    # a profile of params/ (or a YAML file); the runner and papermill inject it

@@ -1,6 +1,6 @@
 """A study on disk (synthetic or recorded): its description, objects, sessions and truth.
 
-Layout (DESIGN.md)::
+Layout (the user guide's study-layout page says what each file holds)::
 
     study.yaml                         name, camera, tag family, objects, test objects + classes
     objects/objects.db ...             reference objects (thesis format)

@@ -82,6 +82,17 @@ def _figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _results(args: argparse.Namespace) -> int:
+    from handoverlib.workflow.profiles import load_profile
+    from handoverlib.workflow.results import write_headline
+
+    workspace = Workspace.find()
+    profile = load_profile(args.profile, workspace)
+    page = write_headline(profile.report_dir, profile.name, workspace.root / "docs", workspace.root / "README.md")
+    print(f"{page}: the headline results of {profile.report_dir} (and the README's table)")
+    return 0
+
+
 def _explore(args: argparse.Namespace) -> int:
     from handoverlib.workflow.explore_page import serve, voila_command, write_page
 
@@ -396,6 +407,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", action="append", metavar="NOTEBOOK",
                    help="run only this notebook (its file name, stem or section: classification); repeatable")
     p.set_defaults(run=_figures)
+
+    p = sub.add_parser("results", help="write the headline results of a profile's report into docs/results.md "
+                                       "and the README (make figures does, for the default profile)")
+    p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
+    p.set_defaults(run=_results)
 
     p = sub.add_parser("explore", help="serve the cluster explorer (notebook 05) for a profile as a web page (Voila)")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")

@@ -12,6 +12,7 @@ key (``extends: default`` with ``classification: {epochs: 2}`` keeps every other
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import re
 import typing
 from dataclasses import dataclass, field
@@ -285,6 +286,20 @@ def prepare_study(profile: Profile, progress: bool = True) -> Path:
 
 
 # ----------------------------------------------------------------------------- documentation
+def docstring_markdown(cls) -> str:
+    """A settings class's description as Markdown: its docstring's paragraphs before the first
+    numpydoc section (the fields are the table's), roles and literals made Markdown code."""
+    lines = inspect.getdoc(cls).splitlines() if cls.__doc__ else []
+    text = []
+    for i, line in enumerate(lines):
+        if i + 1 < len(lines) and set(lines[i + 1].strip()) == {"-"} and line.strip():
+            break
+        text.append(line)
+    body = "\n".join(text).strip()
+    body = re.sub(r":[a-z]+:`~?(?:[\w.]+\.)?([\w]+)`", r"`\1`", body)
+    return body.replace("``", "`")
+
+
 def schema_markdown() -> str:
     """The key tables of ``params/README.md``, from the schema's fields."""
     from handoverlib.config import bounds_text, describe
@@ -305,5 +320,5 @@ def schema_markdown() -> str:
 
     parts = ["## Top level", "", table(ProfileConfig)]
     for name, cls in SECTIONS.items():
-        parts += ["", f"## `{name}:`", "", (cls.__doc__ or "").strip().splitlines()[0], "", table(cls, f"{name}.")]
+        parts += ["", f"## `{name}:`", "", docstring_markdown(cls), "", table(cls, f"{name}.")]
     return "\n".join(parts) + "\n"

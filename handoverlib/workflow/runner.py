@@ -62,6 +62,21 @@ class NotebookRun:
     selected: bool = True
 
 
+def encrypted_kernel_manager() -> type:
+    """A kernel manager whose kernels talk to the runner over CurveZMQ-encrypted sockets where the
+    kernel supports it (ipykernel does): the kernel then has no plain-TCP transport to warn about
+    on every run."""
+    from jupyter_client.manager import KernelManager
+    from traitlets import default
+
+    class EncryptedKernelManager(KernelManager):
+        @default("transport_encryption")
+        def _encrypted(self) -> str:
+            return "auto"
+
+    return EncryptedKernelManager
+
+
 def section_name(notebook: Path) -> str:
     """A notebook's output folder: its stem without the order prefix (``02_clustering`` -> ``clustering``)."""
     head, _, rest = notebook.stem.partition("_")
@@ -325,7 +340,8 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
         log.info("running %s (reads %s)", path.name, ", ".join(read))
         try:
             papermill.execute_notebook(notebook, str(output), kernel_name="python3", language="python", progress_bar=False,
-                                       parameters=parameters, cwd=str(workspace.notebooks))
+                                       parameters=parameters, cwd=str(workspace.notebooks),
+                                       kernel_manager_class=encrypted_kernel_manager())
         except papermill.PapermillExecutionError as exc:
             raise NotebookFailed(f"{path.name}, cell {exc.exec_count}: {exc.ename}: {exc.evalue} "
                                  f"(executed notebook kept at {output})") from exc
