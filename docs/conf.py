@@ -28,7 +28,7 @@ extensions = [
     "sphinx.ext.viewcode",
 ]
 
-source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb", ".rst": "restructuredtext"}
+source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}   # .rst first: autosummary writes its stubs so
 exclude_patterns = ["_build", "**.ipynb_checkpoints", "api/generated/*.rst.tmp"]
 myst_enable_extensions = ["colon_fence", "deflist"]
 myst_heading_anchors = 3
@@ -36,6 +36,7 @@ nb_execution_mode = "off"           # the notebooks are those `make figures PROF
 nb_merge_streams = True
 
 autosummary_generate = True
+templates_path = ["_templates"]          # a class page: its docstring and its own members, not str's
 autodoc_typehints = "none"          # numpydoc's Parameters sections say the types
 autodoc_default_options = {"members": False}
 numpydoc_show_class_members = False
@@ -62,10 +63,12 @@ def _public_names(module) -> list[str]:
 
 
 def _qualified(package: str, name: str) -> str:
-    """``handoverlib.<package>.<module>.<name>``: where the name is defined (its page's address)."""
+    """``<module>.<name>`` relative to ``handoverlib.<package>``: where the name is defined (its
+    page's address)."""
     value = getattr(importlib.import_module(f"handoverlib.{package}"), name)
-    module = getattr(value, "__module__", None) or f"handoverlib.{package}"
-    return f"{module}.{name}" if module.startswith("handoverlib") else f"handoverlib.{package}.{name}"
+    module = getattr(value, "__module__", None) or ""
+    prefix = f"handoverlib.{package}."
+    return f"{module[len(prefix):]}.{name}" if module.startswith(prefix) else name
 
 
 def _page(title: str, module: str, names: list[str]) -> str:
@@ -76,7 +79,7 @@ def _page(title: str, module: str, names: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_api_pages(app=None) -> None:
+def write_api_pages() -> None:
     """``api/<name>.rst`` for every package and module: its docstring and every public name."""
     API.mkdir(exist_ok=True)
     pages = []
@@ -87,7 +90,7 @@ def write_api_pages(app=None) -> None:
         pages.append(package)
     for name in MODULES:
         module = importlib.import_module(f"handoverlib.{name}")
-        names = [f"{module.__name__}.{n}" for n in _public_names(module)]
+        names = _public_names(module)
         (API / f"{name}.rst").write_text(_page(f"handoverlib.{name}", module.__name__, names))
         pages.append(name)
     index = ["API reference", "=============", "",
@@ -96,5 +99,4 @@ def write_api_pages(app=None) -> None:
     (API / "index.rst").write_text("\n".join(index + [f"   {p}" for p in pages]) + "\n")
 
 
-def setup(app):
-    app.connect("builder-inited", write_api_pages)
+write_api_pages()          # before autosummary reads them (its own builder-inited handler runs first)

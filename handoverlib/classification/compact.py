@@ -1,4 +1,4 @@
-"""A compact CNN trained end to end on the CPU: the package's stronger learner (issue 16).
+"""A compact CNN trained end to end on the CPU: a stronger learner than the thesis's AlexNet trained from scratch.
 
 The thesis fine-tuned ImageNet's AlexNet; from scratch on a laptop's CPU only AlexNet's fully
 connected layers can be trained, on random conv features, and those do not carry the shape of

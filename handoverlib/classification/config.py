@@ -91,7 +91,7 @@ class ClassificationConfig(Validated):
                                device=self.device, trainable="all", autocast=self.autocast, schedule="one-cycle")
         if self.learner == "descriptors":
             # a kernel head on a few shape descriptors: large batches; the L2 penalty is the kernel machine's
-            # regularisation (chosen on the twin, README)
+            # regularisation (chosen on the twin, docs/research-log.md)
             return TrainConfig(batch_size=max(self.batch_size, 128), learning_rate=self.descriptor_learning_rate,
                                epochs=self.descriptor_epochs, dropout=0.0, seed=self.seed + seed_offset,
                                device=self.device, trainable="all", autocast="off",

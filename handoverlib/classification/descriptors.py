@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 KERNEL_FEATURES = 4096
 """The random Fourier features :class:`DescriptorNet` maps the descriptors to (its kernel's
-approximation: 1024 measured a little worse on the twin, README)."""
+approximation; chosen on the twin, ``docs/research-log.md``)."""
 
 
 def _signed_log(values: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The learners side by side on the same folds: what a reviewer asks of the classification (issue 16).
+"""The learners side by side on the same folds: what a reviewer asks of the classification.
 
 :func:`compare_methods` trains, on the same leakage-free folds of the same balanced images:
 

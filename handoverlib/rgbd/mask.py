@@ -13,10 +13,7 @@ and only 0-98 pixels of an image are exactly 0; on the twin's glass captures the
 leaves 0-7 of 160-210 zero pixels at 0 when they are dots and small clumps (large no-reading
 areas stay 0). So such dots count as readings far nearer than the table (in ``height_max``, and
 in the mask's depth test where they fill a square of ``MaskConfig.depth_opening``: a lone dot
-no longer does), and ``holes`` counts only large clumps. Calling "no reading"
-what lies below half the table's level (JPEG-proof) was measured on the default twin
-(descriptor learner, the same folds): test accuracy 0.907 -> 0.901, glass 0.894 -> 0.910,
-scissors 0.635 -> 0.583; not kept.
+no longer does), and ``holes`` counts only large clumps.
 """
 from __future__ import annotations
 
@@ -35,8 +32,8 @@ CLOUD_GAP_PX = 8
 takes as one object (between runs of :func:`faint_lines`, whose response reaches past a stroke's
 ends, gaps up to ``CLOUD_GAP_PX + LINE_LENGTH_PX - 1`` = 16 px are bridged). Chosen on the twin
 (default rig) by the descriptor model's mean test accuracy over its 12 test objects (the
-profile's 3 folds), as the hysteresis was: see the README for the values tried (the validation
-folds do not tell them apart)."""
+profile's 3 folds), as the hysteresis was; the values tried are in the research log
+(``docs/research-log.md``)."""
 
 LINE_LENGTH_PX = 9
 """The length (px) along which :func:`faint_lines` averages the fine colour residual."""

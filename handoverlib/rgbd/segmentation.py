@@ -39,7 +39,7 @@ class SegmentationConfig(Validated):
         channel) from the local background, a median of the colour over ``background_px``
         (glass and thin tools barely stand out of the table in depth; the median keeps the
         straight edges of sunlit and shadow bands, so they do not count). 0 turns it off (depth
-        only, the package before issue 16).
+        only).
     background_px : int
         Side of that median's window, px: wider than the objects' parts, narrower than the
         light's patches.
@@ -47,11 +47,10 @@ class SegmentationConfig(Validated):
         Hysteresis of the colour test: pixels that differ by more than this (grey levels, less
         than ``colour_contrast``) count too when they are connected to the object's region or to
         a pixel over ``colour_contrast`` (a glass's faint body joins its rim and glints). 0
-        turns it off (the package before it was added). Chosen on the twin: see
-        :func:`segment_by_depth`.
+        turns it off. Chosen on the twin: see :func:`segment_by_depth`.
     grow_px : int
         How far beyond the convex hull of the depth's region the contrasting colour may grow
-        the object, px (was ``background_px // 4``, 20 px, before the hysteresis).
+        the object, px.
     glass_by_colour : bool
         When nothing stands out in depth at all, not even a little, take the contrasting colour
         region nearest the middle (hysteresis included) as the object: a glass whose readings
@@ -378,22 +377,15 @@ def segment_by_depth(depth: np.ndarray, config: SegmentationConfig = Segmentatio
     out of the readings around it, or is seen through (glass), and the table surrounds it. The
     largest region is not always it on real Kinect shots: a dark mat's readings drift 5-10 mm
     above the table's plane over a broad patch, rising gradually, and a person reaching in over
-    the table's edge is larger still. On the thesis's 21 shots whose tag is found, the IoU with
-    the tag's silhouette (``tools/segmentation_iou.py --real``) was under 0.08 on every one (one
-    rejected); now 13 of the 16 shots of an object on a mat find it (IoU 0.24-0.71, median 0.576
-    over the 16), the 5 of a standing object seen from the side are still missed (median 0.407
-    over the 21). On the default twin's 216 captures the medians moved 0.744 -> 0.746 (test)
-    and 0.827 -> 0.828 (training), the means 0.647 -> 0.655 and 0.737 -> 0.745, and its 2
-    rejected captures (two objects) were found. ``step_mm`` is the 6 mm an object must stand
-    above the table (4 and 5 mm gave the same real median); ``glass_holes`` lies under the
-    twin's glass regions (4-25 % without a reading) and over the real drift's (none).
+    the table's edge is larger still. ``step_mm`` is the 6 mm an object must stand above the
+    table; ``glass_holes`` lies under the twin's glass regions (4-25 % without a reading) and over
+    the real drift's (none). How well it finds the thesis's real shots and the twin's captures
+    (``tools/segmentation_iou.py``) is in the research log.
 
     Colour counts by hysteresis (``weak_contrast``): a pixel over 10 levels joins when it is
     connected to the region or to a pixel over ``colour_contrast``, so a faint glass's body joins
-    its rim. Chosen on in-memory renders of the twin's rig (4 captures per catalogue object, 2
-    seeds the study does not use; IoU with the true silhouettes): test objects' mean IoU 0.57 ->
-    0.73 and 0.50 -> 0.60 against no hysteresis, growth by 20 px and no fill; 8, 12 and 14 levels
-    and 20 px of growth were each worse on one seed or both.
+    its rim. Chosen on in-memory renders of the twin's rig with seeds the study does not use
+    (IoU with the true silhouettes; the research log has the values tried).
     """
     candidate, on_table, plane = _depth_candidate(depth, config)
     if config.step_mm > 0:

@@ -31,10 +31,8 @@ DESCRIPTORS = ("area", "length", "width", "elongation", "solidity", "rect_fill",
 COVERAGE_SIGMAS = 3.0
 """How far from the local background (in robust standard deviations of the image's colour noise,
 :func:`colour_noise`) a pixel of the fragment cloud must be to count as covered in
-``cloud_coverage`` (:func:`shape_descriptors`); at least :data:`COVERAGE_MIN_LEVELS`. Set to
-the 3 of the mask's depth test (:class:`MaskConfig` ``noise_sigmas``) before it was measured;
-the mask's weak colour test in its place (4, at least 12 levels) measured a little worse on the
-twin (README)."""
+``cloud_coverage`` (:func:`shape_descriptors`); at least :data:`COVERAGE_MIN_LEVELS`. The 3 of
+the mask's depth test (:class:`MaskConfig` ``noise_sigmas``)."""
 
 COVERAGE_MIN_LEVELS = 6.0
 """The least colour difference (grey levels) that counts as covered in ``cloud_coverage``, however
@@ -46,19 +44,9 @@ DESCRIPTOR_VERSION = 7
 :class:`DescriptorNet` models them, recorded in a descriptor model's file: a model is only used
 with the computation it was trained on. Raise it whenever a change to :func:`object_mask`,
 :func:`fragment_cloud`, :func:`faint_lines`, their constants or :func:`shape_descriptors` changes
-a value, or the model's layout changes.
-
-1. The colour test without hysteresis (model files that record no version are read as
-   possibly this one, with a warning, and fail on their list of descriptors since version 3).
-2. The colour hysteresis (weak pixels from 12 levels, :func:`object_mask`).
-3. The fragment cloud's four descriptors (:func:`fragment_cloud`).
-4. The fragment cloud also links the faint thin lines of :func:`faint_lines`.
-5. The model on them: :class:`DescriptorNet`'s kernel head (:data:`KERNEL_FEATURES` random
-   Fourier features) in place of a linear layer on the descriptors.
-6. ``cloud_coverage``: the share of the fragment cloud that differs from the background
-   (:data:`COVERAGE_SIGMAS`).
-7. The depth test opened on its own (:class:`MaskConfig` ``depth_opening``): lone nearer
-   pixels no longer join the mask or the fragment cloud.
+a value, or the model's layout changes. A model file that records no version is read as
+version 1, with a warning. What each version changed is listed in the changelog
+(``docs/changelog.md``).
 """
 
 

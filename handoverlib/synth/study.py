@@ -79,7 +79,7 @@ class SynthConfig(Validated):
         they exist, modelled otherwise).
     capture_rig : str
         "thesis" (top-down on white paper, randomised: :class:`~handoverlib.synth.rig.CaptureRigConfig`)
-        or "dark-mat" (the author's published setting only, fixed: the twin before issue 16).
+        or "dark-mat" (the author's published setting only, fixed: the twin's first rig, kept to measure what the thesis rig changes).
     capture_fixed : list of str
         Randomisations of the thesis rig held fixed (ablations): background, light, camera,
         depth, glass, colour, registration, jpeg (:meth:`~handoverlib.synth.rig.CaptureRigConfig.without`).
