@@ -101,6 +101,7 @@ def _bad_input_study(root, objects_dir, objects, rng):
         two[610:680, x + 10:x + 80] = tag_marker(tag_id, 70)[..., None]
     write_image(good / "rgb" / "00005.jpg", two, mirrored=True)
     (root / "recordings" / "s2-empty" / "rgb").mkdir(parents=True)
+    (root / "recordings" / "s2-empty" / "session.yaml").write_text(yaml.safe_dump({"giver": "c", "receiver": "d"}))
     return root
 
 

@@ -5,8 +5,8 @@ reference objects, the 27 Kinect shots they were cut from, the prepared test ima
 handover frames and the result figures; the handover recordings were never published.
 :func:`download_thesis_assets` fetches those files into the layout of ``../shared/thesis-data``
 (checksums from :data:`MANIFEST`), and :func:`assemble_study` turns either folder into a study
-(the study layout, :mod:`handoverlib.study.layout`) whose recordings, missing from the assets, come from a twin rendered with
-the real reference objects.
+(the study layout, :mod:`handoverlib.study.layout`) whose recordings, missing from the assets,
+come from a twin rendered with the real reference objects.
 
 Nothing here writes into the assets folder: the study is made of symbolic links beside it.
 """

@@ -53,8 +53,10 @@ from handoverlib.study.observation import frame_row, located_row
 from handoverlib.study.settings import StudyExtractionConfig
 from handoverlib.study.skin import calibrate_skin
 from handoverlib.imageio import check_output_folder
+from handoverlib.study.check import check_study
+from handoverlib.study.rosbag import is_bag
 from handoverlib.study.sources import frame_names, read_frames, session_source
-from handoverlib.study.layout import Session, Study
+from handoverlib.study.layout import Session, Study, StudyError
 from handoverlib.frames.tags import TagDetector
 
 log = logging.getLogger(__name__)
@@ -158,7 +160,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
         if cached is not None:
             results[s.name] = cached
             continue
-        names = frame_names(source) if source.is_dir() or not source.exists() else None
+        names = frame_names(source) if is_bag(source) or source.is_dir() or not source.exists() else None
         if only is not None and names is not None:
             names = [n for n in names if n in set(only.get(s.name, []))]
         kept_file = str(kept[s.name]) if not keep_objects and kept and s.name in kept else None
@@ -299,6 +301,10 @@ def extract_study(study: Study | str | Path, out: str | Path,
     """
     study = study if isinstance(study, Study) else Study.open(study)
     out = check_output_folder(out, HandoverError)
+    blocking = [p for p in check_study(study.root, sample_frames=0, captures=False) if p.blocking]
+    if blocking:                                    # named before any work, every one (handover study check)
+        raise StudyError(f"{study.root}: {len(blocking)} problem(s) to fix before extraction:\n"
+                         + "\n".join(f"  {p}" for p in blocking[:20]))
     study.objects                                   # noqa: B018 - a bad objects folder is named before any work
     workers = workers or os.cpu_count() or 1
     sessions = study.sessions

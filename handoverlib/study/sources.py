@@ -1,6 +1,6 @@
-"""Where a session's frames come from: a folder of images or a video file.
+"""Where a session's frames come from: a folder of images, a video file or a ROS bag.
 
-Both give ``(frame name, BGR image or a rejection reason)`` in recording order; a frame that
+Each gives ``(frame name, BGR image or a rejection reason)`` in recording order; a frame that
 cannot be read is named with its problem instead of stopping the session.
 """
 from __future__ import annotations
@@ -13,15 +13,20 @@ import numpy as np
 
 from handoverlib.errors import HandoverError, UnreadableImageError
 from handoverlib.imageio import read_image
+from handoverlib.study.rosbag import bag_frame_names, find_bag, is_bag, read_bag_frames
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
 
 
 def session_source(folder: Path) -> Path:
-    """A session's frames: ``rgb/`` when present, else the first video file in the folder."""
+    """A session's frames: ``rgb/`` when present, else its ROS bag (:mod:`~handoverlib.study.rosbag`),
+    else the first video file in the folder."""
     if (folder / "rgb").is_dir():
         return folder / "rgb"
+    bag = find_bag(folder)
+    if bag is not None:
+        return bag
     videos = sorted(p for p in folder.iterdir() if p.suffix.lower() in VIDEO_SUFFIXES) if folder.is_dir() else []
     if videos:
         return videos[0]
@@ -29,7 +34,9 @@ def session_source(folder: Path) -> Path:
 
 
 def frame_names(source: Path) -> list[str]:
-    """The frame names of a folder source, in order (video frames are numbered when read)."""
+    """The frame names of a folder or bag source, in order (video frames are numbered when read)."""
+    if is_bag(source):
+        return bag_frame_names(source)
     if source.is_dir():
         return sorted(p.name for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     return []
@@ -40,10 +47,17 @@ def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool 
     """Yield ``(name, flipped BGR frame)``, or ``(name, error)`` for a frame that cannot be read.
 
     ``names`` selects frames (None: every frame); a video's frames are named ``"%05d"``, their
-    index. ``flip_view``: a mirrored frame comes as a read-only view flipped by its strides
-    instead of a flipped copy (the same pixels; the extraction reads a few regions of each frame
-    and so skips copying all of it).
+    index, a bag's its timestamp. ``flip_view``: a mirrored frame comes as a read-only view
+    flipped by its strides instead of a flipped copy (the same pixels; the extraction reads a few
+    regions of each frame and so skips copying all of it).
     """
+    if is_bag(source):
+        for name, frame in read_bag_frames(source, names):
+            if isinstance(frame, Exception) or not mirrored:
+                yield name, frame
+            else:
+                yield name, _flipped_view(frame) if flip_view else cv2.flip(frame, 1)
+        return
     if source.is_dir() or not source.exists():
         for name in names if names is not None else frame_names(source):
             try:

@@ -105,6 +105,30 @@ def _explore(args: argparse.Namespace) -> int:
     return serve(page, workspace, args.port, args.ip)
 
 
+def _study_init(args: argparse.Namespace) -> int:
+    from handoverlib.study.skeleton import init_study
+
+    for path in init_study(args.folder, args.name):
+        print(path)
+    print(f"{args.folder}: a study skeleton; fill in study.yaml and session.yaml, add the objects, the frames "
+          f"and the captures, then: handover study check {args.folder}")
+    return 0
+
+
+def _study_check(args: argparse.Namespace) -> int:
+    from handoverlib.study.check import check_study
+
+    problems = check_study(args.folder, sample_frames=args.frames)
+    for problem in problems:
+        print(problem)
+    if problems:
+        blocking = sum(p.blocking for p in problems)
+        print(f"{args.folder}: {len(problems)} problem(s), {blocking} of which stop extraction", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{args.folder}: no problem found")
+    return 0
+
+
 def _assets(args: argparse.Namespace) -> int:
     from handoverlib.study.assets import download_thesis_assets
 
@@ -296,15 +320,20 @@ def _settings(args: argparse.Namespace) -> int:
     return 1 if failed or rejections else 0
 
 
-def _positive(text: str) -> int:
-    """An argparse type: a whole number of at least 1."""
+def _positive(text: str, least: int = 1) -> int:
+    """An argparse type: a whole number of at least ``least`` (1)."""
     try:
         value = int(text)
     except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number of at least 1, not {text!r}")
+        value = least - 1
+    if not least <= value <= 10_000:
+        raise argparse.ArgumentTypeError(f"must be a whole number from {least} to 10000, not {text[:20]!r}")
     return value
+
+
+def _count(text: str) -> int:
+    """An argparse type: a whole number of at least 0."""
+    return _positive(text, 0)
 
 
 SCHEDULER_HELP = ("run on the workers of the Dask cluster at tcp://HOST:PORT (they must see the study's folder), "
@@ -345,6 +374,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_positive, help="processes (default: every core; the files do not depend on it)")
     p.add_argument("--scheduler", help=SCHEDULER_HELP)
     p.set_defaults(run=_synth)
+
+    p = sub.add_parser("study", help="a study folder: init (a skeleton to fill in), check (every problem at once)")
+    study = p.add_subparsers(dest="study_command", required=True)
+    q = study.add_parser("init", help="write a study skeleton with commented study.yaml and session.yaml")
+    q.add_argument("folder", type=Path, help="a new (or empty) folder")
+    q.add_argument("--name", help="the study's name (default: the folder's)")
+    q.set_defaults(run=_study_init)
+    q = study.add_parser("check", help="read a study as extraction will and list every problem (exit 2 if any)")
+    q.add_argument("folder", type=Path, help="the study folder")
+    q.add_argument("--frames", type=_count, default=3, metavar="N",
+                   help="frames of each session searched for tags no object carries (default 3; 0: none)")
+    q.set_defaults(run=_study_check)
 
     p = sub.add_parser("extract", help="every frame of a study -> samples and rejections tables")
     p.add_argument("study", type=Path, help="study folder (study.yaml, objects/, recordings/)")
