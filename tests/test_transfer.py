@@ -453,7 +453,7 @@ def test_settings_command_on_a_twin_test_capture_draws_it(learned, ci_study, tmp
 
 
 def test_drawings_are_named_by_their_captures_and_never_hidden():
-    from handoverlib.workflow.cli import drawing_names
+    from handoverlib.workflow.commands import drawing_names
 
     assert drawing_names(["../shared/captures/registered/0.jpg", "data/spoon/registered/1.jpg"]) == {
         "../shared/captures/registered/0.jpg": "0", "data/spoon/registered/1.jpg": "1"}
