@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import numbers
 import operator
 import types
@@ -95,11 +96,14 @@ BOUNDS = {"min": (">=", operator.ge), "above": (">", operator.gt), "max": ("<=",
 
 
 def check_bounds(value: Any, metadata: Mapping, name: str) -> None:
-    """A number (or each number of a list) within the field's ``min``/``above``/``max``/``below``."""
+    """A number (or each number of a list) finite and within the field's ``min``/``above``/
+    ``max``/``below``."""
     numbers = value if isinstance(value, (list, tuple)) else [value]
     for number in numbers:
         if not isinstance(number, (int, float)) or isinstance(number, bool):
             continue
+        if isinstance(number, float) and not math.isfinite(number):
+            raise SettingsError(f"{name} must be a finite number, not {number!r}")
         for key, (sign, holds) in BOUNDS.items():
             if key in metadata and not holds(number, metadata[key]):
                 raise SettingsError(f"{name} must be {sign} {metadata[key]}, not {value!r}")
@@ -205,6 +209,12 @@ def validate(settings: Any, where: str = "") -> None:
 def _section_name(cls: type) -> str:
     """How an error names a settings class's fields: its ``SECTION`` (the profile's key) if it has one."""
     return getattr(cls, "SECTION", "")
+
+
+def bounded(default: Any, doc: str = "", **bounds) -> Any:
+    """A settings field with ``default`` and numeric ``bounds`` (``min``, ``above``, ``max``,
+    ``below``) that :func:`validate` checks, and an optional ``doc``."""
+    return dataclasses.field(default=default, metadata={**bounds, **({"doc": doc} if doc else {})})
 
 
 class Validated:

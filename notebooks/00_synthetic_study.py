@@ -32,6 +32,7 @@ overrides = {}         # values over the profile's, e.g. {"classification": {"ep
 import pandas as pd
 from handoverlib.synth import figures
 from handoverlib.rgbd.capture import read_capture
+from handoverlib.study.layout import depth_of
 from handoverlib.study.observation import read_study_frame
 from handoverlib.synth.catalogue import TEST
 from handoverlib.synth.drawing import render_object
@@ -101,7 +102,8 @@ rows = [twin_capture("knife"), twin_capture("glass")]
 real = nb.workspace.thesis_data / "captures"
 if (real / "captures.csv").is_file():
     for shot, name in (("0", "knife"), ("glass", "glass")):
-        rows.append(panel(f"real {name}", real / "registered" / f"{shot}.jpg", real / "depth" / shot))
+        colour = real / "registered" / f"{shot}.jpg"
+        rows.append(panel(f"real {name}", colour, depth_of(colour)))
 else:
     print("thesis assets not found: showing the twin's captures only")
 fig = figures.plot_captures(rows)

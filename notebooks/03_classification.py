@@ -5,8 +5,6 @@
 #     - classification
 #     - clustering
 #     - convention
-#     - new_objects
-#     - scheduler
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     notebook_metadata_filter: handover,kernelspec,jupytext,-all

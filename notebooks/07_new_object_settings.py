@@ -53,7 +53,7 @@ from handoverlib.workflow.pipeline import final_model, learn_profile_settings
 
 nb = open_section(profile, "new_object_settings", reports_dir=reports_dir, overrides=overrides)
 study = nb.study
-final = final_model(study, nb.profile)          # notebook 03's, or trained here when it has not run
+final = final_model(study, nb.profile, nb.report_dir / "classification")   # notebook 03's, when it ran on these values
 saved, settings = final.saved, final.settings
 if settings is None:
     raise RuntimeError(f"{study.root} has no recordings: there are no observed handovers to learn settings from")
@@ -183,11 +183,12 @@ estimators.round(3)
 from handoverlib.rgbd.prepare import read_prepared_folder
 from handoverlib.transfer import predict_settings
 from handoverlib.transfer.predict import capture_from_prepared
+from handoverlib.study.layout import depth_of
 
 real = nb.workspace.thesis_data
 if real is not None and (real / "captures" / "registered").is_dir():
     shots = sorted((real / "captures" / "registered").glob("*.jpg"))
-    shots = [read_capture(p, real / "captures" / "depth" / p.stem, name=f"shot {p.stem}") for p in shots]
+    shots = [read_capture(p, depth_of(p), name=f"shot {p.stem}") for p in shots]
     shot_settings, shot_rejected = predict_settings(saved, settings, shots, end_threshold=end_threshold)
     labels, images = read_prepared_folder(real / "test-images-sample")
     pseudo = [capture_from_prepared(im, name=f"{row.object} ({row.image})") for im, row in zip(images, labels.itertuples())]

@@ -14,4 +14,4 @@ classification:              # tiny: every code path, not a meaningful accuracy
   compact_epochs: 2
   trainable: [fc8, head]
   impact_steps: [1, 2]
-  methods: [alexnet, descriptors]   # the compact CNN and the linear probe are tested on their own (test_sim_to_real)
+  methods: [alexnet, descriptors]   # the compact CNN and the linear probe are tested on their own (tests/test_compact.py, tests/test_descriptor_model.py)

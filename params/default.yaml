@@ -25,7 +25,7 @@ classification:              # ClassificationConfig (+ classes, prepared_test); 
   compact_learning_rate: 0.003
   descriptor_epochs: 80
   descriptor_learning_rate: 0.01
-  descriptor_weight_decay: 0.001   # the kernel head's L2 penalty (chosen on the twin, README)
+  descriptor_weight_decay: 0.001   # the kernel head's L2 penalty (chosen on the twin: docs/research-log.md)
   classes: clustering        # the labels the network learns: our clustering (or thesis: Table 4.2)
   copies_per_photo: 4        # augmented images per photograph (thesis: ~93)
   jpeg_quality: [70, 95]     # JPEG round trip of every prepared image (thesis: its files, quality 95)

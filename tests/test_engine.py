@@ -99,12 +99,19 @@ def test_a_worker_killed_mid_run_loses_nothing(ci_study, ci_extraction, cluster,
         pids = client.run(os.getpid)
     victim = sorted(pids.values())[0]
 
-    def kill_soon():
-        time.sleep(3)
-        os.kill(victim, signal.SIGKILL)
+    out = tmp_path / "killed"
+    killed = threading.Event()
 
-    threading.Thread(target=kill_soon, daemon=True).start()
-    result = extract_study(ci_study, tmp_path / "killed", workers=2, progress=False, scheduler=cluster["address"])
+    def kill_mid_run():                         # once the first session is done: the run is under way
+        deadline = time.time() + 120
+        while time.time() < deadline and not list((out / "cache").glob("*.parquet")):
+            time.sleep(0.05)
+        os.kill(victim, signal.SIGKILL)
+        killed.set()
+
+    threading.Thread(target=kill_mid_run, daemon=True).start()
+    result = extract_study(ci_study, out, workers=2, progress=False, scheduler=cluster["address"])
+    assert killed.wait(30)
     with Client(cluster["address"]) as client:
         assert victim not in client.run(os.getpid).values()          # it really died
     pd.testing.assert_frame_equal(result.samples, ci_extraction.samples)

@@ -181,9 +181,9 @@ def test_a_notebook_reruns_for_the_profile_keys_it_reads_and_no_others():
     assert {stem for stem, keys in reads.items() if "clustering" in keys} == {
         "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters", "06_text_vs_code",
         "07_new_object_settings"}
-    # notebook 03 trains the final model and learns its handover settings; 07 reads them
-    assert {stem for stem, keys in reads.items() if "new_objects" in keys} == {"03_classification",
-                                                                               "07_new_object_settings"}
+    # notebook 03 trains the final model and learns its settings; 07 reads them, and learns the
+    # settings again when new_objects changed (pipeline.final_model)
+    assert {stem for stem, keys in reads.items() if "new_objects" in keys} == {"07_new_object_settings"}
     assert "objects_dir" in reads["00_reference_objects"] and "convention" in reads["01_extraction"]
 
 
@@ -216,3 +216,38 @@ def test_a_stamp_covers_the_modules_a_notebook_runs_and_no_others():
     assert not {"workflow/runner.py", "workflow/cli.py", "workflow/index_page.py", "workflow/browser.py"} & clustering
     assert "classification/inference.py" in closure("03_classification")
     assert "synth/study.py" in closure("00_synthetic_study")           # through synth's lazy exports
+
+
+def test_notebook_07_uses_03s_model_only_when_it_was_made_from_the_same_values(tmp_path, monkeypatch, ci_study):
+    """``final_model`` reads the model notebook 03 wrote when its record (model.json) matches the
+    profile's values and study; trains again when it does not; learns only the settings again when
+    only ``new_objects`` changed."""
+    from types import SimpleNamespace
+
+    from handoverlib.classification import model_files
+    from handoverlib.transfer import learn
+    from handoverlib.workflow import pipeline
+    from handoverlib.workflow.profiles import load_profile
+    from handoverlib.workflow.workspace import Workspace
+
+    workspace = Workspace.at(REPO)
+    profile = load_profile("ci", workspace)
+    calls = []
+    monkeypatch.setattr(pipeline, "train_final_model", lambda *a, **k: calls.append("train") or "trained")
+    monkeypatch.setattr(pipeline, "_learn_and_save_settings",
+                        lambda *a: calls.append("learn") or ("learned", tmp_path / "settings.json"))
+    saved = SimpleNamespace(class_objects={"A": ["hammer"]})
+    monkeypatch.setattr(model_files, "load_model", lambda path: saved)
+    monkeypatch.setattr(learn, "load_settings", lambda path: "read")
+
+    assert pipeline.final_model(ci_study, profile, tmp_path) == "trained" and calls == ["train"]   # none there
+    (tmp_path / "model.pt").write_bytes(b"a model")
+    (tmp_path / "settings.json").write_text("{}")
+    pipeline._write_provenance(tmp_path, pipeline.model_provenance(ci_study, profile))
+    calls.clear()
+    final = pipeline.final_model(ci_study, profile, tmp_path)
+    assert (final.saved, final.settings, calls) == (saved, "read", [])                          # read
+    tolerance = load_profile("ci", workspace, overrides={"new_objects": {"tolerance_deg": 31.0}})
+    assert pipeline.final_model(ci_study, tolerance, tmp_path).settings == "learned" and calls == ["learn"]
+    epochs = load_profile("ci", workspace, overrides={"classification": {"descriptor_epochs": 7}})
+    assert pipeline.final_model(ci_study, epochs, tmp_path) == "trained" and calls[-1] == "train"

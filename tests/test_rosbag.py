@@ -20,9 +20,11 @@ START = 1_700_000_000_000_000_000          # ns
 PERIOD = 33_333_333                        # 30 frames/s
 
 
-def _study_with(ci_study, root: Path, bag: int | None) -> Path:
+def _study_with(ci_study, root: Path, bag: int | None, raw: bool = False) -> Path:
     """Two sessions of the ci twin; the first one's frames named by timestamps, as JPEG files
-    (``bag=None``) or as a ROS ``bag`` of their JPEG bytes (1 or 2)."""
+    (``bag=None``) or as a ROS ``bag`` (1 or 2) of their JPEG bytes, stored mirrored as the twin's
+    (``session.yaml`` says so), or with ``raw`` of the decoded frames as a camera gives them
+    (unmirrored, ``bgr8``: a bag's default)."""
     root.mkdir(parents=True)
     shutil.copy(ci_study.root / "study.yaml", root / "study.yaml")
     shutil.copytree(ci_study.root / "objects", root / "objects")
@@ -30,8 +32,15 @@ def _study_with(ci_study, root: Path, bag: int | None) -> Path:
     shutil.copytree(second.folder, root / "recordings" / second.name)
     target = root / "recordings" / first.name
     target.mkdir(parents=True)
-    shutil.copy(first.folder / "session.yaml", target / "session.yaml")
+    meta = yaml.safe_load((first.folder / "session.yaml").read_text())
+    meta.pop("mirrored", None)
+    if bag is not None and not raw:
+        meta["mirrored"] = True                      # the twin's JPEG bytes, as the Kinect stored them
+    (target / "session.yaml").write_text(yaml.safe_dump(meta))
     frames = [(START + i * PERIOD, p.read_bytes()) for i, p in enumerate(sorted((first.folder / "rgb").glob("*.jpg")))]
+    if raw:
+        frames = [(stamp, cv2.flip(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), 1))
+                  for stamp, data in frames]
     if bag is None:
         (target / "rgb").mkdir()
         for stamp, data in frames:
@@ -53,9 +62,10 @@ def jpeg_extraction(ci_study, tmp_path_factory):
     return _tables(extract_study(root, root.parent / "out", workers=2, progress=False))
 
 
-@pytest.mark.parametrize("ros", [1, 2])
-def test_a_bag_session_and_its_jpeg_twin_give_equal_samples_and_rejections(ci_study, tmp_path, jpeg_extraction, ros):
-    root = _study_with(ci_study, tmp_path / "study", ros)
+@pytest.mark.parametrize("ros, raw", [(1, False), (2, False), (2, True)])
+def test_a_bag_session_and_its_jpeg_twin_give_equal_samples_and_rejections(ci_study, tmp_path, jpeg_extraction,
+                                                                           ros, raw):
+    root = _study_with(ci_study, tmp_path / "study", ros, raw)
     samples, rejections = _tables(extract_study(root, tmp_path / "out", workers=2, progress=False))
     assert len(jpeg_extraction[0]) > 0
     bag_session = ci_study.sessions[0].name

@@ -143,3 +143,40 @@ def test_init_writes_a_skeleton_that_check_explains_and_refuses_a_full_folder(tm
     assert any("objects.db" in p.path for p in problems) and any("no frames" in p.what for p in problems)
     with pytest.raises(Exception, match="not an empty folder"):
         init_study(tmp_path / "lab")
+
+
+def test_extraction_stops_on_a_blocking_problem_and_names_every_one(small_study, tmp_path):
+    from handoverlib.study import StudyError, extract_study
+
+    def breaks(s):
+        (s / "objects" / "2.jpg").unlink()
+        (_session(s) / "session.yaml").unlink()
+    study = _broken(small_study, tmp_path, breaks)
+    with pytest.raises(StudyError, match=r"(?s)2 problem\(s\).*2\.jpg.*session\.yaml"):
+        extract_study(study, tmp_path / "out", workers=1, progress=False)
+    assert not (tmp_path / "out" / "samples.parquet").exists()
+
+
+def test_extraction_carries_on_past_a_frame_or_capture_fault(small_study, tmp_path):
+    from handoverlib.study import extract_study
+
+    def breaks(s):
+        _first_frame(s).write_bytes(b"\0" * 100)                                  # a frame: its rejection
+        next((s / "captures" / "knife" / "depth").iterdir()).write_bytes(b"\0")   # not extraction's input
+        _edit_yaml(s / "study.yaml", lambda d: d.update(test_objects={100: "spoon"}))
+    study = _broken(small_study, tmp_path, breaks)
+    assert all(not p.blocking for p in check_study(study))
+    result = extract_study(study, tmp_path / "out", workers=1, progress=False)
+    assert "unreadable-image" in set(result.rejections["reason"])
+
+
+def test_a_bag_session_with_an_ambiguous_topic_is_named(small_study, tmp_path):
+    from bags import write_bag
+
+    def breaks(s):
+        session = _session(s)
+        frames = [(i + 1, p.read_bytes()) for i, p in enumerate(sorted((session / "rgb").glob("*.jpg")))]
+        shutil.rmtree(session / "rgb")
+        write_bag(session / "recording", frames, extra_topics=("/camera/depth/compressed",))
+    problems = check_study(_broken(small_study, tmp_path, breaks))
+    assert any("several image topics" in p.what and "colour_topic" in p.fix for p in problems)

@@ -18,7 +18,7 @@ statistics of the prepared 227x227 RG-D images (no classifier, no score):
     .venv/bin/python tools/glass_statistics.py data/synthetic/default ../shared/thesis-data/test-images-sample
 
 The twin's test captures of the beer glass, carafe, glass and wine glass are prepared as a
-model prepares a raw capture (:func:`~handoverlib.classification.experiments.capture_input` at
+model prepares a raw capture (:func:`~handoverlib.rgbd.prepare.capture_input` at
 the located object, JPEG at quality 95, like the thesis's files); the real images are read as
 they are. Prints one row per image and the medians per source; a twin capture whose glass is
 not found is left out with a warning.

@@ -29,7 +29,7 @@ Paths are relative to the repository root; `thesis-data/...` is resolved inside 
 published assets (`$HANDOVER_THESIS_DATA`, default `../shared/thesis-data`, else
 `data/thesis-assets` after `make thesis-assets`).
 
-Profiles shipped: `default` (the twin, laptop-sized: `make figures` in about a quarter of an hour
+Profiles shipped: `default` (the twin, laptop-sized: the first `make figures` in about 20 minutes
 on 2 cores), `ci` (tiny: every notebook in a few minutes, run by `.ci/run`), `thesis` (the thesis's
 scale and hyper-parameters, for a GPU), `thesis-assets` (the real published assets).
 

@@ -15,14 +15,14 @@ from __future__ import annotations
 import html
 import logging
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Literal, Sequence
 
 import numpy as np
 import pandas as pd
 
 from handoverlib.clustering.assignment import assign_objects, assignment_table, cluster_settings
 from handoverlib.clustering.estimator import HandoverClustering
-from handoverlib.config import Validated
+from handoverlib.config import Validated, bounded
 from handoverlib.errors import HandoverError
 from handoverlib.frames.features import CLUSTERED_FEATURES
 
@@ -57,9 +57,9 @@ class ExplorerConfig(Validated):
 
     features: tuple[str, ...] = tuple(CLUSTERED_FEATURES)
     scale: bool = True
-    n_components: int = 3
-    k: int | None = None
-    clusterer: str = "k-means"
+    n_components: int = bounded(3, min=1, max=len(CLUSTERED_FEATURES))
+    k: int | None = bounded(None, min=2, max=100)
+    clusterer: Literal["k-means", "ward", "gaussian mixture"] = "k-means"
     objects: tuple[str, ...] | None = None
 
 

@@ -15,7 +15,7 @@ from typing import Protocol, Union
 import numpy as np
 
 from handoverlib import thesis
-from handoverlib.config import Validated
+from handoverlib.config import Validated, bounded
 from handoverlib.errors import DegenerateHomographyError, UnreadableImageError
 from handoverlib.frames.features import HandoverFeatures, handover_features
 from handoverlib.frames.geometry import Convention, check_convention, crop_around, fit_homography, object_rotation
@@ -59,9 +59,9 @@ class ExtractionConfig(Validated):
     """
 
     roi: Roi = field(default_factory=Roi)
-    crop_size: int = thesis.OBJECT_CROP
+    crop_size: int = bounded(thesis.OBJECT_CROP, min=16, max=4096)
     skin: SkinRange = field(default_factory=SkinRange)
-    min_grasp_area: float = 0.0
+    min_grasp_area: float = bounded(0.0, min=0)
     convention: Convention = "corrected"
 
     def check(self):

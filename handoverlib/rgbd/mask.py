@@ -109,10 +109,8 @@ class MaskConfig(Validated):
         The side (px) of that square, odd (an even one would shift the result by a pixel); 1:
         every such pixel (descriptor version 6's test). Most lone nearer pixels are not the
         object: JPEG carries the colour's edges into the depth channel (the prepared image's blue),
-        and flying pixels scatter around an edge. On the default twin's prepared images 85-96% of
-        the depth test's pixels have no 3x3 square of them (60-65% of those within 3 px of a
-        strong colour edge, which covers 9% of an image), on the 14 real test images 97% (60%);
-        the mask's closing merged them into a blob around a thin object.
+        and flying pixels scatter around an edge; the mask's closing would merge them into a blob
+        around a thin object (measured in the research log, descriptor version 7).
     """
 
     colour_threshold: float = 24.0

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from handoverlib.config import Validated
-from handoverlib.errors import CaptureError
+from handoverlib.config import Validated, bounded
+from handoverlib.errors import CaptureError, SettingsError
 from handoverlib.frames.objects import largest_contour
 
 
@@ -91,27 +91,32 @@ class SegmentationConfig(Validated):
         ``plane_tol_mm``) for it to be an object lying on it.
     """
 
-    min_height_mm: float = 6.0
-    max_height_mm: float = 400.0
-    plane_tol_mm: float = 12.0
+    min_height_mm: float = bounded(6.0, min=0)
+    max_height_mm: float = bounded(400.0, above=0)
+    plane_tol_mm: float = bounded(12.0, above=0)
     holes_as_object: bool = True
-    hole_density: float = 0.5
-    hole_window: int = 7
-    min_area_px: int = 40
-    colour_contrast: float = 28.0
-    weak_contrast: float = 10.0
-    background_px: int = 81
-    grow_px: int = 40
+    hole_density: float = bounded(0.5, min=0, max=1)
+    hole_window: int = bounded(7, min=1)
+    min_area_px: int = bounded(40, min=1)
+    colour_contrast: float = bounded(28.0, min=0)
+    weak_contrast: float = bounded(10.0, min=0)
+    background_px: int = bounded(81, min=3)
+    grow_px: int = bounded(40, min=0)
     glass_by_colour: bool = True
     fill: bool = True
-    relief_mm: float = 1.5
-    relief_support: float = 0.3
-    opaque_share: float = 0.5
-    step_mm: float = 6.0
-    step_band_px: int = 6
-    glass_holes: float = 0.02
-    glass_holes_max: float = 0.5
-    surrounded: float = 0.75
+    relief_mm: float = bounded(1.5, min=0)
+    relief_support: float = bounded(0.3, min=0, max=1)
+    opaque_share: float = bounded(0.5, min=0, max=1)
+    step_mm: float = bounded(6.0, min=0)
+    step_band_px: int = bounded(6, min=1)
+    glass_holes: float = bounded(0.02, min=0, max=1)
+    glass_holes_max: float = bounded(0.5, min=0, max=1)
+    surrounded: float = bounded(0.75, min=0, max=1)
+
+    def check(self) -> None:
+        if self.min_height_mm >= self.max_height_mm:
+            raise SettingsError(f"min_height_mm ({self.min_height_mm}) must be below max_height_mm "
+                                f"({self.max_height_mm})")
 
 
 

@@ -30,6 +30,7 @@ from handoverlib.frames.tags import TagDetection
 from handoverlib.files import atomic_write
 from handoverlib.imageio import MAX_FILE_BYTES
 from handoverlib.study.layout import Session, Study
+from handoverlib.study.rosbag import is_bag
 from handoverlib.study.settings import StudyExtractionConfig
 from handoverlib.study.sources import VIDEO_SUFFIXES
 
@@ -70,16 +71,21 @@ def file_digest(path: Path) -> str:
 
 
 def _source_listing(source: Path) -> list:
-    """Every file of a session's source with its content hash (a folder's frames, or the video)."""
+    """Every file of a session's source with its content hash (a folder's frames, the video, or
+    the bag with its session.yaml, which names the colour topic)."""
+    if is_bag(source):
+        files = sorted(source.iterdir()) if source.is_dir() else [source]
+        meta = source.parent / "session.yaml"
+        return [(p.name, file_digest(p)) for p in files + ([meta] if meta.is_file() else [])]
     if source.is_dir():
         return [(p.name, file_digest(p)) for p in sorted(source.iterdir())]
     return [source.name, file_digest(source)] if source.exists() else []
 
 
 def _session_key(session: Session, listing: list, skin: SkinRange, settings: StudyExtractionConfig,
-                 objects_key: str) -> str:
+                 objects_key: str, mirrored: bool) -> str:
     frame = asdict(replace(settings.frame, skin=skin))
-    return _digest(CACHE_VERSION, session.name, listing, frame, settings.mirrored, objects_key)
+    return _digest(CACHE_VERSION, session.name, listing, frame, mirrored, objects_key)
 
 
 def _objects_key(study: Study) -> str:

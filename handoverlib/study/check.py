@@ -10,6 +10,7 @@ session are searched for tags no object carries.
 """
 from __future__ import annotations
 
+import stat
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,12 +21,13 @@ from handoverlib import config
 from handoverlib.errors import HandoverError
 from handoverlib.frames.objects import parse_objects_line
 from handoverlib.imageio import decode_image, image_size, read_bounded
+from handoverlib.study.layout import depth_of
 from handoverlib.study.rosbag import bag_frame_names, find_bag
 from handoverlib.study.sources import IMAGE_SUFFIXES, VIDEO_SUFFIXES, read_frames
 
 DEPTH_BYTES = 424 * 512 * 4            # a raw Kinect v2 depth frame: 512x424 float32
 REGISTERED_SIZE = (512, 424)           # width, height of a registered colour capture
-HEADER_BYTES = 1 << 16                 # enough of an image file to read its size
+HEADER_BYTES = 1 << 20                 # enough of an image file to read its size (an EXIF block included)
 
 
 @dataclass(frozen=True)
@@ -133,13 +135,15 @@ def _object_names(description: dict, root: Path, found: _Found) -> dict[int, str
         return {}
     names = {}
     for key, name in listed.items():
-        if isinstance(key, bool) or not isinstance(key, int) or key < 0:
+        tag = key if isinstance(key, int) and not isinstance(key, bool) else \
+            int(key) if isinstance(key, str) and key.strip().isdigit() else None
+        if tag is None or tag < 0:
             found.add(path, f"objects: {key!r}", "a tag id must be a whole number >= 0",
                       "use the tag36h11 id printed on the object's tag")
-        elif not isinstance(name, str) or not name.strip():
-            found.add(path, f"objects: {key}", f"the name must be text, not {name!r}", "name the object")
+        elif name is None or not str(name).strip():
+            found.add(path, f"objects: {key}", "the object has no name", "name the object")
         else:
-            names[key] = name
+            names[tag] = str(name)
     duplicates = sorted({n for n in names.values() if list(names.values()).count(n) > 1})
     for name in duplicates:
         found.add(path, "objects", f"the name {name!r} is given to two tags", "give each object its own name")
@@ -147,17 +151,20 @@ def _object_names(description: dict, root: Path, found: _Found) -> dict[int, str
 
 
 def _test_object_names(description: dict, root: Path, found: _Found) -> set[str]:
+    """The test objects' names (the classification's, not extraction's: their problems do not block it)."""
     path, listed = root / "study.yaml", description.get("test_objects") or {}
     if not isinstance(listed, dict):
-        found.add(path, "test_objects", "must map ids to [name, class]", "write test_objects: {100: [spoon, A]}")
+        found.add(path, "test_objects", "must map ids to [name, class]", "write test_objects: {100: [spoon, A]}",
+                  blocking=False)
         return set()
     names = set()
     for key, entry in listed.items():
-        if not (isinstance(entry, (list, tuple)) and len(entry) == 2 and all(isinstance(v, str) for v in entry)):
+        if not (isinstance(entry, (list, tuple)) and len(entry) == 2
+                and all(isinstance(v, (str, int)) and not isinstance(v, bool) for v in entry)):
             found.add(path, f"test_objects: {key!r}", f"must be [name, class], not {entry!r}",
-                      "write the object's name and its class label, e.g. [spoon, A]")
+                      "write the object's name and its class label, e.g. [spoon, A]", blocking=False)
         else:
-            names.add(entry[0])
+            names.add(str(entry[0]))
     return names
 
 
@@ -273,6 +280,9 @@ def _check_session_yaml(folder: Path, found: _Found) -> None:
         value = meta.get(key)
         if not isinstance(value, (str, int)) or isinstance(value, bool) or not str(value).strip():
             found.add(path, key, f"no {key} named", f"write {key}: <participant id>")
+    if "mirrored" in meta and not isinstance(meta["mirrored"], bool):
+        found.add(path, "mirrored", f"must be true or false, not {meta['mirrored']!r}",
+                  "write mirrored: true for frames stored mirrored (the Kinect's), false for a camera's own")
     if meta.get("giver") is not None and str(meta.get("giver")) == str(meta.get("receiver")):
         found.add(path, "giver, receiver", f"the giver and the receiver are the same person ({meta['giver']!r})",
                   "name the two people of the handover")
@@ -282,13 +292,14 @@ def _check_frame_sizes(frames: list[Path], found: _Found) -> None:
     sizes: dict[tuple[int, int], list[Path]] = {}
     for frame in frames:
         try:
-            with frame.open("rb") as f:
-                size = image_size(f.read(HEADER_BYTES))
+            size = _header_size(frame)
         except OSError as exc:
-            found.add(frame, "", f"cannot be read ({exc.strerror})", "replace or remove the frame", blocking=False)
+            found.add(frame, "", f"cannot be read ({exc.strerror or exc})", "replace or remove the frame",
+                      blocking=False)
             continue
         if size is None:
-            found.add(frame, "", "not an image (no JPEG or PNG header)", "replace or remove the frame", blocking=False)
+            found.add(frame, "", "not an image (no JPEG, PNG or BMP header)", "replace or remove the frame",
+                      blocking=False)
             continue
         sizes.setdefault(size, []).append(frame)
     if len(sizes) > 1:
@@ -298,6 +309,15 @@ def _check_frame_sizes(frames: list[Path], found: _Found) -> None:
                 found.add(odd[0].parent, f"{len(odd)} frames, first {odd[0].name}",
                           f"frames of {size[0]}x{size[1]} px among {len(sizes[usual])} of {usual[0]}x{usual[1]}",
                           "record a session at one resolution (split it into two sessions)", blocking=False)
+
+
+def _header_size(path: Path) -> tuple[int, int] | None:
+    """``(width, height)`` from an image file's header; only a regular file is opened (a FIFO or a
+    device would block or never end: an ``OSError``)."""
+    if not stat.S_ISREG(path.stat().st_mode):
+        raise OSError(f"not a regular file: {path.name}")
+    with path.open("rb") as f:
+        return image_size(f.read(HEADER_BYTES))
 
 
 def _sample(names: list[str], n: int) -> list[str]:
@@ -359,14 +379,16 @@ def _check_captures(root: Path, part: str, objects: set[str], found: _Found) -> 
         if not colours:
             add(obj, "", "no capture (registered/<n>.jpg)", "add the registered colour captures and their depth")
         for colour in colours:
-            depth = obj / "depth" / colour.stem
+            depth = depth_of(colour)
             if not depth.is_file():
                 add(colour, "", f"no depth file depth/{colour.stem}", "copy the capture's raw depth beside it")
             elif depth.stat().st_size != DEPTH_BYTES:
                 add(depth, "", f"{depth.stat().st_size} bytes, expected {DEPTH_BYTES} (512x424 float32)",
                           "write the raw Kinect v2 depth frame, little-endian float32, no header")
-            with colour.open("rb") as f:
-                size = image_size(f.read(HEADER_BYTES))
+            try:
+                size = _header_size(colour)
+            except OSError:
+                size = None
             if size != REGISTERED_SIZE:
                 add(colour, "", f"{'not an image' if size is None else f'{size[0]}x{size[1]} px'}, expected "
                           "512x424 (colour registered onto the depth frame)", "save the registered colour image")

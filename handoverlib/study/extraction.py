@@ -55,7 +55,7 @@ from handoverlib.study.skin import calibrate_skin
 from handoverlib.imageio import check_output_folder
 from handoverlib.study.check import check_study
 from handoverlib.study.rosbag import is_bag
-from handoverlib.study.sources import frame_names, read_frames, session_source
+from handoverlib.study.sources import frame_names, frames_mirrored, read_frames, session_source
 from handoverlib.study.layout import Session, Study, StudyError
 from handoverlib.frames.tags import TagDetector
 
@@ -79,6 +79,7 @@ class Chunk:
     receiver_skin: SkinRange | None = None
     keep_objects: bool = False
     kept_objects: str | None = None
+    mirrored: bool = True
 
 
 class _Worker:
@@ -105,7 +106,7 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, dict]:
         rows[name] = {"session": chunk.session, "frame": name,
                       **located_row(tag, obj, rotation, image, settings, chunk.receiver_skin)}
     todo = None if chunk.names is None else [n for n in chunk.names if n not in restored]
-    frames = (read_frames(Path(chunk.source), todo, mirrored=_W.settings.mirrored, flip_view=True)
+    frames = (read_frames(Path(chunk.source), todo, mirrored=chunk.mirrored, flip_view=True)
               if todo != [] else iter(()))
     extra = []
     try:
@@ -146,9 +147,10 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
     results, chunks, keys = {}, [], {}
     for s in sessions:
         source = session_source(s.folder)
+        mirrored = frames_mirrored(s.mirrored, source, settings.mirrored)
         if s.name not in listings:
             listings[s.name] = _source_listing(source)
-        key = _session_key(s, listings[s.name], skins[s.name][0], settings, objects_key)
+        key = _session_key(s, listings[s.name], skins[s.name][0], settings, objects_key, mirrored)
         if skins[s.name][1] != skins[s.name][0]:
             key = _digest(key, asdict(skins[s.name][1]))
         if only is not None:
@@ -165,11 +167,12 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
             names = [n for n in names if n in set(only.get(s.name, []))]
         kept_file = str(kept[s.name]) if not keep_objects and kept and s.name in kept else None
         if names is None:
-            chunks.append(Chunk(s.name, str(source), None, skins[s.name][0], 0, skins[s.name][1], keep_objects))
+            chunks.append(Chunk(s.name, str(source), None, skins[s.name][0], 0, skins[s.name][1], keep_objects,
+                                mirrored=mirrored))
         else:
             for i in range(0, max(len(names), 1), settings.chunk_size):
                 chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]),
-                                    skins[s.name][0], i, skins[s.name][1], keep_objects, kept_file))
+                                    skins[s.name][0], i, skins[s.name][1], keep_objects, kept_file, mirrored))
     expected = {s.name: sum(c.session == s.name for c in chunks) for s in sessions}
     pending: dict[str, list] = {name: [] for name in expected}
     total = sum(len(c.names) if c.names is not None else 1 for c in chunks)
@@ -303,8 +306,8 @@ def extract_study(study: Study | str | Path, out: str | Path,
     out = check_output_folder(out, HandoverError)
     blocking = [p for p in check_study(study.root, sample_frames=0, captures=False) if p.blocking]
     if blocking:                                    # named before any work, every one (handover study check)
-        raise StudyError(f"{study.root}: {len(blocking)} problem(s) to fix before extraction:\n"
-                         + "\n".join(f"  {p}" for p in blocking[:20]))
+        raise StudyError(f"{study.root}: {len(blocking)} problem(s) to fix before extraction (handover study check "
+                         f"lists them all): " + "; ".join(str(p) for p in blocking[:5]))
     study.objects                                   # noqa: B018 - a bad objects folder is named before any work
     workers = workers or os.cpu_count() or 1
     sessions = study.sessions

@@ -37,10 +37,15 @@ def _frame_order(path: Path) -> tuple:
 
 @dataclass(frozen=True)
 class Session:
+    """One recording: its folder, who gives and who receives, and whether its frames are stored
+    mirrored (``session.yaml``'s ``mirrored``; None: the source's default,
+    :func:`~handoverlib.study.sources.frames_mirrored`)."""
+
     name: str
     folder: Path
     giver: str
     receiver: str
+    mirrored: bool | None = None
 
     def frames(self) -> list[Path]:
         """The session's colour frames in order."""
@@ -110,7 +115,9 @@ class Study:
         out = []
         for folder in sorted(p for p in (self.root / "recordings").glob("*") if p.is_dir()):
             meta = read_yaml_mapping(folder / "session.yaml") if (folder / "session.yaml").exists() else {}
-            out.append(Session(folder.name, folder, str(meta.get("giver", "")), str(meta.get("receiver", ""))))
+            mirrored = meta.get("mirrored")
+            out.append(Session(folder.name, folder, str(meta.get("giver", "")), str(meta.get("receiver", "")),
+                               mirrored if isinstance(mirrored, bool) else None))
         return out
 
     def truth(self, table: str) -> pd.DataFrame:

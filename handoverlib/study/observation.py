@@ -22,7 +22,7 @@ from handoverlib.frames.objects import ReferenceObject
 from handoverlib.frames.tags import TagDetection
 from handoverlib.study.layout import Study, StudyError
 from handoverlib.study.skin import occluder_pixels
-from handoverlib.study.sources import read_frame, session_source
+from handoverlib.study.sources import frames_mirrored, read_frame, session_source
 
 
 # ----------------------------------------------------------------------------- one frame
@@ -89,7 +89,7 @@ def _hand_regions(object_image: np.ndarray, regions: tuple[np.ndarray, ...], set
 
 def observe_frame(study: Study, session: str, frame: str, detector: Detector, skin: SkinRange | None = None,
                   settings: ExtractionConfig = ExtractionConfig(), *,
-                  mirrored: bool = True) -> tuple[np.ndarray, FrameResult]:
+                  mirrored: bool | None = None) -> tuple[np.ndarray, FrameResult]:
     """One frame of a study through the per-frame chain again (to draw a sample): ``(frame, result)``.
 
     Parameters
@@ -102,8 +102,9 @@ def observe_frame(study: Study, session: str, frame: str, detector: Detector, sk
     skin : SkinRange, optional
         The giver's skin range (None: ``settings.skin``).
     settings : ExtractionConfig
-    mirrored : bool
-        The recordings are mirrored (:attr:`StudyExtractionConfig.mirrored`).
+    mirrored : bool, optional
+        The recordings are mirrored; None: as the session says
+        (:func:`~handoverlib.study.sources.frames_mirrored`).
 
     Raises
     ------
@@ -117,7 +118,7 @@ def observe_frame(study: Study, session: str, frame: str, detector: Detector, sk
 
 
 def observation_panel(study: Study, session: str, frame: str, detector: Detector, skin: SkinRange | None = None,
-                      settings: ExtractionConfig = ExtractionConfig(), *, title: str = "", mirrored: bool = True
+                      settings: ExtractionConfig = ExtractionConfig(), *, title: str = "", mirrored: bool | None = None
                       ) -> tuple[tuple | None, FrameResult]:
     """A sample drawn again (:func:`observe_frame`) as one panel of
     :func:`~handoverlib.frames.figures.plot_observations`: ``(title, frame, tag centre, the object
@@ -129,7 +130,7 @@ def observation_panel(study: Study, session: str, frame: str, detector: Detector
     return (title, image, result.tag.centre, draw_grasp(result.object_image, result.grasp)), result
 
 
-def read_study_frame(study: Study, session: str, frame: str, *, mirrored: bool = True) -> np.ndarray:
+def read_study_frame(study: Study, session: str, frame: str, *, mirrored: bool | None = None) -> np.ndarray:
     """One frame of a study's session, read through its source (JPEG folder or video), flipped
     when ``mirrored``.
 
@@ -143,4 +144,5 @@ def read_study_frame(study: Study, session: str, frame: str, *, mirrored: bool =
     found = [s for s in study.sessions if s.name == session]
     if not found:
         raise StudyError(f"{study.root}: no session {session!r}")
-    return read_frame(session_source(found[0].folder), frame, mirrored=mirrored)
+    source = session_source(found[0].folder)
+    return read_frame(source, frame, mirrored=frames_mirrored(found[0].mirrored, source) if mirrored is None else mirrored)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from handoverlib.config import Validated
+from handoverlib.config import Validated, bounded
 from handoverlib.frames.extract import ExtractionConfig
 
 
@@ -19,7 +19,7 @@ class StudyExtractionConfig(Validated):
     frame: ExtractionConfig = field(default_factory=ExtractionConfig)
     filter: Literal["auto", "thesis"] = "auto"
     calibration: Literal["per-giver", "fixed"] = "per-giver"
-    max_still_px: float = 8.0
-    two_hands_ratio: float = 0.3
+    max_still_px: float = bounded(8.0, min=0)
+    two_hands_ratio: float = bounded(0.3, min=0, max=1)
     mirrored: bool = True
-    chunk_size: int = 48
+    chunk_size: int = bounded(48, min=1, max=100_000)

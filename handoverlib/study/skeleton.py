@@ -14,7 +14,8 @@ name: {name}
 
 # Every tagged object handed over in the recordings: its AprilTag id (tag36h11) -> its name.
 # Each needs a reference object in objects/: <tag>.jpg, <tag>_mask.jpg and a line of
-# objects/objects.db (handover objects add STUDY CAPTURE --name NAME makes all three).
+# objects/objects.db (handoverlib.frames.objects.write_object_library writes the db from them;
+# the user guide's own-recordings page shows how).
 objects:
   2: hammer
   15: can

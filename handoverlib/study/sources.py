@@ -33,6 +33,15 @@ def session_source(folder: Path) -> Path:
     return folder / "rgb"          # an empty session: no frames
 
 
+def frames_mirrored(session_mirrored: bool | None, source: Path, default: bool = True) -> bool:
+    """Whether a session's frames are stored mirrored: what its ``session.yaml`` says, else False
+    for a ROS bag (a ROS camera driver does not mirror), else ``default`` (the Kinect's frames and
+    the twin's are mirrored: :attr:`~handoverlib.study.settings.StudyExtractionConfig.mirrored`)."""
+    if session_mirrored is not None:
+        return session_mirrored
+    return False if is_bag(source) else default
+
+
 def frame_names(source: Path) -> list[str]:
     """The frame names of a folder or bag source, in order (video frames are numbered when read)."""
     if is_bag(source):

@@ -55,10 +55,10 @@ class CaptureRigConfig(Validated):
         Sensor noise of the colour image, grey levels (std, before the JPEG and the resampling
         of the prepared image, which smooth it). Set, like the glass below, by an image
         statistic of the thesis's 14 prepared test images (never by a score): the median
-        absolute deviation of green around its local background (:func:`~handoverlib.
-        classification.descriptors.backgrounds`) is 2-3 levels there, mean 2.64; on the twin's
-        prepared captures (its 12 test objects and every third training object, 4 captures each)
-        2.59 with this range, 1.84 with generator 10's (2.5, 6.0), 2.82 with (4.5, 8.5).
+        absolute deviation of green around its local background
+        (:func:`~handoverlib.rgbd.mask.backgrounds`), which this range matches on the twin's
+        prepared captures (``tools/glass_statistics.py``; the ranges measured are in the research
+        log).
     depth_noise : (float, float)
         Depth noise at 700 mm, mm (std; grows with the square of the distance).
     edge_dropout : (float, float)
@@ -177,9 +177,7 @@ class CaptureRigConfig(Validated):
 
         ``"glass"`` fixes the glass's look at the twin's before the thesis rig (the dark-mat
         glass: opaque-looking, visibility 0.45, 85% of it without depth, a whole rim with flying
-        pixels all round), not only its randomisation; generator 9's faint glass differed from
-        today's only in its whole rim and flying pixels (``glass_rim_gaps=(0, 0)``,
-        ``glass_edge_flies=True``)."""
+        pixels all round), not only its randomisation."""
         fixed = {"background": dict(backgrounds=(("paper", 1.0),)),
                  "light": dict(exposure=(1.0, 1.0), light_tint=0.0, sun_band=0.0, shadow_band=0.0, wrinkles=False,
                                paper_tone=(215.0, 215.0)),

@@ -77,9 +77,7 @@ def capture_setting_truth(obj: RenderedObject, H: np.ndarray, rotation: float, *
     ``rotation`` degrees from its reference pose, with its tag's label or not (``tagged``).
 
     The setting is that of the object as photographed (:meth:`RenderedObject.as_photographed`):
-    an untagged object's balance point, size and grasp are its own, with no label on it (until
-    generator 9 they included the label a test object never carries: its grasp truth sat 0.27
-    of the diagonal from the photographed silhouette's centre, not the 0.32 of its behaviour).
+    an untagged object's balance point, size and grasp are its own, with no label on it.
 
     ``true_rotation_deg``: the presented rotation from the reference pose; ``apply_rotation_deg``:
     the rotation that brings the capture's pose to it (degrees, clockwise on screen, in

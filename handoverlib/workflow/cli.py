@@ -183,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("results", help="write the headline results of a profile's report into docs/results.md "
                                        "and the README (make figures does, for the default profile)")
-    p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
+    p.add_argument("--profile", default="default", help="default (the only profile the README shows)")
     p.set_defaults(run=results_command)
 
     p = sub.add_parser("explore", help="serve the cluster explorer (notebook 05) for a profile as a web page (Voila)")

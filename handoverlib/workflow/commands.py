@@ -54,6 +54,9 @@ def results_command(args: argparse.Namespace) -> int:
 
     workspace = Workspace.find()
     profile = load_profile(args.profile, workspace)
+    if profile.name != "default":
+        raise HandoverError(f"the headline results are the default profile's (the README's table and docs/results.md), "
+                            f"not {profile.name!r}'s: its numbers are in {profile.report_dir}/comparison.csv")
     page = write_headline(profile.report_dir, profile.name, workspace.root / "docs", workspace.root / "README.md")
     print(f"{page}: the headline results of {profile.report_dir} (and the README's table)")
     return 0

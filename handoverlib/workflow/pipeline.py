@@ -137,15 +137,60 @@ class FinalModel:
 
 
 def final_model_dir(profile) -> Path:
-    """Where a profile's final model lives: its classification section's folder."""
+    """Where a profile's final model lives by default: its classification section's folder in the
+    workspace's reports (a notebook passes its own report folder's)."""
     return profile.report_dir / "classification"
+
+
+#: The record beside a final model of what it was made from (:func:`model_provenance`).
+PROVENANCE_FILE = "model.json"
+
+
+def model_provenance(study: Study, profile) -> dict[str, str]:
+    """Fingerprints of what a final model and its settings are made from: ``model`` the profile's
+    values (overrides included) other than ``new_objects``, and the study's description and
+    reference objects; ``settings`` those and ``new_objects``. A model whose record differs is
+    trained again (or its settings learned again) rather than used."""
+    import hashlib
+    import json
+
+    from handoverlib.config import to_mapping
+
+    def digest(value) -> str:
+        return hashlib.sha256(json.dumps(value, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+    values = to_mapping(profile.settings)
+    values.pop("description", None)
+    new_objects = values.pop("new_objects", None)
+    files = [study.root / "study.yaml", *sorted((study.root / "objects").glob("*"))]
+    contents = [(f.name, hashlib.sha256(f.read_bytes()).hexdigest()) for f in files if f.is_file()]
+    model = digest({"values": values, "study": str(study.root.resolve()), "files": contents})
+    return {"model": model, "settings": digest({"model": model, "new_objects": new_objects})}
+
+
+def _write_provenance(folder: Path, provenance: dict[str, str]) -> None:
+    import json
+
+    from handoverlib.files import write_text_atomically
+
+    write_text_atomically(folder / PROVENANCE_FILE, json.dumps(provenance, indent=1) + "\n")
+
+
+def _read_provenance(folder: Path) -> dict:
+    import json
+
+    try:
+        return json.loads((folder / PROVENANCE_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
 
 
 def train_final_model(study: Study, profile, model_path: Path | None = None, *,
                       prepared: PreparedClassification | None = None, progress: bool = True) -> FinalModel:
     """Train a profile's final model on every training image, save it at ``model_path`` (default
     :data:`MODEL_FILE` in :func:`final_model_dir`), learn its classes' handover settings and save
-    them beside it (:data:`~handoverlib.transfer.learn.SETTINGS_FILE`): the one path of notebook 03, notebook 07 and
+    them beside it (:data:`~handoverlib.transfer.learn.SETTINGS_FILE`), with the record of what
+    both were made from (:data:`PROVENANCE_FILE`): the one path of notebook 03, notebook 07 and
     ``handover train``.
 
     ``prepared``: the classification already prepared (:func:`prepare_classification`; its network
@@ -153,34 +198,52 @@ def train_final_model(study: Study, profile, model_path: Path | None = None, *,
     """
     from handoverlib.classification.final import save_trained, train_final
     from handoverlib.classification.model_files import load_model
-    from handoverlib.transfer.learn import SETTINGS_FILE
 
     model_path = Path(model_path) if model_path is not None else final_model_dir(profile) / MODEL_FILE
-    settings_path = model_path.with_name(SETTINGS_FILE)
     if prepared is None:
         prepared = prepare_classification(study, profile, require_test=False, inputs=False, progress=progress)
     model, history = train_final(prepared.data, prepared.config, inputs=prepared.inputs, progress=progress)
     save_trained(model_path, model, prepared.data, prepared.config)
-    settings = learn_profile_settings(study, profile, prepared.data.class_objects, progress)
-    if settings is not None:
-        settings.save(settings_path)
-    else:
+    saved = load_model(model_path)
+    settings, settings_path = _learn_and_save_settings(study, profile, model_path, saved.class_objects, progress)
+    _write_provenance(model_path.parent, model_provenance(study, profile))
+    return FinalModel(model_path, saved, settings_path, settings, history, prepared)
+
+
+def _learn_and_save_settings(study: Study, profile, model_path: Path, class_objects, progress: bool):
+    from handoverlib.transfer.learn import SETTINGS_FILE
+
+    settings_path = model_path.with_name(SETTINGS_FILE)
+    settings = learn_profile_settings(study, profile, class_objects, progress)
+    if settings is None:
         settings_path.unlink(missing_ok=True)       # none of an earlier training stays beside the new model
-    return FinalModel(model_path, load_model(model_path), settings_path if settings is not None else None, settings,
-                      history, prepared)
+        return None, None
+    settings.save(settings_path)
+    return settings, settings_path
 
 
-def final_model(study: Study, profile, *, progress: bool = True) -> FinalModel:
-    """A profile's final model and settings: read from :func:`final_model_dir` when notebook 03
-    (or ``handover train``) wrote them there, else trained and written there
-    (:func:`train_final_model`), so that ``make figures`` trains it once."""
+def final_model(study: Study, profile, folder: Path | None = None, *, progress: bool = True) -> FinalModel:
+    """A profile's final model and settings, read from ``folder`` (default :func:`final_model_dir`)
+    when notebook 03 (or ``handover train``) wrote them there from the same profile values and
+    study (:func:`model_provenance`), so that ``make figures`` trains it once; trained and written
+    there (:func:`train_final_model`) when they are missing or were made from anything else, and
+    the settings alone learned again when only ``new_objects`` changed."""
     from handoverlib.classification.model_files import load_model
     from handoverlib.transfer.learn import SETTINGS_FILE, load_settings
 
-    folder = final_model_dir(profile)
+    folder = Path(folder) if folder is not None else final_model_dir(profile)
     model_path, settings_path = folder / MODEL_FILE, folder / SETTINGS_FILE
-    if not model_path.is_file() or (study.sessions and not settings_path.is_file()):
+    wanted, recorded = model_provenance(study, profile), _read_provenance(folder)
+    if not model_path.is_file() or recorded.get("model") != wanted["model"]:
+        log.info("training the final model of %s (%s)", profile.name,
+                 "none in " + str(folder) if not model_path.is_file() else "the one there was made from other values")
         return train_final_model(study, profile, model_path, progress=progress)
+    saved = load_model(model_path)
+    if recorded.get("settings") != wanted["settings"] or (study.sessions and not settings_path.is_file()):
+        log.info("learning the handover settings of %s again (new_objects changed)", profile.name)
+        settings, path = _learn_and_save_settings(study, profile, model_path, saved.class_objects, progress)
+        _write_provenance(folder, wanted)
+        return FinalModel(model_path, saved, path, settings)
     log.info("the final model of %s read from %s", profile.name, folder)
     settings = load_settings(settings_path) if settings_path.is_file() else None
-    return FinalModel(model_path, load_model(model_path), settings_path if settings is not None else None, settings)
+    return FinalModel(model_path, saved, settings_path if settings is not None else None, settings)
