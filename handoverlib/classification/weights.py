@@ -17,7 +17,6 @@ import importlib
 import logging
 import pickle
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -25,8 +24,6 @@ import torch
 from handoverlib.classification.constants import CONV_LAYERS, FEATURES, LAYERS
 from handoverlib.errors import WeightsError
 
-if TYPE_CHECKING:                  # an annotation only: alexnet imports this module to load weights
-    from handoverlib.classification.alexnet import AlexNet
 
 log = logging.getLogger(__name__)
 
@@ -131,7 +128,7 @@ def _npy_to_torch(name: str, weights: np.ndarray, layout: str) -> np.ndarray:
     return weights.T
 
 
-def load_weights(model: AlexNet, path: str | Path, *, layout: str = "tf") -> list[str]:
+def load_weights(model: torch.nn.Module, path: str | Path, *, layout: str = "tf") -> list[str]:
     """Load pretrained weights from a local file into ``model`` (nothing is downloaded).
 
     Parameters
@@ -184,7 +181,7 @@ def load_weights(model: AlexNet, path: str | Path, *, layout: str = "tf") -> lis
     return loaded
 
 
-def _npy_state(model: AlexNet, layers: dict[str, list[np.ndarray]], layout: str, path: Path) -> dict[str, torch.Tensor]:
+def _npy_state(model: torch.nn.Module, layers: dict[str, list[np.ndarray]], layout: str, path: Path) -> dict[str, torch.Tensor]:
     state = {}
     for name, (weights, biases) in layers.items():
         if name == "head":
@@ -281,7 +278,7 @@ def _check_tensor(key: str, value, shape: tuple[int, ...], path: Path) -> None:
         raise WeightsError(f"{path}: layer {layer!r} parameter {key!r} holds NaN or infinite values")
 
 
-def _assign(model: AlexNet, state: dict[str, torch.Tensor], path: Path) -> list[str]:
+def _assign(model: torch.nn.Module, state: dict[str, torch.Tensor], path: Path) -> list[str]:
     own = model.state_dict()
     check_state_dict(state, {k: tuple(v.shape) for k, v in own.items()}, path, complete=False)
     with torch.no_grad():
