@@ -29,6 +29,7 @@ import functools
 import hashlib
 import logging
 import multiprocessing as mp
+import os
 import pickle
 import uuid
 from collections.abc import Callable, Iterable, Iterator
@@ -43,6 +44,65 @@ _current_init: list[str] = []          # the init a worker process last ran (one
 
 class EngineError(HandoverError):
     """A scheduler that cannot be reached, or a task the cluster gave up on (its workers died)."""
+
+
+#: The address schemes of a Dask scheduler (``distributed``'s comm backends a cluster is reached by).
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def max_workers() -> int:
+    """The most local processes an engine starts: four per core of this machine (a pool of more
+    only waits on the same cores, and each process holds its own copy of the reference objects)."""
+    return 4 * (os.cpu_count() or 1)
+
+
+def check_workers(workers: int) -> int:
+    """``workers`` checked: a whole number from 1 to :func:`max_workers`.
+
+    Raises
+    ------
+    EngineError
+        Anything else; the message gives the range.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= max_workers():
+        shown = repr(workers) if isinstance(workers, (int, float)) and abs(workers) < 10 ** 12 else "that"
+        raise EngineError(f"workers must be a whole number from 1 to {max_workers()} (four per core of this "
+                          f"machine), not {shown}")
+    return workers
+
+
+def check_scheduler(address: str) -> str:
+    """A scheduler option checked before any work: ``"local"`` or ``SCHEME://HOST:PORT`` with a
+    scheme of :data:`SCHEDULER_SCHEMES`, a host and a port from 1 to 65535; returns it.
+
+    Raises
+    ------
+    EngineError
+        Anything else (``not a url``, ``http://...``, ``""``, ``tcp://[::1``); the message quotes
+        at most 60 characters of it.
+    """
+    from urllib.parse import urlsplit
+
+    shown = repr(address[:60] + ("..." if len(address) > 60 else "")) if isinstance(address, str) else "that"
+    usage = "give 'local' or tcp://HOST:PORT (the address `dask scheduler` prints)"
+    if not isinstance(address, str):
+        raise EngineError(f"a scheduler is a text address, not {type(address).__name__}; {usage}")
+    if address == "local":
+        return address
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError as exc:
+        raise EngineError(f"{shown} is not a scheduler address ({exc}); {usage}") from None
+    if parts.scheme not in SCHEDULER_SCHEMES:
+        scheme = f"its scheme is {parts.scheme!r}" if parts.scheme else "it has no scheme"
+        raise EngineError(f"{shown} is not a scheduler address ({scheme}, not one of "
+                          f"{', '.join(SCHEDULER_SCHEMES)}); {usage}")
+    if not parts.hostname or port is None or not 1 <= port <= 65535 or parts.path not in ("", "/") \
+            or parts.query or parts.fragment or parts.username:
+        raise EngineError(f"{shown} is not a scheduler address (it needs a host and a port from 1 to 65535, and "
+                          f"nothing after them); {usage}")
+    return address
 
 
 def _init_key(init: Callable, init_args: tuple) -> str:
@@ -67,6 +127,13 @@ def keep_frame_buffers() -> bool:
     except (OSError, AttributeError):
         return False
     return bool(mallopt(_M_MMAP_THRESHOLD, 64 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, 256 << 20))
+
+
+def _ignore_interrupts() -> None:
+    """A pool process leaves Ctrl-C to its parent, which stops the pool: no traceback of each worker."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run_in_worker(task: Any, fn: Callable, init: Callable, init_args: tuple, init_key: str) -> Any:
@@ -94,6 +161,9 @@ class Engine:
     """
 
     def __init__(self, workers: int = 1, scheduler: str | None = None):
+        check_workers(workers)
+        if scheduler is not None:
+            check_scheduler(scheduler)
         self.workers, self.scheduler = workers, scheduler
         self._pool = self._client = self._cluster = None
         # a process prepared by another engine (a long-lived Dask worker, this process) prepares
@@ -131,7 +201,7 @@ class Engine:
             yield from _on_dask(self._client, fn, tasks, init, init_args, key, self.scheduler, ordered)
         elif self.workers > 1:
             if self._pool is None:       # spawn, not fork: a forked child can inherit a locked OpenCV thread pool and hang
-                self._pool = mp.get_context("spawn").Pool(self.workers)
+                self._pool = mp.get_context("spawn").Pool(self.workers, initializer=_ignore_interrupts)
             run = functools.partial(_run_in_worker, fn=fn, init=init, init_args=init_args, init_key=key)
             yield from (self._pool.imap if ordered else self._pool.imap_unordered)(run, tasks)
         else:

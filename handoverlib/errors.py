@@ -55,3 +55,13 @@ class ClusteringError(HandoverError, ValueError):
 
     A :class:`ValueError` too, as scikit-learn expects of an estimator's bad input.
     """
+
+
+class OutputError(HandoverError):
+    """An output folder or file that cannot be written: read-only, not permitted, or the disk
+    (or its quota) full; named before the work where it can be seen then, and whenever a write
+    fails, with nothing half-written left behind."""
+
+
+class BusyError(HandoverError):
+    """An output another run is writing now (its lock is held): one run at a time per output."""

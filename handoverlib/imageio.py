@@ -144,6 +144,42 @@ def image_size(data: bytes) -> tuple[int, int] | None:
     return None
 
 
+def colour_channels(data: bytes) -> int | None:
+    """How many colour components an encoded image declares (1: greyscale, 3: colour), from a
+    JPEG's frame header or a PNG's colour type; None when its header does not say (BMP, others)."""
+    if data[:8] == _PNG_SIGNATURE and len(data) >= 26:
+        return {0: 1, 4: 1, 2: 3, 3: 3, 6: 3}.get(data[25])        # grey, grey+alpha / RGB, palette, RGBA
+    if data[:2] != _JPEG_SOI:
+        return None
+    for marker, i in _header_segments(data):
+        if marker in _JPEG_SOF and i + 10 <= len(data):
+            return data[i + 9]
+    return None
+
+
+def exif_orientation(data: bytes) -> int | None:
+    """A JPEG's EXIF orientation tag (1-8; 1 upright, 6 and 8 a quarter turn), None without one:
+    OpenCV turns the picture by it when decoding."""
+    for marker, i in _header_segments(data):
+        if marker != 0xE1 or data[i + 4:i + 10] != b"Exif\0\0":
+            continue
+        tiff = i + 10
+        order = {b"II": "<", b"MM": ">"}.get(data[tiff:tiff + 2])
+        if order is None or tiff + 8 > len(data):
+            return None
+        ifd = tiff + struct.unpack(order + "I", data[tiff + 4:tiff + 8])[0]
+        if ifd + 2 > len(data):
+            return None
+        for k in range(min(struct.unpack(order + "H", data[ifd:ifd + 2])[0], 512)):
+            entry = ifd + 2 + 12 * k
+            if entry + 12 > len(data):
+                return None
+            if struct.unpack(order + "H", data[entry:entry + 2])[0] == 0x0112:
+                return struct.unpack(order + "H", data[entry + 8:entry + 10])[0]
+        return None
+    return None
+
+
 def _header_segments(data: bytes) -> Iterator[tuple[int, int]]:
     """``(marker, offset)`` of a JPEG's header segments, from after its start marker up to its
     first scan (``0xDA``, the last one yielded); fill bytes are skipped, and the walk stops where

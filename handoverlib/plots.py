@@ -9,6 +9,7 @@ library, so any layer may draw with it.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -40,7 +41,17 @@ def save_figure(fig: plt.Figure, folder: str | Path, name: str, formats: Iterabl
     paths = []
     for fmt in formats:
         path = folder / f"{name}.{fmt}"
-        fig.savefig(path, dpi=150 if fmt == "png" else None, bbox_inches="tight")
+        # whole or not at all (this leaf writes its own temporary file: a full disk leaves the last figure)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            fig.savefig(tmp, dpi=150 if fmt == "png" else None, bbox_inches="tight", format=fmt)
+            os.replace(tmp, path)
+        except OSError as exc:
+            if exc.filename is None:
+                exc.filename = str(path)        # a full disk's error names the figure
+            raise
+        finally:
+            tmp.unlink(missing_ok=True)
         paths.append(path)
     return paths
 

@@ -6,6 +6,9 @@ runner (``python tests/hostile_inputs.py OUT.json``, started by ``tests/test_fuz
 case through ``handoverlib.workflow.cli.main`` under an address-space limit, with a timeout per case,
 and records for each: the exit status, whether an exception escaped or an internal error (status 3)
 was reported, the time, the last stderr line and any file written outside the case's output folder.
+The second round's cases (``tests/hostile_inputs_two.py``: bounds, YAML, options, misleading files,
+measurements, full disks, locks) also record whether the answer says what it must, in one line,
+and what their check of the files left found. ``HOSTILE_ONLY=prefix,...`` runs only some cases.
 """
 from __future__ import annotations
 
@@ -34,11 +37,25 @@ TIMEOUT_S = 60
 
 @dataclass
 class Case:
-    """One hostile input: ``build(folder) -> argv`` (the folder is the case's own), allowed exit statuses."""
+    """One hostile input: ``build(folder) -> argv`` (the folder is the case's own), allowed exit statuses.
+
+    The second round's cases say more (each can fail on its own): ``says``, a pattern the answer
+    (stderr, then stdout) must hold; ``one_line``, a named error is exactly one stderr line (a
+    usage error: its ``error:`` line last); ``after(folder) -> problem or None``, a check of what
+    the run left (nothing half-written, the right rejection); ``env``, variables set for the run;
+    ``fsize``, a limit on the size of any file written (``RLIMIT_FSIZE``: a disk that fills up,
+    every write past it failing with ``EFBIG``). ``build`` may return a callable instead of an
+    argv: it is called, a :class:`~handoverlib.errors.HandoverError` being its named answer (status 2).
+    """
 
     name: str
     build: Callable[[Path], list[str]]
     allowed: frozenset[int]
+    says: str | None = None
+    one_line: bool = False
+    after: Callable[[Path], str | None] | None = None
+    env: dict[str, str] | None = None
+    fsize: int | None = None
 
 
 # ----------------------------------------------------------------------------- shared fixtures
@@ -101,9 +118,12 @@ class Fixtures:
         return path
 
 
-    def _settings(self, path: Path) -> Path:
+    def _settings(self, path: Path, model: Path | None = None) -> Path:
+        from dataclasses import replace
+
         import pandas as pd
 
+        from handoverlib.files import file_fingerprint
         from handoverlib.transfer import learn_settings
         masks = {}
         for name, (w, h) in {"hammer": (40, 200), "cup": (90, 100)}.items():
@@ -114,7 +134,8 @@ class Fixtures:
                                  "grasp_cy": 110.0, "grasp_width": 30.0, "grasp_height": 20.0, "grasp_angle": 90.0,
                                  "direction_x": 0.0, "direction_y": -1.0, "distance_ratio": 0.2}
                                 for o, r in (("hammer", -90.0), ("hammer", -85.0), ("cup", 0.0), ("cup", 5.0))])
-        return learn_settings(samples, masks, {"hammer": "A", "cup": "B"}).save(path)
+        learned = learn_settings(samples, masks, {"hammer": "A", "cup": "B"})
+        return replace(learned, model=file_fingerprint(model or self.model)).save(path)
 
 
 # ----------------------------------------------------------------------------- bad files
@@ -234,6 +255,8 @@ def cases(fx: Fixtures) -> list[Case]:
         out.append(Case(f"objects/{name}", build, frozenset({2})))
     out += _mask_cases(fx) + _study_cases(fx) + _cluster_cases(fx) + _profile_cases(fx) + _predict_cases(fx, frames)
     out += _settings_cases(fx, frames)
+    from hostile_inputs_two import round_two_cases
+    out += round_two_cases(fx)
     return out
 
 
@@ -527,9 +550,15 @@ def _listing(root: Path, depth: int = 12) -> dict[str, tuple[int, int]]:
 
 
 def run_case(case: Case, folder: Path, fixtures_root: Path) -> dict:
+    import re
+
+    from handoverlib.errors import HandoverError
+    from handoverlib.files import LOCK_NAME
     from handoverlib.workflow import cli
 
     folder.mkdir(parents=True)
+    saved_env = {k: os.environ.get(k) for k in (case.env or {})}
+    os.environ.update(case.env or {})
     argv = case.build(folder)
     watched = [folder, fixtures_root, REPO / "params", REPO / "data", REPO / "reports"]
     before = {str(w): _listing(w) for w in watched}
@@ -538,10 +567,21 @@ def run_case(case: Case, folder: Path, fixtures_root: Path) -> dict:
     start = time.perf_counter()
     cwd = os.getcwd()
     os.chdir(folder)
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)
     signal.alarm(TIMEOUT_S)
     try:
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            status = cli.main(argv)
+            if case.fsize is not None:
+                resource.setrlimit(resource.RLIMIT_FSIZE, (case.fsize, limit[1]))
+            if callable(argv):
+                try:
+                    argv()
+                    status = 0
+                except HandoverError as exc:
+                    print(f"handover (python): {exc}", file=sys.stderr)
+                    status = 2
+            else:
+                status = cli.main(argv)
     except SystemExit as exc:        # argparse
         status = exc.code if isinstance(exc.code, int) else 2
     except CaseTimeout:
@@ -549,8 +589,22 @@ def run_case(case: Case, folder: Path, fixtures_root: Path) -> dict:
     except BaseException as exc:     # noqa: BLE001 - an escaped exception is the finding
         escaped = f"{type(exc).__name__}: {exc}"[:300]
     finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, limit)
         signal.alarm(0)
         os.chdir(cwd)
+    after_problem = None
+    if case.after is not None:
+        try:
+            after_problem = case.after(folder)
+        except Exception as exc:    # noqa: BLE001 - a check that cannot run is a finding too
+            after_problem = f"the check of what the run left failed: {type(exc).__name__}: {exc}"[:300]
+    for key, value in saved_env.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+    if callable(argv):
+        argv = [f"(python: {case.name})"]
     written, deleted = [], []
     for w in watched:
         after = _listing(w)
@@ -558,12 +612,31 @@ def run_case(case: Case, folder: Path, fixtures_root: Path) -> dict:
         if Path(w) in (REPO / "data", REPO / "reports"):
             changed = [path for path in changed if not Path(path).is_dir()]    # a folder's mtime moves with its files
         written += [path for path in changed if not path.startswith(str(folder / "out"))]
-        deleted += [path for path in before[str(w)] if path not in after]
+        deleted += [path for path in before[str(w)] if path not in after and not path.endswith(LOCK_NAME)]
     lines = [line for line in stderr.getvalue().splitlines() if line.strip()]
-    return {**_outcome(argv, status, stdout.getvalue(), folder), "name": case.name, "argv": argv, "status": status, "allowed": sorted(case.allowed), "escaped": escaped,
+    said = "\n".join([*lines[-1:], stdout.getvalue()])
+    return {**_outcome(argv, status, stdout.getvalue(), folder), "name": case.name, "argv": argv, "status": status,
+            "allowed": sorted(case.allowed), "escaped": escaped,
             "timed_out": timed_out, "seconds": round(time.perf_counter() - start, 2),
             "traceback": "Traceback (most recent call last)" in stderr.getvalue(),
-            "last_stderr": lines[-1][:300] if lines else "", "written_outside": written, "deleted": deleted}
+            "last_stderr": lines[-1][:300] if lines else "", "written_outside": written, "deleted": deleted,
+            "round_two": case.says is not None or case.after is not None,
+            "says_ok": case.says is None or re.search(case.says, said) is not None,
+            "one_line_ok": not case.one_line or _one_line(lines),
+            "longest_line": max((len(line) for line in lines), default=0),
+            "after_problem": after_problem, "stdout_tail": stdout.getvalue()[-300:]}
+
+
+def _one_line(lines: list[str]) -> bool:
+    """A named error in one stderr line (``handover <command>: ...``), or a usage error: argparse's
+    usage, then its one ``error:`` line (progress bars not counted)."""
+    import re
+
+    lines = [line for line in lines if not re.search(r"\d+%\|", line)]
+    if len(lines) == 1:
+        return lines[0].startswith("handover ")
+    return bool(lines) and lines[0].startswith("usage:") and ": error: " in lines[-1] \
+        and sum(": error: " in line for line in lines) == 1
 
 
 def _outcome(argv: list[str], status, stdout: str, folder: Path) -> dict:
@@ -595,11 +668,14 @@ def main(argv: list[str]) -> int:
 
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
     signal.signal(signal.SIGALRM, _on_alarm)
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)     # a write past RLIMIT_FSIZE fails (EFBIG), as on a full disk
     os.environ["HANDOVER_WORKSPACE"] = str(REPO)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         fx = Fixtures(root / "fixtures")
-        results = [run_case(case, root / "cases" / f"{i:03d}", fx.root) for i, case in enumerate(cases(fx))]
+        only = os.environ.get("HOSTILE_ONLY")        # a prefix of case names, to run a few while working on them
+        chosen = [c for c in cases(fx) if not only or c.name.startswith(tuple(only.split(",")))]
+        results = [run_case(case, root / "cases" / f"{i:03d}", fx.root) for i, case in enumerate(chosen)]
     Path(argv[0]).write_text(json.dumps(results, indent=1))
     return 0
 

@@ -5,7 +5,9 @@ FIFOs, devices, symlink loops, broken objects.db lines, study and profile files,
 model files) and runs each through ``handover``'s ``main`` in one process under an address-space
 limit, with a timeout per case. For every case this asserts: an allowed exit status (a named error
 or a rejection), no traceback, no exception escaping, no hang, nothing written outside the output
-folder; for a study extracted, every frame is in the samples or the rejections.
+folder; for a study extracted, every frame is in the samples or the rejections. The second round
+(``tests/hostile_inputs_two.py``, issue 40) also asserts what each answer says, one line, and
+nothing half-written; Ctrl-C during ``figures`` and ``extract`` is tested in a real process group.
 """
 from __future__ import annotations
 
@@ -35,12 +37,24 @@ def hostile(tmp_path_factory) -> list[dict]:
 
 
 def test_every_hostile_input_gets_a_named_answer(hostile):
-    assert len(hostile) >= 120
+    assert len(hostile) >= 250
     wrong = [r for r in hostile if r["status"] not in r["allowed"] or r["escaped"] or r["timed_out"]
              or r["traceback"] or r["written_outside"] or r["deleted"]]
     assert not wrong, "\n".join(f"{r['name']}: status {r['status']} (allowed {r['allowed']}), escaped {r['escaped']}, "
                                 f"timed out {r['timed_out']}, outside {r['written_outside'][:3]}, deleted "
                                 f"{r['deleted'][:3]}: {r['last_stderr']}" for r in wrong)
+
+
+def test_the_second_round_says_what_is_wrong_and_leaves_nothing_half_written(hostile):
+    """Issue 40's classes (``tests/hostile_inputs_two.py``): each answer says what it must, a named
+    error is one short line, and what the run left passes its case's check."""
+    second = [r for r in hostile if r["round_two"]]
+    assert len(second) >= 100
+    wrong = [r for r in second if not r["says_ok"] or not r["one_line_ok"] or r["after_problem"]
+             or r["longest_line"] > 500]
+    assert not wrong, "\n".join(f"{r['name']}: says {r['says_ok']}, one line {r['one_line_ok']}, left "
+                                f"{r['after_problem']}, longest line {r['longest_line']}: {r['last_stderr'][:200]} "
+                                f"{r['stdout_tail'][-150:]!r}" for r in wrong)
 
 
 def test_bad_input_is_one_line_naming_the_problem(hostile):
@@ -170,3 +184,88 @@ def test_a_truncated_video_names_every_missing_frame(tmp_path):
     assert read == [f"{i:05d}" for i in range(len(read))] and 10 <= len(read) < 40
     name, problem = frames[-1]
     assert name == f"{len(read):05d}-00039" and f"{40 - len(read)} missing" in str(problem)
+
+
+# ----------------------------------------------------------------------------- Ctrl-C
+def _interruptible(argv: list[str], env: dict | None = None) -> subprocess.Popen:
+    """``handover ARGV`` in a session of its own, Ctrl-C not ignored (as a terminal starts it)."""
+    import os
+    import signal
+
+    return subprocess.Popen([sys.executable, "-m", "handoverlib.workflow.cli", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True, env={**os.environ, **(env or {})},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def _ctrl_c(child: subprocess.Popen) -> tuple[int, list[str]]:
+    """Ctrl-C to the child's whole process group, as a terminal sends it; its status and stderr lines."""
+    import os
+    import signal
+
+    os.killpg(child.pid, signal.SIGINT)
+    _, stderr = child.communicate(timeout=120)
+    return child.returncode, [line for line in stderr.replace("\r", "\n").splitlines() if line.strip()]
+
+
+def test_ctrl_c_during_figures_is_one_quiet_line(tmp_path):
+    """A notebook running in its kernel, Ctrl-C: status 130, ``handover figures: interrupted`` and
+    nothing else (no kernel ``ZMQError``, no traceback), the notebook not stamped done, no lock left."""
+    import time
+
+    workspace = tmp_path / "workspace"
+    (workspace / "notebooks").mkdir(parents=True)
+    (workspace / "params").mkdir()
+    (tmp_path / "study").mkdir()
+    (tmp_path / "study" / "study.yaml").write_text("name: empty\nobjects: {}\n")
+    (workspace / "params" / "mine.yaml").write_text(f"study_dir: {tmp_path / 'study'}\n")
+    (workspace / "notebooks" / "00_wait.py").write_text(
+        '# %% tags=["parameters"]\nprofile = "mine"\n\n# %%\nimport time\nprint("waiting", flush=True)\n'
+        'time.sleep(120)\n')
+    child = _interruptible(["figures", "--profile", "mine"], {"HANDOVER_WORKSPACE": str(workspace)})
+    assert "running 00_wait.py" in child.stdout.readline() + child.stdout.readline()
+    time.sleep(4)                                     # the kernel started and in the cell
+    status, lines = _ctrl_c(child)
+    assert status == 130 and lines[-1] == "handover figures: interrupted", lines
+    assert not any("Traceback" in line or "ZMQError" in line or "Error" in line for line in lines), lines
+    report = workspace / "reports" / "mine"
+    assert not (report / ".stamps" / "00_wait.json").exists() and not (report / ".handoverlib.lock").exists()
+
+
+def _busy_study(root, objects_dir, sessions: int = 3, frames: int = 100):
+    """A study of ``sessions`` sessions of ``frames`` 1080p frames each (links to one noise frame)."""
+    import shutil
+
+    import cv2
+
+    shutil.copytree(objects_dir, root / "objects")
+    (root / "study.yaml").write_text("name: busy\nobjects: {2: bar, 3: green bar}\n")
+    frame = root / "frame.jpg"
+    cv2.imwrite(str(frame), np.random.default_rng(0).integers(0, 255, (1080, 1920, 3), dtype=np.uint8))
+    for s in range(sessions):
+        rgb = root / "recordings" / f"s{s}" / "rgb"
+        rgb.mkdir(parents=True)
+        (rgb.parent / "session.yaml").write_text(f"giver: p{s}\nreceiver: p{s + 1}\n")
+        for k in range(frames):
+            (rgb / f"{k:05d}.jpg").hardlink_to(frame)
+    frame.unlink()
+    return root
+
+
+def test_ctrl_c_during_extraction_leaves_no_half_file(tmp_path, synthetic_objects_dir):
+    """Extraction on two processes, Ctrl-C once a session is cached: status 130, the one line last
+    (no pool worker's traceback, no progress bar drawn after it), no temporary file, no table and
+    no lock left."""
+    import time
+
+    out = tmp_path / "out"
+    study = _busy_study(tmp_path / "study", synthetic_objects_dir)
+    child = _interruptible(["extract", str(study), "--out", str(out), "--workers", "2", "--calibration", "fixed"])
+    deadline = time.monotonic() + 120
+    while not list((out / "cache").glob("*.parquet")) and child.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert child.poll() is None, "the extraction ended before it could be interrupted"
+    status, lines = _ctrl_c(child)
+    assert status == 130 and lines[-1] == "handover extract: interrupted", lines[-5:]
+    assert not any("Traceback" in line or "SpawnPoolWorker" in line for line in lines), lines[-10:]
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+    assert not (out / "samples.parquet").exists() and not (out / ".handoverlib.lock").exists()

@@ -1,12 +1,16 @@
 """The explorer in a real JupyterLab, as an analyst opens it: headless Chromium opens
 ``notebooks/05_explore_clusters.py`` (jupytext) in a workspace, runs all cells from ``notebooks/``,
-moves k with the slider and clicks a point of the scatter; the heat map and the frame view must
-follow. Saving the notebook afterwards leaves its source as it was (no outputs reach the file)."""
+counts the scatter's points, hovers over one and clicks it, moves k with the slider; the frame view
+and the heat map must follow. The cells' outputs are the app only (no log line, no report figure),
+the console has no SEVERE entry and nothing is asked from outside the machine. Saving the notebook
+afterwards leaves its source as it was (no outputs reach the file)."""
 import time
 
 import pytest
 
-from browser import RETRY, heat_map_k, move_k_one_step, require_browser
+from browser import (LOG_TEXT, RETRY, external_requests, heat_map_k, hover_and_click_a_point,
+                     images_outside_the_explorer, move_k_one_step, require_browser, scatter_points,
+                     severe_console_entries, visible_images)
 from conftest import REPO, WORKSPACE
 
 pytestmark = pytest.mark.slow
@@ -46,9 +50,8 @@ def analyst_workspace(root, study):
     return workspace, notebook
 
 
-def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_path):
-    from selenium.common.exceptions import TimeoutException
-    from selenium.webdriver.common.action_chains import ActionChains
+def test_the_explorer_runs_in_jupyterlab_shows_its_scatter_and_follows_the_k_slider(ci_study, tmp_path):
+    import pandas as pd
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
@@ -56,9 +59,10 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
 
     require_browser()
     workspace, notebook = analyst_workspace(tmp_path / "lab", ci_study)
+    samples = pd.read_parquet(workspace.extraction_dir("ci") / "samples.parquet")
     source = notebook.read_text()
     heat = (By.CSS_SELECTOR, "table.heat-map")
-    with jupyter_lab(workspace.root) as (url, token), webdriver((1600, 1300)) as driver:
+    with jupyter_lab(workspace.root) as (url, token), webdriver((1600, 1300), logs=True) as driver:
         driver.get(f"{url}/lab/tree/notebooks/05_explore_clusters.py?token={token}")
         WebDriverWait(driver, 120).until(lambda d: d.execute_script(KERNEL_IDLE))
         driver.execute_script(RUN_ALL)
@@ -68,26 +72,20 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
         driver.execute_script("Array.from(document.querySelectorAll('button')).filter(b => b.textContent.trim() "
                               "=== 'No').forEach(b => b.click())")
         move_k_one_step(driver, k)
-        # a click on a point of the scatter shows that sample's frame
-        driver.execute_script("arguments[0].scrollIntoView({block: 'center'})",
-                              driver.find_element(By.CSS_SELECTOR, ".js-plotly-plot"))
-        time.sleep(1)
-        point = WebDriverWait(driver, 30).until(
-            lambda d: (d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer path.point") or [None])[0])
-        for attempt in range(3):
-            ActionChains(driver).move_to_element(point).click().perform()
-            try:
-                WebDriverWait(driver, 20).until(
-                    lambda d: "sample " in d.find_element(By.CSS_SELECTOR, ".handover-explorer").text)
-                break
-            except TimeoutException:
-                point = driver.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer path.point")[0]
-        assert "sample " in driver.find_element(By.CSS_SELECTOR, ".handover-explorer").text
+        # the scatter holds every sample; hovering names one, a click shows its frame with the grasp
+        WebDriverWait(driver, 60).until(lambda d: scatter_points(d) == len(samples))
+        hover, caption = hover_and_click_a_point(driver)
+        assert hover[0] in samples["object"].tolist() and f"{hover[0]}, {hover[-1]}" in caption
         # the curves, Fig 4.6 on the objects and now the clicked sample's frame: three images shown
-        WebDriverWait(driver, 60).until(lambda d: d.execute_script(
-            "return Array.from(document.querySelectorAll('.handover-explorer img'))"
-            ".filter(i => i.offsetParent !== null && i.naturalWidth > 0).length") >= 3)
+        WebDriverWait(driver, 60).until(lambda d: visible_images(d) >= 3)
+        # the cells show the app only: no log line, no figure saved for the report (the last cell ran)
+        WebDriverWait(driver, 120).until(lambda d: d.execute_script(KERNEL_IDLE))
+        outputs = "\n".join(o.text for o in driver.find_elements(By.CSS_SELECTOR, ".jp-OutputArea-output"))
+        assert not LOG_TEXT.search(outputs), LOG_TEXT.search(outputs)
+        assert "sweep cached" not in outputs and images_outside_the_explorer(driver, ".jp-OutputArea-output") == 0
         time.sleep(1)                               # let it paint before the screenshot
+        assert severe_console_entries(driver) == []
+        assert external_requests(driver) == []
         kept = WORKSPACE.reports / "browser-tests"
         kept.mkdir(parents=True, exist_ok=True)
         driver.save_screenshot(str(kept / "explorer.png"))
@@ -96,4 +94,5 @@ def test_the_explorer_runs_in_jupyterlab_and_follows_the_k_slider(ci_study, tmp_
     assert (kept / "explorer.png").stat().st_size > 10_000
     assert notebook.read_text() == source
     assert sorted(p.name for p in notebook.parent.glob("05_*")) == [notebook.name]
-    assert (workspace.reports / "ci" / "explore_clusters" / "explorer.png").is_file()   # anchored at the workspace
+    report = workspace.reports / "ci" / "explore_clusters"            # anchored at the workspace
+    assert (report / "explorer.png").is_file() and "sweep cached" in (report / "log.txt").read_text()

@@ -236,8 +236,11 @@ def test_missing_and_foreign_files(tmp_path):
     with pytest.raises(WeightsError, match="not a handoverlib model file"):
         load_model(tmp_path / "list.pt")
     (tmp_path / "junk.pt").write_bytes(b"not a torch file")
-    with pytest.raises(WeightsError, match="cannot load the model file safely"):
+    with pytest.raises(WeightsError, match="a text file, not a model file"):
         load_model(tmp_path / "junk.pt")
+    (tmp_path / "pickle.pt").write_bytes(b"\x80\x04garbage")          # an old torch.save: PyTorch says why
+    with pytest.raises(WeightsError, match="cannot load the model file safely"):
+        load_model(tmp_path / "pickle.pt")
 
 
 def test_predict_command_says_which_file_and_key_on_one_line(payload, tmp_path, capsys):

@@ -96,6 +96,61 @@ def test_rgbd_captures_look_like_kinect_ones(ci_study):
     assert len(ci_study.captures("test")) == 12
 
 
+def test_every_training_object_has_a_tagged_reference_shot(ci_study, detector):
+    """reference-shots/<object>/: the 1080p colour view, the registered image and the depth of one
+    tagged shot in the reference pose; the truth maps the colour view to both."""
+    table = ci_study.truth("captures")
+    assert table.loc[table["split"] != "shot", "rgb_homography"].isna().all()
+    shots = table[table["split"] == "shot"].set_index("object")
+    assert set(shots.index) == set(TRAINING_OBJECTS.values())
+    assert shots["tagged"].all() and shots["rgb_inside"].astype(bool).all() and (shots["rotation_deg"] == 0).all()
+    for name in ("hammer", "cup"):
+        folder, shot = ci_study.root / "reference-shots" / name, shots.loc[name]
+        rgb = read_image(folder / "rgb" / "0.jpg", mirrored=True)
+        assert rgb.shape == (1080, 1920, 3) and read_image(folder / "registered" / "0.jpg").shape == (424, 512, 3)
+        assert (folder / "depth" / "0").stat().st_size == 512 * 424 * 4
+        [tag] = [d for d in detector.detect(rgb) if d.tag_id == shot["tag_id"]]
+        to_rgb = np.array(shot["rgb_homography"].split(), np.float64).reshape(3, 3)
+        to_registered = np.array(shot["rgb_to_registered"].split(), np.float64).reshape(3, 3)
+        placed = np.array(shot["homography"].split(), np.float64).reshape(3, 3)
+        np.testing.assert_allclose(to_registered @ to_rgb, placed, atol=1e-6)
+        reference = ci_study.objects[int(shot["tag_id"])]
+        corners = cv2.perspectiveTransform(np.asarray(reference.tag_corners, np.float64)[None], to_rgb)[0]
+        assert np.abs(np.asarray(tag.corners) - corners).max() < 1.5        # the reference's scale, where the truth says
+
+
+def test_the_export_is_the_study_as_a_lab_has_it(ci_study, tmp_path):
+    """export_as_user: no truth, no reference objects, no test captures; one session a ROS bag of
+    the twin's JPEG bytes, the others JPEG folders; the manifest names each object's shot."""
+    import json
+
+    from handoverlib.study.check import check_study
+    from handoverlib.study.sources import frame_names, read_frames, session_source
+    from handoverlib.synth.export import export_as_user
+
+    exported = export_as_user(ci_study.root, tmp_path / "lab", bag_session=1)
+    study = Study.open(exported.root)
+    assert sorted(p.name for p in exported.root.iterdir()) == [
+        "captures", "manifest.json", "objects", "recordings", "reference-shots", "study.yaml"]
+    assert study.object_names == ci_study.object_names and not study.description.get("test_objects")
+    assert not {"fingerprint", "generator", "kind", "seed"} & set(study.description)
+    assert not any((exported.root / "objects").iterdir())
+    assert {k: len(v) for k, v in study.captures("train").items()} == {k: len(v) for k, v in ci_study.captures("train").items()}
+    manifest = json.loads(exported.manifest.read_text())
+    assert [(o["tag_id"], o["name"]) for o in manifest["objects"]] == sorted(ci_study.object_names.items())
+    assert all((exported.root / o["capture"]).parent.joinpath("rgb", "0.jpg").is_file() for o in manifest["objects"])
+    twin_session, bagged = ci_study.sessions[1], study.sessions[1]
+    source = session_source(bagged.folder)
+    assert source == exported.bag and bagged.mirrored is True and manifest["bag"]["session"] == bagged.name
+    names = frame_names(source)
+    assert [exported.bag_frames[n] for n in names] == [f.name for f in twin_session.frames()]
+    for name, frame in read_frames(source, names[:3], mirrored=True):
+        assert (frame == read_image(twin_session.folder / "rgb" / exported.bag_frames[name], mirrored=True)).all()
+    assert [p.name for p in study.sessions[0].frames()] == [p.name for p in ci_study.sessions[0].frames()]
+    problems = check_study(exported.root, sample_frames=0)
+    assert [p.path for p in problems] == ["objects/objects.db"]            # the objects are the user's to make
+
+
 def test_extraction_recovers_the_truth_on_handover_moments(ci_study):
     frames = ci_study.truth("frames")
     result = evaluate_frames(ci_study, frames[frames["phase"] == "moment"])

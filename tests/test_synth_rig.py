@@ -114,6 +114,43 @@ def test_backgrounds_follow_their_probabilities(objects):
     assert render_capture(objects[108], np.random.default_rng(0), CaptureRigConfig.dark_mat()).background == "mat"
 
 
+# ----------------------------------------------------------------------------- the colour view (reference shots)
+@pytest.mark.parametrize("tag", [2, 20])
+def test_the_colour_view_is_the_registered_scene_at_the_reference_scale(objects, detector, tag):
+    """A shot's 1080p colour view: the object at its reference's own scale, its tag where the
+    truth says, and the registered image the same scene through the Kinect's similarity; the
+    registered image and the depth are those of the same seed without the colour view."""
+    from handoverlib.synth.captures import (KINECT_RGB_CENTRE_IN_REGISTERED, KINECT_RGB_TO_REGISTERED_SCALE,
+                                            shot_height_mm)
+
+    obj = objects[tag]
+    height = shot_height_mm(obj)
+    assert height == pytest.approx(710.0, abs=0.1)              # 0.5 px/mm at 670 mm, the reference at 1.4
+    rig = CaptureRigConfig().for_reference_shot(height)
+    cap = render_capture(obj, np.random.default_rng([9, tag]), rig, tagged=True, rgb=True, rotation=0.0)
+    plain = render_capture(obj, np.random.default_rng([9, tag]), rig, tagged=True, rotation=0.0)
+    assert plain.rgb is None and (plain.colour == cap.colour).all() and (plain.depth == cap.depth).all()
+    assert cap.rgb.shape == (1080, 1920, 3) and cap.rgb_inside
+    S, H_rgb = cap.rgb_to_registered, cap.rgb_homography
+    assert np.linalg.det(H_rgb[:2, :2]) == pytest.approx(1.0, abs=1e-9)             # 1 colour px = 1 reference px
+    assert S[0, 0] == S[1, 1] == pytest.approx(KINECT_RGB_TO_REGISTERED_SCALE) and S[0, 1] == S[1, 0] == 0
+    np.testing.assert_allclose(S @ [959.5, 539.5, 1], [*KINECT_RGB_CENTRE_IN_REGISTERED, 1])
+    np.testing.assert_allclose(S @ H_rgb, cap.homography, atol=1e-9)                # one placement, two cameras
+    [seen] = [d for d in detector.detect(cap.rgb) if d.tag_id == tag]
+    corners = np.asarray(seen.corners, np.float64)
+    side = np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).mean()
+    assert side == pytest.approx(obj.tag_side_px, abs=0.3)
+    true_centre = cv2.perspectiveTransform(np.array([[obj.tag_centre_px]], np.float64), H_rgb)[0, 0]
+    assert np.linalg.norm(corners.mean(axis=0) - true_centre) < 1.0
+    # the reference pose brought back from the colour view is the reference (light and noise aside)
+    back = cv2.warpPerspective(cap.rgb, np.linalg.inv(H_rgb), (500, 500), flags=cv2.INTER_LINEAR)
+    opaque = cv2.erode(obj.alpha, np.ones((5, 5), np.uint8)) > 250
+    ratio = back[opaque].astype(float).mean(axis=0) / np.maximum(obj.image[opaque].astype(float).mean(axis=0), 1)
+    assert ((ratio > 0.5) & (ratio < 1.5)).all(), ratio
+    again = render_capture(obj, np.random.default_rng([9, tag]), rig, tagged=True, rgb=True, rotation=0.0)
+    assert (again.rgb == cap.rgb).all()
+
+
 # ----------------------------------------------------------------------------- prepared images
 def test_jpeg_round_trip_is_recorded_and_changes_little():
     rng = np.random.default_rng(0)

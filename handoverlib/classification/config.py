@@ -10,7 +10,7 @@ from functools import partial
 from typing import TYPE_CHECKING, Literal
 
 from handoverlib.classification.constants import LAYERS, THESIS_TRAINABLE
-from handoverlib.config import Validated
+from handoverlib.config import MAX_SEED, Validated
 from handoverlib.errors import SettingsError
 
 if TYPE_CHECKING:
@@ -28,12 +28,12 @@ class ClassificationConfig(Validated):
     AlexNet's own). ``impact_steps`` are the numbers of object pairs of the object-impact study.
     """
 
-    copies_per_photo: int = field(default=10, metadata={"min": 1, "doc": "augmented images made from each RG-D photograph"})
-    folds: int = field(default=5, metadata={"min": 2, "doc": "cross-validation folds over the training objects' photographs"})
-    batch_size: int = field(default=128, metadata={"min": 1, "doc": "images per optimisation step (thesis: 128)"})
-    learning_rate: float = field(default=1e-4, metadata={"above": 0,
+    copies_per_photo: int = field(default=10, metadata={"min": 1, "max": 200, "doc": "augmented images made from each RG-D photograph"})
+    folds: int = field(default=5, metadata={"min": 2, "max": 50, "doc": "cross-validation folds over the training objects' photographs"})
+    batch_size: int = field(default=128, metadata={"min": 1, "max": 8192, "doc": "images per optimisation step (thesis: 128)"})
+    learning_rate: float = field(default=1e-4, metadata={"above": 0, "max": 1,
         "doc": "Adam's learning rate (thesis: 0.0001; YAML reads 1e-4 as text, write 1.0e-4)"})
-    epochs: int = field(default=20, metadata={"min": 1, "doc": "passes over the training images per fold (thesis: 20)"})
+    epochs: int = field(default=20, metadata={"min": 1, "max": 10_000, "doc": "passes over the training images per fold (thesis: 20)"})
     dropout: float = field(default=0.5, metadata={"min": 0, "below": 1, "doc": "dropout of fc6 and fc7 (thesis: 0.5)"})
     trainable: tuple[str, ...] | Literal["all"] = field(default=THESIS_TRAINABLE, metadata={
         "doc": "layers that train: a list of names (thesis: [fc6, fc7, fc8, head]) or 'all'"})
@@ -46,26 +46,26 @@ class ClassificationConfig(Validated):
     device: Literal["cpu", "cuda", "auto"] = field(default="cpu", metadata={"doc": "cpu, cuda or auto"})
     autocast: Literal["bfloat16", "off", "auto"] = field(default="auto", metadata={
         "doc": "bfloat16, off or auto (bfloat16 where the CPU runs it faster)"})
-    impact_steps: tuple[int, ...] = field(default=(1, 2, 3, 4, 5), metadata={"min": 1,
+    impact_steps: tuple[int, ...] = field(default=(1, 2, 3, 4, 5), metadata={"min": 1, "max": 100,
         "doc": "object-impact study: numbers of object pairs to train on, e.g. [1, 2, 3, 4, 5]"})
     init: Literal["he", "krizhevsky"] = field(default="he", metadata={
         "doc": "initialisation of layers not loaded from weights: he (default) or krizhevsky"})
     leave_one_object_out: bool = field(default=True, metadata={
         "doc": "also score each training object with a network trained without it"})
-    seed: int = field(default=0, metadata={"doc": "seed of the folds, augmentation and training (default: the profile's)"})
+    seed: int = field(default=0, metadata={"min": 0, "max": MAX_SEED, "doc": "seed of the folds, augmentation and training (default: the profile's)"})
     learner: Literal["alexnet", "compact", "descriptors"] = field(default="alexnet", metadata={
         "doc": "alexnet (the thesis's network), compact (a small CNN trained whole, on-the-fly augmentation) "
                "or descriptors (a kernel model on the object's shape descriptors)"})
-    compact_epochs: int = field(default=15, metadata={"min": 1, "doc": "epochs of the compact network"})
-    compact_learning_rate: float = field(default=0.003, metadata={"above": 0,
+    compact_epochs: int = field(default=15, metadata={"min": 1, "max": 10_000, "doc": "epochs of the compact network"})
+    compact_learning_rate: float = field(default=0.003, metadata={"above": 0, "max": 1,
         "doc": "peak learning rate of the compact network (one-cycle schedule)"})
     compact_dropout: float = field(default=0.3, metadata={"min": 0, "below": 1, "doc": "dropout of the compact network"})
     compact_input_size: int = field(default=96, metadata={"min": 16, "max": 512,
         "doc": "side the compact network resizes each 227 px image to"})
-    descriptor_epochs: int = field(default=80, metadata={"min": 1, "doc": "epochs of the descriptor model"})
-    descriptor_learning_rate: float = field(default=0.01, metadata={"above": 0,
+    descriptor_epochs: int = field(default=80, metadata={"min": 1, "max": 10_000, "doc": "epochs of the descriptor model"})
+    descriptor_learning_rate: float = field(default=0.01, metadata={"above": 0, "max": 1,
         "doc": "Adam's learning rate of the descriptor model (batches of at least 128)"})
-    descriptor_weight_decay: float = field(default=1e-3, metadata={"min": 0,
+    descriptor_weight_decay: float = field(default=1e-3, metadata={"min": 0, "max": 10,
         "doc": "L2 penalty of the descriptor model's kernel head, biases included (1 / (C n) of a "
                "kernel logistic regression on n images: C ~ 4 at the default profile's ~256)"})
     jpeg_quality: tuple[int, int] = field(default=(95, 95), metadata={"min": 1, "max": 100,

@@ -202,12 +202,52 @@ def save_model(path: str | Path, model: torch.nn.Module, classes: Sequence[str],
     return Path(path)
 
 
+_ZIP_MAGIC = b"PK\x03\x04"        # torch.save's archive
+_PICKLE_MAGIC = b"\x80"           # an old torch.save (a bare pickle, protocol 2 or later)
+
+
+def _check_container(path: Path) -> None:
+    """What the file is, told from its first bytes before PyTorch reads it, so that a file of the
+    wrong kind is named as such rather than in PyTorch's words (a JSON file as ``weights_only``'s
+    advice, a cut file as an "internal miniz error").
+
+    Raises
+    ------
+    WeightsError
+        An empty file, a JSON or text file (a ``settings.json`` or ``model.json`` given for the
+        model), a zip archive cut short (its directory at the end missing), or not a model archive.
+    """
+    import zipfile
+
+    try:
+        with open(path, "rb") as file:
+            head = file.read(64)
+    except OSError as exc:
+        raise WeightsError(f"{path}: cannot read the model file ({exc.strerror or exc})") from None
+    fix = "give the model.pt that `handover train` wrote"
+    if not head:
+        raise WeightsError(f"{path}: an empty file, not a model; {fix}")
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    if text[:1] in (b"{", b"["):
+        raise WeightsError(f"{path}: a JSON file, not a model (a settings.json or model.json?); {fix} "
+                           "(--settings takes the settings.json)")
+    if head.startswith(_ZIP_MAGIC):
+        if not zipfile.is_zipfile(path):
+            raise WeightsError(f"{path}: the model file is cut short or damaged (its archive has no directory at "
+                               "the end: an interrupted copy or download?); copy it again whole, or train again")
+        return
+    if not head.startswith(_PICKLE_MAGIC):
+        kind = "a text file" if all(32 <= b < 127 or b in (9, 10, 13) for b in head) else "an unknown format"
+        raise WeightsError(f"{path}: {kind}, not a model file (a handoverlib model is a PyTorch archive); {fix}")
+
+
 def _read_payload(path: Path) -> dict:
     """The file's contents, read with ``torch.load(weights_only=True)``: a dict tagged :data:`MODEL_FORMAT`."""
     if not path.exists():
         raise WeightsError(f"model file {path} does not exist")
     if not path.is_file():
         raise WeightsError(f"model file {path} is not a regular file")
+    _check_container(path)
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - torch raises many types; all mean "not loadable safely"

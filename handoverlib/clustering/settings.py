@@ -14,6 +14,10 @@ if TYPE_CHECKING:
     from handoverlib.clustering.estimator import HandoverClustering
 
 
+#: The largest number of clusters a sweep tries (the thesis's went to 15; each k is a k-means run).
+MAX_K = 100
+
+
 @dataclass(frozen=True)
 class ClusteringConfig(Validated):
     """How samples become handover classes; the defaults are the thesis's (section 3.3.3).
@@ -23,9 +27,11 @@ class ClusteringConfig(Validated):
     """
 
     n_components: int | float = field(default=3, metadata={
-        "doc": "PCA components (int), or the share of variance to keep (a float in (0, 1))"})
-    k_range: tuple[int, int] = field(default=(2, 15), metadata={"doc": "[smallest, largest] k of the k-means sweep"})
-    n_init: int = field(default=10, metadata={"min": 1, "doc": "k-means restarts per k"})
+        "doc": f"PCA components (an int from 1 to {len(CLUSTERED_FEATURES)}), or the share of variance to keep "
+               "(a float in (0, 1))"})
+    k_range: tuple[int, int] = field(default=(2, 15), metadata={"min": 2, "max": MAX_K,
+                                                               "doc": "[smallest, largest] k of the k-means sweep"})
+    n_init: int = field(default=10, metadata={"min": 1, "max": 1000, "doc": "k-means restarts per k"})
     rule: Literal["plurality", "majority"] = field(default="plurality", metadata={
         "doc": "objects without a majority cluster: plurality (the thesis's exception) or majority (unassigned)"})
 

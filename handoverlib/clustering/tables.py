@@ -17,6 +17,7 @@ from handoverlib.clustering.assignment import cluster_settings
 from handoverlib.clustering.comparison import compare_clusterers
 from handoverlib.clustering.estimator import HandoverClustering
 from handoverlib.errors import ClusteringError
+from handoverlib.files import atomic_writes
 
 log = logging.getLogger(__name__)
 
@@ -74,24 +75,24 @@ class ClusteringTables:
             ``out_dir`` is an existing file, or a folder or table cannot be made there.
         """
         out_dir = make_output_folder(out_dir)
-        paths = []
-        for f in fields(self):
-            path = out_dir / TABLE_FILES[f.name]
-            _write_table(path, getattr(self, f.name))
-            paths.append(path)
+        paths = [out_dir / TABLE_FILES[f.name] for f in fields(self)]
+        try:
+            with atomic_writes(paths, "w", encoding="utf-8", newline="") as files:   # every table or none
+                for f, file in zip(fields(self), files):
+                    _write_table(file, getattr(self, f.name))
+        except OSError as exc:
+            raise ClusteringError(f"{exc.filename or out_dir}: cannot write the clustering tables "
+                                  f"({exc.strerror or exc}); none was changed") from exc
         log.info("clustering tables -> %s", out_dir)
         return paths
 
 
-def _write_table(path: Path, value) -> None:
-    """A DataFrame as CSV, anything else as JSON; a named error if the file cannot be written."""
-    try:
-        if isinstance(value, pd.DataFrame):
-            value.to_csv(path)
-        else:
-            path.write_text(json.dumps(value, indent=2))
-    except OSError as exc:
-        raise ClusteringError(f"{path}: cannot write the clustering table ({exc.strerror or exc})") from exc
+def _write_table(file, value) -> None:
+    """A DataFrame as CSV, anything else as JSON, into an open text file."""
+    if isinstance(value, pd.DataFrame):
+        value.to_csv(file)
+    else:
+        file.write(json.dumps(value, indent=2))
 
 
 def check_output_folder(out_dir: str | Path) -> Path:

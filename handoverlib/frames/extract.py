@@ -29,6 +29,7 @@ class RejectionReason(str, enum.Enum):
     """Why a frame gave no observation."""
 
     UNREADABLE_IMAGE = "unreadable-image"
+    FRAME_SIZE_DIFFERS = "frame-size-differs"          # a session's frame of another size than its others
     FRAME_TOO_SMALL = "frame-too-small"
     NO_TAG_IN_ROI = "no-tag-in-roi"
     MULTIPLE_TAGS_IN_ROI = "multiple-tags-in-roi"
@@ -61,7 +62,7 @@ class ExtractionConfig(Validated):
     roi: Roi = field(default_factory=Roi)
     crop_size: int = bounded(thesis.OBJECT_CROP, min=16, max=4096)
     skin: SkinRange = field(default_factory=SkinRange)
-    min_grasp_area: float = bounded(0.0, min=0)
+    min_grasp_area: float = bounded(0.0, min=0, max=4096 ** 2)
     convention: Convention = "corrected"
 
     def check(self):

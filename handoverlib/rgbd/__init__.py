@@ -11,6 +11,8 @@ reference object loads none of the classification stack. Submodules, in the orde
                   and a raw capture made as a model's inputs (:func:`capture_input`)
 ``mask``          the object of a prepared image (:func:`object_mask`) and its fragment cloud
 ``shape``         its shape descriptors (:func:`shape_descriptors`, :data:`DESCRIPTORS`)
+``reference``     a reference object made from a shot of it with its tag (:func:`make_reference`,
+                  ``handover objects add``)
 ================  ===================================================================================
 
 The package exports the names below, each imported on first use.
@@ -25,5 +27,8 @@ _EXPORTS = {
                 "rgd_full", "rgd_image"),
     "mask": ("MaskConfig", "fragment_cloud", "object_mask"),
     "shape": ("DESCRIPTORS", "DESCRIPTOR_VERSION", "descriptor_table", "shape_descriptors"),
+    "reference": ("MadeReference", "ReferenceConfig", "ReferenceRejected", "Shot", "add_to_objects", "check_can_add",
+                  "compare_to_reference", "draw_reference", "make_reference", "read_shot", "reference_from_files",
+                  "registered_to_colour"),
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

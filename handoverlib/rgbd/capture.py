@@ -15,10 +15,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from handoverlib.errors import CaptureError
-from handoverlib.imageio import read_bounded, read_image
+from handoverlib.imageio import colour_channels, decode_image, exif_orientation, read_bounded
+
+#: What each EXIF orientation does to the picture when it is read.
+_ORIENTATIONS = {2: "mirrored", 3: "turned half a turn", 4: "flipped upside down", 5: "mirrored and turned a quarter",
+                 6: "turned a quarter clockwise", 7: "mirrored and turned a quarter", 8: "turned a quarter anticlockwise"}
 
 DEPTH_SHAPE: tuple[int, int] = (424, 512)     # rows, cols of a Kinect v2 depth frame
 
@@ -78,11 +83,23 @@ def read_capture(colour_path: str | Path, depth_path: str | Path, *, name: str |
     Raises
     ------
     CaptureError
-        A colour image whose size is not the depth's, or a bad depth file.
+        A greyscale colour image, one with an EXIF orientation that turns it, one whose size is not
+        the depth's, or a bad depth file.
     UnreadableImageError
         A missing or undecodable colour image.
     """
-    colour = read_image(colour_path, mirrored=mirrored)
+    data = read_bounded(colour_path)
+    if colour_channels(data) == 1:
+        raise CaptureError(f"{colour_path}: a greyscale image; the object is told from the table and its grasp "
+                           "measured by colour, so a capture without colour would measure another thing: give the "
+                           "registered colour image")
+    turned = exif_orientation(data)
+    if turned not in (None, 1):                 # OpenCV would turn it: its pixels would no longer meet the depth's
+        raise CaptureError(f"{colour_path}: its EXIF orientation ({turned}: {_ORIENTATIONS.get(turned, 'turned')}) "
+                           "turns the picture when it is read, and a registered capture must be used as the camera "
+                           "wrote it, pixel for pixel with its depth: save it without the orientation tag")
+    colour = decode_image(data, name=str(colour_path))
+    colour = cv2.flip(colour, 1) if mirrored else colour
     depth = read_depth(depth_path, mirrored=mirrored)
     if colour.shape[:2] != depth.shape:
         raise CaptureError(f"{colour_path}: colour of {colour.shape[1]}x{colour.shape[0]} px, "

@@ -21,7 +21,7 @@ from handoverlib import config
 from handoverlib.errors import HandoverError
 from handoverlib.frames.objects import parse_objects_line
 from handoverlib.imageio import decode_image, image_size, read_bounded
-from handoverlib.study.layout import depth_of
+from handoverlib.study.layout import depth_of, same_person
 from handoverlib.study.rosbag import bag_frame_names, find_bag
 from handoverlib.study.sources import IMAGE_SUFFIXES, VIDEO_SUFFIXES, read_frames
 
@@ -138,7 +138,7 @@ def _object_names(description: dict, root: Path, found: _Found) -> dict[int, str
         tag = key if isinstance(key, int) and not isinstance(key, bool) else \
             int(key) if isinstance(key, str) and key.strip().isdigit() else None
         if tag is None or tag < 0:
-            found.add(path, f"objects: {key!r}", "a tag id must be a whole number >= 0",
+            found.add(path, f"objects: {config.excerpt(key)}", "a tag id must be a whole number >= 0",
                       "use the tag36h11 id printed on the object's tag")
         elif name is None or not str(name).strip():
             found.add(path, f"objects: {key}", "the object has no name", "name the object")
@@ -146,7 +146,7 @@ def _object_names(description: dict, root: Path, found: _Found) -> dict[int, str
             names[tag] = str(name)
     duplicates = sorted({n for n in names.values() if list(names.values()).count(n) > 1})
     for name in duplicates:
-        found.add(path, "objects", f"the name {name!r} is given to two tags", "give each object its own name")
+        found.add(path, "objects", f"the name {config.excerpt(name)} is given to two tags", "give each object its own name")
     return names
 
 
@@ -161,7 +161,7 @@ def _test_object_names(description: dict, root: Path, found: _Found) -> set[str]
     for key, entry in listed.items():
         if not (isinstance(entry, (list, tuple)) and len(entry) == 2
                 and all(isinstance(v, (str, int)) and not isinstance(v, bool) for v in entry)):
-            found.add(path, f"test_objects: {key!r}", f"must be [name, class], not {entry!r}",
+            found.add(path, f"test_objects: {config.excerpt(key)}", f"must be [name, class], not {config.excerpt(entry)}",
                       "write the object's name and its class label, e.g. [spoon, A]", blocking=False)
         else:
             names.add(str(entry[0]))
@@ -194,7 +194,7 @@ def _check_objects(root: Path, names: dict[int, str], found: _Found) -> set[int]
         tags.add(record.tag_id)
         _check_reference_images(db, number, record, found)
     for tag in sorted(set(names) - tags):
-        found.add(db, f"tag {tag}", f"study.yaml lists object {names[tag]!r} but objects.db has no line for it",
+        found.add(db, f"tag {tag}", f"study.yaml lists object {config.excerpt(names[tag])} but objects.db has no line for it",
                   "add its reference object, or remove it from study.yaml")
     for tag in sorted(tags - set(names)):
         if names:
@@ -281,10 +281,12 @@ def _check_session_yaml(folder: Path, found: _Found) -> None:
         if not isinstance(value, (str, int)) or isinstance(value, bool) or not str(value).strip():
             found.add(path, key, f"no {key} named", f"write {key}: <participant id>")
     if "mirrored" in meta and not isinstance(meta["mirrored"], bool):
-        found.add(path, "mirrored", f"must be true or false, not {meta['mirrored']!r}",
+        found.add(path, "mirrored", f"must be true or false, not {config.excerpt(meta['mirrored'])}",
                   "write mirrored: true for frames stored mirrored (the Kinect's), false for a camera's own")
-    if meta.get("giver") is not None and str(meta.get("giver")) == str(meta.get("receiver")):
-        found.add(path, "giver, receiver", f"the giver and the receiver are the same person ({meta['giver']!r})",
+    if meta.get("giver") is not None and meta.get("receiver") is not None \
+            and same_person(meta["giver"], meta["receiver"]):
+        found.add(path, "giver, receiver", f"the giver and the receiver are the same person ({config.excerpt(meta['giver'])} and "
+                  f"{config.excerpt(meta['receiver'])}): a handover has two people, and the receiver's skin is told from the giver's",
                   "name the two people of the handover")
 
 
@@ -373,7 +375,7 @@ def _check_captures(root: Path, part: str, objects: set[str], found: _Found) -> 
         name = obj.name.replace("-", " ")
         if objects and name not in objects:
             listed = "objects" if part == "captures" else "test_objects"
-            add(obj, "", f"no object {name!r} in study.yaml's {listed}",
+            add(obj, "", f"no object {config.excerpt(name)} in study.yaml's {listed}",
                       f"name the folder after an object of {listed} (spaces as '-')")
         colours = sorted((obj / "registered").glob("*.jpg"))
         if not colours:

@@ -46,6 +46,7 @@ from handoverlib.frames.features import RAW_FEATURES, handover_features
 from handoverlib.frames.grasp import Grasp, SkinRange
 from handoverlib.frames.objects import ObjectLibrary
 from handoverlib.engine import Engine
+from handoverlib.files import LOCK_NAME, atomic_writes, check_writable, output_lock
 from handoverlib.study.cache import (_digest, _kept_path, _objects_key, _read_cache, _read_kept_objects,
                                      _session_key, _source_listing, _write_atomically, _write_kept_objects,
                                      kept_object)
@@ -55,7 +56,7 @@ from handoverlib.study.skin import calibrate_skin
 from handoverlib.imageio import check_output_folder
 from handoverlib.study.check import check_study
 from handoverlib.study.rosbag import is_bag
-from handoverlib.study.sources import frame_names, frames_mirrored, read_frames, session_source
+from handoverlib.study.sources import frame_names, frames_mirrored, read_frames, session_frame_size, session_source
 from handoverlib.study.layout import Session, Study, StudyError
 from handoverlib.frames.tags import TagDetector
 
@@ -80,6 +81,7 @@ class Chunk:
     keep_objects: bool = False
     kept_objects: str | None = None
     mirrored: bool = True
+    frame_size: tuple[int, int] | None = None     # (width, height) of the session's frames; others are rejected
 
 
 class _Worker:
@@ -113,6 +115,12 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, dict]:
         for name, frame in frames:
             if isinstance(frame, Exception):
                 row, pixels = {"status": "rejected", "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(frame)}, None
+            elif chunk.frame_size is not None and (frame.shape[1], frame.shape[0]) != chunk.frame_size:
+                (w, h), (sw, sh) = (frame.shape[1], frame.shape[0]), chunk.frame_size
+                row, pixels = {"status": "rejected", "reason": RejectionReason.FRAME_SIZE_DIFFERS.value,
+                               "detail": f"{w}x{h} px among the session's frames of {sw}x{sh} px: the ROI and "
+                                         "every threshold are in px, so a frame of another size measures another "
+                                         "thing (record one resolution per session)"}, None
             else:
                 analysis = analyse_frame(frame, _W.objects, _W.detector, settings)
                 row, pixels = frame_row(analysis, settings, rng, chunk.receiver_skin)
@@ -151,6 +159,10 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
         if s.name not in listings:
             listings[s.name] = _source_listing(source)
         key = _session_key(s, listings[s.name], skins[s.name][0], settings, objects_key, mirrored)
+        folder = source.is_dir() and not is_bag(source)
+        size = session_frame_size(source, frame_names(source)) if folder else None
+        if size is not None:                     # a session of mixed sizes: the others are rejections
+            key = _digest(key, "frame-size", size)
         if skins[s.name][1] != skins[s.name][0]:
             key = _digest(key, asdict(skins[s.name][1]))
         if only is not None:
@@ -172,7 +184,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
         else:
             for i in range(0, max(len(names), 1), settings.chunk_size):
                 chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]),
-                                    skins[s.name][0], i, skins[s.name][1], keep_objects, kept_file, mirrored))
+                                    skins[s.name][0], i, skins[s.name][1], keep_objects, kept_file, mirrored, size))
     expected = {s.name: sum(c.session == s.name for c in chunks) for s in sessions}
     pending: dict[str, list] = {name: [] for name in expected}
     total = sum(len(c.names) if c.names is not None else 1 for c in chunks)
@@ -301,6 +313,19 @@ def extract_study(study: Study | str | Path, out: str | Path,
     local processes (default: every core), or the workers of the Dask cluster at ``scheduler``
     (``"tcp://HOST:PORT"``, or ``"local"`` for a ``LocalCluster`` of ``workers`` processes); the
     tables are the same whatever the engine and the number of workers.
+
+    ``out`` is checked writable before any work, and held by one run at a time (its lock file
+    :data:`~handoverlib.files.LOCK_NAME`); the four tables are written together or not at all.
+    A session whose frames are not all of one size has the others rejected (``frame-size-differs``).
+
+    Raises
+    ------
+    StudyError
+        A study-wide fault (:func:`~handoverlib.study.check.check_study`'s blocking problems).
+    OutputError
+        ``out`` cannot be written.
+    BusyError
+        Another run is extracting into ``out``.
     """
     study = study if isinstance(study, Study) else Study.open(study)
     out = check_output_folder(out, HandoverError)
@@ -310,6 +335,14 @@ def extract_study(study: Study | str | Path, out: str | Path,
                          f"lists them all): " + "; ".join(str(p) for p in blocking[:5]))
     study.objects                                   # noqa: B018 - a bad objects folder is named before any work
     workers = workers or os.cpu_count() or 1
+    check_writable(out)                             # a read-only or forbidden output, named before any work
+    with output_lock(out / LOCK_NAME, f"the extraction {out}"):
+        return _extract(study, out, settings, workers, progress, scheduler)
+
+
+def _extract(study: Study, out: Path, settings: StudyExtractionConfig, workers: int, progress: bool,
+             scheduler: str | None) -> StudyExtraction:
+    """:func:`extract_study`'s work, in a checked output folder whose lock it holds."""
     sessions = study.sessions
     fixed = settings.frame.skin
     listings: dict[str, list] = {}
@@ -340,10 +373,12 @@ def extract_study(study: Study | str | Path, out: str | Path,
                                                           "reason": "empty-recording"})], ignore_index=True)
     skin = pd.DataFrame(skin_rows)
     out.mkdir(parents=True, exist_ok=True)
-    frames.to_parquet(out / "frames.parquet", index=False)
-    samples.to_parquet(out / "samples.parquet", index=False)
-    rejections.reset_index(drop=True).to_parquet(out / "rejections.parquet", index=False)
-    skin.to_csv(out / "skin.csv", index=False)
+    names = ("frames.parquet", "samples.parquet", "rejections.parquet", "skin.csv")
+    with atomic_writes([out / name for name in names]) as files:   # all four or none (a full disk keeps the last run's)
+        frames.to_parquet(files[0], index=False)
+        samples.to_parquet(files[1], index=False)
+        rejections.reset_index(drop=True).to_parquet(files[2], index=False)
+        files[3].write(skin.to_csv(index=False).encode())
     log.info("%s: %d samples, %d rejections", study.name, len(samples), len(rejections))
     return StudyExtraction(frames, samples, rejections.reset_index(drop=True), skin)
 

@@ -31,6 +31,15 @@ def read_yaml_mapping(path: Path) -> dict:
     return config.read_yaml_mapping(path, StudyError)
 
 
+def same_person(a, b) -> bool:
+    """Whether two participant ids of a ``session.yaml`` name one person: the same once spaces
+    around them and case are set aside, and numbers read as numbers (``1`` and ``'01'``)."""
+    x, y = (str(v).strip().casefold() for v in (a, b))
+    if x.isdecimal() and y.isdecimal() and x.isascii() and y.isascii():
+        return int(x) == int(y)
+    return x == y
+
+
 def _frame_order(path: Path) -> tuple:
     return (0, int(path.stem), "") if path.stem.isdecimal() and path.stem.isascii() else (1, 0, path.stem)
 
@@ -116,8 +125,8 @@ class Study:
         for folder in sorted(p for p in (self.root / "recordings").glob("*") if p.is_dir()):
             meta = read_yaml_mapping(folder / "session.yaml") if (folder / "session.yaml").exists() else {}
             mirrored = meta.get("mirrored")
-            out.append(Session(folder.name, folder, str(meta.get("giver", "")), str(meta.get("receiver", "")),
-                               mirrored if isinstance(mirrored, bool) else None))
+            out.append(Session(folder.name, folder, str(meta.get("giver", "")).strip(),
+                               str(meta.get("receiver", "")).strip(), mirrored if isinstance(mirrored, bool) else None))
         return out
 
     def truth(self, table: str) -> pd.DataFrame:

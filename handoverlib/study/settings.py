@@ -19,7 +19,7 @@ class StudyExtractionConfig(Validated):
     frame: ExtractionConfig = field(default_factory=ExtractionConfig)
     filter: Literal["auto", "thesis"] = "auto"
     calibration: Literal["per-giver", "fixed"] = "per-giver"
-    max_still_px: float = bounded(8.0, min=0)
+    max_still_px: float = bounded(8.0, min=0, max=1000)
     two_hands_ratio: float = bounded(0.3, min=0, max=1)
     mirrored: bool = True
     chunk_size: int = bounded(48, min=1, max=100_000)

@@ -3,10 +3,13 @@
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 from handoverlib.errors import HandoverError
 from handoverlib.files import write_text_atomically
+from handoverlib.imageio import read_bounded
+from handoverlib.study.layout import StudyError
 
 STUDY_YAML = """\
 # The study's description (handoverlib reads name, objects and test_objects).
@@ -14,8 +17,8 @@ name: {name}
 
 # Every tagged object handed over in the recordings: its AprilTag id (tag36h11) -> its name.
 # Each needs a reference object in objects/: <tag>.jpg, <tag>_mask.jpg and a line of
-# objects/objects.db (handoverlib.frames.objects.write_object_library writes the db from them;
-# the user guide's own-recordings page shows how).
+# objects/objects.db. `handover objects add STUDY SHOT --name NAME` makes all three from a
+# photograph of the object with its tag, and names it here.
 objects:
   2: hammer
   15: can
@@ -63,3 +66,57 @@ def init_study(folder: str | Path, name: str | None = None) -> list[Path]:
     return [write_text_atomically(folder / "study.yaml", STUDY_YAML.format(name=name)),
             write_text_atomically(folder / "recordings" / "session-01" / "session.yaml", SESSION_YAML),
             write_text_atomically(folder / "README.txt", README.format(name=folder))]
+
+
+def named_object_text(study_yaml: str | Path, tag_id: int, name: str, *, replace: bool = False) -> str:
+    """The text of a ``study.yaml`` with ``tag_id: name`` in its ``objects``, its comments and
+    order kept (nothing is written: :func:`name_object` writes it).
+
+    Raises
+    ------
+    StudyError
+        The file is not YAML, not a mapping (an empty file is an empty study), its ``objects`` is
+        not a mapping, or the tag is named already with another name (unless ``replace``).
+    """
+    from ruamel.yaml import YAML
+    from ruamel.yaml.error import YAMLError
+    from ruamel.yaml.scalarstring import DoubleQuotedScalarString
+
+    study_yaml = Path(study_yaml)
+    yaml = YAML()                       # round trip: the user's comments stay
+    try:
+        data = yaml.load(read_bounded(study_yaml, 1 << 20, error=StudyError).decode("utf-8-sig"))
+    except (YAMLError, UnicodeDecodeError) as exc:
+        raise StudyError(f"{study_yaml}: not readable YAML ({str(exc)[:200]})") from exc
+    data = {} if data is None else data
+    if not isinstance(data, dict):
+        raise StudyError(f"{study_yaml}: not a YAML mapping")
+    if data.get("objects") is None:
+        data["objects"] = {}
+    listed = data["objects"]
+    if not isinstance(listed, dict):
+        raise StudyError(f"{study_yaml}: objects must map tag ids to names")
+    keys = {int(k): k for k in listed if str(k).strip().lstrip("-").isdigit()}
+    named = listed.get(keys[tag_id]) if tag_id in keys else None
+    if named is not None and str(named) != name and not replace:
+        raise StudyError(f"{study_yaml}: tag {tag_id} is {str(named)[:60]!r} already; --replace to rename it")
+    # the study is read by PyYAML (YAML 1.1), where an unquoted yes/no/on/off is a boolean
+    listed[keys.get(tag_id, tag_id)] = name if yaml_safe_name(name) else DoubleQuotedScalarString(name)
+    stream = io.StringIO()
+    yaml.dump(data, stream)
+    return stream.getvalue()
+
+
+def yaml_safe_name(name: str) -> bool:
+    """Whether ``name`` reads back as itself unquoted, in YAML 1.1 (PyYAML) as in 1.2."""
+    import yaml
+
+    try:
+        return yaml.safe_load(name) == name
+    except yaml.YAMLError:
+        return False
+
+
+def name_object(study_yaml: str | Path, tag_id: int, name: str, *, replace: bool = False) -> None:
+    """Record ``tag_id: name`` in a ``study.yaml``'s ``objects`` (:func:`named_object_text`), atomically."""
+    write_text_atomically(study_yaml, named_object_text(study_yaml, tag_id, name, replace=replace))

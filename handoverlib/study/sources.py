@@ -5,6 +5,9 @@ cannot be read is named with its problem instead of stopping the session.
 """
 from __future__ import annotations
 
+import os
+import stat
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -12,7 +15,7 @@ import cv2
 import numpy as np
 
 from handoverlib.errors import HandoverError, UnreadableImageError
-from handoverlib.imageio import read_image
+from handoverlib.imageio import image_size, read_image
 from handoverlib.study.rosbag import bag_frame_names, find_bag, is_bag, read_bag_frames
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
@@ -49,6 +52,38 @@ def frame_names(source: Path) -> list[str]:
     if source.is_dir():
         return sorted(p.name for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     return []
+
+
+def session_frame_size(folder: Path, names: list[str]) -> tuple[int, int] | None:
+    """The (width, height) of a folder session's frames when they are not all of one size: the
+    size most of them have (the first frame's among equals), read from their headers; None when
+    every readable frame has the same size (or none can be read), so a session of one size keeps
+    its cache key. Frames of another size are then rejected by name (``frame-size-differs``)."""
+    sizes: dict[str, tuple[int, int]] = {}
+    for name in names:
+        size = _header_size(folder / name)
+        if size is not None:
+            sizes[name] = size
+    counts = Counter(sizes.values())
+    if len(counts) < 2:
+        return None
+    most = max(counts.values())
+    return next(size for size in sizes.values() if counts[size] == most)
+
+
+def _header_size(path: Path) -> tuple[int, int] | None:
+    """An image file's (width, height) from its header; None for anything not a regular image file."""
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return None
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
+            size = image_size(head)
+            if size is None and head[:2] == b"\xff\xd8":        # a large EXIF block before the frame header
+                size = image_size(head + f.read(1 << 20))
+    except OSError:
+        return None
+    return size
 
 
 def read_frames(source: Path, names: list[str] | None = None, *, mirrored: bool = True, flip_view: bool = False

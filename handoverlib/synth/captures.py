@@ -9,10 +9,23 @@ Output: registered colour 512x424 (BGR) and raw float32 depth 512x424 in millime
 pixels at object edges, glass nearly invisible in colour (rim, highlights, the background seen
 through it) and returning the table behind it or nothing (holes, multipath), specular metal
 that drops out, the colour camera's blind band.
+
+With ``rgb=True`` it also renders the full-resolution colour view (1920x1080) of the same scene,
+the image a reference object is cut from (issue 36: ``handover objects add``). The object is in
+it at its reference image's own scale (1 colour px = 1 reference px, whatever the camera
+height), so a 500x500 reference cut from it at its own scale has the twin's reference's px/mm.
+The registered image is that view seen by the depth camera: a similarity without rotation,
+:func:`rgb_to_registered` (unmirrored colour px -> unmirrored registered px), whose scale is the
+capture's registered px per reference px. The twin's reference shots
+(:func:`shot_height_mm`) are taken from the height that makes it the real Kinect's: 0.337 with
+the colour image's centre at registered (276.5, 197.0), measured on the thesis's Kinect shots.
+The colour view is cheap: the reference image warped over the registered scene's background,
+shadow and light brought up to full resolution, with the same glass, recolouring and metal, a
+fine grain and sensor noise; it has no specular spots and no broken glass rim.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -23,6 +36,14 @@ from handoverlib.synth.rig import CaptureRigConfig
 WIDTH, HEIGHT = 512, 424
 CAPTURE_PX_PER_MM = 0.5          # the real captures: a 250 mm knife spans ~120 px at ~670 mm
 REFERENCE_HEIGHT_MM = 670.0      # camera height of that scale
+RGB_WIDTH, RGB_HEIGHT = 1920, 1080
+#: The real Kinect v2's colour -> registered map on the thesis's shots of objects on a table
+#: (unmirrored px): a similarity of scale 0.337 without rotation (median over the 21 of its 27
+#: shots where both images show the tag: scale 0.329-0.342, rotation within 1.5 degrees), taking
+#: the colour image's centre to registered (276.5, 197.0); the colour image covers registered
+#: rows 15-379 (the registered image's blind band below).
+KINECT_RGB_TO_REGISTERED_SCALE = 0.337
+KINECT_RGB_CENTRE_IN_REGISTERED = (276.5, 197.0)
 
 
 @dataclass(frozen=True)
@@ -52,6 +73,15 @@ class RenderedCapture:
         The quality the colour image is to be stored at.
     tagged : bool
         The object carries its tag in this capture.
+    rgb : ndarray, shape (1080, 1920, 3), uint8, optional
+        The full-resolution colour view of the same scene, BGR, unmirrored (None unless
+        :func:`render_capture` was asked for it).
+    rgb_homography : ndarray, shape (3, 3), optional
+        Reference-image px -> colour-view px: a rotation and a shift, the reference's own scale.
+    rgb_to_registered : ndarray, shape (3, 3), optional
+        Colour-view px -> capture px (:func:`rgb_to_registered`).
+    rgb_inside : bool, optional
+        The whole object is inside the colour view.
     """
 
     colour: np.ndarray = field(repr=False)
@@ -63,6 +93,39 @@ class RenderedCapture:
     background: str = "paper"
     jpeg_quality: int = 95
     tagged: bool = True
+    rgb: np.ndarray | None = field(default=None, repr=False)
+    rgb_homography: np.ndarray | None = field(default=None, repr=False)
+    rgb_to_registered: np.ndarray | None = field(default=None, repr=False)
+    rgb_inside: bool | None = None
+
+
+def rgb_to_registered(scale: float, centre: tuple[float, float] = KINECT_RGB_CENTRE_IN_REGISTERED) -> np.ndarray:
+    """The similarity from the colour view to the registered image, both unmirrored.
+
+    Parameters
+    ----------
+    scale : float
+        Registered px per colour px (the real Kinect's: :data:`KINECT_RGB_TO_REGISTERED_SCALE`).
+    centre : (float, float)
+        Where the colour image's centre, px (959.5, 539.5), lands in the registered image, px.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        ``[[s, 0, tx], [0, s, ty], [0, 0, 1]]``: no rotation, the cameras side by side. In the
+        stored (mirrored) images the same map is ``F_reg @ S @ F_rgb``, with ``F`` the flip
+        ``x -> width - 1 - x`` of each image: the colour centre lands at (511 - 276.5, 197.0).
+    """
+    cx, cy = (RGB_WIDTH - 1) / 2, (RGB_HEIGHT - 1) / 2
+    return np.array([[scale, 0.0, centre[0] - scale * cx], [0.0, scale, centre[1] - scale * cy], [0.0, 0.0, 1.0]])
+
+
+def shot_height_mm(obj: RenderedObject) -> float:
+    """The camera height (mm) of a reference shot of ``obj``: the one whose registered scale over
+    the reference's is the real Kinect's colour-to-registered scale, so that the colour view at
+    the reference's scale is registered as the Kinect registers (710 mm for a modelled object
+    at 1.4 px/mm)."""
+    return CAPTURE_PX_PER_MM * REFERENCE_HEIGHT_MM / (KINECT_RGB_TO_REGISTERED_SCALE * obj.px_per_mm)
 
 
 def _uniform(rng: np.random.Generator, bounds) -> float:
@@ -145,9 +208,12 @@ def _background(rig: CaptureRigConfig, rng: np.random.Generator) -> tuple[str, n
     return kind, colour, area
 
 
-def _place(obj: RenderedObject, area, scale: float, rng: np.random.Generator) -> tuple[np.ndarray, tuple, float]:
-    """Homography reference px -> capture px putting the object inside ``area`` at a random angle."""
-    rotation = float(rng.uniform(-180, 180))
+def _place(obj: RenderedObject, area, scale: float, rng: np.random.Generator, rotation: float | None = None
+           ) -> tuple[np.ndarray, tuple, float]:
+    """Homography reference px -> capture px putting the object inside ``area`` at a random angle
+    (``rotation`` degrees when given; the angle is drawn either way)."""
+    drawn = float(rng.uniform(-180, 180))
+    rotation = drawn if rotation is None else float(rotation)
     ys, xs = np.nonzero(obj.mask)
     ref_centre = np.array(obj.mask.shape[::-1], np.float64) / 2
     reach = (np.hypot(xs - ref_centre[0], ys - ref_centre[1]).max() if xs.size else 1.0) * scale
@@ -166,7 +232,7 @@ def _place(obj: RenderedObject, area, scale: float, rng: np.random.Generator) ->
 
 
 def render_capture(obj: RenderedObject, rng: np.random.Generator, rig: CaptureRigConfig = CaptureRigConfig(), *,
-                   tagged: bool | None = None) -> RenderedCapture:
+                   tagged: bool | None = None, rgb: bool = False, rotation: float | None = None) -> RenderedCapture:
     """One top-down capture of ``obj`` lying at a random place and rotation, under ``rig``.
 
     Parameters
@@ -181,11 +247,18 @@ def render_capture(obj: RenderedObject, rng: np.random.Generator, rig: CaptureRi
         Show the tag on the object; default: drawn with ``rig.tag_share`` for a training object,
         never for a test object. A real reference photograph (``obj.untagged`` is None) always
         shows it.
+    rotation : float, optional
+        The object's in-plane rotation from its reference pose, degrees (default: drawn in
+        (-180, 180); the draw is made either way, so the rest of the capture does not change).
+    rgb : bool
+        Also render the full-resolution colour view (:attr:`RenderedCapture.rgb`), drawn from
+        ``rng`` after everything else: the registered image and the depth are those of the
+        same ``rng`` without it.
     """
     kind, colour, area = _background(rig, rng)
     height_mm = _uniform(rng, rig.camera_height_mm)
     scale = CAPTURE_PX_PER_MM * REFERENCE_HEIGHT_MM / height_mm / obj.px_per_mm
-    H, centre, rotation = _place(obj, area, scale, rng)
+    H, centre, rotation = _place(obj, area, scale, rng, rotation)
     if tagged is None:
         tagged = bool(obj.spec.training and rng.random() < rig.tag_share)
     tagged = tagged or obj.untagged is None          # a real reference photograph keeps its tag
@@ -200,46 +273,120 @@ def render_capture(obj: RenderedObject, rng: np.random.Generator, rig: CaptureRi
     glass_rim |= mask & ~glass & (cv2.dilate(glass.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0)
     label = _label_mask(obj, H) if tagged else np.zeros(mask.shape, bool)
     metal = mask & ~glass & ~label & (warped.max(axis=2) - warped.min(axis=2) < 25) & (warped.mean(axis=2) > 110)
+    recolour, metal_gain = None, 1.0
     if rng.random() < rig.object_colour:
-        warped = _recoloured(warped, mask & ~glass & ~metal & ~label, rng)
+        warped, recolour = _recoloured(warped, mask & ~glass & ~metal & ~label, rng)
 
     if metal.any():
-        warped = np.where(metal[..., None], warped * _uniform(rng, rig.metal_reflection), warped)
-    colour = _compose_colour(colour, warped, alpha, mask, glass, glass_rim, metal, obj, rig, rng, height_mm)
+        metal_gain = _uniform(rng, rig.metal_reflection)
+        warped = np.where(metal[..., None], warped * metal_gain, warped)
+    background = colour
+    colour, light = _compose_colour(background, warped, alpha, mask, glass, glass_rim, metal, obj, rig, rng, height_mm)
     depth = _depth(obj, mask, glass, glass_rim, metal, area, kind, rig, rng, height_mm)
     if rig.registered:
         # the Kinect maps colour onto depth pixels: where depth has no reading, colour is black
         # (72-94% of the no-reading pixels are black in the thesis's registered captures)
         colour[depth <= 0] = 0
     quality = int(round(_uniform(rng, rig.jpeg_quality)))
-    return RenderedCapture(colour, depth, centre, rotation, H, mask, kind, quality, tagged)
+    capture = RenderedCapture(colour, depth, centre, rotation, H, mask, kind, quality, tagged)
+    if not rgb:
+        return capture
+    S = rgb_to_registered(scale)
+    H_rgb = np.linalg.inv(S) @ H
+    view, inside = _rgb_view(seen, H_rgb, S, background, light, recolour, metal_gain, tagged, rng)
+    return replace(capture, rgb=view, rgb_homography=H_rgb / H_rgb[2, 2], rgb_to_registered=S, rgb_inside=inside)
 
 
-def _label_mask(obj: RenderedObject, H: np.ndarray) -> np.ndarray:
-    """The tag's white label in the capture (kept as printed: never recoloured, never glaring)."""
+@dataclass(frozen=True)
+class _Light:
+    """What the registered image's light did, for the colour view of the same scene: the shadow
+    (0-1, capture px) and its strength, the glass's visibility, the light field (capture px, BGR
+    gains) and the sensor noise's std."""
+
+    shadow: np.ndarray
+    strength: float
+    visible: float
+    field: np.ndarray
+    noise: float
+
+
+def _rgb_view(seen: RenderedObject, H_rgb: np.ndarray, S: np.ndarray, background: np.ndarray, light: _Light,
+              recolour, metal_gain: float, tagged: bool, rng: np.random.Generator) -> tuple[np.ndarray, bool]:
+    """The colour view (BGR uint8, unmirrored) of a capture's scene and whether the whole object is in it.
+
+    ``S`` takes colour px to capture px: the background, the shadow and the light are the
+    registered scene's brought up to the colour image (its edge rows and columns carried on
+    beyond it); the object is ``seen`` warped by ``H_rgb`` (reference px -> colour px) with the
+    capture's glass visibility, recolouring and metal gain, the tag's label kept as printed."""
+    size = (RGB_WIDTH, RGB_HEIGHT)
+
+    def up(image: np.ndarray) -> np.ndarray:
+        return cv2.warpAffine(image, S[:2], size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_REPLICATE)
+
+    warped = cv2.warpPerspective(seen.image, H_rgb, size, flags=cv2.INTER_LINEAR).astype(np.float32)
+    alpha = cv2.warpPerspective(seen.alpha, H_rgb, size, flags=cv2.INTER_LINEAR).astype(np.float32) / 255
+    mask = cv2.warpPerspective(seen.mask, H_rgb, size, flags=cv2.INTER_LINEAR) > 127
+    glass = mask & (alpha < 0.8)
+    label = _label_mask(seen, H_rgb, size) if tagged else np.zeros(mask.shape, bool)
+    metal = mask & ~glass & ~label & (warped.max(axis=2) - warped.min(axis=2) < 25) & (warped.mean(axis=2) > 110)
+    if recolour is not None:
+        warped = _apply_recolour(warped, mask & ~glass & ~metal & ~label, recolour)
+    if metal_gain != 1.0:
+        warped = np.where(metal[..., None], warped * metal_gain, warped)
+    grain = cv2.resize(rng.normal(0, 2.5, (RGB_HEIGHT // 2, RGB_WIDTH // 2)).astype(np.float32), size)
+    table = up(background) + grain[..., None]
+    table *= (1 - up(light.shadow) * light.strength)[..., None]
+    a = alpha[..., None]
+    through = cv2.GaussianBlur(table, (0, 0), 3.6)
+    out = np.where(glass[..., None], through * (1 - light.visible) + warped * light.visible, table * (1 - a) + warped * a)
+    out = out * up(light.field)
+    out += rng.normal(0, light.noise, out.shape).astype(np.float32)
+    ys, xs = np.nonzero(seen.mask)
+    corners = cv2.perspectiveTransform(np.stack([xs, ys], axis=1)[None].astype(np.float64), H_rgb)[0]
+    inside = bool(xs.size and (corners >= 0).all() and (corners[:, 0] <= RGB_WIDTH - 1).all()
+                  and (corners[:, 1] <= RGB_HEIGHT - 1).all())
+    return np.clip(out, 0, 255).astype(np.uint8), inside
+
+
+def _label_mask(obj: RenderedObject, H: np.ndarray, size: tuple[int, int] = (WIDTH, HEIGHT)) -> np.ndarray:
+    """The tag's white label in the capture (kept as printed: never recoloured, never glaring);
+    ``size`` (width, height) of the image ``H`` maps into."""
     side = obj.tag_side_px * 10 / 8 + 2                     # the tag and its one-cell white border
     cx, cy = obj.tag_centre_px
     square = np.array([[[cx - side / 2, cy - side / 2], [cx + side / 2, cy - side / 2],
                         [cx + side / 2, cy + side / 2], [cx - side / 2, cy + side / 2]]], np.float64)
     corners = cv2.perspectiveTransform(square, H).reshape(-1, 2)
-    label = np.zeros((HEIGHT, WIDTH), np.uint8)
+    label = np.zeros(size[::-1], np.uint8)
     cv2.fillConvexPoly(label, np.round(corners).astype(np.int32), 1)
     return label > 0
 
 
-def _recoloured(image: np.ndarray, region: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """``image`` (float BGR) with ``region`` given another hue, saturation and brightness."""
+def _recoloured(image: np.ndarray, region: np.ndarray, rng: np.random.Generator
+                ) -> tuple[np.ndarray, tuple[float, float, float, float] | None]:
+    """``image`` (float BGR) with ``region`` given another hue, saturation and brightness, and
+    the change drawn (:func:`_apply_recolour`; None, and nothing drawn, for an empty region)."""
     if not region.any():
-        return image
+        return image, None
+    change = (float(rng.uniform(0, 180)), float(rng.uniform(0.3, 1.5)), float(rng.uniform(0, 60)),
+              float(rng.uniform(0.4, 1.6)))
+    return _apply_recolour(image, region, change), change
+
+
+def _apply_recolour(image: np.ndarray, region: np.ndarray, change: tuple[float, float, float, float]) -> np.ndarray:
+    """``image`` (float BGR) with ``region`` recoloured by ``change``: hue shift (OpenCV's 0-180),
+    saturation gain and offset, brightness gain."""
+    hue, saturation, offset, brightness = change
     hsv = cv2.cvtColor(np.clip(image, 0, 255).astype(np.uint8), cv2.COLOR_BGR2HSV).astype(np.float32)
-    hsv[..., 0] = (hsv[..., 0] + rng.uniform(0, 180)) % 180
-    hsv[..., 1] = np.clip(hsv[..., 1] * rng.uniform(0.3, 1.5) + rng.uniform(0, 60), 0, 255)
-    hsv[..., 2] = np.clip(hsv[..., 2] * rng.uniform(0.4, 1.6), 0, 255)
+    hsv[..., 0] = (hsv[..., 0] + hue) % 180
+    hsv[..., 1] = np.clip(hsv[..., 1] * saturation + offset, 0, 255)
+    hsv[..., 2] = np.clip(hsv[..., 2] * brightness, 0, 255)
     out = cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2BGR).astype(np.float32)
     return np.where(region[..., None], out, image)
 
 
-def _compose_colour(background, warped, alpha, mask, glass, glass_rim, metal, obj, rig, rng, height_mm) -> np.ndarray:
+def _compose_colour(background, warped, alpha, mask, glass, glass_rim, metal, obj, rig, rng, height_mm
+                    ) -> tuple[np.ndarray, _Light]:
     # the object's shadow on the background, offset away from the light
     shift = rng.normal(0, 1, 2) * obj.spec.thickness_mm * 0.08 * REFERENCE_HEIGHT_MM / height_mm
     M = np.array([[1, 0, shift[0]], [0, 1, shift[1]]], np.float32)
@@ -272,11 +419,12 @@ def _compose_colour(background, warped, alpha, mask, glass, glass_rim, metal, ob
         band = _band(rng, (60, 260), rng.uniform(4, 20))
         light = light * (1 - band[..., None] * rng.uniform(0.1, 0.3))
     out = out * light
-    out += rng.normal(0, _uniform(rng, rig.colour_noise), out.shape).astype(np.float32)
+    noise = _uniform(rng, rig.colour_noise)
+    out += rng.normal(0, noise, out.shape).astype(np.float32)
     out = np.clip(out, 0, 255).astype(np.uint8)
     out[HEIGHT - 44:] = 0                                          # the colour camera's blind band
     out[:14, :100] = 0
-    return out
+    return out, _Light(shadow, float(strength), float(visible), light.astype(np.float32), float(noise))
 
 
 def _broken(outline: np.ndarray, gaps: float, rng: np.random.Generator) -> np.ndarray:

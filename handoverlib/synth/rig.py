@@ -193,3 +193,9 @@ class CaptureRigConfig(Validated):
         if unknown:
             raise ValueError(f"unknown randomisations {unknown}: {', '.join(fixed)}")
         return replace(self, **{k: v for n in names for k, v in fixed[n].items()})
+
+    def for_reference_shot(self, height_mm: float) -> CaptureRigConfig:
+        """This rig for the photograph a reference object is cut from: the camera at
+        ``height_mm`` (:func:`~handoverlib.synth.captures.shot_height_mm`), the object in its
+        reference colours (no recolouring, metal at its own brightness)."""
+        return replace(self, camera_height_mm=(height_mm, height_mm), object_colour=0.0, metal_reflection=(1.0, 1.0))

@@ -8,6 +8,9 @@
     recordings/<session>/session.yaml                  giver, receiver, frame rate
     captures/<object>/registered/<n>.jpg, depth/<n>    training objects, RGB-D (mirrored)
     test-captures/<object>/...                         the 12 objects never recorded
+    reference-shots/<object>/rgb/0.jpg, registered/0.jpg, depth/0
+                                                       each training object shot with its tag for
+                                                       its reference (1080p colour too)
     truth/objects.csv participants.csv handovers.csv frames.csv captures.csv
 
 Everything is drawn from ``config.seed`` through per-task seeds, so the same config gives the
@@ -34,14 +37,15 @@ import yaml
 from tqdm.auto import tqdm
 
 from handoverlib import thesis
-from handoverlib.config import Validated, from_mapping, read_yaml_mapping
+from handoverlib.config import MAX_SEED, Validated, from_mapping, read_yaml_mapping
 from handoverlib.engine import map_tasks
 from handoverlib.errors import HandoverError, ProfileError, SettingsError
+from handoverlib.files import check_writable, output_lock
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import encode_jpeg
 from handoverlib.frames.tags import Roi, TagDetector
 from handoverlib.synth.behaviour import BEHAVIOURS, Participant, make_participants, sample_handover
-from handoverlib.synth.captures import render_capture
+from handoverlib.synth.captures import render_capture, shot_height_mm
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
 from handoverlib.synth.drawing import RenderedObject, from_reference, render_object
 from handoverlib.synth.rig import CaptureRigConfig
@@ -50,6 +54,10 @@ from handoverlib.synth.truth import (_grasp_truth, _silhouette_truth, _tag_corne
                                     object_geometry)
 
 log = logging.getLogger(__name__)
+
+
+#: The most colour frames a twin is made of (the default profile's has a few thousand).
+MAX_TWIN_FRAMES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -85,19 +93,20 @@ class SynthConfig(Validated):
         depth, glass, colour, registration, jpeg (:meth:`~handoverlib.synth.rig.CaptureRigConfig.without`).
     """
 
-    seed: int = field(default=0, metadata={"doc": "seed of the twin (default: the profile's)"})
-    participants: int = field(default=11, metadata={"min": 2, "doc": "volunteers (the thesis had 11), each gives sessions"})
-    sessions_per_giver: int = field(default=1, metadata={"min": 1, "doc": "sessions each participant gives, each to another receiver"})
+    seed: int = field(default=0, metadata={"min": 0, "max": MAX_SEED, "doc": "seed of the twin (default: the profile's)"})
+    participants: int = field(default=11, metadata={"min": 2, "max": 100, "doc": "volunteers (the thesis had 11), each gives sessions"})
+    sessions_per_giver: int = field(default=1, metadata={"min": 1, "max": 20, "doc": "sessions each participant gives, each to another receiver"})
     frames_per_phase: dict[str, int] = field(
         default_factory=lambda: {"fetching": 2, "approach": 3, "moment": 4, "exchange": 2, "after": 3},
-        metadata={"doc": "frames of each phase of one handover: fetching, approach, moment, exchange, after"})
-    handovers_per_object: int = field(default=1, metadata={"min": 1, "doc": "times each object is handed over in a session"})
-    captures_per_object: int = field(default=6, metadata={"min": 1, "doc": "RGB-D captures of each training object"})
-    test_captures_per_object: int = field(default=6, metadata={"min": 1, "doc": "RGB-D captures of each test object"})
+        metadata={"min": 1, "max": 100,
+                  "doc": "frames of each phase of one handover: fetching, approach, moment, exchange, after"})
+    handovers_per_object: int = field(default=1, metadata={"min": 1, "max": 20, "doc": "times each object is handed over in a session"})
+    captures_per_object: int = field(default=6, metadata={"min": 1, "max": 200, "doc": "RGB-D captures of each training object"})
+    test_captures_per_object: int = field(default=6, metadata={"min": 1, "max": 200, "doc": "RGB-D captures of each test object"})
     frame_size: list[int] = field(default_factory=lambda: [1920, 1080],
-                                  metadata={"min": 600, "doc": "[width, height] of the colour frames, px"})
+                                  metadata={"min": 600, "max": 4096, "doc": "[width, height] of the colour frames, px"})
     tag_px: list[int] = field(default_factory=lambda: [31, 38],
-                              metadata={"min": 8, "doc": "[smallest, largest] side of the tag in frames, px (real: about 33)"})
+                              metadata={"min": 8, "max": 256, "doc": "[smallest, largest] side of the tag in frames, px (real: about 33)"})
     jpeg_quality: int = field(default=90, metadata={"min": 1, "max": 100, "doc": "JPEG quality of the frames"})
     objects_source: Literal["modelled", "real"] = field(default="modelled", metadata={
         "doc": "modelled (drawn from primitives) or real (the thesis's reference photographs for the 15 objects)"})
@@ -113,8 +122,15 @@ class SynthConfig(Validated):
             raise SettingsError(f"study.frames_per_phase needs each of {PHASES} at least once")
         if self.participants < 2:
             raise SettingsError("study.participants must be at least 2 (a giver and a receiver)")
+        if self.sessions_per_giver >= self.participants:
+            raise SettingsError(f"study.sessions_per_giver must be below study.participants ({self.participants}): "
+                                "each of a giver's sessions is with another receiver")
         if len(self.frame_size) != 2 or len(self.tag_px) != 2 or self.tag_px[0] > self.tag_px[1]:
             raise SettingsError("study.frame_size and study.tag_px are [width, height] and [smallest, largest]")
+        if self.frame_count() > MAX_TWIN_FRAMES:
+            raise SettingsError(f"study: {self.frame_count()} frames (participants x sessions_per_giver x "
+                                f"{len(TRAINING)} objects x handovers_per_object x frames_per_phase), more than "
+                                f"{MAX_TWIN_FRAMES}; make the twin smaller")
         try:
             self.rig()
         except ValueError as exc:
@@ -131,13 +147,25 @@ class SynthConfig(Validated):
         """Build from a profile's mapping; unknown keys and wrong types are :class:`ProfileError`."""
         return from_mapping(cls, data, where)
 
+    def frame_count(self) -> int:
+        """The colour frames of the twin's recordings."""
+        return (self.participants * self.sessions_per_giver * len(TRAINING) * self.handovers_per_object
+                * sum(self.frames_per_phase.values()))
+
+    def estimated_bytes(self) -> int:
+        """About the twin's size on disk: its JPEG frames (a tenth of a byte a pixel: the twin's 1080p
+        frames take about 0.2 MB) and its RGB-D captures (the raw depth and the colour, about 1 MB each)."""
+        frames = self.frame_count() * self.frame_size[0] * self.frame_size[1] // 10
+        captures = (self.captures_per_object * len(TRAINING) + self.test_captures_per_object * len(TEST)) * 10 ** 6
+        return frames + captures
+
     def fingerprint(self) -> str:
         """A short hash of the settings (and the generator's version): a changed setting regenerates."""
         text = json.dumps({"config": asdict(self), "generator": GENERATOR_VERSION}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 11
+GENERATOR_VERSION = 12          # 12: reference-shots/ (the frames, captures and depth of 11 unchanged)
 
 
 # ----------------------------------------------------------------------------- objects
@@ -279,24 +307,79 @@ def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:
 
 # ----------------------------------------------------------------------------- captures
 def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthConfig) -> list[dict]:
+    """Every object's RGB-D captures (``captures/``, ``test-captures/``) and the training
+    objects' reference shots (:func:`write_reference_shots`); their ``truth/captures.csv`` rows."""
     rows = []
     rig = config.rig()
     for spec in TRAINING + TEST:
         split, n = ("captures", config.captures_per_object) if spec.training else ("test-captures", config.test_captures_per_object)
         folder = out / split / spec.name.replace(" ", "-")
-        (folder / "registered").mkdir(parents=True, exist_ok=True)
-        (folder / "depth").mkdir(parents=True, exist_ok=True)
         for k in range(n):
             cap = render_capture(objects[spec.tag_id], np.random.default_rng([config.seed, 2, spec.tag_id, k]), rig)
-            (folder / "registered" / f"{k}.jpg").write_bytes(encode_jpeg(cv2.flip(cap.colour, 1), cap.jpeg_quality))
-            np.ascontiguousarray(cv2.flip(cap.depth, 1)).astype("<f4").tofile(folder / "depth" / str(k))
-            rows.append({"split": "train" if spec.training else "test", "object": spec.name, "tag_id": spec.tag_id,
-                         "capture": k, "centre_x": round(cap.centre[0], 2), "centre_y": round(cap.centre[1], 2),
-                         "rotation_deg": round(cap.rotation, 3), "class": spec.handover_class,
-                         **_silhouette_truth(cap.mask), "background": cap.background, "tagged": cap.tagged,
-                         "jpeg_quality": cap.jpeg_quality,
-                         **capture_setting_truth(objects[spec.tag_id], cap.homography, cap.rotation, tagged=cap.tagged)})
+            _write_capture(folder, k, cap)
+            rows.append(_capture_row("train" if spec.training else "test", spec, k, cap, objects[spec.tag_id]))
+    return rows + write_reference_shots(out, objects, config)
+
+
+#: The folder of the twin's reference shots: ``reference-shots/<object>/{rgb,registered,depth}/0``.
+REFERENCE_SHOTS = "reference-shots"
+
+
+def write_reference_shots(out: Path, objects: dict[int, RenderedObject], config: SynthConfig) -> list[dict]:
+    """Shoot every training object once with its tag, as a lab shoots the photograph it cuts the
+    object's reference from (the thesis's Kinect shots): colour ``rgb/0.jpg`` (1920x1080),
+    ``registered/0.jpg`` and ``depth/0``, all mirrored, in ``reference-shots/<object>/``.
+
+    A shot is a capture (:func:`~handoverlib.synth.captures.render_capture`) under the study's rig
+    with the tag always on, the camera at :func:`~handoverlib.synth.captures.shot_height_mm` (the
+    colour view at the reference's own scale, registered as the real Kinect registers), the object
+    laid in its reference pose (rotation 0: a reference's pose is the zero of every rotation
+    measured against it, so a reference made from the shot measures the twin's rotations) and in
+    its reference colours (no recolouring, metal at its own brightness: the reference is cut from
+    this photograph). Drawn from seeds of their own, so the frames and the training and test
+    captures are those of a study without shots. Returns their ``truth/captures.csv`` rows,
+    ``split`` "shot".
+    """
+    rows, rig = [], config.rig()
+    for spec in TRAINING:
+        obj = objects[spec.tag_id]
+        cap = render_capture(obj, np.random.default_rng([config.seed, 4, spec.tag_id]),
+                             rig.for_reference_shot(shot_height_mm(obj)), tagged=True, rgb=True, rotation=0.0)
+        folder = out / REFERENCE_SHOTS / spec.name.replace(" ", "-")
+        _write_capture(folder, 0, cap)
+        rows.append(_capture_row("shot", spec, 0, cap, obj))
     return rows
+
+
+def _write_capture(folder: Path, k: int, cap) -> None:
+    """A capture's files, mirrored as the Kinect stores them: ``registered/<k>.jpg``, ``depth/<k>``
+    (little-endian float32 mm) and, when rendered, ``rgb/<k>.jpg``."""
+    (folder / "registered").mkdir(parents=True, exist_ok=True)
+    (folder / "depth").mkdir(parents=True, exist_ok=True)
+    (folder / "registered" / f"{k}.jpg").write_bytes(encode_jpeg(cv2.flip(cap.colour, 1), cap.jpeg_quality))
+    np.ascontiguousarray(cv2.flip(cap.depth, 1)).astype("<f4").tofile(folder / "depth" / str(k))
+    if cap.rgb is not None:
+        (folder / "rgb").mkdir(parents=True, exist_ok=True)
+        (folder / "rgb" / f"{k}.jpg").write_bytes(encode_jpeg(cv2.flip(cap.rgb, 1), cap.jpeg_quality))
+
+
+def _matrix(H) -> str:
+    return "" if H is None else " ".join(f"{v:.9g}" for v in (H / H[2, 2]).ravel())
+
+
+def _capture_row(split: str, spec, k: int, cap, obj: RenderedObject) -> dict:
+    """A capture's ``truth/captures.csv`` row. The colour view's columns (reference shots only;
+    empty elsewhere), unmirrored px: ``rgb_homography`` reference px -> colour px,
+    ``rgb_to_registered`` colour px -> registered px (3x3, row by row), ``rgb_inside`` the whole
+    object in the colour view."""
+    return {"split": split, "object": spec.name, "tag_id": spec.tag_id,
+            "capture": k, "centre_x": round(cap.centre[0], 2), "centre_y": round(cap.centre[1], 2),
+            "rotation_deg": round(cap.rotation, 3), "class": spec.handover_class,
+            **_silhouette_truth(cap.mask), "background": cap.background, "tagged": cap.tagged,
+            "jpeg_quality": cap.jpeg_quality,
+            **capture_setting_truth(obj, cap.homography, cap.rotation, tagged=cap.tagged),
+            "rgb_homography": _matrix(cap.rgb_homography), "rgb_to_registered": _matrix(cap.rgb_to_registered),
+            "rgb_inside": "" if cap.rgb_inside is None else cap.rgb_inside}
 
 
 # ----------------------------------------------------------------------------- the study
@@ -325,13 +408,70 @@ def generate_study(config: SynthConfig, out: str | Path, *, name: str = "synthet
     see ``out``); the files do not depend on either. ``real_objects`` is the objects folder ``objects_source: real`` reads. Logs the
     time and size on disk.
 
+    The twin is written into a new folder beside ``out`` and put in its place only once it is
+    whole: an interrupted or failed run (Ctrl-C, a full disk) leaves the previous twin as it was
+    and no half-built one. ``out``'s folder is checked for room (:meth:`SynthConfig.estimated_bytes`)
+    before any work, and one run at a time writes a twin (a lock beside it). A link to a folder
+    is that folder.
+
     Raises
     ------
     HandoverError
         ``out`` is a file, or a non-empty folder this package did not generate.
+    OutputError
+        ``out``'s folder cannot be written or has no room for the twin.
+    BusyError
+        Another run is writing this twin.
     """
+    final = twin_target(Path(out))
+    check_writable(final.parent, config.estimated_bytes())
+    with output_lock(final.parent / f".{final.name}.lock", f"the synthetic study {final}"):
+        staged = final.parent / f".{final.name}.{os.getpid()}.new"
+        shutil.rmtree(staged, ignore_errors=True)
+        try:
+            _write_twin(config, staged, name=name, workers=workers, progress=progress, real_objects=real_objects,
+                        scheduler=scheduler)
+            _replace_folder(staged, final)
+        finally:
+            shutil.rmtree(staged, ignore_errors=True)
+    return final
+
+
+def twin_target(out: Path) -> Path:
+    """Where a twin goes: ``out``, or the folder a link at ``out`` points to; checked to be new,
+    empty or a twin (:func:`clear_twin_folder`'s rule) without deleting anything.
+
+    Raises
+    ------
+    HandoverError
+        ``out`` is a file, a dangling link, or a folder this package did not generate.
+    """
+    if out.is_symlink():
+        if not out.is_dir():
+            raise HandoverError(f"{out}: a link to {os.readlink(out)}, which is no folder; give a new or empty "
+                                "folder for the synthetic study")
+        out = out.resolve()
+    if out.exists() and not out.is_dir():
+        raise HandoverError(f"{out}: a file, not a folder; a synthetic study is written into a new or empty folder")
+    if out.is_dir() and not ((out / TWIN_MARKER).is_file() or _is_legacy_twin(out)) and any(out.iterdir()):
+        raise HandoverError(f"{out}: refusing to replace a folder handoverlib did not generate (no {TWIN_MARKER}); "
+                            "give a new or empty folder")
+    return out
+
+
+def _replace_folder(new: Path, old: Path) -> None:
+    """Put folder ``new`` where ``old`` is (renames, the old one removed after)."""
+    retired = old.parent / f".{old.name}.{os.getpid()}.old"
+    if old.exists():
+        os.replace(old, retired)
+    os.replace(new, old)
+    shutil.rmtree(retired, ignore_errors=True)
+
+
+def _write_twin(config: SynthConfig, out: Path, *, name: str, workers: int | None, progress: bool,
+                real_objects: Path | None, scheduler: str | None) -> Path:
+    """:func:`generate_study`'s work: the twin written into the new folder ``out``."""
     start = time.perf_counter()
-    out = Path(out)
     clear_twin_folder(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / TWIN_MARKER).write_text("a synthetic study written by handoverlib.synth.generate_study; "

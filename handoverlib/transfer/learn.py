@@ -19,6 +19,7 @@ class means of its clustered features, for the thesis's baseline.
 from __future__ import annotations
 
 import json
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
@@ -29,7 +30,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from handoverlib.config import Validated
+from handoverlib.config import Validated, excerpt
 from handoverlib.errors import HandoverError
 from handoverlib.files import write_text_atomically
 from handoverlib.imageio import read_bounded
@@ -37,6 +38,8 @@ from handoverlib.transfer.ends import END_FEATURES, EndRule, choose_end_rule
 from handoverlib.transfer.estimators import Estimator, estimate_angle, location
 from handoverlib.transfer.frame import (TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame,
                                         untagged_silhouette, wrap_degrees)
+
+log = logging.getLogger(__name__)
 
 Unit = Literal["diagonal", "length"]
 #: The settings file's name beside its model (``handover train`` writes both).
@@ -204,6 +207,12 @@ class SettingsModel:
     unit : {"diagonal", "length"}
         The size offsets are measured in.
     estimator : {"robust", "circular-mean"}
+    ends : dict
+        Class -> its :class:`~handoverlib.transfer.ends.EndRule`.
+    model : str or None
+        The fingerprint of the model file these settings were learned with
+        (:func:`~handoverlib.files.file_fingerprint`; ``handover train`` writes both):
+        :meth:`check_model` refuses any other model. None: not recorded (an older file).
     """
 
     classes: dict[str, Setting]
@@ -214,6 +223,26 @@ class SettingsModel:
     unit: Unit = "diagonal"
     estimator: Estimator = "robust"
     ends: dict[str, EndRule] = field(default_factory=dict)
+    model: str | None = None
+
+    def check_model(self, model_path: str | Path, settings_path: str | Path = SETTINGS_FILE) -> None:
+        """Refuse a model file other than the one these settings were learned with.
+
+        Raises
+        ------
+        SettingsFileError
+            The settings record another model's fingerprint: the pair comes from two trainings.
+        """
+        if self.model is None:
+            log.warning("%s records no model fingerprint (written before 0.1.0's model binding): it is not "
+                        "checked against %s", settings_path, model_path)
+            return
+        from handoverlib.files import file_fingerprint
+
+        if file_fingerprint(model_path) != self.model:
+            raise SettingsFileError(f"{settings_path} was learned with another model than {model_path} (the pair "
+                                    "comes from two trainings, or a training was interrupted between them): use "
+                                    "the settings.json written beside this model.pt, or run `handover train` again")
 
     def end_model(self, cls: str):
         """The :class:`~handoverlib.transfer.ends.EndModel` that tells class ``cls``'s ends, or None
@@ -235,7 +264,8 @@ class SettingsModel:
                    "thesis": {c: asdict(m) for c, m in self.thesis.items()},
                    "ends": {c: {"rule": r.rule, "coef": list(r.coef), "accuracy": r.accuracy} for c, r in self.ends.items()},
                    "references": {o: {**{f.name: getattr(r, f.name) for f in fields(r) if f.name != "template"},
-                                      "template": np.round(r.template, 3).tolist()} for o, r in self.references.items()}}
+                                      "template": np.round(r.template, 3).tolist()} for o, r in self.references.items()},
+                   **({"model": self.model} if self.model is not None else {})}
         return write_text_atomically(path, json.dumps(payload, indent=1, default=float, allow_nan=False))
 
 
@@ -264,16 +294,16 @@ def _numbers(where: str, mapping, names) -> dict:
         if name in PAIRS:
             pair = [_finite(v) for v in value] if isinstance(value, list) else []
             if len(pair) != 2 or None in pair:
-                raise SettingsFileError(f"{where}.{name}: expected two finite numbers, found {value!r}")
+                raise SettingsFileError(f"{where}.{name}: expected two finite numbers, found {excerpt(value)}")
             out[name] = tuple(pair)
         elif name == "n":
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise SettingsFileError(f"{where}.n: expected a count, found {value!r}")
+                raise SettingsFileError(f"{where}.n: expected a count, found {excerpt(value)}")
             out[name] = value
         else:
             number = _finite(value, nan=name.endswith("_sd"))
             if number is None:
-                raise SettingsFileError(f"{where}.{name}: expected a finite number, found {value!r}")
+                raise SettingsFileError(f"{where}.{name}: expected a finite number, found {excerpt(value)}")
             out[name] = number
     return out
 
@@ -292,7 +322,7 @@ def load_settings(path: str | Path) -> SettingsModel:
     data = read_bounded(path, MAX_SETTINGS_BYTES, error=SettingsFileError)      # never a FIFO, never unbounded
     try:
         payload = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:       # ValueError: a number of 5000 digits too
         raise SettingsFileError(f"{path}: not a settings file ({type(exc).__name__})") from None
     if not isinstance(payload, dict) or payload.get("format") != SETTINGS_FORMAT:
         raise SettingsFileError(f"{path}: format is not {SETTINGS_FORMAT!r}")
@@ -302,25 +332,25 @@ def load_settings(path: str | Path) -> SettingsModel:
     object_class = payload.get("object_class")
     if not isinstance(object_class, dict) or not all(isinstance(v, str) for v in object_class.values()):
         raise SettingsFileError(f"{path}: object_class: expected object -> class names")
-    classes = {c: Setting(**_numbers(f"{path}: classes.{c}", s, setting_names))
+    classes = {c: Setting(**_numbers(f"{path}: classes.{_short(c)}", s, setting_names))
                for c, s in _mapping(path, payload, "classes").items()}
-    objects = {o: Setting(**_numbers(f"{path}: objects.{o}", s, setting_names))
+    objects = {o: Setting(**_numbers(f"{path}: objects.{_short(o)}", s, setting_names))
                for o, s in _mapping(path, payload, "objects").items()}
-    thesis = {c: ThesisMeans(**_numbers(f"{path}: thesis.{c}", m, [f.name for f in fields(ThesisMeans)]))
+    thesis = {c: ThesisMeans(**_numbers(f"{path}: thesis.{_short(c)}", m, [f.name for f in fields(ThesisMeans)]))
               for c, m in _mapping(path, payload, "thesis").items()}
     references = {}
     geometry_names = [f.name for f in fields(ReferenceGeometry) if f.name != "template"]
     for o, r in _mapping(path, payload, "references").items():
-        values = _numbers(f"{path}: references.{o}", r, geometry_names)
+        values = _numbers(f"{path}: references.{_short(o)}", r, geometry_names)
         template = np.asarray(r.get("template"), dtype=object)
         if template.shape != (TEMPLATE_SIZE, TEMPLATE_SIZE):
-            raise SettingsFileError(f"{path}: references.{o}.template: expected {TEMPLATE_SIZE}x{TEMPLATE_SIZE} numbers")
+            raise SettingsFileError(f"{path}: references.{_short(o)}.template: expected {TEMPLATE_SIZE}x{TEMPLATE_SIZE} numbers")
         try:
             template = template.astype(np.float32)
         except (TypeError, ValueError, OverflowError):
-            raise SettingsFileError(f"{path}: references.{o}.template: expected numbers") from None
+            raise SettingsFileError(f"{path}: references.{_short(o)}.template: expected numbers") from None
         if not np.isfinite(template).all():
-            raise SettingsFileError(f"{path}: references.{o}.template: expected finite numbers")
+            raise SettingsFileError(f"{path}: references.{_short(o)}.template: expected finite numbers")
         references[o] = ReferenceGeometry(**values, template=template)
     ends = {}
     if not isinstance(payload.get("ends", {}), dict):
@@ -329,18 +359,28 @@ def load_settings(path: str | Path) -> SettingsModel:
         coef = [_finite(v) for v in r.get("coef")] if isinstance(r, dict) and isinstance(r.get("coef"), list) else []
         if (not isinstance(r, dict) or r.get("rule") not in ("evidence", "shape") or len(coef) != len(END_FEATURES)
                 or None in coef):
-            raise SettingsFileError(f"{path}: ends.{c}: expected a rule (evidence or shape) and "
+            raise SettingsFileError(f"{path}: ends.{_short(c)}: expected a rule (evidence or shape) and "
                                     f"{len(END_FEATURES)} finite coefficients")
         accuracy = r.get("accuracy", {})
         shares = {str(k): _finite(v) for k, v in accuracy.items()} if isinstance(accuracy, dict) else {None: None}
         if None in shares.values():
-            raise SettingsFileError(f"{path}: ends.{c}.accuracy: expected rule -> share")
+            raise SettingsFileError(f"{path}: ends.{_short(c)}.accuracy: expected rule -> share")
         ends[c] = EndRule(r["rule"], tuple(coef), shares)
+    model = payload.get("model")
+    if model is not None and not (isinstance(model, str) and len(model) <= 64
+                                  and all(c in "0123456789abcdef" for c in model)):
+        raise SettingsFileError(f"{path}: model: expected the model file's fingerprint (hex digits), "
+                                f"found {excerpt(model)}")
     missing = (set(object_class.values()) ^ set(classes)) | (set(ends) - set(classes))
     if missing or set(references) != set(object_class) or set(thesis) != set(classes):
         raise SettingsFileError(f"{path}: classes, objects and references do not match")
     return SettingsModel(classes, objects, dict(object_class), references, thesis, payload["unit"], payload["estimator"],
-                         ends)
+                         ends, model)
+
+
+def _short(key) -> str:
+    """A settings file's key as an error names it: at most 40 characters."""
+    return key if isinstance(key, str) and len(key) <= 40 else excerpt(key, 40)
 
 
 def _mapping(path: Path, payload: dict, key: str) -> dict:

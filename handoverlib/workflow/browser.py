@@ -51,8 +51,12 @@ def screenshot(page: str | Path, png: str | Path, size: tuple[int, int] = (1400,
 
 
 @contextmanager
-def webdriver(size: tuple[int, int] = (1400, 1000)):
-    """A Selenium WebDriver on headless Chromium (Debian's chromedriver), closed on exit."""
+def webdriver(size: tuple[int, int] = (1400, 1000), logs: bool = False):
+    """A Selenium WebDriver on headless Chromium (Debian's chromedriver), closed on exit.
+
+    ``logs``: keep the console's entries (``driver.get_log("browser")``) and the network's events
+    (``driver.get_log("performance")``: every request the page made), for a test to read.
+    """
     from selenium import webdriver as wd
     from selenium.webdriver.chrome.service import Service
 
@@ -65,6 +69,8 @@ def webdriver(size: tuple[int, int] = (1400, 1000)):
     for flag in FLAGS:
         options.add_argument(flag)
     options.add_argument(f"--window-size={size[0]},{size[1]}")
+    if logs:
+        options.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
     with tempfile.TemporaryDirectory() as profile:
         options.add_argument(f"--user-data-dir={profile}")
         driver = wd.Chrome(options=options, service=Service(driver_path))

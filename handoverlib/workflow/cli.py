@@ -2,6 +2,13 @@
 
 ``handover synth --profile NAME [--out DIR]``
     Writes the synthetic twin of the study (files and truth) for a profile.
+``handover study init DIR`` / ``handover study check DIR``
+    A study skeleton with commented ``study.yaml`` and ``session.yaml``; every problem of a study
+    at once, each with its file and a fix (exit status 2 while there is one).
+``handover objects add STUDY SHOT --name NAME [--tag ID] [--replace] [--draw FILE] [--mask FILE]``
+    A reference object (``<tag>.jpg``, ``<tag>_mask.jpg``, its ``objects.db`` line, its name in
+    ``study.yaml``) made from a photograph of the object with its tag (or, with ``--mask``, from a
+    reference made by hand); a shot it cannot use is a named rejection, exit status 1.
 ``handover extract STUDY [--out DIR]``
     Every frame of every session -> ``samples.parquet`` and ``rejections.parquet`` (and
     ``frames.parquet`` with every frame's cues, ``skin.csv`` with each giver's skin range).
@@ -34,7 +41,8 @@
     observation, 1 for a rejection, 2 for bad arguments or an unreadable objects folder.
 
 Exit statuses of every subcommand (:func:`main`): 0 done, 1 rejected frame or unreadable image,
-2 bad input (a named error on one line), 3 internal error (a bug: a traceback), 141 broken pipe.
+2 bad input (a named error on one line; an output that cannot be written or a full disk too),
+3 internal error (a bug: a traceback), 130 interrupted (Ctrl-C, quietly), 141 broken pipe.
 """
 from __future__ import annotations
 
@@ -46,9 +54,10 @@ from pathlib import Path
 from handoverlib import __version__
 from handoverlib.errors import HandoverError
 from handoverlib.frames.geometry import CONVENTIONS
+from handoverlib.workflow import options
 from handoverlib.workflow.commands import (EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_INTERNAL_ERROR, assets_command,
                                            cluster_command, explore_command, extract_command, extract_frame_command,
-                                           figures_command, predict_command, results_command, settings_command,
+                                           figures_command, objects_add_command, predict_command, results_command, settings_command,
                                            study_check_command, study_init_command, synth_command, train_command)
 
 
@@ -97,14 +106,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("assets", help="download the thesis's published assets (checksums verified)")
     p.add_argument("--out", type=Path, help="destination (default: data/thesis-assets)")
-    p.add_argument("--url", help="base URL of the repository's files (default: raw GitHub at the pinned commit)")
+    p.add_argument("--url", type=options.url,
+                   help="base URL of the repository's files (default: raw GitHub at the pinned commit)")
     p.set_defaults(run=assets_command)
 
     p = sub.add_parser("synth", help="generate the synthetic twin of the study for a profile")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file (its study: block)")
     p.add_argument("--out", type=Path, help="study folder (default: the profile's study_dir)")
-    p.add_argument("--workers", type=_positive, help="processes (default: every core; the files do not depend on it)")
-    p.add_argument("--scheduler", help=SCHEDULER_HELP)
+    p.add_argument("--workers", type=options.workers, help="processes (default: every core; the files do not depend on it)")
+    p.add_argument("--scheduler", type=options.scheduler, help=SCHEDULER_HELP)
     p.set_defaults(run=synth_command)
 
     p = sub.add_parser("study", help="a study folder: init (a skeleton to fill in), check (every problem at once)")
@@ -119,6 +129,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="frames of each session searched for tags no object carries (default 3; 0: none)")
     q.set_defaults(run=study_check_command)
 
+    p = sub.add_parser("objects", help="a study's reference objects: add one made from a photograph of it")
+    objects = p.add_subparsers(dest="objects_command", required=True)
+    q = objects.add_parser("add", help="make an object's reference image, mask and objects.db line from a shot of it")
+    q.add_argument("study", type=Path, help="the study folder (its objects/ and study.yaml are written)")
+    q.add_argument("shot", type=Path, help="FOLDER/N, or FOLDER/rgb/N.jpg: the colour rgb/N.jpg, and registered/N.jpg "
+                                           "+ depth/N when there are (laid out as the thesis's captures/); with "
+                                           "--mask, a reference image made by hand")
+    q.add_argument("--mask", type=Path, help="SHOT is then a reference image made by hand and this its mask (both "
+                                             "mirrored, as the thesis's; the tag inside the mask): written with the "
+                                             "background blacked out, the objects.db line made by detecting the tag")
+    q.add_argument("--name", required=True, type=options.object_name, help="the object's name (in study.yaml)")
+    q.add_argument("--tag", type=_count, help="the object's tag id, when the shot shows several tags")
+    q.add_argument("--replace", action="store_true", help="make it again when the tag is there already")
+    q.add_argument("--draw", type=options.image_file, metavar="FILE",
+                   help="also write what was found, drawn over the shot (.jpg or .png)")
+    q.set_defaults(run=objects_add_command)
+
     p = sub.add_parser("extract", help="every frame of a study -> samples and rejections tables")
     p.add_argument("study", type=Path, help="study folder (study.yaml, objects/, recordings/)")
     p.add_argument("--out", type=Path, help="output folder (default: STUDY/extracted)")
@@ -129,8 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default=STUDY_DEFAULTS.calibration,
                    help="skin range per giver from their own frames (default) or the thesis's fixed one")
     p.add_argument("--convention", choices=CONVENTIONS, default=FRAME_DEFAULTS.convention)
-    p.add_argument("--workers", type=_positive, help="processes (default: every core)")
-    p.add_argument("--scheduler", help=SCHEDULER_HELP)
+    p.add_argument("--workers", type=options.workers, help="processes (default: every core)")
+    p.add_argument("--scheduler", type=options.scheduler, help=SCHEDULER_HELP)
     p.set_defaults(run=extract_command)
 
     p = sub.add_parser("cluster", help="samples table -> k sweep, chosen k, object classes, class settings (CSV)")
@@ -138,9 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder (the clustering notebook's file names)")
     p.add_argument("--profile", default="default",
                    help="a name in params/ or a YAML file: its clustering: section and convention (default: default)")
-    p.add_argument("--k", type=int, help="use this number of clusters instead of choosing one")
-    p.add_argument("--k-min", type=int, help="smallest k of the sweep (default: the profile's k_range)")
-    p.add_argument("--k-max", type=int, help="largest k of the sweep (default: the profile's k_range)")
+    p.add_argument("--k", type=options.whole_number, help="use this number of clusters instead of choosing one")
+    p.add_argument("--k-min", type=options.whole_number, help="smallest k of the sweep (default: the profile's k_range)")
+    p.add_argument("--k-max", type=options.whole_number, help="largest k of the sweep (default: the profile's k_range)")
     p.add_argument("--rule", choices=("plurality", "majority"),
                    help="objects without a majority: their largest cluster, flagged (thesis), or none "
                         "(default: the profile's)")
@@ -169,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--draw", type=Path, metavar="DIR", help="also write each capture with its setting drawn, DIR/<capture>.png")
 
     threshold = TransferConfig().end_threshold
-    p.add_argument("--end-threshold", type=float, default=threshold, metavar="C",
+    p.add_argument("--end-threshold", type=options.share, default=threshold, metavar="C",
                    help=f"an end choice less confident than C (0-1) is reported undecided (default {threshold})")
     p.add_argument("captures", nargs="+", type=Path, help="registered colour images with their depth in ../depth/<name>")
     p.set_defaults(run=settings_command)
@@ -188,8 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("explore", help="serve the cluster explorer (notebook 05) for a profile as a web page (Voila)")
     p.add_argument("--profile", default="default", help="a name in params/ or a YAML file")
-    p.add_argument("--port", type=int, default=8866, help="the page's port (default 8866; the next free one if taken)")
-    p.add_argument("--ip", default="localhost", help="the address to listen on (default localhost)")
+    p.add_argument("--port", type=options.port, default=8866,
+                   help="the page's port, 1-65535 (default 8866; the next free one if taken)")
+    p.add_argument("--ip", type=options.listen_address, default="localhost",
+                   help="the address to listen on: an IP address or a host name (default localhost)")
     p.add_argument("--prepare-only", action="store_true", help="write the page's notebook, print its path, serve nothing")
     p.set_defaults(run=explore_command)
     return parser
@@ -201,8 +230,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run a subcommand; the exit status is one of:
 
     0 done; 1 a rejected frame (``extract-frame``) or an unreadable image (``predict``); 2 bad input
-    or arguments (a named error, one line on stderr); 3 an internal error (a bug: the traceback
-    is printed, please report it); 141 the reader of stdout went away (``| head``), quietly.
+    or arguments (a named error, one line on stderr), an output that cannot be written or a full
+    disk; 3 an internal error (a bug: the traceback is printed, please report it); 130 interrupted
+    (Ctrl-C), quietly; 141 the reader of stdout went away (``| head``), quietly.
     """
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
@@ -212,21 +242,56 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.flush()              # inside the try: a reader gone away is seen here, not at exit
         return status
     except HandoverError as exc:
+        _close_progress_bars()
         print(f"handover {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:
         _silence_stdout()
         return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
+        _close_progress_bars()
         print(f"handover {args.command}: interrupted", file=sys.stderr)
+        if argv is None:                # the console script: what is torn down after this stays quiet
+            _quiet_teardown()
         return 130
-    except Exception:                  # a bug, not bad input: say so, with the traceback to report
-        import traceback
+    except OSError as exc:             # a full disk or a read-only output: the storage's fault, named
+        from handoverlib.files import storage_error
 
-        traceback.print_exc()
-        print(f"handover {args.command}: internal error (a bug in handoverlib {__version__}; "
-              "please report it with the traceback above)", file=sys.stderr)
-        return EXIT_INTERNAL_ERROR
+        if storage_error(exc) is None:
+            return _internal_error(args.command)
+        _close_progress_bars()
+        print(f"handover {args.command}: {storage_error(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception:                  # noqa: BLE001 - a bug, not bad input
+        return _internal_error(args.command)
+
+
+def _internal_error(command: str) -> int:
+    """A bug, not bad input: say so, with the traceback to report."""
+    import traceback
+
+    traceback.print_exc()
+    print(f"handover {command}: internal error (a bug in handoverlib {__version__}; "
+          "please report it with the traceback above)", file=sys.stderr)
+    return EXIT_INTERNAL_ERROR
+
+
+def _close_progress_bars() -> None:
+    """Close the progress bars a stopped run left open, so that none is drawn again after its message."""
+    tqdm = sys.modules.get("tqdm")
+    for bar in list(getattr(getattr(tqdm, "tqdm", None), "_instances", ())):
+        bar.close()
+
+
+def _quiet_teardown() -> None:
+    """After Ctrl-C, nothing but the one line: a notebook kernel's sockets closed under its
+    event loop (a ``ZMQError`` in a task or thread collected at exit) are not reported."""
+    import threading
+
+    logging.getLogger("asyncio").disabled = True
+    logging.getLogger("traitlets").disabled = True
+    sys.unraisablehook = lambda unraisable: None
+    threading.excepthook = lambda hook_args: None
 
 
 def _silence_stdout() -> None:

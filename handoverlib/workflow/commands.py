@@ -4,6 +4,7 @@ calls one of these with them): every handler takes the parsed arguments and retu
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import sys
@@ -98,6 +99,42 @@ def study_check_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def objects_add_command(args: argparse.Namespace) -> int:
+    from handoverlib.files import write_text_atomically
+    from handoverlib.frames.tags import TagDetector
+    from handoverlib.imageio import write_image
+    from handoverlib.rgbd.reference import (ReferenceRejected, add_to_objects, check_can_add, draw_reference,
+                                            make_reference, read_shot, reference_from_files)
+    from handoverlib.study.layout import Study
+    from handoverlib.study.skeleton import named_object_text
+
+    study = Study.open(args.study)
+    objects, study_yaml = study.root / "objects", study.root / "study.yaml"
+    with TagDetector() as detector:
+        try:
+            if args.mask:
+                made = reference_from_files(args.shot, args.mask, detector, tag_id=args.tag)
+            else:
+                made = make_reference(read_shot(args.shot), detector, tag_id=args.tag)
+        except ReferenceRejected as exc:
+            print(f"rejected ({exc.reason}): {exc}", file=sys.stderr)
+            return EXIT_REJECTED
+        check_can_add(objects, made.tag_id, replace=args.replace)     # every refusal before anything is written
+        named = named_object_text(study_yaml, made.tag_id, args.name, replace=args.replace)
+        record = add_to_objects(objects, made, detector, replace=args.replace)
+    write_text_atomically(study_yaml, named)
+    if args.draw:
+        write_image(args.draw, draw_reference(made))
+    guide = {"top-down": "depth and colour, top-down", "side": "depth and colour, side view",
+             "colour only": "colour only: no registered image and depth, they did not match the colour image, "
+                            "or the depth had no reading at the tag",
+             "by hand": "made by hand"}
+    print(f"{objects}: tag {made.tag_id} {args.name!r} from {args.shot} ({guide[made.view]}); "
+          f"object {int((made.mask > 0).sum())} px, centre ({record.centre[0]:.1f}, {record.centre[1]:.1f})"
+          + (f"; drawn in {args.draw} (unmirrored)" if args.draw else ""))
+    return 0
+
+
 def assets_command(args: argparse.Namespace) -> int:
     from handoverlib.study.assets import download_thesis_assets
 
@@ -138,6 +175,7 @@ def extract_command(args: argparse.Namespace) -> int:
 def cluster_command(args: argparse.Namespace) -> int:
     from handoverlib.clustering import (ClusteringError, HandoverClustering, assign_objects, assignment_table,
                                         check_classes, check_output_folder, write_clustering_tables)
+    from handoverlib.files import check_writable
     from handoverlib.workflow.profiles import load_profile
 
     samples = _read_samples(args.samples)
@@ -148,9 +186,14 @@ def cluster_command(args: argparse.Namespace) -> int:
     classes = _truth_classes(args.truth) if args.truth else None
     if classes is not None:
         check_classes(classes, samples["object"], source=args.truth)
+    existed = args.out.exists()
+    check_writable(args.out)
     try:
         model = HandoverClustering(**settings.estimator_params(), n_clusters=args.k).fit(samples)
     except ClusteringError as exc:
+        if not existed:                     # refused: nothing left behind, not even the folder
+            with contextlib.suppress(OSError):
+                args.out.rmdir()
         raise ClusteringError(f"{args.samples}: {exc}") from exc
     heat = assignment_table(samples["object"], model.labels_, model.k_)
     assignment = assign_objects(heat, rule=settings.rule)
@@ -174,6 +217,7 @@ def _clustering_settings(settings, args: argparse.Namespace):
     from dataclasses import replace
 
     from handoverlib.clustering import ClusteringError
+    from handoverlib.clustering.settings import MAX_K
 
     lo, hi = settings.k_range
     low = f"the profile's smallest k {lo}" if args.k_min is None else f"--k-min {args.k_min}"
@@ -182,6 +226,8 @@ def _clustering_settings(settings, args: argparse.Namespace):
     for text, k in ((low, lo), (high, hi)):
         if k < 2:
             raise ClusteringError(f"{text}: k must be at least 2 (a silhouette needs two clusters)")
+        if k > MAX_K:
+            raise ClusteringError(f"{text}: a sweep tries at most {MAX_K} clusters")
     if lo > hi:
         raise ClusteringError(f"{low} is larger than {high}")
     if args.k is not None and args.k < 1:
@@ -196,13 +242,27 @@ def _truth_classes(path: Path) -> dict[str, str]:
     return read_classes(path)
 
 
+def _model_file(out: Path | None, profile) -> Path:
+    """``train``'s model file (default: the profile's final model), its folder checked writable before the training."""
+    from handoverlib.files import check_writable
+    from handoverlib.workflow.pipeline import MODEL_FILE, final_model_dir
+
+    out = out if out is not None else final_model_dir(profile) / MODEL_FILE
+    if out.is_dir():
+        raise HandoverError(f"{out}: --out is the model file to write (e.g. {out / MODEL_FILE}), not a folder")
+    check_writable(out.parent)
+    return out
+
+
 def train_command(args: argparse.Namespace) -> int:
     from handoverlib.study import Study
     from handoverlib.workflow.pipeline import train_final_model
-    from handoverlib.workflow.profiles import load_profile, prepare_study
+    from handoverlib.workflow.profiles import load_profile, prepare_study, report_lock
 
     profile = load_profile(args.profile, Workspace.find())
-    final = train_final_model(Study.open(prepare_study(profile)), profile, args.out)
+    out = _model_file(args.out, profile)
+    with report_lock(profile, out):             # one run at a time writes the profile's report (figures too)
+        final = train_final_model(Study.open(prepare_study(profile)), profile, out)
     if final.settings is not None:
         print(f"{final.settings_path}: handover settings of {len(final.settings.classes)} classes")
     history, data = final.history, final.prepared.data
@@ -251,6 +311,7 @@ def drawing_names(captures: Sequence[str]) -> dict[str, str]:
 
 def settings_command(args: argparse.Namespace) -> int:
     from handoverlib.classification import load_model
+    from handoverlib.files import check_writable
     from handoverlib.errors import HandoverError
     from handoverlib.rgbd.capture import read_capture
     from handoverlib.study.layout import depth_of
@@ -258,7 +319,11 @@ def settings_command(args: argparse.Namespace) -> int:
     from handoverlib.transfer.learn import SETTINGS_FILE
 
     saved = load_model(args.model)
-    settings = load_settings(args.settings or args.model.with_name(SETTINGS_FILE))
+    settings_path = args.settings or args.model.with_name(SETTINGS_FILE)
+    settings = load_settings(settings_path)
+    settings.check_model(args.model, settings_path)       # a pair from two trainings is refused, named
+    if args.draw is not None:
+        check_writable(args.draw)                         # before any line is printed
     captures, failed = [], 0
     for path in args.captures:
         try:

@@ -131,7 +131,9 @@ class ExplorerApp:
         self.settings_html = w.HTML()
         self.frame_caption = w.HTML("<i>click a point of the scatter to see its frame and grasp</i>")
         self.frame_image = w.Image(format="png", layout=w.Layout(display="none"))
-        self.scatter = self._make_scatter()
+        self.scatter = None             # the FigureWidget shown; each redraw puts a new one in scatter_box
+        self.scatter_box = w.Box(layout=w.Layout(min_width=f"{SCATTER_LAYOUT['width']}px"))   # not squeezed
+        self.scatter_box.add_class("handover-scatter")
         for control in self.controls.values():
             control.observe(self._changed, names="value")
         self.widget = self._layout()
@@ -157,7 +159,7 @@ class ExplorerApp:
                       layout=w.Layout(width="320px", min_width="320px"))
         frame = w.VBox([self.frame_caption, self.frame_image])
         top = w.Layout(align_items="flex-start")
-        views = w.VBox([w.HBox([self.curves, self.heat], layout=top), w.HBox([self.scatter, frame], layout=top),
+        views = w.VBox([w.HBox([self.curves, self.heat], layout=top), w.HBox([self.scatter_box, frame], layout=top),
                         self.settings_image, self.settings_html])
         box = w.HBox([left, views], layout=w.Layout(align_items="flex-start"))
         box.add_class("handover-explorer")
@@ -242,13 +244,16 @@ class ExplorerApp:
             self.settings_image.layout.display = "none"
         self.settings_html.value = ("<b>class settings</b>" + v.settings_table.round(3).to_html(border=0))
 
-    def _make_scatter(self):
-        import plotly.graph_objects as go
-
-        return go.FigureWidget(layout=dict(width=520, height=420, margin=dict(l=10, r=10, t=30, b=10),
-                                           title="samples in PCA space (click one)"))
-
     def _update_scatter(self) -> None:
+        """Draw the view's samples in PCA space as a new FigureWidget built with its traces.
+
+        A ``plotly.graph_objects.FigureWidget`` syncs to the browser the traces it was built with;
+        traces added or replaced later travel only as one-off messages to the front ends connected
+        at that moment. Voilà's page connects after the notebook has run and draws each widget from
+        its synced state, so a figure filled after it was built shows empty axes there (in
+        JupyterLab the messages reach the open notebook). A figure built with its traces shows them
+        in both, and in any front end that connects later.
+        """
         import plotly.graph_objects as go
 
         v = self.view
@@ -258,21 +263,25 @@ class ExplorerApp:
         blank = pd.Series([""] * len(points))
         text = [f"{o}<br>{s}/{f}" for o, s, f in zip(*(points[c] if c in points else blank
                                                        for c in ("object", "session", "frame")))]
-        with self.scatter.batch_update():
-            self.scatter.data = []
-            for c in range(v.settings.k):
-                rows = np.flatnonzero(points["cluster"].to_numpy() == c)
-                common = dict(mode="markers", name=f"cluster {c}", text=[text[i] for i in rows], hoverinfo="text",
-                              customdata=points["sample"].to_numpy()[rows],
-                              marker=dict(size=3 if three else 5, color=colours[c]))
-                if three:
-                    self.scatter.add_trace(go.Scatter3d(x=points["pc1"].iloc[rows], y=points["pc2"].iloc[rows],
-                                                        z=points["pc3"].iloc[rows], **common))
-                else:
-                    y = points["pc2"].iloc[rows] if "pc2" in points else np.zeros(len(rows))
-                    self.scatter.add_trace(go.Scatter(x=points["pc1"].iloc[rows], y=y, **common))
-        for trace in self.scatter.data:
+        traces = []
+        for c in range(v.settings.k):
+            rows = np.flatnonzero(points["cluster"].to_numpy() == c)
+            common = dict(mode="markers", name=f"cluster {c}", text=[text[i] for i in rows], hoverinfo="text",
+                          customdata=points["sample"].to_numpy()[rows],
+                          marker=dict(size=3 if three else 5, color=colours[c]))
+            if three:
+                traces.append(go.Scatter3d(x=points["pc1"].iloc[rows], y=points["pc2"].iloc[rows],
+                                           z=points["pc3"].iloc[rows], **common))
+            else:
+                y = points["pc2"].iloc[rows] if "pc2" in points else np.zeros(len(rows))
+                traces.append(go.Scatter(x=points["pc1"].iloc[rows], y=y, **common))
+        figure = go.FigureWidget(data=traces, layout=SCATTER_LAYOUT)
+        for trace in figure.data:
             trace.on_click(self._clicked)
+        old, self.scatter = self.scatter, figure
+        self.scatter_box.children = (figure,)
+        if old is not None:
+            old.close()                 # its comm and its model in the front end
 
     def _clicked(self, trace, points, state) -> None:
         if points.point_inds:
@@ -296,6 +305,11 @@ class ExplorerApp:
             _show(self.frame_image, sample_figure(self.study, row, self.detector, self.skin.get(row.get("giver"))), 460)
         except HandoverError as exc:
             self.frame_caption.value = html.escape(f"{caption}: {exc}")
+
+
+#: The scatter's plotly layout.
+SCATTER_LAYOUT = dict(width=520, height=420, margin=dict(l=10, r=10, t=30, b=10),
+                      title="samples in PCA space (click one)")
 
 
 def _png(fig) -> bytes:

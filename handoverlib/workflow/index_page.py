@@ -13,6 +13,7 @@ from typing import Sequence
 
 import pandas as pd
 
+from handoverlib.files import write_text_atomically
 from handoverlib.workflow.registry import ITEMS, ReportItem
 
 
@@ -115,6 +116,4 @@ def write_index(report_dir: str | Path, *, profile: str, description: str, versi
     else:
         parts.append("<p class='missing'>the thesis's reference-results.yaml was not found</p>")
     parts.append("</body></html>")
-    path = report_dir / "index.html"
-    path.write_text("\n".join(parts))
-    return path
+    return write_text_atomically(report_dir / "index.html", "\n".join(parts))

@@ -35,6 +35,8 @@ log = logging.getLogger(__name__)
 
 #: Left in a section by a notebook run with ``overrides`` (JupyterLab): the runner runs it again.
 OVERRIDDEN = ".overrides.json"
+#: Where a quiet section's log records go (:func:`open_section`), in its output folder.
+LOG_FILE = "log.txt"
 
 
 class Section:
@@ -47,11 +49,15 @@ class Section:
         The report section (``"clustering"``): the output folder and the registry's section.
     reports_dir : Path, optional
         Default: the workspace's ``reports/``; outputs go to ``<reports_dir>/<profile>/<name>/``.
+    quiet : bool
+        No progress bars while the study is prepared and extracted (an app's notebook: the
+        explorer's page shows its widgets only).
     """
 
-    def __init__(self, profile: Profile, name: str, reports_dir: str | Path | None = None):
+    def __init__(self, profile: Profile, name: str, reports_dir: str | Path | None = None, quiet: bool = False):
         self.profile = profile
         self.name = name
+        self.quiet = quiet
         root = Path(reports_dir) if reports_dir is not None else profile.workspace.reports
         self.report_dir = root / profile.name
         self.output_dir = self.report_dir / name
@@ -75,7 +81,7 @@ class Section:
         """The profile's :class:`~handoverlib.study.Study`, generated or assembled first when needed."""
         from handoverlib.study import Study
 
-        return Study.open(prepare_study(self.profile))
+        return Study.open(prepare_study(self.profile, progress=not self.quiet))
 
     @cached_property
     def twin(self):
@@ -87,11 +93,13 @@ class Section:
         self.study                                  # prepares it
         return Study.open(self.profile.twin_dir)
 
-    def extraction(self, progress: bool = True):
+    def extraction(self, progress: bool | None = None):
         """The study's filtered, calibrated extraction (cached per session in the profile's
-        ``data/extracted/<profile>/auto``, shared by every notebook and the command line)."""
+        ``data/extracted/<profile>/auto``, shared by every notebook and the command line); a
+        progress bar unless ``progress`` is False (None: unless the section is quiet)."""
         from handoverlib.workflow.pipeline import study_extraction
 
+        progress = not self.quiet if progress is None else progress
         return study_extraction(self.study, self.profile.extraction_dir(), self.settings.convention, progress,
                                 self.settings.scheduler)
 
@@ -111,8 +119,12 @@ class Section:
         return default if value is None else value
 
     # ------------------------------------------------------------------ outputs
-    def figure(self, key: str, fig, data: pd.DataFrame | None = None, index: bool = True):
-        """Save a registered figure (PNG + SVG), and the numbers drawn in it as ``<key>.csv``; returns ``fig``."""
+    def figure(self, key: str, fig, data: pd.DataFrame | None = None, index: bool = True, show: bool = True):
+        """Save a registered figure (PNG + SVG), and the numbers drawn in it as ``<key>.csv``; returns ``fig``.
+
+        ``show=False``: close the figure once saved, so the cell does not draw it (a figure the
+        report needs and the notebook's page does not show).
+        """
         from handoverlib.plots import save_figure
 
         entry = item(key, self.name)
@@ -121,6 +133,10 @@ class Section:
         save_figure(fig, self.output_dir, entry.key)
         if data is not None:
             data.to_csv(self.output_dir / f"{entry.key}.csv", index=index)
+        if not show:
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
         return fig
 
     def table(self, key: str, table: pd.DataFrame, index: bool = True) -> pd.DataFrame:
@@ -134,6 +150,11 @@ class Section:
     def path(self, name: str) -> Path:
         """A file of this section that is not a report item (a model, the full samples table)."""
         return self.output_dir / name
+
+    def log(self, message: str) -> None:
+        """Log a line of the notebook's own (INFO, logger ``handoverlib.notebooks.<section>``): in
+        the cell's output, or in ``log.txt`` when the section is quiet."""
+        logging.getLogger(f"handoverlib.notebooks.{self.name}").info("%s", message)
 
     def record(self, **values: Any) -> None:
         """Record scalar results in ``results.json`` (merged with what the section recorded before)."""
@@ -165,16 +186,41 @@ def _plain(value: Any) -> Any:
 
 
 def open_section(profile: str | Path, name: str, *, reports_dir: str | Path | None = None,
-                 overrides: dict | None = None, workspace: Workspace | None = None) -> Section:
+                 overrides: dict | None = None, workspace: Workspace | None = None, quiet: bool = False) -> Section:
     """A notebook's :class:`Section` for ``profile`` (a name in ``params/`` or a YAML file).
 
     ``overrides`` are merged over the profile's values (sections key by key), as a notebook's
-    parameters cell may give them.
+    parameters cell may give them. The library's log records (INFO and above) show in the cell's
+    output; with ``quiet`` (an app's notebook, the explorer: its page shows the app only) they go
+    to ``<output folder>/log.txt`` instead, with Python's warnings and other libraries' records
+    (WARNING and above), and the study is prepared and extracted without progress bars.
     """
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    if not quiet:
+        logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("handoverlib").setLevel(logging.INFO)
     workspace = workspace or Workspace.find()
-    section = Section(load_profile(profile, workspace, overrides=overrides), name, reports_dir)
+    section = Section(load_profile(profile, workspace, overrides=overrides), name, reports_dir, quiet=quiet)
+    if quiet:
+        _log_to_file(section.output_dir / LOG_FILE)
     if overrides:                           # not the profile's own results: the runner will redo them
         (section.output_dir / OVERRIDDEN).write_text(json.dumps(overrides, indent=1, default=str))
     return section
+
+
+def _log_to_file(path: Path) -> None:
+    """Send every log record (and Python's warnings) to ``path`` rather than to the cell's output.
+
+    The handler goes on the root logger, so no record falls through to logging's last-resort
+    handler (stderr); it replaces the one an earlier run of the cell put there.
+    """
+    root = logging.getLogger()
+    for old in [h for h in root.handlers if getattr(h, "handover_section_log", False)]:
+        root.removeHandler(old)
+        old.close()
+    handler = logging.FileHandler(path, encoding="utf-8")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    handler.handover_section_log = True
+    root.addHandler(handler)
+    if root.level > logging.WARNING or root.level == logging.NOTSET:
+        root.setLevel(logging.WARNING)
+    logging.captureWarnings(True)

@@ -195,31 +195,80 @@ def train_final_model(study: Study, profile, model_path: Path | None = None, *,
 
     ``prepared``: the classification already prepared (:func:`prepare_classification`; its network
     inputs, when computed, are reused); otherwise it is prepared here, without the test images.
+
+    The model's folder is checked writable before the training. The new model and its settings
+    are written beside the old ones under temporary names and renamed over them only when both
+    are written, the settings recording the model's fingerprint
+    (:meth:`~handoverlib.transfer.learn.SettingsModel.check_model`): an interrupted or failed run
+    (a full disk, Ctrl-C) leaves the previous pair as it was, and never a model with another
+    training's settings that `handover settings` would use unwarned.
     """
+    import os
+
     from handoverlib.classification.final import save_trained, train_final
     from handoverlib.classification.model_files import load_model
+    from handoverlib.files import check_writable
+    from handoverlib.transfer.learn import SETTINGS_FILE
 
     model_path = Path(model_path) if model_path is not None else final_model_dir(profile) / MODEL_FILE
+    check_writable(model_path.parent)
     if prepared is None:
         prepared = prepare_classification(study, profile, require_test=False, inputs=False, progress=progress)
     model, history = train_final(prepared.data, prepared.config, inputs=prepared.inputs, progress=progress)
-    save_trained(model_path, model, prepared.data, prepared.config)
-    saved = load_model(model_path)
-    settings, settings_path = _learn_and_save_settings(study, profile, model_path, saved.class_objects, progress)
+    settings_path = model_path.with_name(SETTINGS_FILE)
+    staged_model, staged_settings = (p.with_name(f".{p.name}.{os.getpid()}.new") for p in (model_path, settings_path))
+    try:
+        save_trained(staged_model, model, prepared.data, prepared.config)
+        saved = load_model(staged_model)
+        settings = _learned_settings(study, profile, staged_model, saved.class_objects, progress)
+        if settings is not None:
+            settings.save(staged_settings)
+        os.replace(staged_model, model_path)
+        if settings is not None:
+            os.replace(staged_settings, settings_path)
+        else:
+            settings_path.unlink(missing_ok=True)   # none of an earlier training stays beside the new model
+    finally:
+        staged_model.unlink(missing_ok=True)
+        staged_settings.unlink(missing_ok=True)
     _write_provenance(model_path.parent, model_provenance(study, profile))
-    return FinalModel(model_path, saved, settings_path, settings, history, prepared)
+    return FinalModel(model_path, saved, settings_path if settings is not None else None, settings, history, prepared)
+
+
+def _learned_settings(study: Study, profile, model_path: Path, class_objects, progress: bool):
+    """The profile's handover settings for the model at ``model_path``, its fingerprint recorded (None: no recordings)."""
+    from dataclasses import replace
+
+    from handoverlib.files import file_fingerprint
+
+    settings = learn_profile_settings(study, profile, class_objects, progress)
+    return None if settings is None else replace(settings, model=file_fingerprint(model_path))
 
 
 def _learn_and_save_settings(study: Study, profile, model_path: Path, class_objects, progress: bool):
     from handoverlib.transfer.learn import SETTINGS_FILE
 
     settings_path = model_path.with_name(SETTINGS_FILE)
-    settings = learn_profile_settings(study, profile, class_objects, progress)
+    settings = _learned_settings(study, profile, model_path, class_objects, progress)
     if settings is None:
         settings_path.unlink(missing_ok=True)       # none of an earlier training stays beside the new model
         return None, None
     settings.save(settings_path)
     return settings, settings_path
+
+
+def _settings_of(settings_path: Path, model_path: Path) -> bool:
+    """Whether the settings file (when there is one) was learned with this model file (or records no model)."""
+    from handoverlib.files import file_fingerprint
+    from handoverlib.transfer.learn import SettingsFileError, load_settings
+
+    if not settings_path.is_file():
+        return True
+    try:
+        recorded = getattr(load_settings(settings_path), "model", None)
+    except SettingsFileError:
+        return False
+    return recorded is None or recorded == file_fingerprint(model_path)
 
 
 def final_model(study: Study, profile, folder: Path | None = None, *, progress: bool = True) -> FinalModel:
@@ -239,7 +288,8 @@ def final_model(study: Study, profile, folder: Path | None = None, *, progress: 
                  "none in " + str(folder) if not model_path.is_file() else "the one there was made from other values")
         return train_final_model(study, profile, model_path, progress=progress)
     saved = load_model(model_path)
-    if recorded.get("settings") != wanted["settings"] or (study.sessions and not settings_path.is_file()):
+    if recorded.get("settings") != wanted["settings"] or (study.sessions and not settings_path.is_file()) \
+            or not _settings_of(settings_path, model_path):
         log.info("learning the handover settings of %s again (new_objects changed)", profile.name)
         settings, path = _learn_and_save_settings(study, profile, model_path, saved.class_objects, progress)
         _write_provenance(folder, wanted)

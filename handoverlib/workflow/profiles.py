@@ -22,7 +22,7 @@ from typing import Any, Literal
 
 from handoverlib.classification.config import ClassificationConfig
 from handoverlib.clustering.settings import ClusteringConfig
-from handoverlib.config import Validated, from_mapping, read_yaml_mapping, to_mapping
+from handoverlib.config import MAX_SEED, Validated, excerpt, from_mapping, read_yaml_mapping, to_mapping
 from handoverlib.errors import ProfileError, SettingsError
 from handoverlib.synth.study import SynthConfig
 from handoverlib.transfer.learn import TransferConfig
@@ -53,7 +53,7 @@ class ProfileConfig(Validated):
     """Every key of a profile; see ``params/README.md`` (generated from these fields)."""
 
     description: str = field(default="", metadata={"doc": "one line saying what the profile is for"})
-    seed: int = field(default=0, metadata={
+    seed: int = field(default=0, metadata={"min": 0, "max": MAX_SEED,
         "doc": "seed of every random choice (the twin's and the classifier's too, unless their section sets one)"})
     convention: Literal["corrected", "thesis-code"] = field(default="corrected", metadata={
         "doc": "feature definitions: corrected (the thesis's text) or thesis-code (its author's code)"})
@@ -78,8 +78,15 @@ class ProfileConfig(Validated):
         "doc": "handover settings for new objects (`handover settings`, notebook 07)"})
 
     def check(self):
+        from handoverlib.engine import EngineError, check_scheduler
+
         if self.assets_dir is not None and self.study_dir is not None:
             raise SettingsError("assets_dir and study_dir: set one (assets_dir assembles the study)")
+        if self.scheduler is not None:
+            try:
+                check_scheduler(self.scheduler)
+            except EngineError as exc:
+                raise SettingsError(f"scheduler: {exc}") from None
 
 
 #: The schema's sections, for the generated documentation.
@@ -174,8 +181,9 @@ def read_profile_values(path: Path, workspace: Workspace, _seen: tuple[Path, ...
     parent = values.pop("extends", None)
     if parent is None:
         return values
-    if not isinstance(parent, str):
-        raise ProfileError(f"{path}: extends must name a profile, not {parent!r}")
+    if not isinstance(parent, str) or not parent.strip():
+        raise ProfileError(f"{path}: extends must name a profile (a name in params/ or a .yaml file), "
+                           f"not {excerpt(parent)}")
     named_file = Path(parent).suffix in (".yaml", ".yml")
     base_file = path.parent / parent if named_file else workspace.profile_file(parent)
     base = read_profile_values(base_file, workspace, (*_seen, path.resolve()))
@@ -233,8 +241,17 @@ def load_profile(name_or_path: str | Path, workspace: Workspace | None = None, *
     workspace = workspace or Workspace.find()
     path = workspace.profile_file(name_or_path)
     check_profile_name(path)
-    values = merge(read_profile_values(path, workspace), overrides or {})
-    profile = Profile(path.stem, path, settings_from_values(values, str(path)), values, workspace)
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ProfileError(f"overrides must be a mapping of profile keys to values, e.g. "
+                           f"{{'classification': {{'epochs': 1}}}}, not {type(overrides).__name__} {excerpt(overrides)}")
+    values = read_profile_values(path, workspace)
+    if overrides:
+        settings_from_values(values, str(path))          # the file's own fault is the file's
+        values = merge(values, overrides)
+        where = f"overrides (over {path})"
+    else:
+        where = str(path)
+    profile = Profile(path.stem, path, settings_from_values(values, where), values, workspace)
     if check:
         check_data(profile)
     return profile
@@ -267,6 +284,21 @@ def check_data(profile: Profile) -> None:
         if not (profile.workspace.thesis_data / "objects" / "objects.db").is_file():
             raise ProfileError(f"study.objects_source: 'real' needs the thesis objects at "
                                f"{profile.workspace.thesis_data / 'objects'}")
+
+
+def report_lock(profile: Profile, output: Path | None = None):
+    """The lock of the profile's report folder (:func:`~handoverlib.files.output_lock`): one run at a
+    time writes ``reports/<profile>/`` (``handover figures``, ``handover train``); a second is a
+    :class:`~handoverlib.errors.BusyError` naming the first. With ``output``, only when it lies in
+    that folder (a model written elsewhere takes no lock)."""
+    import contextlib
+
+    from handoverlib.files import LOCK_NAME, output_lock
+
+    folder = profile.report_dir
+    if output is not None and not Path(output).resolve().is_relative_to(folder.resolve()):
+        return contextlib.nullcontext()
+    return output_lock(folder / LOCK_NAME, f"the report of profile {profile.name!r} ({folder})")
 
 
 def prepare_study(profile: Profile, progress: bool = True) -> Path:

@@ -16,6 +16,11 @@
 4. writes ``comparison.csv`` (every number the thesis reports, ours and the difference) and
    ``index.html`` (every figure and table in thesis order), and a screenshot of the page when a
    Chromium is installed.
+
+The report folder is checked writable before step 2, and one run at a time writes it (its lock,
+:func:`~handoverlib.files.output_lock`: a second run refuses by name). Ctrl-C stops the running
+notebook's kernel too (it runs in a session of its own, which Ctrl-C does not reach) without
+waiting for its cell, and leaves that notebook unstamped.
 """
 from __future__ import annotations
 
@@ -28,6 +33,7 @@ import re
 import shutil
 import subprocess
 import time
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +44,7 @@ import pandas as pd
 from handoverlib import __version__
 from handoverlib.config import to_mapping
 from handoverlib.errors import HandoverError
-from handoverlib.files import write_text_atomically
+from handoverlib.files import LOCK_NAME, check_writable, output_lock, write_text_atomically
 from handoverlib.workflow.notebook import OVERRIDDEN
 from handoverlib.workflow.profiles import Profile, load_profile, prepare_study
 from handoverlib.workflow.workspace import Workspace
@@ -65,16 +71,47 @@ class NotebookRun:
 def encrypted_kernel_manager() -> type:
     """A kernel manager whose kernels talk to the runner over CurveZMQ-encrypted sockets where the
     kernel supports it (ipykernel does): the kernel then has no plain-TCP transport to warn about
-    on every run."""
-    from jupyter_client.manager import KernelManager
+    on every run.
+
+    The asynchronous manager (nbclient's own default): its client waits for a cell's reply without
+    blocking the event loop, so Ctrl-C shuts the kernel down at once; a blocking client would wait
+    in its poll until the cell ended (an hour of training) before the runner could stop."""
+    from jupyter_client.manager import AsyncKernelManager
     from traitlets import default
 
-    class EncryptedKernelManager(KernelManager):
+    class EncryptedKernelManager(AsyncKernelManager):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            _KERNELS.add(self)
+
         @default("transport_encryption")
         def _encrypted(self) -> str:
             return "auto"
 
     return EncryptedKernelManager
+
+
+#: The kernels the runner's managers started (:func:`stop_kernels` ends them on Ctrl-C).
+_KERNELS: "weakref.WeakSet" = weakref.WeakSet()
+
+
+def stop_kernels() -> None:
+    """End every kernel the runner started that is still running. A kernel runs in a session of
+    its own, so Ctrl-C does not reach it, and when the runner stops without shutting it down it
+    would run its cell to the end (an hour of training) in the background."""
+    for manager in list(_KERNELS):
+        process = getattr(getattr(manager, "provisioner", None), "process", None)
+        if process is None or process.poll() is not None:
+            continue
+        try:
+            process.kill()
+            process.wait(timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            continue
+        try:
+            manager.cleanup_connection_file()
+        except (OSError, AttributeError):
+            pass
 
 
 def section_name(notebook: Path) -> str:
@@ -283,21 +320,31 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
         The profile is broken (checked before any notebook runs).
     NotebookFailed
         A notebook raised; executed notebooks up to it are kept.
+    OutputError
+        The report folder cannot be written (checked before any work).
+    BusyError
+        Another run is writing this profile's report (one run at a time, :func:`~handoverlib.files.output_lock`).
     """
-    import papermill
-
     workspace = workspace or Workspace.find()
     reports_dir = Path(reports_dir) if reports_dir is not None else workspace.reports
     loaded = load_profile(profile, workspace)
     files = notebook_files(workspace.notebooks)
     chosen = _chosen(files, only)
+    out_dir = check_writable(reports_dir / loaded.name)     # a read-only report folder, named before any work
+    with output_lock(out_dir / LOCK_NAME, f"the report of profile {loaded.name!r} ({out_dir})"):
+        return _run_notebooks(profile, loaded, workspace, reports_dir, out_dir, files, chosen, force, page)
+
+
+def _run_notebooks(profile, loaded: Profile, workspace: Workspace, reports_dir: Path, out_dir: Path,
+                   files: list[Path], chosen: list[Path], force: bool, page: bool) -> list[NotebookRun]:
+    """:func:`run_notebooks`' work, in its checked report folder whose lock it holds."""
+    import papermill
+
     start = time.perf_counter()
     study_dir = prepare_study(loaded)
     prepared = NotebookRun(Path("(study: twin generated or checked, assets assembled)"), study_dir,
                            time.perf_counter() - start)
     log.info("%-40s %7.1f s", "study ready", prepared.seconds)
-    out_dir = reports_dir / loaded.name
-    out_dir.mkdir(parents=True, exist_ok=True)
     inputs = {"study": tree_fingerprint(study_dir), "thesis_data": tree_fingerprint(workspace.thesis_data),
               **{key: tree_fingerprint(path) for key, path in loaded.named_paths().items()}}
     values = to_mapping(loaded.settings)
@@ -341,7 +388,11 @@ def run_notebooks(profile: str | Path, workspace: Workspace | None = None, repor
         try:
             papermill.execute_notebook(notebook, str(output), kernel_name="python3", language="python", progress_bar=False,
                                        parameters=parameters, cwd=str(workspace.notebooks),
-                                       kernel_manager_class=encrypted_kernel_manager())
+                                       kernel_manager_class=encrypted_kernel_manager(),
+                                       shutdown_kernel="immediate")    # Ctrl-C waits for no cell to end
+        except KeyboardInterrupt:               # Ctrl-C: the kernel, in a session of its own, is stopped too
+            stop_kernels()
+            raise
         except papermill.PapermillExecutionError as exc:
             raise NotebookFailed(f"{path.name}, cell {exc.exec_count}: {exc.ename}: {exc.evalue} "
                                  f"(executed notebook kept at {output})") from exc
@@ -404,10 +455,10 @@ def write_report_page(out_dir: Path, profile: Profile, runs: list[NotebookRun]) 
 
     thesis_data = profile.workspace.thesis_data
     comparison = comparison_table(out_dir, reference_results(thesis_data))
-    comparison.to_csv(out_dir / "comparison.csv", index=False)
-    (out_dir / "comparison.html").write_text(comparison.round(3).to_html(index=False, na_rep="", border=0))
+    write_text_atomically(out_dir / "comparison.csv", comparison.to_csv(index=False))
+    write_text_atomically(out_dir / "comparison.html", comparison.round(3).to_html(index=False, na_rep="", border=0))
     stages = stage_table(runs)
-    stages.to_csv(out_dir / "stages.csv", index=False)
+    write_text_atomically(out_dir / "stages.csv", stages.to_csv(index=False))
     figures = thesis_data / "published-figures"
     index = write_index(out_dir, profile=profile.name, description=profile.settings.description,
                         version=package_version(profile.workspace.root), stages=stages, comparison=comparison,
