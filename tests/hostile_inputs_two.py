@@ -320,6 +320,11 @@ def file_cases(fx: Fixtures) -> list[Case]:
         Case("capture/greyscale-jpeg", capture(grey_jpeg), frozenset({1}), r"a greyscale image"),
         Case("capture/greyscale-png", capture(grey_png), frozenset({1}), r"a greyscale image"),
         Case("capture/greyscale-to-predict", capture(grey_jpeg, "predict"), frozenset({1}), r"a greyscale image"),
+        Case("capture/grey-in-three-channels", capture(lambda path: cv2.imwrite(str(path), np.repeat(colour[..., :1], 3, axis=2))),
+             frozenset({1}), r"a greyscale image \(its three channels are equal\)"),
+        Case("capture/grey-in-three-channels-to-predict",
+             capture(lambda path: cv2.imwrite(str(path), np.repeat(colour[..., :1], 3, axis=2)), "predict"),
+             frozenset({1}), r"a greyscale image \(its three channels are equal\)"),
         Case("synth/out-a-link-to-a-foreign-folder", link_to_foreign, BAD,
              r"out/notes: refusing to replace a folder handoverlib did not generate", True, draft_kept),
         Case("synth/out-a-dangling-link", dangling_link, BAD, r"a link to .*nowhere, which is no folder", True),
@@ -514,4 +519,20 @@ def lock_cases(fx: Fixtures) -> list[Case]:
                     r"the report of profile 'mine' .* is being written by another run", True,
                     lambda d: holder.release(d), env={"HANDOVER_WORKSPACE": ""})
 
-    return [busy_extract(), stale_extract(), busy_twin(), busy_report("figures"), busy_report("train")]
+    def busy_folder(name: str, argv: Callable[[Path], list[str]], says: str) -> Case:
+        holder = _Holder()
+
+        def build(d: Path) -> list[str]:
+            holder.hold(d / "out" / LOCK_NAME)
+            return argv(d)
+        return Case(f"lock/{name}-busy", build, BAD, says, True,
+                    lambda d: holder.release(d) or (None if [p.name for p in (d / "out").iterdir()] == [LOCK_NAME]
+                                                    else "something written beside the lock"))
+
+    cluster = busy_folder("cluster", lambda d: ["cluster", str(fx.samples), "--out", str(d / "out"), "--k-min", "2",
+                                                "--k-max", "3"],
+                          r"the clustering tables .*out is being written by another run \(process \d+")
+    draw = busy_folder("settings-draw", lambda d: ["settings", "--model", str(fx.model), "--settings", str(fx.settings),
+                                                   "--draw", str(d / "out"), str(fx.frame)],
+                       r"the drawings .*out is being written by another run \(process \d+")
+    return [busy_extract(), stale_extract(), busy_twin(), busy_report("figures"), busy_report("train"), cluster, draw]

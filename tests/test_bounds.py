@@ -21,7 +21,8 @@ from handoverlib.errors import BusyError, OutputError, ProfileError
 
 # ----------------------------------------------------------------------------- the schema
 #: Numbers whose range a settings class's check() gives instead of its metadata.
-CHECKED_IN_CODE = {"clustering.n_components": "1 to 5 components, or a share in (0, 1): ClusteringConfig.check"}
+CHECKED_IN_CODE = {"clustering.n_components": "1 to 5 components, or a share in (0, 1): ClusteringConfig.check",
+                   "CaptureRigConfig.backgrounds": "probabilities from 0 to 1 (in pairs with a name): its check"}
 
 
 def _numeric(hint) -> bool:
@@ -33,11 +34,10 @@ def _numeric(hint) -> bool:
     return False
 
 
-def test_every_number_of_the_profile_schema_has_a_range():
-    from handoverlib.workflow.profiles import SECTIONS, ProfileConfig
-
+def _unbounded(classes: dict[str, type]) -> list[str]:
+    """The numeric fields of ``classes`` (by name prefix) without both a lower and an upper bound."""
     unbounded = []
-    for prefix, cls in {"": ProfileConfig, **{f"{k}.": v for k, v in SECTIONS.items()}}.items():
+    for prefix, cls in classes.items():
         hints = typing.get_type_hints(cls)
         for field in dataclasses.fields(cls):
             name = f"{prefix}{field.name}"
@@ -47,7 +47,45 @@ def test_every_number_of_the_profile_schema_has_a_range():
             high = {"max", "below"} & set(field.metadata)
             if not (low and high):
                 unbounded.append(name)
+    return unbounded
+
+
+def test_every_number_of_the_profile_schema_has_a_range():
+    from handoverlib.workflow.profiles import SECTIONS, ProfileConfig
+
+    unbounded = _unbounded({"": ProfileConfig, **{f"{k}.": v for k, v in SECTIONS.items()}})
     assert not unbounded, f"numbers without a lower and an upper bound: {unbounded}"
+
+
+def test_every_number_of_the_settings_python_users_build_has_a_range():
+    from handoverlib.classification.augment import AugmentConfig
+    from handoverlib.classification.training import TrainConfig
+    from handoverlib.clustering.explorer import ExplorerConfig
+    from handoverlib.rgbd.mask import MaskConfig
+    from handoverlib.rgbd.reference import ReferenceConfig
+    from handoverlib.rgbd.segmentation import SegmentationConfig
+    from handoverlib.synth.rig import CaptureRigConfig
+
+    classes = (AugmentConfig, TrainConfig, CaptureRigConfig, SegmentationConfig, MaskConfig, ExplorerConfig,
+               ReferenceConfig)
+    unbounded = _unbounded({f"{cls.__name__}.": cls for cls in classes})
+    assert not unbounded, f"numbers without a lower and an upper bound: {unbounded}"
+
+
+@pytest.mark.parametrize("where, values, words", [
+    ("classification.training:TrainConfig", {"batch_size": 10 ** 11}, "batch_size must be <= 65536"),
+    ("classification.augment:AugmentConfig", {"copies": 10 ** 9}, "copies must be <= 1000"),
+    ("synth.rig:CaptureRigConfig", {"camera_height_mm": (600.0, 1e9)}, "camera_height_mm must be <= 5000"),
+    ("synth.rig:CaptureRigConfig", {"backgrounds": (("paper", float("nan")),)}, "probabilities must be from 0 to 1"),
+    ("rgbd.mask:MaskConfig", {"depth_opening": 10 ** 6 + 1}, "depth_opening must be <= 99"),
+    ("rgbd.segmentation:SegmentationConfig", {"background_px": 10 ** 9}, "background_px must be <= 2001"),
+], ids=["train batch", "augment copies", "rig camera", "rig background nan", "mask opening", "segmentation window"])
+def test_settings_python_users_build_are_bounded_above(where, values, words):
+    import importlib
+
+    module, name = where.split(":")
+    with pytest.raises(ProfileError, match=words):
+        getattr(importlib.import_module(f"handoverlib.{module}"), name)(**values)
 
 
 @pytest.mark.parametrize("section, values, words", [

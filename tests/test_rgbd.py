@@ -77,18 +77,21 @@ def test_depth_of_wrong_size_names_file_and_sizes(tmp_path):
 
 def test_read_capture_flips_both_and_checks_colour_size(tmp_path):
     colour = np.zeros((424, 512, 3), np.uint8)
-    colour[:, :10] = 255                              # unmirrored: bright on the left
+    colour[:, :10] = (255, 255, 0)                    # unmirrored: bright on the left
     depth = np.full((424, 512), 700, np.float32)
     depth[:, :10] = 0
     write_image(tmp_path / "obj" / "registered" / "0.png", colour, mirrored=True)
     write_depth(tmp_path / "d0", depth)
     cap = read_capture(tmp_path / "obj" / "registered" / "0.png", tmp_path / "d0")
     assert cap.name == "obj/0" and cap.colour.shape == (424, 512, 3) and cap.depth.shape == (424, 512)
-    assert cap.colour[:, :10].min() == 255 and cap.colour[:, 10:].max() == 0
+    assert (cap.colour[:, :10, :2] == 255).all() and cap.colour[:, :10, 2].max() == 0 and cap.colour[:, 10:].max() == 0
     assert (cap.depth[:, :10] == 0).all() and (cap.depth[:, 10:] == 700).all()
     write_image(tmp_path / "small.png", colour[:400])
     with pytest.raises(CaptureError, match=r"small.png.*512x400.*512x424"):
         read_capture(tmp_path / "small.png", tmp_path / "d0")
+    write_image(tmp_path / "grey.png", np.repeat(colour[..., :1], 3, axis=2))
+    with pytest.raises(CaptureError, match=r"grey.png: a greyscale image \(its three channels are equal\)"):
+        read_capture(tmp_path / "grey.png", tmp_path / "d0")
 
 
 # ----------------------------------------------------------------------------- RG-D

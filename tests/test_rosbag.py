@@ -121,3 +121,30 @@ def test_a_damaged_bag_is_a_named_error_and_a_bad_message_a_rejection(tmp_path):
                                                                                                np.uint8))[1].tobytes())])
     frames = dict(read_bag_frames(bag))
     assert isinstance(frames[frame_name(1)], Exception) and frames[frame_name(2)].shape == (8, 8, 3)
+
+
+@pytest.mark.parametrize("ros, raw", [(1, False), (2, True)])
+def test_a_bag_of_mixed_frame_sizes_names_the_size_most_frames_have(tmp_path, ros, raw):
+    from handoverlib.study.sources import session_frame_size
+
+    def frame(rows, cols):
+        image = np.zeros((rows, cols, 3), np.uint8)
+        return image if raw else cv2.imencode(".jpg", image)[1].tobytes()
+    frames = [(START + i * PERIOD, frame(12, 16) if i != 2 else frame(16, 12)) for i in range(4)]
+    bag = write_bag(tmp_path / ("mixed.bag" if ros == 1 else "mixed"), frames, ros=ros)
+    assert session_frame_size(bag, bag_frame_names(bag)) == (16, 12)
+    same = write_bag(tmp_path / ("same.bag" if ros == 1 else "same"), frames[:2], ros=ros)
+    assert session_frame_size(same, bag_frame_names(same)) is None
+
+
+def test_a_bag_frame_of_another_size_is_a_rejection_naming_it(ci_study, tmp_path):
+    root = _study_with(ci_study, tmp_path / "study", 2)
+    bag = root / "recordings" / ci_study.sessions[0].name / "recording"
+    frames = [(int(name), cv2.imencode(".jpg", image if i != 3 else image[::2, ::2])[1].tobytes())
+              for i, (name, image) in enumerate(read_bag_frames(bag))]
+    shutil.rmtree(bag)
+    write_bag(bag, frames, ros=2)
+    samples, rejections = _tables(extract_study(root, root.parent / "out", workers=1, progress=False))
+    odd = rejections[rejections["reason"] == "frame-size-differs"]
+    assert odd["frame"].tolist() == [frame_name(frames[3][0])] and "px among the session's frames" in odd["detail"].iloc[0]
+    assert frame_name(frames[3][0]) not in set(samples["frame"])

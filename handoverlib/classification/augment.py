@@ -25,7 +25,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from handoverlib.config import Validated
+from handoverlib.config import Validated, bounded
 from handoverlib.errors import SettingsError
 from handoverlib.rgbd.prepare import jpeg_round_trip
 
@@ -65,14 +65,14 @@ class AugmentConfig(Validated):
         trip (the default; the classification stage passes its ``jpeg_quality``).
     """
 
-    copies: int = 10
+    copies: int = bounded(10, min=1, max=1000)
     flips: tuple[str, ...] = ("none", "vertical", "horizontal")
-    rotation_deg: tuple[float, float] = (-180.0, 180.0)
-    crop_jitter_px: int = 40
+    rotation_deg: tuple[float, float] = bounded((-180.0, 180.0), min=-360, max=360)
+    crop_jitter_px: int = bounded(40, min=0, max=1000)
     include_original: bool = True
     border: str = "shift"
     interpolation: str = "linear"
-    jpeg_quality: tuple[int, int] | None = None
+    jpeg_quality: tuple[int, int] | None = bounded(None, min=1, max=100)
 
     def check(self):
         if self.copies < 1:

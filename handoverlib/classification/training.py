@@ -38,7 +38,7 @@ from handoverlib.classification.constants import BVLC_MEAN_BGR, FEATURES, THESIS
 from handoverlib.classification.alexnet import AlexNet, features_frozen, set_trainable
 from handoverlib.classification.devices import AUTOCAST_MODES, autocast_context, resolve_autocast, resolve_device
 from handoverlib.classification.inference import AugmentFn, NetworkInputs, batch_slices, inputs_logits, network_inputs
-from handoverlib.config import Validated
+from handoverlib.config import MAX_INTEGER, Validated, bounded
 from handoverlib.errors import DatasetError, SettingsError, WeightsError
 from handoverlib.files import atomic_write
 
@@ -94,21 +94,21 @@ class TrainConfig(Validated):
         descriptor model's kernel head needs one).
     """
 
-    batch_size: int = 128
-    learning_rate: float = 1e-4
-    epochs: int = 20
-    dropout: float = 0.5
-    seed: int = 0
+    batch_size: int = bounded(128, min=1, max=65536)
+    learning_rate: float = bounded(1e-4, above=0, max=1)
+    epochs: int = bounded(20, min=0, max=10_000)
+    dropout: float = bounded(0.5, min=0, below=1)
+    seed: int = bounded(0, min=0, max=MAX_INTEGER)
     device: str = "cpu"
     trainable: tuple[str, ...] | str = THESIS_TRAINABLE
     autocast: str = "off"
     checkpoint_dir: Path | None = None
     cache_features: bool = True
     drop_last: bool = False
-    mean: tuple[float, float, float] | None = BVLC_MEAN_BGR
-    eval_batch_size: int = 64
+    mean: tuple[float, float, float] | None = bounded(BVLC_MEAN_BGR, min=0, max=255)
+    eval_batch_size: int = bounded(64, min=1, max=65536)
     schedule: str = "constant"
-    weight_decay: float = 0.0
+    weight_decay: float = bounded(0.0, min=0, max=10)
 
     def __post_init__(self) -> None:
         if not isinstance(self.trainable, str):

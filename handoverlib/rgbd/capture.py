@@ -76,6 +76,11 @@ def read_depth(path: str | Path, shape: tuple[int, int] = DEPTH_SHAPE, *,
     return np.ascontiguousarray(depth[:, ::-1]) if mirrored else depth
 
 
+#: Largest difference (grey levels) between the channels of a colour image taken as grey (a grey
+#: picture saved as colour JPEG differs by rounding).
+GREY_TOLERANCE = 2
+
+
 def read_capture(colour_path: str | Path, depth_path: str | Path, *, name: str | None = None,
                  mirrored: bool = True) -> RGBDCapture:
     """Read a registered colour image and its depth file into a :class:`RGBDCapture` (unmirrored).
@@ -83,7 +88,7 @@ def read_capture(colour_path: str | Path, depth_path: str | Path, *, name: str |
     Raises
     ------
     CaptureError
-        A greyscale colour image, one with an EXIF orientation that turns it, one whose size is not
+        A greyscale colour image (one channel, or three equal ones), one with an EXIF orientation that turns it, one whose size is not
         the depth's, or a bad depth file.
     UnreadableImageError
         A missing or undecodable colour image.
@@ -104,6 +109,10 @@ def read_capture(colour_path: str | Path, depth_path: str | Path, *, name: str |
     if colour.shape[:2] != depth.shape:
         raise CaptureError(f"{colour_path}: colour of {colour.shape[1]}x{colour.shape[0]} px, "
                            f"expected {depth.shape[1]}x{depth.shape[0]} (the depth frame)")
+    if int(np.abs(np.diff(colour.astype(np.int16), axis=2)).max(initial=0)) <= GREY_TOLERANCE:
+        raise CaptureError(f"{colour_path}: a greyscale image (its three channels are equal); the object is told from "
+                           "the table and its grasp measured by colour, so a capture without colour would measure "
+                           "another thing: give the registered colour image")
     if name is None:
         name = f"{Path(colour_path).parent.parent.name}/{Path(colour_path).stem}"
     return RGBDCapture(colour, depth, name)

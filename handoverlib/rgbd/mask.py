@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from handoverlib.config import Validated
+from handoverlib.config import Validated, bounded
 from handoverlib.errors import SettingsError
 from handoverlib.rgbd.segmentation import connected_to
 
@@ -113,12 +113,12 @@ class MaskConfig(Validated):
         around a thin object (measured in the research log, descriptor version 7).
     """
 
-    colour_threshold: float = 24.0
-    weak_threshold: float | None = 12.0
-    weak_sigmas: float = 4.0
-    depth_threshold: float = 3.0
-    noise_sigmas: float = 3.0
-    depth_opening: int = 3
+    colour_threshold: float = bounded(24.0, min=0, max=255)
+    weak_threshold: float | None = bounded(12.0, min=0, max=255)
+    weak_sigmas: float = bounded(4.0, min=0, max=100)
+    depth_threshold: float = bounded(3.0, min=0, max=255)
+    noise_sigmas: float = bounded(3.0, min=0, max=100)
+    depth_opening: int = bounded(3, min=1, max=99)
 
     def check(self):
         if isinstance(self.depth_opening, bool) or not isinstance(self.depth_opening, (int, np.integer)) \

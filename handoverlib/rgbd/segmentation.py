@@ -91,24 +91,24 @@ class SegmentationConfig(Validated):
         ``plane_tol_mm``) for it to be an object lying on it.
     """
 
-    min_height_mm: float = bounded(6.0, min=0)
-    max_height_mm: float = bounded(400.0, above=0)
-    plane_tol_mm: float = bounded(12.0, above=0)
+    min_height_mm: float = bounded(6.0, min=0, max=2000)
+    max_height_mm: float = bounded(400.0, above=0, max=5000)
+    plane_tol_mm: float = bounded(12.0, above=0, max=500)
     holes_as_object: bool = True
     hole_density: float = bounded(0.5, min=0, max=1)
-    hole_window: int = bounded(7, min=1)
-    min_area_px: int = bounded(40, min=1)
-    colour_contrast: float = bounded(28.0, min=0)
-    weak_contrast: float = bounded(10.0, min=0)
-    background_px: int = bounded(81, min=3)
-    grow_px: int = bounded(40, min=0)
+    hole_window: int = bounded(7, min=1, max=201)
+    min_area_px: int = bounded(40, min=1, max=10 ** 7)
+    colour_contrast: float = bounded(28.0, min=0, max=255)
+    weak_contrast: float = bounded(10.0, min=0, max=255)
+    background_px: int = bounded(81, min=3, max=2001)
+    grow_px: int = bounded(40, min=0, max=2000)
     glass_by_colour: bool = True
     fill: bool = True
-    relief_mm: float = bounded(1.5, min=0)
+    relief_mm: float = bounded(1.5, min=0, max=1000)
     relief_support: float = bounded(0.3, min=0, max=1)
     opaque_share: float = bounded(0.5, min=0, max=1)
-    step_mm: float = bounded(6.0, min=0)
-    step_band_px: int = bounded(6, min=1)
+    step_mm: float = bounded(6.0, min=0, max=1000)
+    step_band_px: int = bounded(6, min=1, max=100)
     glass_holes: float = bounded(0.02, min=0, max=1)
     glass_holes_max: float = bounded(0.5, min=0, max=1)
     surrounded: float = bounded(0.75, min=0, max=1)

@@ -159,8 +159,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
         if s.name not in listings:
             listings[s.name] = _source_listing(source)
         key = _session_key(s, listings[s.name], skins[s.name][0], settings, objects_key, mirrored)
-        folder = source.is_dir() and not is_bag(source)
-        size = session_frame_size(source, frame_names(source)) if folder else None
+        size = session_frame_size(source, frame_names(source)) if source.is_dir() or is_bag(source) else None
         if size is not None:                     # a session of mixed sizes: the others are rejections
             key = _digest(key, "frame-size", size)
         if skins[s.name][1] != skins[s.name][0]:

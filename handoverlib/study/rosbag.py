@@ -19,7 +19,7 @@ import numpy as np
 
 from handoverlib.config import read_yaml_mapping
 from handoverlib.errors import HandoverError, UnreadableImageError
-from handoverlib.imageio import decode_image
+from handoverlib.imageio import decode_image, image_size
 
 COMPRESSED = "sensor_msgs/msg/CompressedImage"
 RAW = "sensor_msgs/msg/Image"
@@ -101,6 +101,26 @@ def bag_frame_names(bag: Path) -> list[str]:
         return sorted(frame_name(t) for _, t, _ in reader.messages(connections))
     finally:
         reader.close()
+
+
+def bag_frame_sizes(bag: Path) -> dict[str, tuple[int, int]]:
+    """Each colour frame's (width, height), from its message (a raw image's fields, a compressed
+    one's header) without decoding it; a frame whose size cannot be read is left out."""
+    reader = _reader(bag)
+    sizes = {}
+    try:
+        for connection, timestamp, data in reader.messages(_colour_connections(reader, bag)):
+            try:
+                message = reader.deserialize(data, connection.msgtype)
+                size = (image_size(bytes(message.data)) if connection.msgtype == COMPRESSED
+                        else (int(message.width), int(message.height)))
+            except Exception:  # noqa: BLE001 - a message that cannot be read is a rejection when it is read
+                continue
+            if size is not None:
+                sizes[frame_name(timestamp)] = size
+    finally:
+        reader.close()
+    return sizes
 
 
 def _image(reader, connection, data: bytes, where: str) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 
 from handoverlib.errors import HandoverError, UnreadableImageError
 from handoverlib.imageio import image_size, read_image
-from handoverlib.study.rosbag import bag_frame_names, find_bag, is_bag, read_bag_frames
+from handoverlib.study.rosbag import bag_frame_names, bag_frame_sizes, find_bag, is_bag, read_bag_frames
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
@@ -55,15 +55,20 @@ def frame_names(source: Path) -> list[str]:
 
 
 def session_frame_size(folder: Path, names: list[str]) -> tuple[int, int] | None:
-    """The (width, height) of a folder session's frames when they are not all of one size: the
-    size most of them have (the first frame's among equals), read from their headers; None when
-    every readable frame has the same size (or none can be read), so a session of one size keeps
-    its cache key. Frames of another size are then rejected by name (``frame-size-differs``)."""
+    """The (width, height) of a folder or ROS-bag session's frames when they are not all of one
+    size: the size most of them have (the first frame's among equals), read from their headers (a
+    bag's messages); None when every readable frame has the same size (or none can be read), so a
+    session of one size keeps its cache key. Frames of another size are then rejected by name
+    (``frame-size-differs``)."""
     sizes: dict[str, tuple[int, int]] = {}
-    for name in names:
-        size = _header_size(folder / name)
-        if size is not None:
-            sizes[name] = size
+    if is_bag(folder):
+        wanted = set(names)
+        sizes = {name: size for name, size in bag_frame_sizes(folder).items() if name in wanted}
+    else:
+        for name in names:
+            size = _header_size(folder / name)
+            if size is not None:
+                sizes[name] = size
     counts = Counter(sizes.values())
     if len(counts) < 2:
         return None

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
-from handoverlib.config import Validated
+from handoverlib.config import Validated, bounded
 from handoverlib.errors import SettingsError
 
 BACKGROUNDS = ("paper", "mat", "wood")
@@ -116,41 +116,41 @@ class CaptureRigConfig(Validated):
     """
 
     backgrounds: tuple[tuple[str, float], ...] = (("paper", 0.7), ("mat", 0.15), ("wood", 0.15))
-    camera_height_mm: tuple[float, float] = (600.0, 800.0)
-    tilt_mm_per_px: float = 0.45
-    paper_tone: tuple[float, float] = (165.0, 235.0)
+    camera_height_mm: tuple[float, float] = bounded((600.0, 800.0), min=100, max=5000)
+    tilt_mm_per_px: float = bounded(0.45, min=0, max=10)
+    paper_tone: tuple[float, float] = bounded((165.0, 235.0), min=0, max=255)
     wrinkles: bool = True
-    exposure: tuple[float, float] = (0.72, 1.05)
-    light_tint: float = 0.08
-    sun_band: float = 0.5
-    shadow_band: float = 0.4
-    colour_noise: tuple[float, float] = (4.0, 8.0)
-    depth_noise: tuple[float, float] = (0.5, 3.0)
-    edge_dropout: tuple[float, float] = (0.1, 0.6)
-    flying_pixels: float = 0.3
-    glass_visibility: tuple[float, float] = (0.02, 0.12)
-    glass_holes: tuple[float, float] = (0.005, 0.05)
-    glass_rim_dropout: float = 0.04
-    glass_rim_gaps: tuple[float, float] = (0.3, 0.7)
-    glass_multipath: float = 0.05
+    exposure: tuple[float, float] = bounded((0.72, 1.05), above=0, max=4)
+    light_tint: float = bounded(0.08, min=0, max=1)
+    sun_band: float = bounded(0.5, min=0, max=1)
+    shadow_band: float = bounded(0.4, min=0, max=1)
+    colour_noise: tuple[float, float] = bounded((4.0, 8.0), min=0, max=100)
+    depth_noise: tuple[float, float] = bounded((0.5, 3.0), min=0, max=100)
+    edge_dropout: tuple[float, float] = bounded((0.1, 0.6), min=0, max=1)
+    flying_pixels: float = bounded(0.3, min=0, max=1)
+    glass_visibility: tuple[float, float] = bounded((0.02, 0.12), min=0, max=1)
+    glass_holes: tuple[float, float] = bounded((0.005, 0.05), min=0, max=1)
+    glass_rim_dropout: float = bounded(0.04, min=0, max=1)
+    glass_rim_gaps: tuple[float, float] = bounded((0.3, 0.7), min=0, max=1)
+    glass_multipath: float = bounded(0.05, min=0, max=1)
     glass_edge_flies: bool = False
-    glass_rim: tuple[float, float] = (0.8, 1.1)
-    specular: float = 0.7
-    jpeg_quality: tuple[int, int] = (75, 95)
-    tag_share: float = 0.5
-    far_border: float = 0.9
-    object_colour: float = 0.6
-    metal_reflection: tuple[float, float] = (0.3, 1.1)
+    glass_rim: tuple[float, float] = bounded((0.8, 1.1), min=0, max=4)
+    specular: float = bounded(0.7, min=0, max=1)
+    jpeg_quality: tuple[int, int] = bounded((75, 95), min=1, max=100)
+    tag_share: float = bounded(0.5, min=0, max=1)
+    far_border: float = bounded(0.9, min=0, max=1)
+    object_colour: float = bounded(0.6, min=0, max=1)
+    metal_reflection: tuple[float, float] = bounded((0.3, 1.1), min=0, max=4)
     registered: bool = True
-    speckle: tuple[float, float] = (0.0001, 0.001)
+    speckle: tuple[float, float] = bounded((0.0001, 0.001), min=0, max=1)
 
     def check(self):
         kinds = [k for k, _ in self.backgrounds]
         unknown = sorted(set(kinds) - set(BACKGROUNDS))
         if unknown or not kinds:
             raise SettingsError(f"capture backgrounds {unknown or kinds}: use {', '.join(BACKGROUNDS)}")
-        if any(p < 0 for _, p in self.backgrounds) or sum(p for _, p in self.backgrounds) <= 0:
-            raise SettingsError("capture background probabilities must be >= 0 and not all 0")
+        if not all(0 <= p <= 1 for _, p in self.backgrounds) or sum(p for _, p in self.backgrounds) <= 0:
+            raise SettingsError("capture background probabilities must be from 0 to 1 and not all 0")
         if not 0.0 <= self.glass_rim_gaps[0] <= self.glass_rim_gaps[1] <= 1.0:
             raise SettingsError(f"capture rig glass_rim_gaps {self.glass_rim_gaps}: shares of the rim, from 0 to 1")
         for f in fields(self):

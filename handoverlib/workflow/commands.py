@@ -175,7 +175,7 @@ def extract_command(args: argparse.Namespace) -> int:
 def cluster_command(args: argparse.Namespace) -> int:
     from handoverlib.clustering import (ClusteringError, HandoverClustering, assign_objects, assignment_table,
                                         check_classes, check_output_folder, write_clustering_tables)
-    from handoverlib.files import check_writable
+    from handoverlib.files import LOCK_NAME, check_writable, output_lock
     from handoverlib.workflow.profiles import load_profile
 
     samples = _read_samples(args.samples)
@@ -189,15 +189,20 @@ def cluster_command(args: argparse.Namespace) -> int:
     existed = args.out.exists()
     check_writable(args.out)
     try:
-        model = HandoverClustering(**settings.estimator_params(), n_clusters=args.k).fit(samples)
-    except ClusteringError as exc:
+        with output_lock(args.out / LOCK_NAME, f"the clustering tables {args.out}"):    # one run at a time
+            try:
+                model = HandoverClustering(**settings.estimator_params(), n_clusters=args.k).fit(samples)
+            except ClusteringError as exc:
+                raise ClusteringError(f"{args.samples}: {exc}") from exc
+            heat = assignment_table(samples["object"], model.labels_, model.k_)
+            assignment = assign_objects(heat, rule=settings.rule)
+            tables = write_clustering_tables(model, samples, assignment, heat, args.out, convention, classes,
+                                             settings.rule)
+    except ClusteringError:
         if not existed:                     # refused: nothing left behind, not even the folder
             with contextlib.suppress(OSError):
                 args.out.rmdir()
-        raise ClusteringError(f"{args.samples}: {exc}") from exc
-    heat = assignment_table(samples["object"], model.labels_, model.k_)
-    assignment = assign_objects(heat, rule=settings.rule)
-    tables = write_clustering_tables(model, samples, assignment, heat, args.out, convention, classes, settings.rule)
+        raise
     print(json.dumps(model.choice()))
     print(tables.assignment[["cluster", "share", "by_plurality", "cluster_kind"]].to_string())
     print(tables.clusterers.round(3).to_string())
@@ -311,19 +316,29 @@ def drawing_names(captures: Sequence[str]) -> dict[str, str]:
 
 def settings_command(args: argparse.Namespace) -> int:
     from handoverlib.classification import load_model
-    from handoverlib.files import check_writable
-    from handoverlib.errors import HandoverError
-    from handoverlib.rgbd.capture import read_capture
-    from handoverlib.study.layout import depth_of
-    from handoverlib.transfer import load_settings, predict_settings
+    from handoverlib.files import LOCK_NAME, check_writable, output_lock
+    from handoverlib.transfer import load_settings
     from handoverlib.transfer.learn import SETTINGS_FILE
 
     saved = load_model(args.model)
     settings_path = args.settings or args.model.with_name(SETTINGS_FILE)
     settings = load_settings(settings_path)
     settings.check_model(args.model, settings_path)       # a pair from two trainings is refused, named
-    if args.draw is not None:
-        check_writable(args.draw)                         # before any line is printed
+    if args.draw is None:
+        return _settings_lines(args, saved, settings)
+    check_writable(args.draw)                             # before any line is printed
+    with output_lock(args.draw / LOCK_NAME, f"the drawings {args.draw}"):     # one run at a time draws there
+        return _settings_lines(args, saved, settings)
+
+
+def _settings_lines(args: argparse.Namespace, saved, settings) -> int:
+    """``handover settings``'s lines (and drawings) for the captures of ``args``, once the model and
+    its settings are read and checked; the exit status."""
+    from handoverlib.errors import HandoverError
+    from handoverlib.rgbd.capture import read_capture
+    from handoverlib.study.layout import depth_of
+    from handoverlib.transfer import predict_settings
+
     captures, failed = [], 0
     for path in args.captures:
         try:

@@ -67,16 +67,18 @@ def write_page(profile: str | Path, workspace: Workspace | None = None, reports_
     ------
     ProfileError
         The profile is broken.
+    BusyError
+        Another run is writing the page (one at a time, :func:`~handoverlib.files.output_lock`).
     """
     import papermill
 
+    from handoverlib.files import LOCK_NAME, output_lock
     from handoverlib.workflow.runner import read_notebook
 
     workspace = workspace or Workspace.find()
     loaded = load_profile(profile, workspace, overrides=overrides)
     reports_dir = Path(reports_dir) if reports_dir is not None else workspace.reports / "explore"
     page = reports_dir.resolve() / loaded.name / Path(EXPLORER_NOTEBOOK).with_suffix(".ipynb").name
-    page.parent.mkdir(parents=True, exist_ok=True)
     named = loaded.path.parent.resolve() == workspace.params.resolve()
     parameters = {"profile": loaded.name if named else str(loaded.path.resolve()),
                   "reports_dir": str(reports_dir.resolve())}
@@ -85,9 +87,10 @@ def write_page(profile: str | Path, workspace: Workspace | None = None, reports_
     notebook = read_notebook(workspace.notebooks / EXPLORER_NOTEBOOK)
     notebook.cells = [c for c in notebook.cells if REPORT_ONLY not in c.metadata.get("tags", [])]
     notebook.metadata["title"] = "Cluster explorer"         # the browser tab's
-    papermill.execute_notebook(notebook, str(page),
-                               parameters=parameters, prepare_only=True, kernel_name="python3",
-                               progress_bar=False)
+    with output_lock(page.parent / LOCK_NAME, f"the explorer page of profile {loaded.name!r} ({page.parent})"):
+        papermill.execute_notebook(notebook, str(page),
+                                   parameters=parameters, prepare_only=True, kernel_name="python3",
+                                   progress_bar=False)
     return page
 
 

@@ -289,15 +289,14 @@ def check_data(profile: Profile) -> None:
 def report_lock(profile: Profile, output: Path | None = None):
     """The lock of the profile's report folder (:func:`~handoverlib.files.output_lock`): one run at a
     time writes ``reports/<profile>/`` (``handover figures``, ``handover train``); a second is a
-    :class:`~handoverlib.errors.BusyError` naming the first. With ``output``, only when it lies in
-    that folder (a model written elsewhere takes no lock)."""
-    import contextlib
-
+    :class:`~handoverlib.errors.BusyError` naming the first. With ``output`` outside that folder, the
+    lock of ``output``'s folder instead (a model file and the settings beside it)."""
     from handoverlib.files import LOCK_NAME, output_lock
 
     folder = profile.report_dir
     if output is not None and not Path(output).resolve().is_relative_to(folder.resolve()):
-        return contextlib.nullcontext()
+        output = Path(output)
+        return output_lock(output.parent / LOCK_NAME, f"the model {output} and its settings")
     return output_lock(folder / LOCK_NAME, f"the report of profile {profile.name!r} ({folder})")
 
 
