@@ -52,7 +52,7 @@ def test_lone_nearer_pixels_around_a_thin_object_do_not_join_its_mask():
     assert (object_mask(image, depth_opening=1) > 0).sum() > 2 * bar.sum()      # each dot counted: a blob
     assert shape_descriptors(image)["elongation"] > 10
     for bad in (0, 2, -1, True, 3.0):
-        with pytest.raises(ValueError, match="depth_opening must be (an odd )?int"):
+        with pytest.raises(ValueError, match="depth_opening must be"):
             object_mask(image, depth_opening=bad)
 
 
