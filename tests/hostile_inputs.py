@@ -59,6 +59,23 @@ class Case:
 
 
 # ----------------------------------------------------------------------------- shared fixtures
+def tiny_settings():
+    """Handover settings learned from four samples of two box-shaped objects (classes A and B)."""
+    import pandas as pd
+
+    from handoverlib.transfer import learn_settings
+    masks = {}
+    for name, (w, h) in {"hammer": (40, 200), "cup": (90, 100)}.items():
+        mask = np.zeros((300, 300), np.uint8)
+        mask[150 - h // 2:150 + h // 2, 150 - w // 2:150 + w // 2] = 255
+        masks[name] = mask
+    samples = pd.DataFrame([{"object": o, "rotation_deg": r, "rotation_z": r / 360, "grasp_cx": 150.0,
+                             "grasp_cy": 110.0, "grasp_width": 30.0, "grasp_height": 20.0, "grasp_angle": 90.0,
+                             "direction_x": 0.0, "direction_y": -1.0, "distance_ratio": 0.2}
+                            for o, r in (("hammer", -90.0), ("hammer", -85.0), ("cup", 0.0), ("cup", 5.0))])
+    return learn_settings(samples, masks, {"hammer": "A", "cup": "B"})
+
+
 class Fixtures:
     """Valid inputs the cases start from, built once: an objects folder, a study, a model, frames."""
 
@@ -121,21 +138,8 @@ class Fixtures:
     def _settings(self, path: Path, model: Path | None = None) -> Path:
         from dataclasses import replace
 
-        import pandas as pd
-
         from handoverlib.files import file_fingerprint
-        from handoverlib.transfer import learn_settings
-        masks = {}
-        for name, (w, h) in {"hammer": (40, 200), "cup": (90, 100)}.items():
-            mask = np.zeros((300, 300), np.uint8)
-            mask[150 - h // 2:150 + h // 2, 150 - w // 2:150 + w // 2] = 255
-            masks[name] = mask
-        samples = pd.DataFrame([{"object": o, "rotation_deg": r, "rotation_z": r / 360, "grasp_cx": 150.0,
-                                 "grasp_cy": 110.0, "grasp_width": 30.0, "grasp_height": 20.0, "grasp_angle": 90.0,
-                                 "direction_x": 0.0, "direction_y": -1.0, "distance_ratio": 0.2}
-                                for o, r in (("hammer", -90.0), ("hammer", -85.0), ("cup", 0.0), ("cup", 5.0))])
-        learned = learn_settings(samples, masks, {"hammer": "A", "cup": "B"})
-        return replace(learned, model=file_fingerprint(model or self.model)).save(path)
+        return replace(tiny_settings(), model=file_fingerprint(model or self.model)).save(path)
 
 
 # ----------------------------------------------------------------------------- bad files

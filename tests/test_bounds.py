@@ -261,20 +261,9 @@ def test_a_twin_is_refused_where_the_disk_has_no_room(tmp_path, monkeypatch):
 
 # ----------------------------------------------------------------------------- a model and its settings
 def _settings():
-    import pandas as pd
+    from hostile_inputs import tiny_settings
 
-    from handoverlib.transfer import learn_settings
-
-    masks = {}
-    for name, (w, h) in {"hammer": (40, 200), "cup": (90, 100)}.items():
-        mask = np.zeros((300, 300), np.uint8)
-        mask[150 - h // 2:150 + h // 2, 150 - w // 2:150 + w // 2] = 255
-        masks[name] = mask
-    samples = pd.DataFrame([{"object": o, "rotation_deg": r, "rotation_z": r / 360, "grasp_cx": 150.0,
-                             "grasp_cy": 110.0, "grasp_width": 30.0, "grasp_height": 20.0, "grasp_angle": 90.0,
-                             "direction_x": 0.0, "direction_y": -1.0, "distance_ratio": 0.2}
-                            for o, r in (("hammer", -90.0), ("hammer", -85.0), ("cup", 0.0), ("cup", 5.0))])
-    return learn_settings(samples, masks, {"hammer": "A", "cup": "B"})
+    return tiny_settings()
 
 
 def test_settings_are_bound_to_the_model_they_were_learned_with(tmp_path, caplog):

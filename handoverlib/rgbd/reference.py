@@ -42,7 +42,6 @@ from handoverlib.frames.tags import TagDetector
 from handoverlib.files import write_text_atomically
 from handoverlib.imageio import read_image
 from handoverlib.rgbd.capture import RGBDCapture, read_capture
-from handoverlib.rgbd.locate import detect_tags
 from handoverlib.rgbd.segmentation import table_plane
 
 log = logging.getLogger(__name__)

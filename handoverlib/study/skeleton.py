@@ -70,7 +70,7 @@ def init_study(folder: str | Path, name: str | None = None) -> list[Path]:
 
 def named_object_text(study_yaml: str | Path, tag_id: int, name: str, *, replace: bool = False) -> str:
     """The text of a ``study.yaml`` with ``tag_id: name`` in its ``objects``, its comments and
-    order kept (nothing is written: :func:`name_object` writes it).
+    order kept; nothing is written (``handover objects add`` writes it once the object is in).
 
     Raises
     ------
@@ -101,13 +101,13 @@ def named_object_text(study_yaml: str | Path, tag_id: int, name: str, *, replace
     if named is not None and str(named) != name and not replace:
         raise StudyError(f"{study_yaml}: tag {tag_id} is {str(named)[:60]!r} already; --replace to rename it")
     # the study is read by PyYAML (YAML 1.1), where an unquoted yes/no/on/off is a boolean
-    listed[keys.get(tag_id, tag_id)] = name if yaml_safe_name(name) else DoubleQuotedScalarString(name)
+    listed[keys.get(tag_id, tag_id)] = name if _yaml_safe(name) else DoubleQuotedScalarString(name)
     stream = io.StringIO()
     yaml.dump(data, stream)
     return stream.getvalue()
 
 
-def yaml_safe_name(name: str) -> bool:
+def _yaml_safe(name: str) -> bool:
     """Whether ``name`` reads back as itself unquoted, in YAML 1.1 (PyYAML) as in 1.2."""
     import yaml
 
@@ -115,8 +115,3 @@ def yaml_safe_name(name: str) -> bool:
         return yaml.safe_load(name) == name
     except yaml.YAMLError:
         return False
-
-
-def name_object(study_yaml: str | Path, tag_id: int, name: str, *, replace: bool = False) -> None:
-    """Record ``tag_id: name`` in a ``study.yaml``'s ``objects`` (:func:`named_object_text`), atomically."""
-    write_text_atomically(study_yaml, named_object_text(study_yaml, tag_id, name, replace=replace))
