@@ -15,14 +15,18 @@
     detect over the whole frame, crop 500x500 around the tag and detect it again there). The two run interleaved, frame by
     frame, so machine noise hits both alike.
 
-``python benchmarks/bench.py scaling [--profile default] [--sessions 4]``
-    The study extraction on local processes and on a running Dask cluster (a ``LocalCluster``
-    reached by its address, start-up not timed), 1 and 2 workers, next
-    to the decode-only ceiling (every frame decoded whole by ``cv2.imread`` in 2 warm processes),
-    Dask's per-task overhead, and a projection (stated as one) to a study the size of HOH. In
-    this process, side by side: the two passes with the first pass's object images kept (each
-    frame decoded once) against the second pass decoding its frames again (the old way). Peak
-    memory of the workers and of this process.
+``python benchmarks/bench.py scaling [--profile default] [--sessions 4] [--repeats 2]``
+    The study extraction (both passes, filter) of the profile's twin as it is (never regenerated)
+    on the process pool and on a running Dask cluster (a ``LocalCluster`` of single-threaded
+    worker processes reached by its address; its start-up and the workers' imports not timed, the
+    pool's start-up timed as every run pays it) at 1 and 2 workers, the two engines alternated
+    run by run at each number of workers: a table of frames/s with the ratio Dask / pool (the
+    median of ``--repeats`` runs each; every run's seconds printed). Next to it the decode-only
+    ceiling (every frame decoded whole by ``cv2.imread`` in 2 warm processes), Dask's per-task
+    overhead, and a projection (stated as one) to a study the size of HOH. In this process, side
+    by side: the two passes with the first pass's object images kept (each frame decoded once)
+    against the second pass decoding its frames again (the old way). Peak memory of the workers
+    and of this process.
 
 ``python benchmarks/bench.py decode [--profile default] [--frames 50]``
     Milliseconds a frame of each way to get at a frame's pixels, on the twin's frames and on the
@@ -32,6 +36,15 @@
     decode alone, DCT-scaled decodes (1/2, 1/4) and the luma-only decode, whether each gives the
     extraction's pixels, and the tag detection in the ROI next to them, interleaved frame by frame,
     in a process whose allocator keeps frame-sized buffers, as the extraction's workers do.
+
+``python benchmarks/bench.py fastpath [--profile ci] [--repeats 2]``
+    The study extraction (both passes, filter; 2 local processes) of the profile's twin with the
+    whole-ROI search on whole decoded frames (the default) against the fast paths
+    (``decode="partial"``, ``tag_search="tracked"``, and both), run alternately in this
+    invocation, next to the decode-only ceiling (every frame decoded whole by ``cv2.imread`` in 2
+    warm processes); and each one's accuracy against the twin's truth side by side: rotation
+    error of the samples (median, p90, max), the handover-moment precision and recall, the
+    samples and rejections counts, and the frames whose row differs from the default's.
 
 ``python benchmarks/bench.py explorer [--samples 3500] [--repeats 5]``
     The cluster explorer on a study of the thesis's size (the 5 clustered features of 15 objects,
@@ -50,6 +63,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import resource
 import tempfile
@@ -396,9 +410,11 @@ def _per_epoch(seconds: list[float]) -> float:
 
 def _decode_ceiling(frames: list[Path], workers: int) -> float:
     """Frames/s of decoding every frame whole with ``cv2.imread`` in ``workers`` warm processes."""
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(workers) as pool:
+    # spawned: a process forked after pandas' or pyarrow's threads ran can inherit a held lock and hang
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         list(pool.map(_decode_all, [frames[:4]] * workers))                    # warm up
         start = time.perf_counter()
         list(pool.map(_decode_all, [frames[i::workers] for i in range(workers)]))
@@ -501,19 +517,33 @@ def _baseline_in_process(subset: Path, tmp: Path) -> tuple[float, float]:
     return seconds[0], seconds[1]
 
 
-def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: float = 3.0) -> dict:
-    """Study extraction frames/s against the engine and the number of workers (1, 2 here), the
-    decode-only ceiling, Dask's per-task overhead, and a projection to a HOH-sized study."""
+def _twin_as_is(profile: str) -> Path:
+    """The profile's twin folder as it is (never generated or regenerated here)."""
+    from handoverlib.workflow.profiles import load_profile
+
+    root = load_profile(profile, WORKSPACE).twin_dir
+    if root is None or not (root / "study.yaml").is_file():
+        raise SystemExit(f"no twin for the profile {profile!r} (make it: handover synth --profile {profile})")
+    return root
+
+
+def bench_scaling(profile: str = "default", sessions: int = 4, repeats: int = 2, hoh_seconds: float = 3.0) -> dict:
+    """Study extraction frames/s of the process pool and the Dask engine at 1 and 2 workers (the
+    ratio Dask / pool), the decode-only ceiling, Dask's per-task overhead, and a projection to a
+    HOH-sized study."""
+    from distributed import Client, LocalCluster
+
     from handoverlib.study import Study
     from handoverlib.study.extraction import extract_study
     from handoverlib.study.settings import StudyExtractionConfig
-    from handoverlib.workflow.profiles import load_profile, prepare_study
 
-    root = prepare_study(load_profile(profile, WORKSPACE))
+    logging.getLogger("distributed").setLevel(logging.WARNING)     # not each worker's start and close
+    root = _twin_as_is(profile)
     study = Study.open(root)
     chosen = study.sessions[:sessions]
     frames = [f for s in chosen for f in s.frames()]
-    rates = {}
+    seconds: dict[tuple[str, int], list[float]] = {}
+    imports: dict[int, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         subset = Path(tmp) / "study"
         (subset / "recordings").mkdir(parents=True)
@@ -521,45 +551,152 @@ def bench_scaling(profile: str = "default", sessions: int = 4, hoh_seconds: floa
             (subset / name).symlink_to(root / name)
         for s in chosen:
             (subset / "recordings" / s.name).symlink_to(s.folder)
-        from distributed import LocalCluster
-
-        for engine, workers in (("processes", 1), ("processes", 2), ("dask cluster", 1), ("dask cluster", 2)):
-            out = Path(tmp) / f"out-{engine}-{workers}".replace(" ", "-")
-            if engine == "processes":
+        for workers in (1, 2):
+            # a running cluster, as a user's is: its start-up and the workers' imports are not timed
+            # (the pool's start-up is: extract_study starts its processes every run)
+            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                              dashboard_address=None) as cluster:
                 start = time.perf_counter()
-                extract_study(subset, out, StudyExtractionConfig(), workers=workers, progress=False)
-            else:        # a running cluster, as a user's is: its start-up is not timed
-                with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-                    start = time.perf_counter()
-                    extract_study(subset, out, StudyExtractionConfig(), workers=workers, progress=False,
-                                  scheduler=cluster.scheduler_address)
-            rates[(engine, workers)] = len(frames) / (time.perf_counter() - start)
+                with Client(cluster.scheduler_address) as client:
+                    client.run(importlib.import_module, "handoverlib.study.extraction")
+                imports[workers] = time.perf_counter() - start
+                for r in range(repeats):             # alternately: machine noise hits both engines alike
+                    for engine, scheduler in (("processes", None), ("dask", cluster.scheduler_address)):
+                        out = Path(tmp) / f"out-{engine}-{workers}-{r}"
+                        start = time.perf_counter()
+                        extract_study(subset, out, StudyExtractionConfig(), workers=workers, progress=False,
+                                      scheduler=scheduler)
+                        seconds.setdefault((engine, workers), []).append(time.perf_counter() - start)
         workers_peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
         kept_s, again_s = _baseline_in_process(subset, Path(tmp))
+    rates = {key: len(frames) / float(np.median(s)) for key, s in seconds.items()}
     ceiling = _decode_ceiling(frames, 2)
     overhead = _dask_task_overhead(2)
-    print(f"study extraction of {len(frames)} frames ({len(chosen)} sessions of the {profile} twin), both passes:")
-    print("  engine          workers   frames/s   vs 1 worker")
-    for (engine, workers), rate in rates.items():
-        print(f"  {engine:15s} {workers:7d}   {rate:8.1f}   {rate / rates[(engine, 1)]:6.2f}x")
+    print(f"study extraction of {len(frames)} frames ({len(chosen)} sessions of the {profile} twin), both passes and "
+          f"the filter, median of {repeats} run(s) each, the two engines alternated at each number of workers:")
+    print("  workers   process pool (frames/s)   Dask engine (frames/s)   Dask / pool")
+    for workers in (1, 2):
+        pool, dask = rates[("processes", workers)], rates[("dask", workers)]
+        print(f"  {workers:7d}   {pool:23.1f}   {dask:22.1f}   {dask / pool:11.2f}")
+    print(f"  2 workers / 1: process pool {rates[('processes', 2)] / rates[('processes', 1)]:.2f}x, "
+          f"Dask {rates[('dask', 2)] / rates[('dask', 1)]:.2f}x (the pool with 1 worker is this process)")
+    print(f"  not in the table: the fresh cluster's workers importing the package, "
+          f"{', '.join(f'{imports[w]:.1f} s ({w} worker(s))' for w in imports)}: what a cluster's first run pays")
+    print("  every run, s: " + "; ".join(f"{e} {w}: " + ", ".join(f"{x:.1f}" for x in s)
+                                       for (e, w), s in seconds.items()))
     print(f"  decode-only ceiling (cv2.imread, 2 warm processes): {ceiling:.1f} frames/s; "
           f"extraction on 2 processes / ceiling = {rates[('processes', 2)] / ceiling:.2f}")
     print(f"  in this process, 1 worker: each frame decoded once {len(frames) / kept_s:.1f} frames/s, the second pass "
           f"decoding its frames again {len(frames) / again_s:.1f} frames/s: {again_s / kept_s:.2f}x")
     print(f"  peak memory: a worker process {workers_peak:.0f} MiB, this process "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
-    print(f"  Dask scheduling overhead: {overhead * 1000:.2f} ms a task; a task is a chunk of 48 frames, so "
-          f"{overhead / (48 / rates[('dask cluster', 1)]):.2%} of a chunk's work")
-    per_worker = rates[("dask cluster", 1)]
+    chunk = StudyExtractionConfig().chunk_size
+    print(f"  Dask scheduling overhead: {overhead * 1000:.2f} ms a task; a task is a chunk of {chunk} frames, so "
+          f"{overhead / (chunk / rates[('dask', 1)]):.2%} of a chunk's work")
+    per_worker = rates[("dask", 1)]
     hoh_frames = 2720 * hoh_seconds * 30
     print(f"  projection (not a measurement): a HOH-sized study, 2,720 handovers x {hoh_seconds:g} s x 30 frames/s = "
           f"{hoh_frames:,.0f} frames; at {per_worker:.1f} frames/s a worker and perfect scaling,")
     for nodes, cores in ((1, 2), (1, 32), (10, 32)):
         hours = hoh_frames / (per_worker * nodes * cores) / 3600
         print(f"    {nodes:3d} node(s) x {cores:2d} workers: {hours:7.2f} h")
-    return {"rates": {f"{e} {w}": r for (e, w), r in rates.items()}, "ceiling": ceiling, "overhead_s": overhead,
-            "kept_vs_decode_again": again_s / kept_s}
+    return {"rates": {f"{e} {w}": r for (e, w), r in rates.items()},
+            "dask_vs_pool": {w: rates[("dask", w)] / rates[("processes", w)] for w in (1, 2)},
+            "ceiling": ceiling, "overhead_s": overhead, "kept_vs_decode_again": again_s / kept_s}
+
+
+FAST_PATHS = {"whole frame, whole ROI (default)": {},
+              "partial decode": {"decode": "partial"},
+              "tracked search": {"tag_search": "tracked"},
+              "partial + tracked": {"decode": "partial", "tag_search": "tracked"}}
+
+
+def bench_fastpath(profile: str = "ci", repeats: int = 2, workers: int = 2) -> dict:
+    """Extraction frames/s and accuracy against the twin's truth of the default and the fast paths."""
+    import pandas as pd
+
+    from handoverlib.study import Study
+    from handoverlib.study.extraction import extract_study
+    from handoverlib.study.settings import StudyExtractionConfig
+    from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
+    from handoverlib.workflow.profiles import load_profile
+
+    root = load_profile(profile, WORKSPACE).twin_dir          # as it is: never regenerated here
+    if root is None or not (root / "truth" / "frames.csv").is_file():
+        raise SystemExit(f"no twin with its truth for the profile {profile!r} (make it: handover synth --profile {profile})")
+    study = Study.open(root)
+    frames = [f for s in study.sessions for f in s.frames()]
+    truth = pd.read_csv(root / "truth" / "frames.csv")
+    ceiling = _decode_ceiling(frames, workers)
+    seconds = {name: [] for name in FAST_PATHS}
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(repeats):                 # alternately: machine noise hits every way alike
+            for i, (name, options) in enumerate(FAST_PATHS.items()):
+                start = time.perf_counter()
+                results[name] = extract_study(study, Path(tmp) / f"{r}-{i}", StudyExtractionConfig(**options),
+                                              workers=workers, progress=False)
+                seconds[name].append(time.perf_counter() - start)
+    base = results["whole frame, whole ROI (default)"].frames.set_index(["session", "frame"])
+    rows = {}
+    for name, result in results.items():
+        errors = evaluate_samples(result.samples, truth)["rotation_error_deg"]
+        _, found = evaluate_filter(result.frames, truth)
+        mine = result.frames.set_index(["session", "frame"]).loc[base.index]
+        differ = int((mine["status"] != base["status"]).sum()
+                     + ((mine["status"] == base["status"]) & (mine["reason"].fillna("") != base["reason"].fillna(""))).sum())
+        fps = len(frames) / float(np.median(seconds[name]))
+        rows[name] = {"frames/s": fps, "/ ceiling": fps / ceiling,
+                      "rotation error median (deg)": float(errors.median()),
+                      "rotation error p90 (deg)": float(errors.quantile(0.9)),
+                      "rotation error max (deg)": float(errors.max()),
+                      "handover found: precision": found["precision"], "handover found: recall": found["recall"],
+                      "samples": len(result.samples), "rejections": len(result.rejections),
+                      "frames whose status or reason differs from the default's": differ}
+    chain = _chain_rates(study, repeats)
+    for name in rows:
+        rows[name]["one process, the chain alone: frames/s"] = chain[name]
+    table = pd.DataFrame(rows)
+    default = rows["whole frame, whole ROI (default)"]["frames/s"]
+    table.loc["x the default"] = [r["frames/s"] / default for r in rows.values()]
+    table.loc["one process: x the default"] = [c / chain["whole frame, whole ROI (default)"] for c in chain.values()]
+    print(f"study extraction of {len(frames)} frames ({len(study.sessions)} sessions of the {profile} twin, "
+          f"1920x1080 JPEG), both passes and the filter, {workers} local processes, median of {repeats} runs each, "
+          f"alternated:")
+    print(f"  decode-only ceiling (cv2.imread of every whole frame, {workers} warm processes): {ceiling:.1f} frames/s")
+    with pd.option_context("display.width", 200, "display.max_colwidth", 30, "display.float_format", "{:.4g}".format):
+        print(table.to_string())
+    return {"ceiling": ceiling, "table": rows}
+
+
+def _chain_rates(study, repeats: int) -> dict[str, float]:
+    """Frames/s of the per-frame chain (read, decode, search, pose, grasp) in this process, each
+    way over every session in turn, the ways alternated session by session (no pool start-up,
+    no cache, no filter): the default reads each frame whole and searches its ROI."""
+    from handoverlib.frames.extract import analyse_frame
+    from handoverlib.frames.tracking import analyse_frame_files
+    from handoverlib.study.sources import read_frames
+
+    cv2.setNumThreads(1)
+    keep_frame_buffers()                  # as in the extraction's workers
+    objects, seconds, count = study.objects, dict.fromkeys(FAST_PATHS, 0.0), 0
+    with TagDetector() as detector:
+        for _ in range(repeats):
+            for session in study.sessions:
+                folder = session.folder / "rgb"
+                names = sorted(p.name for p in folder.glob("*.jpg"))
+                count += len(names)
+                for name, options in FAST_PATHS.items():
+                    start = time.perf_counter()
+                    if options:
+                        for _ in analyse_frame_files(folder, names, objects, detector, decode=options.get("decode", "full"),
+                                                     tag_search=options.get("tag_search", "roi")):
+                            pass
+                    else:                 # as the extraction's default reads them: decoded whole, flipped as a view
+                        for _, frame in read_frames(folder, names, mirrored=True, flip_view=True):
+                            analyse_frame(frame, objects, detector)
+                    seconds[name] += time.perf_counter() - start
+    return {name: count / s for name, s in seconds.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -571,12 +708,18 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("extract", help="study extraction vs one process per frame the thesis's way")
     p.add_argument("--profile", default="default")
     p.add_argument("--sessions", type=int, default=2)
-    p = sub.add_parser("scaling", help="extraction frames/s against engine and workers, decode ceiling, projection")
+    p = sub.add_parser("scaling", help="extraction frames/s of the process pool and the Dask engine at 1 and 2 "
+                                       "workers, decode ceiling, projection")
     p.add_argument("--profile", default="default")
     p.add_argument("--sessions", type=int, default=4)
+    p.add_argument("--repeats", type=int, default=2)
     p = sub.add_parser("decode", help="ms a frame of the ways to decode it, twin and real frames, and the tag detection")
     p.add_argument("--profile", default="default")
     p.add_argument("--frames", type=int, default=50)
+    p = sub.add_parser("fastpath", help="extraction with partial decode / tracked tag search vs the default, "
+                                        "frames/s and accuracy against the twin's truth")
+    p.add_argument("--profile", default="ci")
+    p.add_argument("--repeats", type=int, default=2)
     p = sub.add_parser("explorer", help="cluster explorer: a new k from the cached sweep vs recomputed")
     p.add_argument("--samples", type=int, default=3500)
     p.add_argument("--repeats", type=int, default=5)
@@ -596,8 +739,10 @@ def main(argv: list[str] | None = None) -> int:
         bench_train(args.images, args.batch, args.epochs, args.all_layers, args.threads)
     elif args.which == "decode":
         bench_decode(args.profile, args.frames)
+    elif args.which == "fastpath":
+        bench_fastpath(args.profile, args.repeats)
     elif args.which == "scaling":
-        bench_scaling(args.profile, args.sessions)
+        bench_scaling(args.profile, args.sessions, args.repeats)
     else:
         bench_extract(args.profile, args.sessions)
     return 0

@@ -1,18 +1,19 @@
 """Where a study's tasks run: this process, a pool of local processes, or the workers of a Dask cluster.
 
 :func:`map_tasks` is the one place the extraction (chunks of frames) and the twin (sessions) hand
-their work out. Each task is a plain picklable value and ``fn`` a module-level function; ``init``
-prepares a process's state once (the reference objects, a tag detector) and is run again only when
-a process is given work with other ``init_args`` or by another :class:`Engine` (an engine keeps its
-processes for several rounds: the study extraction's two passes share one).
+their work out. Each task is a plain picklable value naming its files (the frames are read where
+it runs, never shipped) and ``fn`` a module-level function; ``init`` prepares a worker's state once
+(the reference objects, a tag detector; each thread's own in a Dask worker of several threads) and
+is run again only when it is given work with other ``init_args`` or by another :class:`Engine` (an
+engine keeps its processes for several rounds: the study extraction's two passes share one).
 
 Engines
 -------
 ``scheduler=None``, ``workers == 1``
     Every task in this process.
 ``scheduler=None``, ``workers > 1``
-    A pool of ``workers`` spawned processes on this machine (the default: on 2 cores it extracted
-    77.7 frames/s against 68.2 on a running 2-worker Dask ``LocalCluster``; ``bench.py scaling``).
+    A pool of ``workers`` spawned processes on this machine (the default; it starts its processes
+    every run: ``bench.py scaling`` compares it with a running Dask cluster at equal workers).
 ``scheduler="tcp://HOST:PORT"``
     The workers of an existing Dask cluster (``dask scheduler`` + ``dask worker``, or
     ``dask-jobqueue`` on Slurm). The tasks' paths must be readable where the workers run. Dask
@@ -31,6 +32,7 @@ import logging
 import multiprocessing as mp
 import os
 import pickle
+import threading
 import uuid
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
@@ -39,7 +41,10 @@ from handoverlib.errors import HandoverError
 
 log = logging.getLogger(__name__)
 
-_current_init: list[str] = []          # the init a worker process last ran (one per process)
+# The init a worker thread last ran: a task's state is its thread's (a Dask worker of several
+# threads prepares each of them, so no two tasks share a tag detector), kept for its later tasks.
+_prepared = threading.local()
+_buffers_kept: list[bool] = []         # this process keeps frame buffers (a worker's, set once)
 
 
 class EngineError(HandoverError):
@@ -136,14 +141,18 @@ def _ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_in_worker(task: Any, fn: Callable, init: Callable, init_args: tuple, init_key: str) -> Any:
-    """A task in a worker process (or this one): the process's state prepared once per
-    ``init_args``, then ``fn(task)``."""
-    if _current_init != [init_key]:
-        if not _current_init and mp.parent_process() is not None:    # a worker process, not the caller's
+def _run_in_worker(task: Any, fn: Callable, init: Callable, init_args: tuple, init_key: str,
+                   caller: int | None = None) -> Any:
+    """A task in a worker process (or this one): the thread's state prepared once per
+    ``init_args``, then ``fn(task)``. ``caller``: the pid of the process that handed the task
+    out; any other process (a pool's, a Dask worker's, with a nanny or without) is a worker and
+    keeps frame buffers."""
+    if getattr(_prepared, "key", None) != init_key:
+        if not _buffers_kept and caller is not None and os.getpid() != caller:
             keep_frame_buffers()
+            _buffers_kept.append(True)
         init(*init_args)
-        _current_init[:] = [init_key]
+        _prepared.key = init_key
     return fn(task)
 
 
@@ -202,7 +211,8 @@ class Engine:
         elif self.workers > 1:
             if self._pool is None:       # spawn, not fork: a forked child can inherit a locked OpenCV thread pool and hang
                 self._pool = mp.get_context("spawn").Pool(self.workers, initializer=_ignore_interrupts)
-            run = functools.partial(_run_in_worker, fn=fn, init=init, init_args=init_args, init_key=key)
+            run = functools.partial(_run_in_worker, fn=fn, init=init, init_args=init_args, init_key=key,
+                                    caller=os.getpid())
             yield from (self._pool.imap if ordered else self._pool.imap_unordered)(run, tasks)
         else:
             yield from (_run_in_worker(task, fn, init, init_args, key) for task in tasks)
@@ -243,14 +253,28 @@ def _dask_client(scheduler: str, workers: int):
 
 
 def _on_dask(client, fn, tasks, init, init_args, init_key, scheduler, ordered) -> Iterator[Any]:
+    """The tasks on ``client``'s cluster, each result as soon as its task is done.
+
+    ``as_completed`` is given this client's event loop: by default it waits on the *current*
+    client's, and inside a caller's ``with Client(...)`` that is another loop, which noticed the
+    finished tasks only on its own periodic wake-ups: results came 0.5-1.7 s late, every pass
+    ended up to 3 s after its last task. ``with_results``: the next results travel while the
+    caller handles one.
+    """
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
 
     futures = client.map(_run_in_worker, tasks, fn=fn, init=init, init_args=init_args, init_key=init_key,
-                         pure=False)
+                         caller=os.getpid(), pure=False)
     try:
-        for future in (futures if ordered else as_completed(futures)):
-            yield future.result()
+        if ordered:
+            for future in futures:
+                yield future.result()
+        else:
+            for future, result in as_completed(futures, loop=client.loop, with_results=True):
+                if future.status != "finished":
+                    future.result()                 # cancelled (an error is raised by as_completed)
+                yield result
     except KilledWorker as exc:
         raise EngineError(f"the Dask cluster at {scheduler} gave up on a task: its workers died ({exc})") from exc
     finally:

@@ -13,7 +13,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from handoverlib.engine import EngineError, map_tasks
+from handoverlib import engine as engine_module
+from handoverlib.engine import Engine, EngineError, map_tasks
 from handoverlib.study.extraction import extract_study
 
 DASK = Path(sys.executable).parent / "dask"
@@ -40,6 +41,19 @@ def test_an_unreachable_scheduler_is_a_named_error():
         port = s.getsockname()[1]
     with pytest.raises(EngineError, match="cannot reach the Dask scheduler"):
         list(map_tasks(_square, [1], _noop, (), scheduler=f"tcp://127.0.0.1:{port}"))
+
+
+def test_only_a_worker_process_changes_its_allocator(monkeypatch):
+    """The caller's process keeps its malloc settings; any other (a pool's, a Dask worker's with
+    a nanny or without) keeps frame buffers, once."""
+    calls = []
+    monkeypatch.setattr(engine_module, "keep_frame_buffers", lambda: calls.append(1))
+    monkeypatch.setattr(engine_module, "_buffers_kept", [])
+    engine_module._run_in_worker(3, _square, _noop, (), "a", caller=os.getpid())
+    assert calls == []
+    engine_module._run_in_worker(3, _square, _noop, (), "b", caller=os.getpid() + 1)
+    engine_module._run_in_worker(3, _square, _noop, (), "c", caller=os.getpid() + 1)
+    assert calls == [1]
 
 
 @pytest.fixture(scope="module")
@@ -87,6 +101,33 @@ def test_a_study_on_a_dask_cluster_gives_the_local_tables(ci_study, ci_extractio
         pd.testing.assert_frame_equal(getattr(on_cluster, table), getattr(ci_extraction, table))
     for table in ("samples", "rejections", "frames"):
         assert (tmp_path / "dask" / f"{table}.parquet").is_file()
+
+
+@pytest.mark.slow
+def test_results_come_as_their_tasks_finish_inside_a_callers_client(cluster):
+    """Inside the caller's own ``with Client(...)`` (the current client, on another event loop)
+    each result still comes as its task finishes: not at that client's next wake-up (0.5-2 s)."""
+    from distributed import Client
+
+    with Client(cluster["address"]):
+        with Engine(2, cluster["address"]) as engine:         # (the workers import what the tasks name)
+            list(engine.map(time.sleep, [0], time.sleep, (0,)))
+            start = time.perf_counter()
+            assert list(engine.map(time.sleep, [0.05] * 8, time.sleep, (0,))) == [None] * 8
+            seconds = time.perf_counter() - start
+    assert seconds < 1.0        # 0.2 s of sleeps on 2 workers; 1.8 s when the results waited
+
+
+@pytest.mark.slow
+def test_a_dask_worker_of_two_threads_gives_the_local_tables(ci_study, ci_extraction, tmp_path):
+    """Each thread of a worker prepares its own state (tag detector): two tasks at once in one
+    process measure what one process does."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None) as two_threads:
+        result = extract_study(ci_study, tmp_path / "threads", progress=False, scheduler=two_threads.scheduler_address)
+    for table in ("samples", "rejections", "frames"):
+        pd.testing.assert_frame_equal(getattr(result, table), getattr(ci_extraction, table))
 
 
 @pytest.mark.slow

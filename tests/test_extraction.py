@@ -254,3 +254,25 @@ def test_a_study_opened_from_a_string_path_reads_as_from_a_path(ci_study):
     assert isinstance(by_string.root, Path) and by_string.root == ci_study.root
     assert by_string.object_names == ci_study.object_names
     assert by_string.truth("frames").equals(ci_study.truth("frames"))
+
+
+def test_the_extract_command_passes_the_fast_paths(monkeypatch, tmp_path, capsys):
+    """``handover extract --decode/--tag-search``: the defaults are StudyExtractionConfig's, the
+    choices reach the settings, and one the thesis-code convention refuses is named before any work."""
+    from handoverlib.study import extraction
+    from handoverlib.workflow.cli import build_parser, main
+
+    defaults, study = build_parser().parse_args(["extract", "study"]), StudyExtractionConfig()
+    assert (defaults.decode, defaults.tag_search) == (study.decode, study.tag_search)
+    seen = []
+
+    def fake(study, out, settings, **kwargs):
+        seen.append(settings)
+        return extraction.StudyExtraction(pd.DataFrame(), pd.DataFrame(), pd.DataFrame({"reason": []}), pd.DataFrame())
+
+    monkeypatch.setattr(extraction, "extract_study", fake)
+    assert main(["extract", str(tmp_path), "--out", str(tmp_path / "out"), "--decode", "partial",
+                 "--tag-search", "tracked"]) == 0
+    assert (seen[0].decode, seen[0].tag_search) == ("partial", "tracked")
+    assert main(["extract", str(tmp_path), "--convention", "thesis-code", "--decode", "partial"]) == 2
+    assert len(seen) == 1 and "thesis-code convention" in capsys.readouterr().err

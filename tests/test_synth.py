@@ -77,6 +77,25 @@ def test_layout_and_truth(ci_study):
     assert len(people) == 3
 
 
+def test_the_tag_free_twin_is_the_same_study_without_tags(tmp_path, detector):
+    tagged = Study.open(generate_study(SynthConfig(**TINY), tmp_path / "tagged", progress=False))
+    free = Study.open(generate_study(SynthConfig(tagged_objects=False, **TINY), tmp_path / "free", progress=False))
+    a, b = tagged.truth("frames"), free.truth("frames")
+    same = ["session", "frame", "object", "phase", "hands", "rotation_deg", "tag_x", "tag_y", "tag_in_roi", "homography"]
+    assert a[same].equals(b[same])                      # the same sessions, poses and truth of where the tag would be
+    # the hands are free of the label's pull: some grasps move where the label was
+    assert (a["grasp_polygon"] != b["grasp_polygon"]).any()
+    seen = a[a["phase"] == "moment"].head(8)
+    for _, row in seen.iterrows():
+        found = {d.tag_id for d in detector.detect(read_image(free.root / "recordings" / row["session"] / "rgb" /
+                                                               row["frame"], mirrored=True))}
+        assert row["tag_id"] not in found
+        assert row["tag_id"] in {d.tag_id for d in detector.detect(read_image(
+            tagged.root / "recordings" / row["session"] / "rgb" / row["frame"], mirrored=True))}
+    # the captures are the tagged twin's
+    assert digest(tagged.root / "captures") == digest(free.root / "captures")
+
+
 def test_participants_include_skin_outside_the_thesis_range(tmp_path):
     from handoverlib.synth.behaviour import make_participants
     people = make_participants(11, np.random.default_rng(0))

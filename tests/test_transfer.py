@@ -53,7 +53,7 @@ def test_align_frame_tells_the_end_of_a_turned_scaled_shape(angle):
     templates = {"hammer": frame_template(reference_frame(_shape(0)))}
     alignment = align_frame(_shape(angle, scale=0.7), templates)
     assert abs(angular_difference(alignment.frame.angle_deg, angle)) < 4
-    assert alignment.match == "hammer" and alignment.decided(0.1)
+    assert alignment.match == "hammer" and alignment.confidence > 0.1
 
 
 def test_align_frame_says_it_cannot_decide_for_a_symmetric_object():
@@ -61,7 +61,67 @@ def test_align_frame_says_it_cannot_decide_for_a_symmetric_object():
     cv2.rectangle(bar, (140, 60), (160, 240), 255, -1)
     templates = {"pen": frame_template(reference_frame(bar))}
     alignment = align_frame(bar, templates)
-    assert alignment.confidence < 0.05 and not alignment.decided(0.1)
+    assert alignment.confidence < 0.05
+
+
+def _cup(angle_deg: float, size: int = 400) -> np.ndarray:
+    """A cup lying on its side, seen from above: a body 95 px along its axis and 85 across, its
+    handle a loop on the right side; turned ``angle_deg`` clockwise."""
+    mask = np.zeros((size, size), np.uint8)
+    cv2.rectangle(mask, (size // 2 - 42, size // 2 - 47), (size // 2 + 42, size // 2 + 47), 255, -1)
+    cv2.ellipse(mask, (size // 2 + 50, size // 2), (20, 28), 0, 0, 360, 255, 8)
+    turn = cv2.getRotationMatrix2D((size / 2, size / 2), -angle_deg, 1.0)
+    return np.where(cv2.warpAffine(mask, turn, (size, size)) > 127, 255, 0).astype(np.uint8)
+
+
+@pytest.mark.parametrize("angle", [0.0, 35.0, -110.0])
+def test_a_cups_axis_is_across_its_handle_not_its_longest_extent(angle):
+    from handoverlib.transfer.frame import handle_axis
+
+    cup = _cup(angle)
+    longest = principal_frame(cup)
+    assert abs(angular_difference(longest.angle_deg % 180, (angle + 90) % 180)) % 180 < 8    # body -> handle
+    axis = handle_axis(cup)
+    assert axis is not None and abs(np.degrees(np.arcsin(abs(np.cross([*axis, 0], [np.sin(np.radians(angle)),
+                                                                             -np.cos(np.radians(angle)), 0])[2])))) < 3
+    assert abs(angular_difference(reference_frame(_cup(0)).angle_deg, 0)) < 3
+    # without its loop (no hole) the same silhouette is no handled object
+    solid = cup.copy()
+    cv2.floodFill(solid, None, (0, 0), 128)
+    assert handle_axis(np.where(solid == 128, 0, 255).astype(np.uint8)) is None
+    assert handle_axis(_shape(angle)) is None                              # nor is a long tool
+
+
+def test_the_end_threshold_is_where_every_training_object_left_out_is_right():
+    from handoverlib.transfer.ends import EndRule, calibrate_ends
+
+    # two objects whose ends are right from 0.3 up, one wrong at 0.6: the threshold lies above it
+    confidences = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95] * 2
+    right = [False, True, True, True, True, True, True, True, True, True] + \
+            [False, False, True, True, True, False, True, True, True, True]
+    rules = {"A": EndRule("shape", (0.0,) * 5, {}, tuple(confidences), tuple(right), ("a",) * 10 + ("b",) * 10)}
+    calibration = calibrate_ends(rules, precision=0.95, min_said=4)
+    assert calibration.threshold == 0.7 and calibration.said_precision == 1.0
+    assert calibration.said(0.75) and not calibration.said(0.65)
+    assert calibration.probability(0.95) == 1.0 and calibration.probability(0.1) < 0.5
+    p = [calibration.probability(c) for c in np.linspace(0, 1, 21)]
+    assert all(a <= b for a, b in zip(p, p[1:]))                      # a higher confidence is never less likely right
+    # nothing reliable: no end is said
+    never = calibrate_ends({"A": EndRule("shape", (0.0,) * 5, {}, (0.9,) * 12, (False,) * 12, ("a",) * 12)})
+    assert never.threshold is None and not never.said(1.0) and never.said_precision is None
+    assert calibrate_ends({}).threshold is None
+
+
+def test_a_tag_carries_the_references_frame_into_a_capture():
+    from handoverlib.transfer.tagged import carried_frame
+
+    mask = _shape(0)
+    frame = reference_frame(mask)
+    turn = cv2.getRotationMatrix2D((200.0, 200.0), -40.0, 0.5)          # 40 degrees clockwise, half the size
+    carried = carried_frame(frame, turn)
+    seen = reference_frame(np.where(cv2.warpAffine(mask, turn, (400, 400)) > 127, 255, 0).astype(np.uint8), up=carried.up)
+    assert abs(angular_difference(carried.angle_deg, 40)) < 0.5 and abs(angular_difference(seen.angle_deg, 40)) < 2
+    assert abs(carried.length - 0.5 * frame.length) < 1 and np.allclose(carried.centre, seen.centre, atol=1.5)
 
 
 def _headed(head: tuple[int, int], handle: tuple[int, int], size: int = 400) -> np.ndarray:
@@ -370,6 +430,7 @@ def test_settings_round_trip_and_the_class_settings_follow_the_twin(learned, tmp
     again = load_settings(path)
     assert again.classes == settings.classes and set(again.references) == set(settings.references)
     assert again.ends == settings.ends and set(settings.ends) == set(settings.classes)
+    assert again.end_calibration == settings.end_calibration and settings.end_calibration.views > 0
     assert abs(angular_difference(settings.classes["A"].rotation_deg, -90)) < 15     # tools: head to the giver
     assert settings.classes["A"].along > 0.15                                         # held towards the head
     assert abs(settings.classes["B"].rotation_deg) < 15                                # containers upright
@@ -379,7 +440,11 @@ def test_settings_round_trip_and_the_class_settings_follow_the_twin(learned, tmp
                                   (("classes", "A", "rotation_deg"), [1, 2], "finite number"),
                                   (("references", "hammer", "centre"), 5, "two finite numbers"),
                                   (("classes", "A", "n"), -1, "count"),
-                                  (("ends",), [1], "end rule")):
+                                  (("ends",), [1], "end rule"),
+                                  (("ends", "A", "right"), [0.5], "confidences, right and held_out"),
+                                  (("end_calibration", "threshold"), "high", "threshold"),
+                                  (("end_calibration", "knots"), [0.1, 0.2, 0.3], "knots and probabilities"),
+                                  (("end_calibration",), {"knots": []}, "expected knots")):
         broken = json.loads(json.dumps(valid))
         parent = broken
         for key in where[:-1]:
@@ -400,9 +465,29 @@ def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, ci_e
     saved = load_model(save_trained(tmp_path / "model.pt", model, data, config))
     evaluation = evaluate_settings(saved, settings, ci_study, progress=False)
     n = sum(len(p) for p in ci_study.captures("test").values())
-    assert list(evaluation.errors.columns) == list(ERROR_COLUMNS) and len(evaluation.errors) == n * len(METHODS)
-    assert evaluation.errors["rotation_error_deg"].between(0, 180).all()
-    assert evaluation.errors["grasp_iou"].between(0, 1).all()
+    tagged = sum(len(p) for p in ci_study.captures("test-tagged").values())
+    assert tagged == n                                      # every untagged scene shot again with its tag on
+    errors = evaluation.errors
+    assert list(errors.columns) == list(ERROR_COLUMNS) and len(errors) == (n + tagged) * len(METHODS)
+    assert errors["rotation_error_deg"].between(0, 180).all() and errors["axis_error_deg"].between(0, 180).all()
+    assert errors["grasp_iou"].between(0, 1).all()
+    right = errors[errors["end_right"]]                     # the end chosen is the truth's: the same errors
+    assert np.allclose(right["axis_error_deg"], right["rotation_error_deg"])
+    assert np.allclose(right["axis_grasp_error_diag"], right["grasp_error_diag"])
+    # with a tag the frame is the reference's, the end said and right; without, the shape's
+    by_frame = errors[errors["method"] == "ours"].groupby("frame")
+    assert by_frame.size()["tag"] >= 0.9 * tagged and by_frame.size()["shape"] >= n
+    tag = errors[(errors["frame"] == "tag") & (errors["method"] == "ours")]
+    assert tag["end_said"].all() and tag["end_right"].all() and tag["axis_error_deg"].median() < 5
+    shape = errors[(errors["frame"] == "shape") & (errors["method"] == "ours")]
+    said = shape[shape["end_said"]]
+    assert len(said) < len(shape) or settings.end_calibration.threshold is not None
+    summary = evaluation.summary()
+    assert {"coverage", "committed_precision", "median_axis_error_deg"} <= set(summary.columns)
+    assert summary.loc[("tag", "ours"), "coverage"] == 1.0
+    assert summary.loc[("shape", "ours"), "coverage"] == pytest.approx(shape["end_said"].mean())
+    shape_predictions = [p for p in evaluation.predictions if p.frame_source == "shape"]
+    assert all(p.other_end is not None for p in shape_predictions if not p.end_said)
     known = evaluate_settings(saved, settings, ci_study, oracle="frame+class", progress=False).errors
     ours = known[known["method"] == "ours"]
     assert ours["rotation_error_deg"].median() < 15 and ours["grasp_error_diag"].median() < 0.25
@@ -422,14 +507,15 @@ def test_evaluation_scores_every_test_capture_and_method(learned, ci_study, ci_e
     pd.testing.assert_frame_equal(again.rescored().errors, evaluation.errors)
     # the segmentation against the true silhouettes; a capture without a prediction is NaN, not a score
     segmented = segmentation_errors(evaluation)
-    assert len(segmented) == n and segmented["area_ratio"].notna().sum() == len(evaluation.predictions)
+    untagged = [p for p in evaluation.predictions if not p.capture.endswith(" tagged")]
+    assert len(segmented) == n and segmented["area_ratio"].notna().sum() == len(untagged)
     assert 0.5 < segmented["area_ratio"].median() < 2 and segmented["centre_error_diag"].median() < 0.2
-    fewer = segmentation_errors(dataclasses.replace(evaluation, predictions=evaluation.predictions[1:]))
-    assert fewer["area_ratio"].isna().sum() == n - len(evaluation.predictions) + 1
+    fewer = segmentation_errors(dataclasses.replace(evaluation, predictions=untagged[1:]))
+    assert fewer["area_ratio"].isna().sum() == n - len(untagged) + 1
     assert summarise_segmentation(segmented)["captures"].sum() == n
 
 
-def _settings_command(learned, tmp_path, captures, capsys):
+def _settings_command(learned, tmp_path, captures, capsys, *extra):
     from handoverlib.classification.final import save_trained
     from handoverlib.workflow.cli import main
 
@@ -437,7 +523,8 @@ def _settings_command(learned, tmp_path, captures, capsys):
     model_path = save_trained(tmp_path / "model.pt", model, data, config)
     settings.save(tmp_path / "settings.json")
     capsys.readouterr()
-    status = main(["settings", "--model", str(model_path), "--draw", str(tmp_path / "drawn"), *map(str, captures)])
+    status = main(["settings", "--model", str(model_path), "--draw", str(tmp_path / "drawn"), *extra,
+                   *map(str, captures)])
     lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
     return status, lines
 
@@ -450,6 +537,30 @@ def test_settings_command_on_a_twin_test_capture_draws_it(learned, ci_study, tmp
     assert line["class"] in ("A", "B") and -180 < line["rotation_deg"] <= 180
     assert np.asarray(line["grasp"]["box_px"]).shape == (4, 2) and 0 <= line["end"]["confidence"] <= 1
     assert [p.name for p in (tmp_path / "drawn").iterdir()] == [f"{Path(capture).stem}.png"]
+    _check_end(line, "shape")
+
+
+def _check_end(line: dict, frame: str) -> None:
+    """A settings line says how its frame was found and, for an end left to confirm, gives both ends."""
+    assert line["frame"] == frame and 0 <= line["end"]["probability_right"] <= 1
+    if line["end"]["said"]:
+        assert line["confirm"] is None and "candidates" not in line
+    else:
+        assert "confirm" in line["confirm"] or "ask" in line["confirm"]
+        first, other = line["candidates"]
+        assert first["rotation_deg"] == line["rotation_deg"]
+        assert abs(angular_difference(first["up_deg"], other["up_deg"] + 180)) < 0.05
+
+
+def test_settings_command_on_a_tagged_twin_capture_takes_the_frame_from_the_tag(learned, ci_study, tmp_path, capsys):
+    capture = ci_study.captures("test-tagged")["spoon"][0][0]
+    status, lines = _settings_command(learned, tmp_path, [capture], capsys, "--objects",
+                                      str(ci_study.root / "test-objects"))
+    assert status == 0 and len(lines) == 1
+    _check_end(lines[0], "tag")
+    assert lines[0]["end"]["said"] and lines[0]["tag"] == 109
+    truth = ci_study.truth("captures").set_index(["split", "object", "capture"]).loc[("test-tagged", "spoon", 0)]
+    assert abs(angular_difference(lines[0]["object_frame"]["up_deg"], truth["up_deg"])) < 3
 
 
 def test_drawings_are_named_by_their_captures_and_never_hidden():
@@ -474,3 +585,16 @@ def test_settings_command_on_a_real_capture(learned, thesis_data, tmp_path, caps
     by_capture = {Path(line["capture"]).name: line for line in lines}
     assert "class" in by_capture["0.jpg"] and "rejected" in by_capture["9.jpg"]
     assert len(list((tmp_path / "drawn").glob("*.png"))) == 1
+    _check_end(by_capture["0.jpg"], "shape")
+
+
+@pytest.mark.thesis_data
+def test_settings_command_on_real_shots_with_and_without_a_readable_tag(learned, thesis_data, tmp_path, capsys):
+    # shot 0 shows the knife's tag in its registered image, shot 1 shows none
+    shots = [thesis_data / "captures" / "registered" / f"{k}.jpg" for k in (0, 1)]
+    status, lines = _settings_command(learned, tmp_path, shots, capsys, "--objects", str(thesis_data / "objects"))
+    assert status == 0
+    by_capture = {Path(line["capture"]).name: line for line in lines}
+    _check_end(by_capture["0.jpg"], "tag")
+    assert by_capture["0.jpg"]["tag"] == 12 and by_capture["0.jpg"]["end"]["said"]
+    _check_end(by_capture["1.jpg"], "shape")

@@ -141,7 +141,8 @@ class ObjectPose:
 
 
 def locate_object(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
-                  settings: ExtractionConfig = ExtractionConfig()) -> ObjectPose | Rejection:
+                  settings: ExtractionConfig = ExtractionConfig(), *,
+                  tags: list[TagDetection] | None = None) -> ObjectPose | Rejection:
     """Find the one known tag in the ROI of a flipped frame and the object's pose from it.
 
     ``"corrected"`` detects in the ROI cropped out of the frame, crops around the tag with zero
@@ -150,10 +151,21 @@ def locate_object(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
     tag centre truncated to whole pixels (a crop leaving the frame aborted the author's program:
     ``crop-outside-frame``), detects again inside the crop and takes the pose from the first tag
     found there (none: ``no-tag-in-crop``, where the author's program aborted).
+
+    ``tags``: the tags a caller already found in this frame's ROI (``"corrected"`` only: a
+    windowed search of it, :func:`~handoverlib.frames.tags.detect_in_window`); None: detected here.
+
+    Raises
+    ------
+    ValueError
+        ``tags`` given with the ``"thesis-code"`` convention (its detection is the author's).
     """
     thesis_code = check_convention(settings.convention) == "thesis-code"
+    if tags is not None and thesis_code:
+        raise ValueError("the thesis-code convention detects as the author did: it takes no tags found elsewhere")
     try:
-        tags = (detect_masked_full_frame if thesis_code else detect_in_roi)(detector, frame, settings.roi)
+        if tags is None:
+            tags = (detect_masked_full_frame if thesis_code else detect_in_roi)(detector, frame, settings.roi)
     except ValueError as exc:
         return Rejection(RejectionReason.FRAME_TOO_SMALL, str(exc))
     if not tags:
@@ -228,7 +240,8 @@ class FrameAnalysis:
 
 
 def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
-                  settings: ExtractionConfig = ExtractionConfig()) -> FrameAnalysis:
+                  settings: ExtractionConfig = ExtractionConfig(), *,
+                  tags: list[TagDetection] | None = None) -> FrameAnalysis:
     """The per-frame chain on one **flipped** BGR frame: tag -> pose -> masked object -> grasp -> features.
 
     Parameters
@@ -240,13 +253,15 @@ def analyse_frame(frame: np.ndarray, objects: ObjectLibrary, detector: Detector,
     detector : TagDetector
         Any object with ``detect(image) -> list[TagDetection]``; one per process.
     settings : ExtractionConfig
+    tags : list of TagDetection, optional
+        The tags already found in the frame's ROI (:func:`locate_object`); None: detected here.
 
     Returns
     -------
     FrameAnalysis
         The observation or rejection, and the pose, masked object and skin regions behind it.
     """
-    pose = locate_object(frame, objects, detector, settings)
+    pose = locate_object(frame, objects, detector, settings, tags=tags)
     if isinstance(pose, Rejection):
         return FrameAnalysis(pose)
     obj = objects[pose.tag.tag_id]

@@ -377,3 +377,105 @@ def write_object_library(folder: str | Path, references: Mapping[int, tuple[np.n
     db = folder / "objects.db"
     write_objects_db(records, db)
     return db
+
+
+# ----------------------------------------------------------------------------- the tag's label
+#: The white margin printed round a tag's black square, as a share of the square's side (the
+#: one-cell quiet zone of an 8-cell tag36h11 square).
+TAG_QUIET_ZONE = 1 / 8
+
+
+def label_region(shape: tuple[int, ...], tag_corners, quiet_zone: float = TAG_QUIET_ZONE,
+                 slack: float = 0.06) -> np.ndarray:
+    """A tag's label in an image of ``shape``, 0/255: its black square ``tag_corners`` (4, 2 px)
+    widened by ``quiet_zone`` of its side each way (the printed margin), and by ``slack`` of it
+    more (at least 2 px) for a label cut or stuck a little off and the mask's soft edge."""
+    corners = np.asarray(tag_corners, np.float64).reshape(4, 2)
+    centre = corners.mean(axis=0)
+    region = np.zeros(shape[:2], np.uint8)
+    cv2.fillConvexPoly(region, np.round(centre + (corners - centre) * (1 + 2 * quiet_zone)).astype(np.int32), 255)
+    side = float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).mean())
+    margin = max(2, int(round(slack * side)))
+    return cv2.dilate(region, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))
+
+
+def untagged_silhouette(mask: np.ndarray, tag_corners, quiet_zone: float = TAG_QUIET_ZONE,
+                        slack: float = 0.06, reach: int = 3) -> np.ndarray:
+    """A reference object's silhouette with its tag's label taken off: the shape a new object,
+    which carries no tag, is compared with.
+
+    A tag's label is part of a reference mask, and on a thin tool it is the widest thing on it:
+    left in, it would teach that the handle end (where tags sit) is the wide one. The label (the
+    tag's black square ``tag_corners`` widened by ``quiet_zone`` of its side on each side, and
+    by ``slack`` of it more for a label cut or stuck a little off, and the mask's soft edge: the
+    thesis's labels measure 1.29-1.38 sides across) is cleared, and in each of its rows the
+    object is drawn again between the edges it has in the nearest row just above and just below
+    the label: each run of object pixels interpolated linearly to its match on the other side
+    when both rows have as many runs (two handles pass under the label as two), else each side's
+    runs carried to the label's middle; one side's where the label sits at the object's end (the object then
+    keeps its length through the label). Nothing is drawn outside the tagged mask, and a label
+    that lies wholly inside the object leaves the mask as it was.
+
+    Parameters
+    ----------
+    mask : ndarray, uint8
+        0/255 silhouette in the reference pose (the object upright, its length along y).
+    tag_corners : array-like, shape (4, 2)
+        The tag's black square, px (x, y) in ``mask``.
+    quiet_zone : float
+        Width of the label's margin round the square, as a share of the square's side.
+    slack : float
+        What is cleared beyond the label on each side, as a share of the square's side (at least 2 px).
+    reach : int
+        How many rows beyond the label the object's edges are looked for.
+
+    Returns
+    -------
+    ndarray, uint8
+        The 0/255 silhouette, the shape of ``mask``.
+
+    Raises
+    ------
+    ValueError
+        ``mask`` is not one channel, or ``tag_corners`` not four (x, y) points.
+    """
+    corners = np.asarray(tag_corners, np.float64)
+    if corners.shape != (4, 2) or np.ndim(mask) != 2:
+        raise ValueError(f"a one-channel mask and four (x, y) tag corners are needed, not a mask of shape "
+                         f"{np.shape(mask)} and corners of shape {corners.shape}")
+    region = label_region(mask.shape, corners, quiet_zone, slack) > 0
+    region &= mask > 0                     # nothing is drawn where the tagged mask has no object
+    body = (mask > 0) & ~region
+    rows = np.flatnonzero(region.any(axis=1))
+    out = body.copy()
+    if rows.size:
+        cols = np.flatnonzero(region.any(axis=0))
+        above = _runs_near(body, range(rows[0] - 1, rows[0] - 1 - reach, -1), cols)
+        below = _runs_near(body, range(rows[-1] + 1, rows[-1] + 1 + reach), cols)
+        for i, y in enumerate(rows):
+            share = (i + 1) / (rows.size + 1)
+            for left, right in _runs_between(above, below, share):
+                out[y, left:right + 1] |= region[y, left:right + 1]
+    return np.where(out, 255, 0).astype(np.uint8)
+
+
+def _runs_near(body: np.ndarray, ys, cols: np.ndarray) -> np.ndarray | None:
+    """The runs (first, last column) of object pixels over ``cols`` in the first of ``ys`` that has any."""
+    for y in ys:
+        if not 0 <= y < body.shape[0]:
+            continue
+        inside = np.concatenate([[False], body[y, cols[0]:cols[-1] + 1], [False]]).astype(np.int8)
+        change = np.flatnonzero(np.diff(inside))
+        if change.size:
+            return cols[0] + np.stack([change[0::2], change[1::2] - 1], axis=1)
+    return None
+
+
+def _runs_between(above: np.ndarray | None, below: np.ndarray | None, share: float) -> np.ndarray:
+    """The runs ``share`` of the way from ``above`` to ``below`` (see :func:`untagged_silhouette`)."""
+    if above is None or below is None:
+        runs = above if below is None else below
+        return np.zeros((0, 2), int) if runs is None else runs
+    if len(above) == len(below):
+        return np.round(above + share * (below - above)).astype(int)
+    return above if share < 0.5 else below

@@ -135,3 +135,71 @@ def detect_masked_full_frame(detector: TagDetector, frame: np.ndarray,
     masked = np.zeros_like(gray)
     masked[y0:y1, x0:x1] = gray[y0:y1, x0:x1]
     return detector.detect(masked)
+
+
+# ----------------------------------------------------------------------------- tracked search
+#: Side of the square tiles the AprilTag detector thresholds by, px of the image it is given
+#: (apriltag's ``threshold()``: each 4x4 tile's extrema, then those of the 3x3 tiles around it).
+THRESHOLD_TILE = 4
+
+
+@dataclass(frozen=True)
+class TagTrack:
+    """Where a session's one tag was seen in the frame before, for a windowed search of the next.
+
+    Attributes
+    ----------
+    corners : ndarray, shape (4, 2)
+        The tag's corners in that frame, px of the flipped frame.
+    age : int
+        Frames since the tag was last found by a search of the whole ROI (0: that frame's was).
+    """
+
+    corners: np.ndarray
+    age: int = 0
+
+
+def search_window(corners: np.ndarray, roi_box: tuple[int, int, int, int], margin: int) -> tuple[int, int, int, int]:
+    """The box to search for a tag last seen at ``corners``: their bounding box grown by
+    ``margin`` px a side, each edge moved outwards onto the tile grid of a whole-ROI search
+    (:data:`THRESHOLD_TILE` px from the ROI's top-left corner) and clipped to the ROI.
+
+    On that grid every tile inside the window is thresholded as in the ROI search, so a tag well
+    inside the window is found with the ROI search's corners: to 1e-5 px (the detector's float32
+    arithmetic, relative to its image's corner) on most frames of the ci twin, within 0.1 px on
+    all (off the grid, 2 px off, they moved 0.03 px on a frame where on it they did not).
+
+    Returns
+    -------
+    tuple of int
+        ``(x0, y0, x1, y1)``, px of the frame; empty (``x0 >= x1``) when the corners and the
+        margin miss the ROI.
+    """
+    rx0, ry0, rx1, ry1 = roi_box
+    lo = np.floor(np.asarray(corners, np.float64).min(axis=0)) - margin
+    hi = np.ceil(np.asarray(corners, np.float64).max(axis=0)) + margin
+    t = THRESHOLD_TILE
+    x0 = rx0 + max(0, int(lo[0] - rx0) // t * t)
+    y0 = ry0 + max(0, int(lo[1] - ry0) // t * t)
+    x1 = min(rx1, rx0 + -(-int(hi[0] - rx0 + 1) // t) * t)
+    y1 = min(ry1, ry0 + -(-int(hi[1] - ry0 + 1) // t) * t)
+    return x0, y0, x1, y1
+
+
+def detect_in_window(detector: TagDetector, frame: np.ndarray, window: tuple[int, int, int, int],
+                     roi_box: tuple[int, int, int, int], guard: int = 2 * THRESHOLD_TILE) -> list[TagDetection] | None:
+    """Tags in ``window`` (a box of the ROI, :func:`search_window`), in frame coordinates; None
+    when it holds none, or when a tag comes within ``guard`` px of a window edge that is not an
+    edge of the ROI (the window may cut it or the tiles it is thresholded by): then search the ROI.
+    """
+    x0, y0, x1, y1 = window
+    if x1 - x0 < 2 * guard or y1 - y0 < 2 * guard:
+        return None
+    tags = [d.shifted(x0, y0) for d in detector.detect(frame[y0:y1, x0:x1])]
+    if not tags:
+        return None
+    lo = np.array([x0 + guard if x0 > roi_box[0] else -np.inf, y0 + guard if y0 > roi_box[1] else -np.inf])
+    hi = np.array([x1 - guard if x1 < roi_box[2] else np.inf, y1 - guard if y1 < roi_box[3] else np.inf])
+    if any((t.corners < lo).any() or (t.corners > hi).any() for t in tags):
+        return None
+    return tags

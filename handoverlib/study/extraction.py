@@ -19,6 +19,11 @@ the session's cache, removed when the run ends), and the calibrated pass measure
 those. A worker that cannot read that file (another machine's disk, a damaged file) decodes the
 frames again, with a log line; the tables are the same either way.
 
+Two options, off by default, make it faster on a JPEG folder
+(:mod:`handoverlib.frames.tracking`): ``decode="partial"`` decodes only the rows and columns the
+chain reads (the same pixels, so the same tables), ``tag_search="tracked"`` searches a window
+around the tag of the frame before first (within a chunk; part of the cache key).
+
 Work runs on an :class:`~handoverlib.engine.Engine` (one for both passes) over chunks of frames
 with a progress bar. Each session's result is cached under ``<out>/cache/``
 (:mod:`handoverlib.study.cache`: data, never pickles; keyed by the settings and the content of
@@ -31,7 +36,9 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import zlib
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -40,8 +47,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from handoverlib.errors import HandoverError
-from handoverlib.frames.extract import RejectionReason, analyse_frame
+from handoverlib.errors import HandoverError, UnreadableImageError
+from handoverlib.frames.extract import ExtractionConfig, FrameAnalysis, RejectionReason, analyse_frame
 from handoverlib.frames.features import RAW_FEATURES, handover_features
 from handoverlib.frames.grasp import Grasp, SkinRange
 from handoverlib.frames.objects import ObjectLibrary
@@ -59,6 +66,7 @@ from handoverlib.study.rosbag import is_bag
 from handoverlib.study.sources import frame_names, frames_mirrored, read_frames, session_frame_size, session_source
 from handoverlib.study.layout import Session, Study, StudyError
 from handoverlib.frames.tags import TagDetector
+from handoverlib.frames.tracking import analyse_frame_files
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +92,9 @@ class Chunk:
     frame_size: tuple[int, int] | None = None     # (width, height) of the session's frames; others are rejected
 
 
-class _Worker:
+class _Worker(threading.local):
+    """A worker thread's state (:func:`_init`): its own tag detector, whatever the threads of a process."""
+
     objects: ObjectLibrary
     detector: TagDetector
     settings: StudyExtractionConfig
@@ -108,21 +118,19 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, dict]:
         rows[name] = {"session": chunk.session, "frame": name,
                       **located_row(tag, obj, rotation, image, settings, chunk.receiver_skin)}
     todo = None if chunk.names is None else [n for n in chunk.names if n not in restored]
-    frames = (read_frames(Path(chunk.source), todo, mirrored=chunk.mirrored, flip_view=True)
-              if todo != [] else iter(()))
     extra = []
     try:
-        for name, frame in frames:
-            if isinstance(frame, Exception):
-                row, pixels = {"status": "rejected", "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(frame)}, None
-            elif chunk.frame_size is not None and (frame.shape[1], frame.shape[0]) != chunk.frame_size:
-                (w, h), (sw, sh) = (frame.shape[1], frame.shape[0]), chunk.frame_size
+        for name, outcome in _analysed_frames(chunk, todo, settings):
+            if isinstance(outcome, Exception):
+                row, pixels = {"status": "rejected", "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(outcome)}, None
+            elif isinstance(outcome, tuple):
+                (w, h), (sw, sh) = outcome, chunk.frame_size
                 row, pixels = {"status": "rejected", "reason": RejectionReason.FRAME_SIZE_DIFFERS.value,
                                "detail": f"{w}x{h} px among the session's frames of {sw}x{sh} px: the ROI and "
                                          "every threshold are in px, so a frame of another size measures another "
                                          "thing (record one resolution per session)"}, None
             else:
-                analysis = analyse_frame(frame, _W.objects, _W.detector, settings)
+                analysis = outcome
                 row, pixels = frame_row(analysis, settings, rng, chunk.receiver_skin)
                 if chunk.keep_objects and analysis.pose is not None:
                     kept[name] = kept_object(analysis)
@@ -134,6 +142,32 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, dict]:
                       "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(exc)})
     ordered = [rows[n] for n in chunk.names if n in rows] if chunk.names is not None else list(rows.values())
     return chunk, ordered + extra, np.concatenate(pools) if pools else np.zeros((0, 3), np.uint8), kept
+
+
+def _analysed_frames(chunk: Chunk, todo: list[str] | None, settings: ExtractionConfig
+                     ) -> Iterator[tuple[str, FrameAnalysis | UnreadableImageError | tuple[int, int]]]:
+    """``(name, outcome)`` of each frame to do, in order: its analysis, the error that kept it
+    from being read, or the ``(width, height)`` of a frame of another size than the session's
+    (not analysed). A JPEG folder with ``decode="partial"`` or ``tag_search="tracked"`` goes
+    through :func:`~handoverlib.frames.tracking.analyse_frame_files`; anything else is decoded
+    whole and searched in the whole ROI."""
+    study = _W.settings
+    if todo == []:
+        return
+    if (study.decode, study.tag_search) != ("full", "roi") and todo is not None and Path(chunk.source).is_dir():
+        for o in analyse_frame_files(Path(chunk.source), todo, _W.objects, _W.detector, settings,
+                                     mirrored=chunk.mirrored, decode=study.decode, tag_search=study.tag_search,
+                                     track_margin=study.track_margin, reanchor_every=study.reanchor_every,
+                                     frame_size=chunk.frame_size):
+            yield o.name, o.error if o.error is not None else (o.analysis if o.analysis is not None else o.size)
+        return
+    for name, frame in read_frames(Path(chunk.source), todo, mirrored=chunk.mirrored, flip_view=True):
+        if isinstance(frame, Exception):
+            yield name, frame
+        elif chunk.frame_size is not None and (frame.shape[1], frame.shape[0]) != chunk.frame_size:
+            yield name, (frame.shape[1], frame.shape[0])
+        else:
+            yield name, analyse_frame(frame, _W.objects, _W.detector, settings)
 
 
 # ----------------------------------------------------------------------------- passes
@@ -164,6 +198,9 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
             key = _digest(key, "frame-size", size)
         if skins[s.name][1] != skins[s.name][0]:
             key = _digest(key, asdict(skins[s.name][1]))
+        if settings.tag_search != "roi":         # a track runs through a chunk's frames (decode="partial": same pixels)
+            key = _digest(key, "tag-search", settings.tag_search, settings.track_margin, settings.reanchor_every,
+                          settings.chunk_size)
         if only is not None:
             key = _digest(key, only.get(s.name, []))
         keys[s.name] = out / "cache" / f"{s.name}.{key}.parquet"

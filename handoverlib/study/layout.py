@@ -21,6 +21,10 @@ from handoverlib.errors import HandoverError
 from handoverlib.frames.objects import ObjectLibrary, load_objects
 
 
+#: Where each split's captures lie in a study.
+CAPTURE_FOLDERS = {"train": "captures", "test": "test-captures", "test-tagged": "test-captures-tagged"}
+
+
 class StudyError(HandoverError):
     """A folder that is not a study, or a study missing a part that was asked for."""
 
@@ -140,8 +144,11 @@ class Study:
             raise StudyError(f"{path}: not a readable truth table ({exc})") from exc
 
     def captures(self, split: str = "train") -> dict[str, list[tuple[Path, Path]]]:
-        """Object name -> (registered colour, raw depth) pairs; ``split`` is "train" or "test"."""
-        folder = self.root / ("captures" if split == "train" else "test-captures")
+        """Object name -> (registered colour, raw depth) pairs; ``split`` is "train", "test" or
+        "test-tagged" (a twin's test captures shot again with the objects' tags on)."""
+        if split not in CAPTURE_FOLDERS:
+            raise StudyError(f"no capture split {split!r}: use {', '.join(CAPTURE_FOLDERS)}")
+        folder = self.root / CAPTURE_FOLDERS[split]
         out = {}
         for obj in sorted(p for p in folder.glob("*") if p.is_dir()):
             pairs = [(c, depth_of(c)) for c in sorted((obj / "registered").glob("*.jpg"), key=_frame_order)]

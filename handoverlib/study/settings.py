@@ -9,12 +9,49 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from handoverlib.config import Validated, bounded
+from handoverlib.errors import SettingsError
 from handoverlib.frames.extract import ExtractionConfig
 
 
 @dataclass(frozen=True)
 class StudyExtractionConfig(Validated):
-    """Settings of :func:`extract_study` (per-frame ones in ``frame``)."""
+    """Settings of :func:`extract_study` (per-frame ones in ``frame``).
+
+    Attributes
+    ----------
+    frame : ExtractionConfig
+        The per-frame settings.
+    filter : {"auto", "thesis"}
+        The handover-moment filter, or every flagged frame as the thesis kept them.
+    calibration : {"per-giver", "fixed"}
+        Skin range calibrated per giver, or the thesis's.
+    max_still_px : float
+        Most a held-still tag moves to its stiller neighbour frame, px.
+    two_hands_ratio : float
+        Smallest second skin region, as a share of the first, taken as a second hand.
+    mirrored : bool
+        The frames are stored mirrored (sessions that do not say).
+    chunk_size : int
+        Frames of one session per task.
+    decode : {"full", "partial"}
+        ``"full"`` (default) decodes every frame whole; ``"partial"`` decodes only the rows and
+        columns the extraction reads (the ROI, or the tracked window, and the crop around the
+        tag), :func:`~handoverlib.imageio.decode_region`: the same pixels, so the same tables.
+        JPEG folders only; videos and ROS bags are decoded whole.
+    tag_search : {"roi", "tracked"}
+        ``"roi"`` (default) searches the whole ROI of every frame; ``"tracked"`` first searches a
+        window around the tag's corners in the frame before (:mod:`handoverlib.frames.tracking`),
+        the whole ROI when that finds nothing, on a chunk's first frame and every
+        ``reanchor_every`` frames. It can differ from ``"roi"`` where a second tag enters the
+        ROI outside the window (seen at the next whole-ROI search).
+    track_margin : int
+        Px the window reaches beyond the tag's corners of the frame before, each side.
+    reanchor_every : int
+        Frames between whole-ROI searches while the tag is tracked (1: every frame).
+
+    ``decode`` and ``tag_search`` other than the defaults need the ``"corrected"`` convention:
+    ``"thesis-code"`` keeps the author's detection exactly.
+    """
 
     frame: ExtractionConfig = field(default_factory=ExtractionConfig)
     filter: Literal["auto", "thesis"] = "auto"
@@ -23,3 +60,13 @@ class StudyExtractionConfig(Validated):
     two_hands_ratio: float = bounded(0.3, min=0, max=1)
     mirrored: bool = True
     chunk_size: int = bounded(48, min=1, max=100_000)
+    decode: Literal["full", "partial"] = "full"
+    tag_search: Literal["roi", "tracked"] = "roi"
+    track_margin: int = bounded(48, min=8, max=4096)
+    reanchor_every: int = bounded(10, min=1, max=100_000)
+
+    def check(self):
+        if self.frame.convention == "thesis-code" and (self.decode, self.tag_search) != ("full", "roi"):
+            raise SettingsError(f"extraction.decode={self.decode!r} / tag_search={self.tag_search!r}: the "
+                                "thesis-code convention keeps the author's detection exactly; use decode='full' "
+                                "and tag_search='roi' with it, or the corrected convention")

@@ -113,6 +113,10 @@ class CaptureRigConfig(Validated):
     tag_share : float
         Share of the training objects' captures with the tag on the object (the thesis's objects
         carried their tag for the recordings; the new objects never had one).
+    tagged_test_captures : bool
+        Also shoot every test capture of a new object with its tag on (the same scene, drawn
+        from the same seed: ``test-captures-tagged/``), and write the new objects' references
+        (``test-objects/``): what a robot that finds a tag on a new object uses.
     """
 
     backgrounds: tuple[tuple[str, float], ...] = (("paper", 0.7), ("mat", 0.15), ("wood", 0.15))
@@ -138,6 +142,7 @@ class CaptureRigConfig(Validated):
     specular: float = bounded(0.7, min=0, max=1)
     jpeg_quality: tuple[int, int] = bounded((75, 95), min=1, max=100)
     tag_share: float = bounded(0.5, min=0, max=1)
+    tagged_test_captures: bool = True
     far_border: float = bounded(0.9, min=0, max=1)
     object_colour: float = bounded(0.6, min=0, max=1)
     metal_reflection: tuple[float, float] = bounded((0.3, 1.1), min=0, max=4)

@@ -111,18 +111,36 @@ def draw_arm(frame: np.ndarray, shoulder, hand_centre, person: Participant, widt
              tuple(int(c) for c in person.sleeve_bgr), max(8, int(width)), cv2.LINE_AA)
 
 
-def draw_hand(frame: np.ndarray, polygon: np.ndarray, person: Participant, rng: np.random.Generator) -> None:
-    """Fill the hand's outline (frame pixels) with the person's skin, soft-edged."""
+def _hand_box(polygon: np.ndarray, frame_shape: tuple[int, ...]) -> tuple[int, int, int, int] | None:
+    """The frame box (x0, y0, x1, y1) a hand's outline is drawn in, None when it lies outside the frame."""
     x0, y0 = np.floor(polygon.min(axis=0)).astype(int) - 3
     x1, y1 = np.ceil(polygon.max(axis=0)).astype(int) + 3
-    fh, fw = frame.shape[:2]
+    fh, fw = frame_shape[:2]
     x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, fw), min(y1, fh)
-    if x1 <= x0 or y1 <= y0:
+    return None if x1 <= x0 or y1 <= y0 else (int(x0), int(y0), int(x1), int(y1))
+
+
+def draw_hand(frame: np.ndarray, polygon: np.ndarray, person: Participant, rng: np.random.Generator, *,
+              noise_polygon: np.ndarray | None = None) -> None:
+    """Fill the hand's outline (frame pixels) with the person's skin, soft-edged.
+
+    The skin's grain is drawn from ``rng`` for the box of ``noise_polygon`` (default: the hand's)
+    and brought to the hand's box: the tag-free twin draws each hand where it holds the object
+    without a label with the draws of the hand it replaces, so that every later draw, and so every
+    later pose, is the tagged twin's."""
+    box, noise_box = _hand_box(polygon, frame.shape), _hand_box(polygon if noise_polygon is None else noise_polygon,
+                                                                frame.shape)
+    if box is None or noise_box is None:
         return
+    x0, y0, x1, y1 = box
     mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
     cv2.fillPoly(mask, [np.round(polygon - (x0, y0)).astype(np.int32)], 255, cv2.LINE_AA)
     alpha = mask.astype(np.float32)[..., None] / 255
-    skin = ycrcb_patch(person.skin_ycrcb, mask.shape, rng).astype(np.float32)
+    nx0, ny0, nx1, ny1 = noise_box
+    skin = ycrcb_patch(person.skin_ycrcb, (ny1 - ny0, nx1 - nx0), rng)
+    if skin.shape[:2] != mask.shape:
+        skin = cv2.resize(skin, (mask.shape[1], mask.shape[0]), interpolation=cv2.INTER_LINEAR)
+    skin = skin.astype(np.float32)
     region = frame[y0:y1, x0:x1].astype(np.float32)
     frame[y0:y1, x0:x1] = np.clip(region * (1 - alpha) + skin * alpha, 0, 255).astype(np.uint8)
 
@@ -142,21 +160,25 @@ class FramePose:
 
 def render_frame(scene: SessionScene, obj: RenderedObject, pose: FramePose, giver: Participant,
                  receiver: Participant, giver_grasp: TrueGrasp, receiver_grasp: TrueGrasp,
-                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """One unmirrored BGR frame; also returns the homography reference -> frame."""
+                 rng: np.random.Generator, *, tagged: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """One unmirrored BGR frame; also returns the homography reference -> frame. ``tagged``
+    false draws the object without its tag's label (:meth:`RenderedObject.as_photographed`; a
+    real reference photograph keeps it) and the hands free of the label's pull."""
     frame = scene.background.copy()
     H = similarity_homography(np.radians(pose.rotation), pose.scale, obj.tag_centre_px,
                               pose.tag_xy, pose.perspective)
+    seen = obj.as_photographed(tagged)
     hands = []
-    if pose.giver_holds:
-        hands.append((giver, _to_frame(H, hand_polygon(obj, giver_grasp)), scene.giver_shoulder))
-    if pose.receiver_holds:
-        hands.append((receiver, _to_frame(H, hand_polygon(obj, receiver_grasp)), scene.receiver_shoulder))
-    for person, poly, shoulder in hands:
+    for holds, person, grasp, shoulder in ((pose.giver_holds, giver, giver_grasp, scene.giver_shoulder),
+                                           (pose.receiver_holds, receiver, receiver_grasp, scene.receiver_shoulder)):
+        if holds:
+            hands.append((person, _to_frame(H, hand_polygon(obj, grasp, avoid_label=tagged)),
+                          _to_frame(H, hand_polygon(obj, grasp)), shoulder))
+    for person, poly, _, shoulder in hands:
         draw_arm(frame, shoulder, poly.mean(axis=0), person, 60 * pose.scale * person.hand_scale)
-    frame = paste_warped(frame, obj.image, obj.alpha, H)
-    for person, poly, _ in hands:
-        draw_hand(frame, poly, person, rng)
+    frame = paste_warped(frame, seen.image, seen.alpha, H)
+    for person, poly, labelled, _ in hands:
+        draw_hand(frame, poly, person, rng, noise_polygon=labelled)
     _camera_effects(frame, pose, rng)
     return frame, H
 

@@ -8,6 +8,8 @@
     recordings/<session>/session.yaml                  giver, receiver, frame rate
     captures/<object>/registered/<n>.jpg, depth/<n>    training objects, RGB-D (mirrored)
     test-captures/<object>/...                         the 12 objects never recorded
+    test-captures-tagged/<object>/...                  the same scenes with the objects' tags on
+    test-objects/objects.db, <tag>.jpg, <tag>_mask.jpg the 12 new objects' references (tagged)
     reference-shots/<object>/rgb/0.jpg, registered/0.jpg, depth/0
                                                        each training object shot with its tag for
                                                        its reference (1080p colour too)
@@ -91,6 +93,12 @@ class SynthConfig(Validated):
     capture_fixed : list of str
         Randomisations of the thesis rig held fixed (ablations): background, light, camera,
         depth, glass, colour, registration, jpeg (:meth:`~handoverlib.synth.rig.CaptureRigConfig.without`).
+    tagged_objects : bool
+        The objects carry their tags in the recordings (the thesis's study); false renders the
+        tag-free twin: the same sessions with no label on a modelled object and the hands free of
+        the label's pull (the thesis's Fig 5.1: people held the objects off the tag). The truth
+        keeps the tag's place (``tag_x``, ``tag_y``: where it would be) and the grasps as held.
+        The RGB-D captures are those of the tagged twin.
     """
 
     seed: int = field(default=0, metadata={"min": 0, "max": MAX_SEED, "doc": "seed of the twin (default: the profile's)"})
@@ -114,6 +122,9 @@ class SynthConfig(Validated):
         "doc": "RGB-D captures: thesis (top-down on white paper, randomised) or dark-mat (the author's published shots)"})
     capture_fixed: list[str] = field(default_factory=list, metadata={
         "doc": "randomisations of the thesis rig held fixed: background, light, camera, depth, glass, colour, registration, jpeg"})
+    tagged_objects: bool = field(default=True, metadata={
+        "doc": "the objects carry their tags in the recordings; false: the tag-free twin (no label on a modelled "
+               "object, the hands free of its pull; the same truth, the tag's place kept as where it would be)"})
 
     SECTION = "study"
 
@@ -156,7 +167,8 @@ class SynthConfig(Validated):
         """About the twin's size on disk: its JPEG frames (a tenth of a byte a pixel: the twin's 1080p
         frames take about 0.2 MB) and its RGB-D captures (the raw depth and the colour, about 1 MB each)."""
         frames = self.frame_count() * self.frame_size[0] * self.frame_size[1] // 10
-        captures = (self.captures_per_object * len(TRAINING) + self.test_captures_per_object * len(TEST)) * 10 ** 6
+        tests = self.test_captures_per_object * len(TEST) * (2 if self.rig().tagged_test_captures else 1)
+        captures = (self.captures_per_object * len(TRAINING) + tests) * 10 ** 6
         return frames + captures
 
     def fingerprint(self) -> str:
@@ -165,7 +177,7 @@ class SynthConfig(Validated):
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-GENERATOR_VERSION = 12          # 12: reference-shots/ (the frames, captures and depth of 11 unchanged)
+GENERATOR_VERSION = 13          # 13: test-captures-tagged/, test-objects/, tagged_objects (everything of 12 unchanged)
 
 
 # ----------------------------------------------------------------------------- objects
@@ -279,10 +291,12 @@ def render_session(task: SessionTask) -> tuple[list[dict], list[dict]]:
                           "receiver": f"p{task.receiver:02d}", "tag_id": int(tag_id), "object": obj.spec.name,
                           "style": truth.style, "rotation_deg": round(truth.rotation, 3),
                           **{f"giver_{k}": round(v, 4) for k, v in asdict(truth.giver_grasp).items()}})
-        giver_truth = _grasp_truth(obj, truth.giver_grasp)
-        receiver_truth = _grasp_truth(obj, truth.receiver_grasp)
+        tagged = config.tagged_objects or obj.untagged is None         # a real reference photograph keeps its tag
+        giver_truth = _grasp_truth(obj, truth.giver_grasp, tagged=tagged)
+        receiver_truth = _grasp_truth(obj, truth.receiver_grasp, tagged=tagged)
         for phase, pose in phase_poses(rng, config, truth.rotation, tag_scale):
-            frame, H = render_frame(scene, obj, pose, giver, receiver, truth.giver_grasp, truth.receiver_grasp, rng)
+            frame, H = render_frame(scene, obj, pose, giver, receiver, truth.giver_grasp, truth.receiver_grasp, rng,
+                                    tagged=tagged)
             file = f"{frame_no:05d}.jpg"
             (folder / "rgb" / file).write_bytes(encode_jpeg(cv2.flip(frame, 1), config.jpeg_quality))
             corners = cv2.perspectiveTransform(_tag_corners(obj)[None], H)[0]
@@ -318,7 +332,16 @@ def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthC
             cap = render_capture(objects[spec.tag_id], np.random.default_rng([config.seed, 2, spec.tag_id, k]), rig)
             _write_capture(folder, k, cap)
             rows.append(_capture_row("train" if spec.training else "test", spec, k, cap, objects[spec.tag_id]))
+            if not spec.training and rig.tagged_test_captures:
+                tagged = render_capture(objects[spec.tag_id], np.random.default_rng([config.seed, 2, spec.tag_id, k]),
+                                        rig, tagged=True)
+                _write_capture(out / TAGGED_TEST_CAPTURES / spec.name.replace(" ", "-"), k, tagged)
+                rows.append(_capture_row("test-tagged", spec, k, tagged, objects[spec.tag_id]))
     return rows + write_reference_shots(out, objects, config)
+
+
+#: The twin's test captures shot again with the new objects' tags on, and those objects' references.
+TAGGED_TEST_CAPTURES, TEST_OBJECTS = "test-captures-tagged", "test-objects"
 
 
 #: The folder of the twin's reference shots: ``reference-shots/<object>/{rgb,registered,depth}/0``.
@@ -480,6 +503,9 @@ def _write_twin(config: SynthConfig, out: Path, *, name: str, workers: int | Non
     with TagDetector() as detector:
         write_object_library(out / "objects", {s.tag_id: (objects[s.tag_id].image, objects[s.tag_id].mask)
                                                for s in TRAINING}, detector)
+        if config.rig().tagged_test_captures:
+            write_object_library(out / TEST_OBJECTS, {s.tag_id: (objects[s.tag_id].image, objects[s.tag_id].mask)
+                                                      for s in TEST}, detector)
     rng = np.random.default_rng([config.seed, 0])
     participants = make_participants(config.participants, rng)
     pairs = make_sessions(config.participants, config.sessions_per_giver, rng)

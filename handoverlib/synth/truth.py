@@ -48,13 +48,14 @@ def grasp_box(on_object: np.ndarray) -> np.ndarray | None:
     return cv2.boxPoints(cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))).astype(np.float64)
 
 
-def _grasp_truth(obj: RenderedObject, grasp: TrueGrasp) -> dict[str, float]:
+def _grasp_truth(obj: RenderedObject, grasp: TrueGrasp, *, tagged: bool = True) -> dict[str, float]:
     """The true grasp in reference pose: the hand clipped to the object.
 
     ``grasp_polygon``: the hand's outline (x y pairs, reference px); ``grasp_cx/cy``: centroid of
     the hand pixels on the object; ``grasp_area``: their count; ``grasp_rect_*``: the rotated
-    rectangle OpenCV fits to them, what a perfect skin segmentation would report."""
-    polygon, on_object = hand_on_object(obj, grasp)
+    rectangle OpenCV fits to them, what a perfect skin segmentation would report. An untagged
+    object (``tagged`` false) has no label for the hand to keep off."""
+    polygon, on_object = hand_on_object(obj, grasp, avoid_label=tagged)
     ys, xs = np.nonzero(on_object)
     out = {"grasp_polygon": " ".join(f"{v:.1f}" for v in polygon.ravel())}
     if xs.size:

@@ -107,11 +107,19 @@ class EndRule:
     """How a class's new objects get their end: ``rule`` is "evidence" (the training silhouettes'
     votes, :func:`~handoverlib.transfer.frame.align_frame`) or "shape" (its :class:`EndModel`,
     coefficients ``coef``), whichever told the ends of the class's own training objects better
-    when each was left out (``accuracy``: rule -> share of their views given the right end)."""
+    when each was left out (``accuracy``: rule -> share of their views given the right end).
+
+    ``confidences``, ``right`` and ``held_out`` are those left-out views under the chosen rule:
+    the raw end confidence :func:`~handoverlib.transfer.frame.align_frame` gave each (0-1),
+    whether its end was right and the training object it is a view of, what
+    :func:`calibrate_ends` turns into a probability and a threshold."""
 
     rule: str
     coef: tuple[float, ...]
     accuracy: dict[str, float]
+    confidences: tuple[float, ...] = ()
+    right: tuple[bool, ...] = ()
+    held_out: tuple[str, ...] = ()
 
     @property
     def model(self) -> EndModel:
@@ -122,7 +130,7 @@ def choose_end_rule(masks: Mapping[str, np.ndarray], *, copies: int = 12, seed: 
     """The :class:`EndRule` of a class from its training objects' reference silhouettes: each
     object left out in turn, its turned and shrunk views given an end by the others' templates
     (evidence) and by the others' :class:`EndModel` (shape); the better rule wins, evidence on a
-    tie or with fewer than two objects."""
+    tie or with fewer than two objects (which leaves no view to calibrate on)."""
     from handoverlib.transfer.frame import align_frame, frame_template
 
     model = fit_end_model(masks, copies=copies, seed=seed)
@@ -130,6 +138,8 @@ def choose_end_rule(masks: Mapping[str, np.ndarray], *, copies: int = 12, seed: 
         return EndRule("evidence", tuple(model.coef), {})
     rng = np.random.default_rng(seed + 1)
     right = {"evidence": [], "shape": []}
+    confidence = {"evidence": [], "shape": []}
+    held_out = []
     templates = {o: frame_template(reference_frame(m)) for o, m in masks.items()}
     for held, mask in masks.items():
         others = {o: t for o, t in templates.items() if o != held}
@@ -137,10 +147,101 @@ def choose_end_rule(masks: Mapping[str, np.ndarray], *, copies: int = 12, seed: 
         for view, up in _views(mask, rng, copies):
             if (view > 0).sum() < 20:
                 continue
-            frame = align_frame(view, others).frame
-            shape = frame if others_model.p_up(frame) >= 0.5 else frame.turned(2)
-            right["evidence"].append(float(frame.up @ up) > np.cos(np.radians(45)))
-            right["shape"].append(float(shape.up @ up) > np.cos(np.radians(45)))
+            alignment = align_frame(view, others)
+            frame, p_up = alignment.frame, others_model.p_up(alignment.frame)
+            shape = frame if p_up >= 0.5 else frame.turned(2)
+            right["evidence"].append(bool(float(frame.up @ up) > np.cos(np.radians(45))))
+            right["shape"].append(bool(float(shape.up @ up) > np.cos(np.radians(45))))
+            confidence["evidence"].append(alignment.confidence)
+            confidence["shape"].append(abs(2 * p_up - 1))
+            held_out.append(held)
     accuracy = {rule: float(np.mean(v)) for rule, v in right.items()}
     rule = "shape" if accuracy["shape"] > accuracy["evidence"] else "evidence"
-    return EndRule(rule, tuple(float(c) for c in model.coef), accuracy)
+    return EndRule(rule, tuple(float(c) for c in model.coef), accuracy,
+                   tuple(round(float(c), 4) for c in confidence[rule]), tuple(right[rule]), tuple(held_out))
+
+
+#: The share of the ends said that must be right on the left-out training objects (a profile's
+#: ``new_objects.end_precision``).
+END_PRECISION = 0.95
+#: The fewest left-out views a threshold's precision is judged on.
+MIN_SAID = 10
+
+
+@dataclass(frozen=True)
+class EndCalibration:
+    """What an end confidence means: the probability that the end is right, and from which
+    confidence the end is said (:func:`calibrate_ends`).
+
+    Attributes
+    ----------
+    knots, probabilities : tuple of float
+        The isotonic map from a raw end confidence (0-1, :attr:`Alignment.confidence`) to the
+        probability that the end is right, as (confidence, probability) steps.
+    threshold : float or None
+        The raw confidence from which an end is said; None: no confidence was reliable enough,
+        every end is left to confirm.
+    precision : float
+        The committed precision the threshold was chosen for.
+    views : int
+        The left-out views it rests on.
+    said_share : float
+        The share of those views whose end it says.
+    said_precision : float or None
+        The share of those said that are right (None: none is said).
+    """
+
+    knots: tuple[float, ...]
+    probabilities: tuple[float, ...]
+    threshold: float | None
+    precision: float = END_PRECISION
+    views: int = 0
+    said_share: float = 0.0
+    said_precision: float | None = None
+
+    def probability(self, confidence: float) -> float:
+        """The probability that an end given with raw ``confidence`` is right."""
+        if not self.knots:
+            return 0.5
+        return float(np.interp(confidence, self.knots, self.probabilities))
+
+    def said(self, confidence: float) -> bool:
+        """Whether an end given with raw ``confidence`` is said (else the robot must confirm it)."""
+        return self.threshold is not None and confidence >= self.threshold
+
+
+def calibrate_ends(rules: Mapping[str, EndRule], precision: float = END_PRECISION, min_said: int = MIN_SAID
+                   ) -> EndCalibration:
+    """The :class:`EndCalibration` of every class's left-out views together (:attr:`EndRule.confidences`).
+
+    The probability is an isotonic regression of "the end was right" on the raw confidence
+    (monotone: a higher confidence is never less likely right). The threshold is the lowest raw
+    confidence ``c`` from which ends are said right on at least ``precision`` of the views at
+    ``c`` or above, counted both over all views and over each left-out object's own (an object,
+    not a view, is what differs from one new object to the next: a threshold that one training
+    object fails is too low), and the same at every higher threshold said of at least
+    ``min_said`` views. Chosen on the training objects, each judged by the others: never on a
+    new object.
+    """
+    from sklearn.isotonic import IsotonicRegression
+
+    confidence = np.array([c for r in rules.values() for c in r.confidences], np.float64)
+    right = np.array([b for r in rules.values() for b in r.right], bool)
+    objects = np.array([o for r in rules.values() for o in (r.held_out or ("",) * len(r.confidences))])
+    if confidence.size == 0:
+        return EndCalibration((), (), None, precision)
+    iso = IsotonicRegression(y_min=0.0, y_max=1.0, increasing=True, out_of_bounds="clip").fit(confidence, right)
+    threshold = None
+    for c in np.unique(confidence)[::-1]:
+        said = confidence >= c
+        if said.sum() < min_said:
+            continue
+        worst = min(right[said & (objects == o)].mean() for o in np.unique(objects[said]))
+        if right[said].mean() < precision or worst < precision:
+            break
+        threshold = float(c)
+    said = confidence >= threshold if threshold is not None else np.zeros(confidence.size, bool)
+    return EndCalibration(tuple(round(float(v), 4) for v in iso.X_thresholds_),
+                          tuple(round(float(v), 4) for v in iso.y_thresholds_), threshold, precision,
+                          int(confidence.size), float(said.mean()),
+                          float(right[said].mean()) if said.any() else None)

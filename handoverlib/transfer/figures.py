@@ -33,7 +33,8 @@ def draw_setting(ax: plt.Axes, colour: np.ndarray, prediction, *, truth_box=None
     """A capture with its predicted setting: the object's outline, its frame's up (white arrow),
     the direction it is presented in (red arrow, the turn written beside it), the giver's grasp
     rectangle (red, filled), the receiver's free part (green, dashed); with ``truth_box`` the true
-    grasp (green), with ``baselines`` the baselines' grasps. Zoomed on the object."""
+    grasp (green), with ``baselines`` the baselines' grasps. An end left to confirm shows both
+    candidates: the other end's grasp hatched and its presented direction dashed. Zoomed on the object."""
     from matplotlib.patches import Polygon
 
     ax.imshow(colour[..., ::-1])
@@ -55,13 +56,17 @@ def draw_setting(ax: plt.Axes, colour: np.ndarray, prediction, *, truth_box=None
     _arrow(ax, frame.centre, frame.angle_deg, reach, "white")
     _arrow(ax, frame.centre, setting.presented_deg, reach * 0.8, SETTING_COLOURS["ours"],
            f"turn {setting.rotation_deg:+.0f}°")
+    other = prediction.other_end
+    if not prediction.end_said and other is not None:
+        ax.add_patch(Polygon(other.grasp_box, closed=True, fill=False, hatch="////", ec=SETTING_COLOURS["ours"], lw=1.0))
+        _arrow(ax, frame.centre, other.presented_deg, reach * 0.6, "#911eb4", f"or {other.rotation_deg:+.0f}°")
     half = zoom * max(frame.length, frame.width) / 2 + 10
     ax.set_xlim(frame.centre[0] - half, frame.centre[0] + half)
     ax.set_ylim(frame.centre[1] + half, frame.centre[1] - half)
     if title:
-        end = "end ?" if not prediction.alignment.decided(prediction.end_threshold) else "end"
-        ax.set_title(f"{prediction.capture}\nclass {prediction.cls} ({prediction.probability:.2f}), "
-                     f"{end} {prediction.alignment.confidence:.2f}", fontsize=7)
+        end = ("tag" if prediction.frame_source == "tag" else
+               f"end p {prediction.end_probability:.2f}" + ("" if prediction.end_said else ": confirm"))
+        ax.set_title(f"{prediction.capture}\nclass {prediction.cls} ({prediction.probability:.2f}), {end}", fontsize=7)
 
 
 def plot_setting(capture, prediction) -> plt.Figure:
@@ -69,9 +74,16 @@ def plot_setting(capture, prediction) -> plt.Figure:
     settings --draw`` writes."""
     fig, ax = plt.subplots(figsize=(5, 5))
     draw_setting(ax, capture.colour, prediction)
+    if prediction.frame_source == "tag":
+        end = f"frame from tag {prediction.tag_id}"
+    elif prediction.end_said:
+        end = f"end right with p {prediction.end_probability:.2f}"
+    else:
+        end = (f"END UNCERTAIN (p {prediction.end_probability:.2f}): confirm; hatched/purple: "
+               f"the other end, turn {prediction.other_end.rotation_deg:+.0f}°")
     ax.set_title(f"{prediction.capture}: class {prediction.cls} (p {prediction.probability:.2f}), turn "
                  f"{prediction.setting.rotation_deg:+.0f}° clockwise\nred: grasp here; green dashed: the "
-                 f"receiver's part; end confidence {prediction.alignment.confidence:.2f}", fontsize=8)
+                 f"receiver's part; {end}", fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -133,5 +145,37 @@ def plot_class_settings(settings, references: dict) -> plt.Figure:
         _arrow(ax, frame.centre, placed.presented_deg, 0.4 * frame.length, SETTING_COLOURS["ours"])
         s = settings.classes[cls]
         ax.set_title(f"{name} (class {cls})\npresented {s.rotation_deg:+.0f}° ± {s.rotation_sd:.0f}°", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def plot_end_reliability(probability, right, *, training=None, bins: int = 5) -> plt.Figure:
+    """The end confidence's reliability diagram: the captures binned by the probability that
+    their end is right (0.5-1), each bin's share that was right against its mean probability
+    (on the diagonal: calibrated), the captures per bin written beside; ``training`` (probability,
+    right) of the left-out training objects' views, the calibration's own data, drawn too."""
+    fig, ax = plt.subplots(figsize=(4.6, 4.2))
+    ax.plot([0.5, 1], [0.5, 1], color="grey", ls=":", lw=1, label="calibrated")
+    edges = np.linspace(0.5, 1.0, bins + 1)
+    series = [("new objects (twin test captures)", probability, right, SETTING_COLOURS["ours"])]
+    if training is not None:
+        series.append(("training objects, each left out", *training, "#4363d8"))
+    for label, p, r, colour in series:
+        p, r = np.asarray(p, np.float64), np.asarray(r, bool)
+        which = np.clip(np.digitize(p, edges) - 1, 0, bins - 1)
+        xs, ys, ns = [], [], []
+        for b in range(bins):
+            inside = which == b
+            if inside.any():
+                xs.append(p[inside].mean()), ys.append(r[inside].mean()), ns.append(int(inside.sum()))
+        ax.plot(xs, ys, "o-", color=colour, label=label)
+        for x, y, n in zip(xs, ys, ns):
+            ax.annotate(str(n), (x, y), textcoords="offset points", xytext=(4, -10), fontsize=7, color=colour)
+    ax.set_xlim(0.48, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("probability that the end is right (calibrated)")
+    ax.set_ylabel("share of ends right")
+    ax.set_title("end confidence: reliability (numbers: captures per bin)", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     return fig

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from handoverlib.errors import HandoverError
+from handoverlib.frames.objects import TAG_QUIET_ZONE, untagged_silhouette  # noqa: F401 (re-exported)
 
 TEMPLATE_SIZE = 32          # side of a frame template, px
 
@@ -107,7 +108,7 @@ class ObjectFrame:
         up = self.up
         for _ in range(quarter_turns % 4):
             up = np.array([-up[1], up[0]])
-        return _frame(self.centre, up, self.points, self.area)
+        return frame_along(self.centre, up, self.points, self.area)
 
     def width_at(self, along: float, band: float | None = None) -> float:
         """The silhouette's extent across the axis at ``along`` px from the centre (the object's
@@ -120,7 +121,9 @@ class ObjectFrame:
         return float(coords[near, 1].max() - coords[near, 1].min() + 1)
 
 
-def _frame(centre: np.ndarray, up: np.ndarray, points: np.ndarray, area: float) -> ObjectFrame:
+def frame_along(centre: np.ndarray, up: np.ndarray, points: np.ndarray, area: float) -> ObjectFrame:
+    """The frame of silhouette ``points`` (n, 2 px) centred at ``centre`` with its ``up`` (any
+    non-zero vector: normalised), its extents measured along and across it."""
     up = np.asarray(up, np.float64) / np.hypot(*up)
     right = np.array([-up[1], up[0]])
     d = points - centre
@@ -147,110 +150,85 @@ def principal_frame(mask: np.ndarray, min_area: int = 20) -> ObjectFrame:
     up = vectors[:, int(np.argmax(values))]
     if up[1] > 0 or (up[1] == 0 and up[0] < 0):
         up = -up
-    return _frame(centre, up, points, float(xs.size))
+    return frame_along(centre, up, points, float(xs.size))
+
+
+#: A silhouette at least this wide for its length is squat: its principal axis may not be its own.
+SQUAT_ASPECT = 0.6
+#: The opening that leaves a squat object's body, as a share of its width (a cup's handle is ~0.1 of it thick).
+BODY_OPENING = 0.25
+#: The smallest handle, as a share of the silhouette's area.
+MIN_HANDLE_SHARE = 0.03
+
+
+def handle_axis(mask: np.ndarray) -> np.ndarray | None:
+    """The axis of a squat object with a handle (a cup, a pitcher), or None for any other.
+
+    A squat silhouette's principal axis is not the object's own: a cup lying on its side is
+    about as long as it is wide, and its handle makes it longest from the body to the handle.
+    A handle is told from the rest by what makes it one: a part that an opening of
+    :data:`BODY_OPENING` of the width takes off a compact body (at least half the silhouette),
+    of at least :data:`MIN_HANDLE_SHARE` of the area, enclosing a hole (the finger loop) nearer
+    to it than to the body's centre. The handle sits on the body's side, so the object's axis
+    (its up, either way) is across the direction from the body's centroid to the loop's.
+
+    Returns
+    -------
+    ndarray, shape (2,), or None
+        A unit vector (x, y px) along the object's axis, pointing up the image.
+    """
+    mask = np.where(np.asarray(mask) > 0, 255, 0).astype(np.uint8)
+    frame = principal_frame(mask)
+    if frame.width < SQUAT_ASPECT * frame.length:
+        return None
+    r = max(1, int(round(BODY_OPENING * frame.width)))
+    body = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    area = float((mask > 0).sum())
+    if (body > 0).sum() < 0.5 * area:
+        return None
+    rest = ((mask > 0) & (cv2.dilate(body, np.ones((3, 3), np.uint8)) == 0)).astype(np.uint8)
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(rest)
+    if n < 2:
+        return None
+    part = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[part, cv2.CC_STAT_AREA] < MIN_HANDLE_SHARE * area:
+        return None
+    ys, xs = np.nonzero(body)
+    body_centre, handle_centre = np.array([xs.mean(), ys.mean()]), centroids[part]
+    loops = [h for h in _holes(mask) if np.hypot(*(h - handle_centre)) < np.hypot(*(h - body_centre))]
+    if not loops:
+        return None
+    # the loop's middle, not the handle part's centroid: the opening leaves bits of the body's corners with it
+    out = min(loops, key=lambda h: np.hypot(*(h - handle_centre))) - body_centre
+    axis = np.array([-out[1], out[0]]) / max(float(np.hypot(*out)), 1e-9)
+    return -axis if axis[1] > 0 or (axis[1] == 0 and axis[0] < 0) else axis
+
+
+def _holes(mask: np.ndarray, min_area: float = 4.0) -> list[np.ndarray]:
+    """The centroids (x, y px) of the holes a 0/255 silhouette encloses."""
+    contours, hierarchy = cv2.findContours(mask, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    out = []
+    for contour, (_, _, _, parent) in zip(contours, hierarchy[0] if hierarchy is not None else []):
+        m = cv2.moments(contour)
+        if parent >= 0 and m["m00"] >= min_area:
+            out.append(np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]]))
+    return out
 
 
 def candidate_frames(mask: np.ndarray) -> list[ObjectFrame]:
-    """The four frames a silhouette allows: its principal axis and the one across it, either way up."""
+    """The four frames a silhouette allows: its principal axis and the one across it, either way
+    up; for a squat object with a handle (:func:`handle_axis`) the axis across the handle and
+    the handle's own."""
     base = principal_frame(mask)
+    axis = handle_axis(mask)
+    if axis is not None:
+        base = frame_along(base.centre, axis, base.points, base.area)
     return [base.turned(k) for k in range(4)]
 
 
 def reference_frame(mask: np.ndarray, up=(0.0, -1.0)) -> ObjectFrame:
     """A reference object's frame: of :func:`candidate_frames`, the one nearest its pose's ``up``."""
     return max(candidate_frames(mask), key=lambda f: float(f.up @ np.asarray(up)))
-
-
-#: The white margin printed round a tag's black square, as a share of the square's side (the
-#: one-cell quiet zone of an 8-cell tag36h11 square).
-TAG_QUIET_ZONE = 1 / 8
-
-
-def untagged_silhouette(mask: np.ndarray, tag_corners, quiet_zone: float = TAG_QUIET_ZONE,
-                        slack: float = 0.06, reach: int = 3) -> np.ndarray:
-    """A reference object's silhouette with its tag's label taken off: the shape a new object,
-    which carries no tag, is compared with.
-
-    A tag's label is part of a reference mask, and on a thin tool it is the widest thing on it:
-    left in, it would teach that the handle end (where tags sit) is the wide one. The label (the
-    tag's black square ``tag_corners`` widened by ``quiet_zone`` of its side on each side, and
-    by ``slack`` of it more for a label cut or stuck a little off, and the mask's soft edge: the
-    thesis's labels measure 1.29-1.38 sides across) is cleared, and in each of its rows the
-    object is drawn again between the edges it has in the nearest row just above and just below
-    the label: each run of object pixels interpolated linearly to its match on the other side
-    when both rows have as many runs (two handles pass under the label as two), else each side's
-    runs carried to the label's middle; one side's where the label sits at the object's end (the object then
-    keeps its length through the label). Nothing is drawn outside the tagged mask, and a label
-    that lies wholly inside the object leaves the mask as it was.
-
-    Parameters
-    ----------
-    mask : ndarray, uint8
-        0/255 silhouette in the reference pose (the object upright, its length along y).
-    tag_corners : array-like, shape (4, 2)
-        The tag's black square, px (x, y) in ``mask``.
-    quiet_zone : float
-        Width of the label's margin round the square, as a share of the square's side.
-    slack : float
-        What is cleared beyond the label on each side, as a share of the square's side (at least 2 px).
-    reach : int
-        How many rows beyond the label the object's edges are looked for.
-
-    Returns
-    -------
-    ndarray, uint8
-        The 0/255 silhouette, the shape of ``mask``.
-
-    Raises
-    ------
-    ValueError
-        ``mask`` is not one channel, or ``tag_corners`` not four (x, y) points.
-    """
-    corners = np.asarray(tag_corners, np.float64)
-    if corners.shape != (4, 2) or np.ndim(mask) != 2:
-        raise ValueError(f"a one-channel mask and four (x, y) tag corners are needed, not a mask of shape "
-                         f"{np.shape(mask)} and corners of shape {corners.shape}")
-    centre = corners.mean(axis=0)
-    region = np.zeros(mask.shape, np.uint8)
-    cv2.fillConvexPoly(region, np.round(centre + (corners - centre) * (1 + 2 * quiet_zone)).astype(np.int32), 255)
-    side = float(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).mean())
-    margin = max(2, int(round(slack * side)))
-    region = cv2.dilate(region, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)) > 0
-    region &= mask > 0                     # nothing is drawn where the tagged mask has no object
-    body = (mask > 0) & ~region
-    rows = np.flatnonzero(region.any(axis=1))
-    out = body.copy()
-    if rows.size:
-        cols = np.flatnonzero(region.any(axis=0))
-        above = _runs_near(body, range(rows[0] - 1, rows[0] - 1 - reach, -1), cols)
-        below = _runs_near(body, range(rows[-1] + 1, rows[-1] + 1 + reach), cols)
-        for i, y in enumerate(rows):
-            share = (i + 1) / (rows.size + 1)
-            for left, right in _runs_between(above, below, share):
-                out[y, left:right + 1] |= region[y, left:right + 1]
-    return np.where(out, 255, 0).astype(np.uint8)
-
-
-def _runs_near(body: np.ndarray, ys, cols: np.ndarray) -> np.ndarray | None:
-    """The runs (first, last column) of object pixels over ``cols`` in the first of ``ys`` that has any."""
-    for y in ys:
-        if not 0 <= y < body.shape[0]:
-            continue
-        inside = np.concatenate([[False], body[y, cols[0]:cols[-1] + 1], [False]]).astype(np.int8)
-        change = np.flatnonzero(np.diff(inside))
-        if change.size:
-            return cols[0] + np.stack([change[0::2], change[1::2] - 1], axis=1)
-    return None
-
-
-def _runs_between(above: np.ndarray | None, below: np.ndarray | None, share: float) -> np.ndarray:
-    """The runs ``share`` of the way from ``above`` to ``below`` (see :func:`untagged_silhouette`)."""
-    if above is None or below is None:
-        runs = above if below is None else below
-        return np.zeros((0, 2), int) if runs is None else runs
-    if len(above) == len(below):
-        return np.round(above + share * (below - above)).astype(int)
-    return above if share < 0.5 else below
 
 
 def frame_template(frame: ObjectFrame, size: int = TEMPLATE_SIZE) -> np.ndarray:
@@ -297,9 +275,6 @@ class Alignment:
     confidence: float
     scores: dict[int, float]
 
-    def decided(self, threshold: float) -> bool:
-        return self.confidence >= threshold
-
 
 def align_frame(mask: np.ndarray, templates: Mapping[str, np.ndarray], *, rule: str = "evidence",
                 power: float = 1.0, end_model=None) -> Alignment:
@@ -323,13 +298,15 @@ def align_frame(mask: np.ndarray, templates: Mapping[str, np.ndarray], *, rule: 
     seen = [frame_template(f) for f in candidates]
     table = np.array([[similarity(v, t) for t in templates.values()] for v in seen])   # candidate x template
     names = list(templates)
-    best = {k: float(table[k].max()) for k in range(4)}
+    scores = {k: float(table[k].max()) for k in range(4)}
+    # a handled object's axis is across its handle (candidates 0 and 2): only its end is left to choose
+    best = {k: v for k, v in scores.items() if handle_axis(mask) is None or k % 2 == 0}
     if rule == "best":
         chosen = max(best, key=best.get)
         others = max(v for k, v in best.items() if k != chosen)
         confidence = float(max(0.0, 1 - others / best[chosen])) if best[chosen] > 0 else 0.0
     elif rule == "evidence":
-        axis = max(range(2), key=lambda k: max(best[k], best[k + 2]))
+        axis = max(range(2) if 1 in best else [0], key=lambda k: max(best[k], best[k + 2]))
         weight = np.maximum(table[axis], table[axis + 2]) ** power
         evidence = float((weight * (table[axis] - table[axis + 2])).sum())
         total = float((weight * np.maximum(table[axis], table[axis + 2])).sum())
@@ -342,4 +319,4 @@ def align_frame(mask: np.ndarray, templates: Mapping[str, np.ndarray], *, rule: 
         p_up = end_model.p_up(candidates[axis])
         chosen, confidence = (axis, 2 * p_up - 1) if p_up >= 0.5 else (axis + 2, 1 - 2 * p_up)
     match = names[int(np.argmax(table[chosen]))]
-    return Alignment(candidates[chosen], match, best[chosen], float(confidence), best)
+    return Alignment(candidates[chosen], match, best[chosen], float(confidence), scores)

@@ -34,7 +34,7 @@ from handoverlib.config import Validated, excerpt
 from handoverlib.errors import HandoverError
 from handoverlib.files import write_text_atomically
 from handoverlib.imageio import read_bounded
-from handoverlib.transfer.ends import END_FEATURES, EndRule, choose_end_rule
+from handoverlib.transfer.ends import END_FEATURES, END_PRECISION, EndCalibration, EndRule, calibrate_ends, choose_end_rule
 from handoverlib.transfer.estimators import Estimator, estimate_angle, location
 from handoverlib.transfer.frame import (TEMPLATE_SIZE, ObjectFrame, frame_template, reference_frame,
                                         untagged_silhouette, wrap_degrees)
@@ -72,12 +72,17 @@ class TransferConfig(Validated):
         "doc": "robust (consensus of the rotations, medians of their inliers) or circular-mean (means of all)"})
     tolerance_deg: float = field(default=20.0, metadata={
         "min": 1, "max": 90, "doc": "degrees within which a rotation agrees with the consensus (robust)"})
-    end_threshold: float = field(default=0.1, metadata={
-        "min": 0, "max": 1, "doc": "an end choice less confident than this is reported undecided"})
+    end_precision: float = field(default=END_PRECISION, metadata={
+        "min": 0.5, "max": 1, "doc": "the share of the ends said that must be right on the training objects, each "
+                                     "left out in turn: it sets the end threshold"})
+    end_threshold: float | None = field(default=None, metadata={
+        "min": 0, "max": 1, "doc": "null: the threshold calibrated for end_precision; a number: the raw end "
+                                   "confidence (0-1) from which an untagged object's end is said"})
 
     def learn_params(self) -> dict:
         """The keywords of :func:`learn_settings`."""
-        return {"unit": self.unit, "estimator": self.estimator, "tolerance": self.tolerance_deg}
+        return {"unit": self.unit, "estimator": self.estimator, "tolerance": self.tolerance_deg,
+                "end_precision": self.end_precision}
 
 
 @dataclass(frozen=True)
@@ -209,6 +214,10 @@ class SettingsModel:
     estimator : {"robust", "circular-mean"}
     ends : dict
         Class -> its :class:`~handoverlib.transfer.ends.EndRule`.
+    end_calibration : EndCalibration or None
+        What an untagged object's end confidence means, and from which confidence its end is
+        said (:func:`~handoverlib.transfer.ends.calibrate_ends`); None: not recorded (an older
+        file: no end is said).
     model : str or None
         The fingerprint of the model file these settings were learned with
         (:func:`~handoverlib.files.file_fingerprint`; ``handover train`` writes both):
@@ -224,6 +233,7 @@ class SettingsModel:
     estimator: Estimator = "robust"
     ends: dict[str, EndRule] = field(default_factory=dict)
     model: str | None = None
+    end_calibration: EndCalibration | None = None
 
     def check_model(self, model_path: str | Path, settings_path: str | Path = SETTINGS_FILE) -> None:
         """Refuse a model file other than the one these settings were learned with.
@@ -262,7 +272,10 @@ class SettingsModel:
                    "classes": {c: asdict(s) for c, s in self.classes.items()},
                    "objects": {o: asdict(s) for o, s in self.objects.items()},
                    "thesis": {c: asdict(m) for c, m in self.thesis.items()},
-                   "ends": {c: {"rule": r.rule, "coef": list(r.coef), "accuracy": r.accuracy} for c, r in self.ends.items()},
+                   "ends": {c: {"rule": r.rule, "coef": list(r.coef), "accuracy": r.accuracy,
+                                "confidences": list(r.confidences), "right": list(r.right),
+                                "held_out": list(r.held_out)} for c, r in self.ends.items()},
+                   **({"end_calibration": asdict(self.end_calibration)} if self.end_calibration is not None else {}),
                    "references": {o: {**{f.name: getattr(r, f.name) for f in fields(r) if f.name != "template"},
                                       "template": np.round(r.template, 3).tolist()} for o, r in self.references.items()},
                    **({"model": self.model} if self.model is not None else {})}
@@ -365,17 +378,49 @@ def load_settings(path: str | Path) -> SettingsModel:
         shares = {str(k): _finite(v) for k, v in accuracy.items()} if isinstance(accuracy, dict) else {None: None}
         if None in shares.values():
             raise SettingsFileError(f"{path}: ends.{_short(c)}.accuracy: expected rule -> share")
-        ends[c] = EndRule(r["rule"], tuple(coef), shares)
+        confidences, right, held = r.get("confidences", []), r.get("right", []), r.get("held_out", [])
+        if (not all(isinstance(v, list) for v in (confidences, right, held))
+                or not len(confidences) == len(right) == len(held) or any(_finite(v) is None for v in confidences)
+                or not all(isinstance(v, bool) for v in right) or not all(isinstance(v, str) for v in held)):
+            raise SettingsFileError(f"{path}: ends.{_short(c)}: confidences, right and held_out: expected as many "
+                                    "numbers, booleans and object names")
+        ends[c] = EndRule(r["rule"], tuple(coef), shares, tuple(float(v) for v in confidences), tuple(right),
+                          tuple(held))
     model = payload.get("model")
     if model is not None and not (isinstance(model, str) and len(model) <= 64
                                   and all(c in "0123456789abcdef" for c in model)):
         raise SettingsFileError(f"{path}: model: expected the model file's fingerprint (hex digits), "
                                 f"found {excerpt(model)}")
+    calibration = _calibration(path, payload.get("end_calibration"))
     missing = (set(object_class.values()) ^ set(classes)) | (set(ends) - set(classes))
     if missing or set(references) != set(object_class) or set(thesis) != set(classes):
         raise SettingsFileError(f"{path}: classes, objects and references do not match")
     return SettingsModel(classes, objects, dict(object_class), references, thesis, payload["unit"], payload["estimator"],
-                         ends, model)
+                         ends, model, calibration)
+
+
+def _calibration(path: Path, value) -> EndCalibration | None:
+    """A settings file's ``end_calibration`` (None when it has none), every value checked."""
+    if value is None:
+        return None
+    names = [f.name for f in fields(EndCalibration)]
+    if not isinstance(value, dict) or set(value) != set(names):
+        raise SettingsFileError(f"{path}: end_calibration: expected {', '.join(names)}")
+    knots, probabilities = value["knots"], value["probabilities"]
+    if (not isinstance(knots, list) or not isinstance(probabilities, list) or len(knots) != len(probabilities)
+            or any(_finite(v) is None for v in knots + probabilities)):
+        raise SettingsFileError(f"{path}: end_calibration: knots and probabilities: expected as many numbers")
+    threshold = value["threshold"]
+    if threshold is not None and _finite(threshold) is None:
+        raise SettingsFileError(f"{path}: end_calibration.threshold: expected a number or null")
+    numbers = {k: _finite(value[k]) for k in ("precision", "said_share")}
+    said_precision = value["said_precision"]
+    if (None in numbers.values() or isinstance(value["views"], bool) or not isinstance(value["views"], int)
+            or (said_precision is not None and _finite(said_precision) is None)):
+        raise SettingsFileError(f"{path}: end_calibration: precision, views and the said shares: expected numbers")
+    return EndCalibration(tuple(float(v) for v in knots), tuple(float(v) for v in probabilities),
+                          None if threshold is None else float(threshold), views=value["views"],
+                          said_precision=said_precision, **numbers)
 
 
 def _short(key) -> str:
@@ -405,7 +450,7 @@ def silhouettes(objects) -> dict[str, np.ndarray]:
 
 def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], object_class: Mapping[str, str], *,
                    unit: Unit = "diagonal", estimator: Estimator = "robust", tolerance: float = 20.0,
-                   ends: Mapping[str, EndRule] | None = None) -> SettingsModel:
+                   ends: Mapping[str, EndRule] | None = None, end_precision: float = END_PRECISION) -> SettingsModel:
     """Learn the handover settings of each class from a samples table.
 
     Parameters
@@ -423,6 +468,9 @@ def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], objec
         Class -> its end rule, taken as it is rather than chosen again
         (:func:`~handoverlib.transfer.ends.choose_end_rule`, the slow step): an earlier learning's
         ``SettingsModel.ends`` over the same objects and classes, when only the estimator differs.
+    end_precision : float
+        The committed precision the end threshold is calibrated for
+        (:func:`~handoverlib.transfer.ends.calibrate_ends`, on the left-out training objects).
 
     Raises
     ------
@@ -447,4 +495,5 @@ def learn_settings(samples: pd.DataFrame, masks: Mapping[str, np.ndarray], objec
         raise HandoverError(f"end rules of classes {', '.join(sorted(set(given) - set(classes)))} that these "
                             "objects do not have: give the end rules of the same classes")
     ends = {c: given.get(c) or choose_end_rule({o: masks[o] for o, k in kept.items() if k == c}) for c in classes}
-    return SettingsModel(classes, objects, kept, references, thesis, unit, estimator, ends)
+    return SettingsModel(classes, objects, kept, references, thesis, unit, estimator, ends,
+                         end_calibration=calibrate_ends(ends, end_precision))

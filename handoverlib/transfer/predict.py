@@ -7,6 +7,14 @@ trained network, find its frame by matching its silhouette with its class's trai
 (:func:`~handoverlib.transfer.place.place_setting`). A capture that cannot give a setting is a
 named rejection (:class:`NoDepthError`, :class:`NoObjectError`, :class:`TwoObjectsError`),
 recorded with its reason; the others go on.
+
+Where the capture shows a tag of a new object whose reference is given (``objects``), the
+object's frame is its reference's, carried by the tag (:func:`~handoverlib.transfer.tagged.tag_frame`):
+``frame`` is then "tag" and the end is known. Otherwise (``frame`` "shape") the end comes with
+the probability that it is right (:class:`~handoverlib.transfer.ends.EndCalibration`, from the
+training objects left out one at a time) and is said only above the calibrated threshold; below
+it the prediction holds both candidate settings, one per end, and the robot must confirm which
+(show the tag, or ask).
 """
 from __future__ import annotations
 
@@ -22,9 +30,11 @@ from handoverlib.rgbd.capture import RGBDCapture
 from handoverlib.rgbd.mask import object_mask as prepared_image_mask
 from handoverlib.rgbd.prepare import capture_input, crop_box
 from handoverlib.rgbd.segmentation import SegmentationConfig, other_objects, segment_by_depth
-from handoverlib.transfer.frame import Alignment, FrameError, align_frame, candidate_frames
-from handoverlib.transfer.learn import SettingsModel, TransferConfig
+from handoverlib.transfer.frame import (Alignment, FrameError, ObjectFrame, align_frame, candidate_frames,
+                                        frame_template, similarity)
+from handoverlib.transfer.learn import SettingsModel
 from handoverlib.transfer.place import PlacedSetting, place_setting, place_thesis_mean
+from handoverlib.transfer.tagged import TagFrame, tag_frame
 
 log = logging.getLogger(__name__)
 
@@ -32,8 +42,8 @@ log = logging.getLogger(__name__)
 MIN_DEPTH_SHARE = 0.05
 #: A segmented region larger than this share of the picture is the scene (a mat, a table's edge), not the object.
 MAX_OBJECT_SHARE = 1 / 8
-#: An end choice with less confidence than this is reported as undecided (a profile's ``new_objects.end_threshold``).
-END_THRESHOLD = TransferConfig().end_threshold
+#: Fewer pixels of a tagged object's silhouette than this inside the picture: too little of it is seen to place a setting.
+MIN_TAGGED_AREA_PX = 200
 
 
 class NoDepthError(CaptureError):
@@ -54,7 +64,11 @@ class SettingPrediction:
 
     ``setting`` is ours (the class's learned setting); ``baselines`` the thesis's class mean
     drawn in the frame of the class's most similar training object, and that object's own
-    setting.
+    setting, both in the same frame as ours. ``frame_source`` is "tag" (the frame carried from
+    the object's reference by its tag, ``tag_id``) or "shape" (from the silhouette). ``end_said``:
+    the end is known (always with a tag) or its probability ``end_probability`` reaches the
+    calibrated threshold; when it is not, ``other_end`` is ours placed with the other end up and
+    the robot must confirm which of the two is meant.
     """
 
     capture: str
@@ -65,25 +79,43 @@ class SettingPrediction:
     setting: PlacedSetting = field(repr=False)
     baselines: dict[str, PlacedSetting] = field(repr=False)
     mask: np.ndarray = field(repr=False)
-    end_threshold: float = END_THRESHOLD
+    frame_source: str = "shape"
+    end_said: bool = False
+    end_probability: float = 0.5
+    other_end: PlacedSetting | None = field(default=None, repr=False)
+    tag_id: int | None = None
 
     def to_dict(self) -> dict:
         """The prediction as JSON types: px in the unmirrored capture (x right, y down),
         degrees clockwise on screen."""
-        frame, s = self.alignment.frame, self.setting
-        rounded = lambda a: np.round(np.asarray(a, np.float64), 2).tolist()   # noqa: E731
-        return {"capture": self.capture, "class": self.cls, "probability": round(self.probability, 4),
-                "class_objects": list(self.class_objects),
-                "rotation_deg": round(s.rotation_deg, 2), "presented_deg": round(s.presented_deg, 2),
-                "grasp": {"box_px": rounded(s.grasp_box), "centre_px": rounded(s.grasp_centre),
-                          **{k: round(float(v), 4) for k, v in s.grasp_frame.items()}},
-                "receiver_region": {"box_px": rounded(s.receiver_box) if s.receiver_box is not None else None},
-                "frame": {"centre_px": rounded(frame.centre), "up_deg": round(frame.angle_deg, 2),
-                          "length_px": round(frame.length, 1), "width_px": round(frame.width, 1)},
-                "end": {"confidence": round(self.alignment.confidence, 3),
-                        "decided": self.alignment.decided(self.end_threshold),
-                        "most_similar_object": self.alignment.match, "match_score": round(self.alignment.score, 3)},
-                "coordinates": "unmirrored capture px, x right, y down; degrees clockwise on screen"}
+        frame = self.alignment.frame
+        out = {"capture": self.capture, "class": self.cls, "probability": round(self.probability, 4),
+               "class_objects": list(self.class_objects), "frame": self.frame_source,
+               **({"tag": self.tag_id} if self.tag_id is not None else {}),
+               **_setting_dict(self.setting),
+               "object_frame": {"centre_px": _rounded(frame.centre), "up_deg": round(frame.angle_deg, 2),
+                                "length_px": round(frame.length, 1), "width_px": round(frame.width, 1)},
+               "end": {"said": self.end_said, "probability_right": round(self.end_probability, 3),
+                       "confidence": round(self.alignment.confidence, 3),
+                       "most_similar_object": self.alignment.match, "match_score": round(self.alignment.score, 3)},
+               "confirm": None if self.end_said else "end uncertain: show the tag or ask which end (both candidates given)"}
+        if not self.end_said and self.other_end is not None:
+            out["candidates"] = [{"up_deg": round(frame.angle_deg, 2), **_setting_dict(self.setting)},
+                                 {"up_deg": round(frame.turned(2).angle_deg, 2), **_setting_dict(self.other_end)}]
+        out["coordinates"] = "unmirrored capture px, x right, y down; degrees clockwise on screen"
+        return out
+
+
+def _rounded(a) -> list:
+    return np.round(np.asarray(a, np.float64), 2).tolist()
+
+
+def _setting_dict(s: PlacedSetting) -> dict:
+    """A placed setting's JSON: the rotation to apply, where the object's up then points, the grasp and the receiver's part."""
+    return {"rotation_deg": round(s.rotation_deg, 2), "presented_deg": round(s.presented_deg, 2),
+            "grasp": {"box_px": _rounded(s.grasp_box), "centre_px": _rounded(s.grasp_centre),
+                      **{k: round(float(v), 4) for k, v in s.grasp_frame.items()}},
+            "receiver_region": {"box_px": _rounded(s.receiver_box) if s.receiver_box is not None else None}}
 
 
 @dataclass(frozen=True)
@@ -165,7 +197,7 @@ def network_input(saved, capture: RGBDCapture, mask: np.ndarray) -> np.ndarray:
 
 def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapture], *,
                      depth_config: SegmentationConfig = SegmentationConfig(),
-                     end_threshold: float = END_THRESHOLD,
+                     end_threshold: float | None = None, objects=None,
                      images: Sequence[np.ndarray] | None = None) -> tuple[list[SettingPrediction], list[Rejection]]:
     """The handover setting of each capture's object (see the module).
 
@@ -177,6 +209,12 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
         The learned settings (:func:`~handoverlib.transfer.learn.load_settings`), of the same classes.
     captures : sequence of RGBDCapture
         Unmirrored captures (:func:`~handoverlib.rgbd.capture.read_capture`).
+    end_threshold : float, optional
+        The raw end confidence (0-1) from which a shape frame's end is said; default: the
+        settings' calibrated threshold (:attr:`SettingsModel.end_calibration`).
+    objects : ObjectLibrary, optional
+        The new objects' references (``handover objects add``): a capture showing one of their
+        tags gets its frame from the tag (``frame`` "tag").
     images : sequence of ndarray, optional
         The network's prepared input of each capture, when it is given rather than made from the
         capture (the thesis's prepared test images, :func:`capture_from_prepared`); the object is
@@ -193,10 +231,14 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
                             "learn them from the same classes")
     from handoverlib.classification.inference import predict_proba     # PyTorch: only once a class is predicted
 
-    kept, masks, inputs, rejections = [], [], [], []
+    located = _tag_frames(captures, objects) if objects is not None and images is None else [None] * len(captures)
+    kept, masks, inputs, tags, rejections = [], [], [], [], []
     for i, capture in enumerate(captures):
         try:
-            if images is None:
+            if located[i] is not None:
+                mask = located[i].mask
+                image = network_input(saved, capture, mask)
+            elif images is None:
                 mask = object_mask(capture, depth_config, saved.preprocessing)
                 image = network_input(saved, capture, mask)
             else:
@@ -210,34 +252,76 @@ def predict_settings(saved, settings: SettingsModel, captures: Sequence[RGBDCapt
         kept.append(capture)
         masks.append(mask)
         inputs.append(image)
+        tags.append(located[i])
     if not kept:
         return [], rejections
     proba = predict_proba(saved.model, np.stack(inputs), 32)
     out = []
-    for capture, mask, p in zip(kept, masks, proba):
+    for capture, mask, p, tagged in zip(kept, masks, proba, tags):
         cls = saved.classes[int(p.argmax())]
         try:
-            alignment, ours, baselines = place_class_setting(mask, cls, settings)
+            alignment = (tag_alignment(tagged.frame, cls, settings) if tagged is not None
+                         else shape_alignment(mask, cls, settings))
         except FrameError as exc:
             rejections.append(Rejection(capture.name, "NoObjectError", str(exc)))
             continue
+        ours, baselines = place_class_setting(alignment, cls, settings)
+        if tagged is not None:
+            said, probability, other = True, 1.0, None
+        else:
+            calibration = settings.end_calibration
+            probability = calibration.probability(alignment.confidence) if calibration is not None else 0.5
+            said = (alignment.confidence >= end_threshold if end_threshold is not None
+                    else calibration is not None and calibration.said(alignment.confidence))
+            other = None if said else place_setting(settings.classes[cls], alignment.frame.turned(2), settings.unit)
         out.append(SettingPrediction(capture.name, cls, float(p.max()), tuple(saved.class_objects.get(cls, [])),
-                                     alignment, ours, baselines, mask, end_threshold))
+                                     alignment, ours, baselines, mask, "tag" if tagged is not None else "shape",
+                                     said, float(probability), other, tagged.tag_id if tagged is not None else None))
     return out, rejections
 
 
-def place_class_setting(mask: np.ndarray, cls: str, settings: SettingsModel, *, up=None
-                        ) -> tuple[Alignment, PlacedSetting, dict[str, PlacedSetting]]:
-    """Class ``cls``'s setting and the two baselines placed on the object of ``mask``, in the frame
-    :func:`~handoverlib.transfer.frame.align_frame` finds (or, given ``up``, a unit vector, the
-    candidate frame nearest it: a diagnostic with the end and axis known)."""
+def _tag_frames(captures: Sequence[RGBDCapture], objects) -> list[TagFrame | None]:
+    """Each capture's :func:`~handoverlib.transfer.tagged.tag_frame` (None: no tag of ``objects``)."""
+    from handoverlib.frames.tags import TagDetector
+
+    with TagDetector() as detector:
+        located = [tag_frame(c.colour, objects, detector) for c in captures]
+    for i, (capture, found) in enumerate(zip(captures, located)):
+        if found is not None and int((found.mask > 0).sum()) < MIN_TAGGED_AREA_PX:
+            log.warning("%s: tag %d seen, but its object lies outside the picture: its frame is taken from the shape",
+                        capture.name, found.tag_id)
+            located[i] = None
+    return located
+
+
+def shape_alignment(mask: np.ndarray, cls: str, settings: SettingsModel, *, up=None) -> Alignment:
+    """The frame of the object of ``mask`` from its silhouette, matched with class ``cls``'s
+    training objects (:func:`~handoverlib.transfer.frame.align_frame`); given ``up`` (a unit
+    vector), the candidate frame nearest it instead (a diagnostic with the end and axis known)."""
     alignment = align_frame(mask, settings.templates(cls), end_model=settings.end_model(cls))
     if up is not None:
-        frame = max(candidate_frames(mask), key=lambda f: float(f.up @ np.asarray(up)))
-        alignment = replace(alignment, frame=frame)
+        alignment = replace(alignment, frame=max(candidate_frames(mask), key=lambda f: float(f.up @ np.asarray(up))))
+    return alignment
+
+
+def tag_alignment(frame: ObjectFrame, cls: str, settings: SettingsModel) -> Alignment:
+    """A tag's frame as an :class:`~handoverlib.transfer.frame.Alignment`: the end known
+    (confidence 1), the most similar of class ``cls``'s training objects named for the baselines."""
+    templates = settings.templates(cls)
+    if not templates:
+        raise FrameError(f"class {cls} has no training objects to name the most similar of")
+    seen = frame_template(frame)
+    scores = {o: similarity(seen, t) for o, t in templates.items()}
+    match = max(scores, key=scores.get)
+    return Alignment(frame, match, scores[match], 1.0, {0: scores[match]})
+
+
+def place_class_setting(alignment: Alignment, cls: str, settings: SettingsModel
+                        ) -> tuple[PlacedSetting, dict[str, PlacedSetting]]:
+    """Class ``cls``'s setting and the two baselines placed in ``alignment``'s frame."""
     frame = alignment.frame
     baselines = {"thesis-class-mean": place_thesis_mean(settings.thesis[cls], settings.references[alignment.match],
                                                         frame, settings.unit)}
     if alignment.match in settings.objects:
         baselines["nearest-object"] = place_setting(settings.objects[alignment.match], frame, settings.unit)
-    return alignment, place_setting(settings.classes[cls], frame, settings.unit), baselines
+    return place_setting(settings.classes[cls], frame, settings.unit), baselines

@@ -9,9 +9,11 @@
     A reference object (``<tag>.jpg``, ``<tag>_mask.jpg``, its ``objects.db`` line, its name in
     ``study.yaml``) made from a photograph of the object with its tag (or, with ``--mask``, from a
     reference made by hand); a shot it cannot use is a named rejection, exit status 1.
-``handover extract STUDY [--out DIR]``
+``handover extract STUDY [--out DIR] [--decode {full,partial}] [--tag-search {roi,tracked}]``
     Every frame of every session -> ``samples.parquet`` and ``rejections.parquet`` (and
     ``frames.parquet`` with every frame's cues, ``skin.csv`` with each giver's skin range).
+    ``--decode partial`` and ``--tag-search tracked`` are the faster ways on JPEG folders
+    (defaults: :class:`~handoverlib.study.settings.StudyExtractionConfig`'s).
 ``handover cluster SAMPLES --out DIR [--profile NAME] [--k K]``
     The k-means sweep, the chosen k, the object -> cluster assignment and the class settings as CSV,
     with the profile's clustering settings (``--k-min``, ``--k-max``, ``--rule`` and
@@ -21,10 +23,13 @@
     its preprocessing (default ``reports/<profile>/classification/model.pt``).
 ``handover predict --model FILE IMAGE...``
     One line per image: path, predicted class, the training objects of that class, probability.
-``handover settings --model FILE [--settings FILE] [--draw DIR] CAPTURE...``
+``handover settings --model FILE [--settings FILE] [--objects DIR] [--draw DIR] CAPTURE...``
     One JSON line per registered RGB-D capture: the object's class, the rotation to present it in,
-    the grasp rectangle and the receiver's part (capture px and object frame), the end's
-    confidence; a rejected capture (no depth, no object, two objects) is a line with the reason.
+    the grasp rectangle and the receiver's part (capture px and object frame), ``frame``: "tag"
+    (a tag of ``--objects`` seen: the frame is its reference's, the end known) or "shape" (from
+    the silhouette: the end said only when its calibrated probability is high enough; else
+    ``end.said`` is false, ``confirm`` says why and ``candidates`` holds both ends' settings);
+    a rejected capture (no depth, no object, two objects) is a line with the reason.
     ``--draw`` writes each capture with its setting drawn, ``DIR/<capture file stem>.png`` (with its
     folders in front where two captures share a stem).
 ``handover figures --profile NAME``
@@ -156,6 +161,12 @@ def build_parser() -> argparse.ArgumentParser:
                    default=STUDY_DEFAULTS.calibration,
                    help="skin range per giver from their own frames (default) or the thesis's fixed one")
     p.add_argument("--convention", choices=CONVENTIONS, default=FRAME_DEFAULTS.convention)
+    p.add_argument("--decode", choices=get_args(study_hints["decode"]), default=STUDY_DEFAULTS.decode,
+                   help=f"full: decode every frame whole; partial: only the rows and columns the extraction reads, "
+                        f"the same pixels (JPEG folders; default {STUDY_DEFAULTS.decode})")
+    p.add_argument("--tag-search", choices=get_args(study_hints["tag_search"]), default=STUDY_DEFAULTS.tag_search,
+                   help=f"roi: search every frame's whole ROI; tracked: a window around the last frame's tag first, "
+                        f"the ROI when that finds nothing and every few frames (default {STUDY_DEFAULTS.tag_search})")
     p.add_argument("--workers", type=options.workers, help="processes (default: every core)")
     p.add_argument("--scheduler", type=options.scheduler, help=SCHEDULER_HELP)
     p.set_defaults(run=extract_command)
@@ -195,9 +206,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--settings", type=Path, help=f"the learned settings (default: {SETTINGS_FILE} beside the model)")
     p.add_argument("--draw", type=Path, metavar="DIR", help="also write each capture with its setting drawn, DIR/<capture>.png")
 
-    threshold = TransferConfig().end_threshold
-    p.add_argument("--end-threshold", type=options.share, default=threshold, metavar="C",
-                   help=f"an end choice less confident than C (0-1) is reported undecided (default {threshold})")
+    p.add_argument("--objects", type=Path, metavar="DIR",
+                   help="the new objects' references (an objects folder with objects.db, made with `handover objects "
+                        "add`): a capture showing one of their tags gets its frame from the tag")
+    p.add_argument("--end-threshold", type=options.share, default=TransferConfig().end_threshold, metavar="C",
+                   help="an untagged object's end is said from raw confidence C (0-1) up (default: the threshold "
+                        "calibrated on the training objects, in the settings file); below it both ends are given")
     p.add_argument("captures", nargs="+", type=Path, help="registered colour images with their depth in ../depth/<name>")
     p.set_defaults(run=settings_command)
 

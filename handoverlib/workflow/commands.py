@@ -164,7 +164,8 @@ def extract_command(args: argparse.Namespace) -> int:
     from handoverlib.study.settings import StudyExtractionConfig
 
     settings = StudyExtractionConfig(frame=ExtractionConfig(convention=args.convention),
-                                       filter=args.filter, calibration=args.calibration)
+                                       filter=args.filter, calibration=args.calibration,
+                                       decode=args.decode, tag_search=args.tag_search)
     out = args.out or args.study / "extracted"
     result = extract_study(args.study, out, settings, workers=args.workers, scheduler=args.scheduler)
     print(f"{len(result.samples)} samples, {len(result.rejections)} rejections -> {out}")
@@ -324,14 +325,19 @@ def settings_command(args: argparse.Namespace) -> int:
     settings_path = args.settings or args.model.with_name(SETTINGS_FILE)
     settings = load_settings(settings_path)
     settings.check_model(args.model, settings_path)       # a pair from two trainings is refused, named
+    objects = None
+    if args.objects is not None:
+        from handoverlib.frames.objects import load_objects
+
+        objects = load_objects(args.objects)
     if args.draw is None:
-        return _settings_lines(args, saved, settings)
+        return _settings_lines(args, saved, settings, objects)
     check_writable(args.draw)                             # before any line is printed
     with output_lock(args.draw / LOCK_NAME, f"the drawings {args.draw}"):     # one run at a time draws there
-        return _settings_lines(args, saved, settings)
+        return _settings_lines(args, saved, settings, objects)
 
 
-def _settings_lines(args: argparse.Namespace, saved, settings) -> int:
+def _settings_lines(args: argparse.Namespace, saved, settings, objects=None) -> int:
     """``handover settings``'s lines (and drawings) for the captures of ``args``, once the model and
     its settings are read and checked; the exit status."""
     from handoverlib.errors import HandoverError
@@ -346,7 +352,8 @@ def _settings_lines(args: argparse.Namespace, saved, settings) -> int:
         except HandoverError as exc:
             failed += 1
             print(json.dumps({"capture": str(path), "rejected": type(exc).__name__, "reason": str(exc)}))
-    predictions, rejections = predict_settings(saved, settings, captures, end_threshold=args.end_threshold)
+    predictions, rejections = predict_settings(saved, settings, captures, end_threshold=args.end_threshold,
+                                               objects=objects)
     for r in rejections:
         print(json.dumps({"capture": r.capture, "rejected": r.error, "reason": r.reason}))
     by_name = {c.name: c for c in captures}

@@ -130,7 +130,8 @@ ITEMS: tuple[ReportItem, ...] = (
     ReportItem("new_object_settings", "settings_on_real_images", "New objects: the setting predicted for the real "
                "thesis shots and test images (no truth: for a person to judge)"),
     ReportItem("new_object_settings", "errors_summary", "New objects: rotation, grasp-centre and grasp IoU errors "
-               "against the twin's truth, ours and the two baselines", "table"),
+               "against the twin's truth, ours and the two baselines, tagged and untagged: coverage and committed "
+               "precision of the ends said, the errors over them and with the end from the truth", "table"),
     ReportItem("new_object_settings", "errors_per_object", "New objects: the errors per test object", "table"),
     ReportItem("new_object_settings", "error_decomposition", "New objects: the errors again with the true end and "
                "axis given (frame), and the true class too: what each stage costs", "table"),
@@ -141,7 +142,18 @@ ITEMS: tuple[ReportItem, ...] = (
                "against the baselines"),
     ReportItem("new_object_settings", "estimators", "New objects: the robust estimator against the circular mean "
                "(the same frames, the errors on the twin's test captures)", "table"),
-    ReportItem("new_object_settings", "errors", "New objects: every test capture's errors by method", "table"),
+    ReportItem("new_object_settings", "errors", "New objects: every test capture's errors by method, how its "
+               "frame was found (tag or shape) and whether its end was said and right", "table"),
+    ReportItem("new_object_settings", "end_calibration", "New objects: the end threshold and what it says on the "
+               "training objects, each left out in turn", "table"),
+    ReportItem("new_object_settings", "checks", "New objects: the targets (tagged: rotation and grasp error; "
+               "untagged: axis error, ends said right) against what was measured", "table"),
+    ReportItem("new_object_settings", "end_reliability", "New objects: the reliability of the end confidence "
+               "(the share of ends right against their calibrated probability)"),
+    ReportItem("new_object_settings", "settings_on_tagged_test_captures", "New objects: the setting predicted for "
+               "every twin test capture shot with its tag on (the frame from the tag)"),
+    ReportItem("new_object_settings", "real_images", "New objects: how each real picture's frame was found and "
+               "its end decision", "table"),
 )
 
 

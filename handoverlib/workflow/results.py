@@ -63,6 +63,13 @@ def _settings(given: str, method: str, column: str) -> Callable[[Path], object]:
     return read
 
 
+def _summary(frame: str, column: str) -> Callable[[Path], object]:
+    def read(report: Path):
+        table = pd.read_csv(report / "new_object_settings" / "errors_summary.csv", index_col=["frame", "method"])
+        return table.loc[(frame, "ours"), column]
+    return read
+
+
 HEADLINES = (
     Headline("extraction", "handover moments found: precision", _csv("extraction", "filter_precision_recall",
                                                                    "filter + calibration", "precision")),
@@ -87,6 +94,15 @@ HEADLINES = (
              _settings("frame", "ours", "median_rotation_error_deg"), digits=1),
     Headline("new-object settings", "grasp centre error, true frame given, median (diagonal)",
              _settings("frame", "ours", "median_grasp_error_diag")),
+    Headline("new-object settings", "tagged: rotation error, frame from the tag, median (deg)",
+             _summary("tag", "median_rotation_error_deg"), digits=1),
+    Headline("new-object settings", "tagged: grasp centre error, frame from the tag, median (diagonal)",
+             _summary("tag", "median_grasp_error_diag")),
+    Headline("new-object settings", "untagged: axis error (modulo the end), median (deg)",
+             _summary("shape", "median_axis_error_deg"), digits=1),
+    Headline("new-object settings", "untagged: share of ends said (coverage)", _summary("shape", "coverage")),
+    Headline("new-object settings", "untagged: ends said right (committed precision)",
+             _summary("shape", "committed_precision")),
 )
 
 
