@@ -1,0 +1,225 @@
+"""Tag-free observation of known objects (issue 41): poses found, misses named, tracking."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from handoverlib.frames.objects import ObjectLibrary, ReferenceObject, mask_properties
+from handoverlib.frames.tagless import (AMBIGUOUS_POSE, NO_OBJECT_FOUND, TaglessConfig, TaglessLocator,
+                                        TaglessMiss, TaglessPose, label_region)
+from handoverlib.synth.render import paste_warped, similarity_homography
+
+WALL = (178, 196, 205)          # BGR beige, like the twin's wall
+
+
+def reference(tag_id: int, parts, size: int = 500) -> tuple[ReferenceObject, np.ndarray]:
+    """A reference object drawn from ``parts`` [(x0, y0, x1, y1, bgr)], with a tag label in its
+    middle; returns it and its image without the label (what an untagged recording shows)."""
+    image = np.zeros((size, size, 3), np.uint8)
+    mask = np.zeros((size, size), np.uint8)
+    for x0, y0, x1, y1, colour in parts:
+        cv2.rectangle(image, (x0, y0), (x1, y1), colour, cv2.FILLED)
+        cv2.rectangle(mask, (x0, y0), (x1, y1), 255, cv2.FILLED)
+    plain = image.copy()
+    c = size / 2
+    corners = np.array([[c + 28, c - 28], [c - 28, c - 28], [c - 28, c + 28], [c + 28, c + 28]])
+    label = label_region(mask.shape, corners)
+    image[label > 0] = 255
+    cv2.rectangle(image, (int(c - 28), int(c - 28)), (int(c + 28), int(c + 28)), (0, 0, 0), cv2.FILLED)
+    cv2.rectangle(image, (int(c - 12), int(c - 20)), (int(c + 4), int(c + 8)), (255, 255, 255), cv2.FILLED)
+    mask[label > 0] = 255
+    obj = ReferenceObject(tag_id, f"object {tag_id}", image, mask, corners, corners.mean(axis=0),
+                          corners.mean(axis=0), mask_properties(mask))
+    return obj, plain
+
+
+HAMMER = [(235, 70, 265, 330, (40, 40, 40)), (180, 60, 320, 110, (150, 150, 150)), (232, 330, 268, 440, (40, 40, 200))]
+SCREWDRIVER = [(240, 60, 260, 300, (60, 200, 230)), (230, 300, 270, 440, (200, 90, 30))]
+BAR = [(215, 100, 285, 400, (60, 140, 60))]                       # symmetric under a half turn
+
+
+@pytest.fixture(scope="module")
+def library():
+    objs = {2: reference(2, HAMMER), 3: reference(3, SCREWDRIVER), 4: reference(4, BAR)}
+    return ObjectLibrary({k: v[0] for k, v in objs.items()}), {k: v[1] for k, v in objs.items()}
+
+
+@pytest.fixture(scope="module")
+def locator(library):
+    return TaglessLocator(library[0])
+
+
+def frame_with(library, tag_id: int, deg: float, scale: float = 0.58, at=(960, 600), rng=None):
+    """A 1080p frame of the wall with the untagged object turned by ``deg`` about its tag place."""
+    rng = rng or np.random.default_rng(0)
+    objects, plain = library
+    obj = objects[tag_id]
+    frame = np.empty((1080, 1920, 3), np.uint8)
+    frame[:] = WALL
+    frame = np.clip(frame + rng.normal(0, 2, frame.shape), 0, 255).astype(np.uint8)
+    H = similarity_homography(np.radians(deg), scale, obj.tag_centre, at)
+    return paste_warped(frame, plain[tag_id], obj.mask, H), H
+
+
+def angle_error(rad: float, deg: float) -> float:
+    return abs((np.degrees(rad) - deg + 180) % 360 - 180)
+
+
+@pytest.mark.parametrize("deg", [0, 37, -100, 160])
+@pytest.mark.parametrize("tag_id", [2, 3])
+def test_turned_object_found_at_its_pose(library, locator, tag_id, deg):
+    frame, H = frame_with(library, tag_id, deg, scale=0.55 if tag_id == 2 else 0.62)
+    pose = locator.locate(frame)
+    assert isinstance(pose, TaglessPose), pose
+    assert pose.tag_id == tag_id
+    assert angle_error(pose.rotation, deg) < 3.0
+    centre = np.array([250.0, 250.0, 1.0])
+    found, true = pose.homography @ centre, H @ centre
+    # the scale is the prior's unless refined (TaglessConfig.refine): the label's place is off by
+    # up to (scale error) x (its distance from the silhouette's centroid)
+    assert np.hypot(*(found[:2] / found[2] - true[:2] / true[2])) < 15.0
+
+
+def test_frame_without_object_is_a_named_miss(locator):
+    frame = np.empty((1080, 1920, 3), np.uint8)
+    frame[:] = WALL
+    result = locator.locate(frame)
+    assert isinstance(result, TaglessMiss)
+    assert result.reason == NO_OBJECT_FOUND
+
+
+def test_small_frame_is_a_named_miss(locator):
+    assert locator.locate(np.zeros((100, 100, 3), np.uint8)).reason == "frame-too-small"
+
+
+@pytest.mark.parametrize("deg", [20, -65])
+def test_symmetric_object_ambiguous_or_right_modulo_half_turn(library, locator, deg):
+    frame, _ = frame_with(library, 4, deg)
+    result = locator.locate(frame)
+    if isinstance(result, TaglessMiss):
+        assert result.reason == AMBIGUOUS_POSE
+    else:
+        assert result.tag_id == 4
+        assert min(angle_error(result.rotation, deg), angle_error(result.rotation, deg + 180)) < 3.0
+
+
+def test_tracking_from_previous_pose(library, locator):
+    first, _ = frame_with(library, 2, 30)
+    pose = locator.locate(first)
+    assert isinstance(pose, TaglessPose) and pose.tag_id == 2
+    second, _ = frame_with(library, 2, 36, at=(975, 605), rng=np.random.default_rng(1))
+    tracked = locator.locate(second, previous=pose)
+    assert isinstance(tracked, TaglessPose) and tracked.tag_id == 2
+    assert angle_error(tracked.rotation, 36) < 3.0
+
+
+def test_tracking_reidentifies_after_a_change_of_object(library, locator):
+    first, _ = frame_with(library, 2, 30)
+    pose = locator.locate(first)
+    other, _ = frame_with(library, 3, -50)
+    result = locator.locate(other, previous=pose)
+    assert isinstance(result, TaglessPose) and result.tag_id == 3
+    assert angle_error(result.rotation, -50) < 3.0
+
+
+def test_label_pixels_never_in_the_colour_model(library):
+    objects, _ = library
+    config = TaglessConfig()
+    loc = TaglessLocator(objects, config)
+    ref = loc.references[3]
+    # the label is white and black: neither colour is on the screwdriver, so neither has a share
+    from handoverlib.frames.tagless import _lab_index
+    white_black = _lab_index(np.array([[[255, 255, 255], [0, 0, 0]]], np.uint8), config.colour_bins).ravel()
+    assert ref.colour[white_black].max() == 0.0
+
+
+@pytest.fixture(scope="session")
+def tagfree_study(tmp_path_factory):
+    """The ci profile's tag-free twin, generated once for the session."""
+    from dataclasses import replace
+
+    from conftest import WORKSPACE
+    from handoverlib.study import Study
+    from handoverlib.synth import generate_study
+    from handoverlib.workflow.profiles import load_profile
+
+    out = tmp_path_factory.mktemp("study") / "ci-tagfree"
+    generate_study(replace(load_profile("ci", WORKSPACE).settings.study, tagged_objects=False), out, progress=False)
+    return Study.open(out)
+
+
+@pytest.mark.slow
+def test_tagfree_twin_frames(tagfree_study):
+    """Handover moments of the objects with colour and an asymmetric outline: mostly found, and
+    what is found is right (the whole-twin numbers are tools/tagless_eval.py's)."""
+    from handoverlib.study.observation import read_study_frame
+    from handoverlib.synth.evaluate import angle_difference
+
+    truth = tagfree_study.truth("frames")
+    rows = truth[(truth["phase"] == "moment") & truth["object"].isin(["brush", "knife", "scissors"])]
+    locator = TaglessLocator(tagfree_study.objects)
+    located = right = 0
+    for _, t in rows.iterrows():
+        result = locator.locate(read_study_frame(tagfree_study, t["session"], t["frame"]))
+        if isinstance(result, TaglessPose):
+            located += 1
+            right += int(result.tag_id == t["tag_id"]
+                         and angle_difference(np.degrees(result.rotation), t["rotation_deg"]) <= 10)
+    assert located >= 0.5 * len(rows)
+    assert right >= 0.8 * located
+
+
+# ----------------------------------------------------------------------------- template method
+@pytest.fixture(scope="module")
+def template_locator(library):
+    return TaglessLocator(library[0], TaglessConfig(method="template"))
+
+
+def test_template_finds_a_turned_scaled_reference(library, template_locator):
+    frame, H = frame_with(library, 2, 37, scale=0.6)
+    pose = template_locator.locate(frame)
+    assert isinstance(pose, TaglessPose), pose
+    assert pose.tag_id == 2
+    assert angle_error(pose.rotation, 37) < 2.0
+    centre = np.array([250.0, 250.0, 1.0])
+    found, true = pose.homography @ centre, H @ centre
+    assert np.hypot(*(found[:2] / found[2] - true[:2] / true[2])) < 4.0
+
+
+@pytest.mark.parametrize("deg", [-100, 160])
+def test_template_keeps_the_ends_of_an_asymmetric_object(library, template_locator, deg):
+    frame, _ = frame_with(library, 3, deg, scale=0.64)
+    pose = template_locator.locate(frame)
+    assert isinstance(pose, TaglessPose), pose
+    assert pose.tag_id == 3
+    assert angle_error(pose.rotation, deg) < 2.0          # not deg + 180
+
+
+def test_template_empty_frame_is_a_named_miss(template_locator):
+    frame = np.empty((1080, 1920, 3), np.uint8)
+    frame[:] = WALL
+    result = template_locator.locate(frame)
+    assert isinstance(result, TaglessMiss)
+    assert result.reason == NO_OBJECT_FOUND
+
+
+def test_template_tracking_from_previous_pose(library, template_locator):
+    first, _ = frame_with(library, 2, 30)
+    pose = template_locator.locate(first)
+    assert isinstance(pose, TaglessPose) and pose.tag_id == 2
+    second, _ = frame_with(library, 2, 38, at=(975, 605), rng=np.random.default_rng(1))
+    tracked = template_locator.locate(second, previous=pose)
+    assert isinstance(tracked, TaglessPose) and tracked.tag_id == 2
+    assert angle_error(tracked.rotation, 38) < 2.0
+    other, _ = frame_with(library, 3, -50)
+    result = template_locator.locate(other, previous=tracked)      # the object changed: searched afresh
+    assert isinstance(result, TaglessPose) and result.tag_id == 3
+    assert angle_error(result.rotation, -50) < 2.0
+
+
+def test_template_method_is_a_setting():
+    from handoverlib.errors import SettingsError
+    assert TaglessConfig().method == "colour"
+    with pytest.raises(SettingsError):
+        TaglessConfig(method="edges")
