@@ -23,6 +23,8 @@ from handoverlib.frames.objects import ObjectLibrary, load_objects
 
 #: Where each split's captures lie in a study.
 CAPTURE_FOLDERS = {"train": "captures", "test": "test-captures", "test-tagged": "test-captures-tagged"}
+#: Where a twin keeps its new objects' references (the tags of ``test-tagged`` captures give their frames).
+TEST_OBJECTS = "test-objects"
 
 
 class StudyError(HandoverError):

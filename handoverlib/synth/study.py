@@ -46,6 +46,7 @@ from handoverlib.files import check_writable, output_lock
 from handoverlib.frames.objects import load_objects, write_object_library
 from handoverlib.synth.render import encode_jpeg
 from handoverlib.frames.tags import Roi, TagDetector
+from handoverlib.study.layout import CAPTURE_FOLDERS, TEST_OBJECTS
 from handoverlib.synth.behaviour import BEHAVIOURS, Participant, make_participants, sample_handover
 from handoverlib.synth.captures import render_capture, shot_height_mm
 from handoverlib.synth.catalogue import CATALOGUE, TEST, TRAINING
@@ -340,8 +341,8 @@ def write_captures(out: Path, objects: dict[int, RenderedObject], config: SynthC
     return rows + write_reference_shots(out, objects, config)
 
 
-#: The twin's test captures shot again with the new objects' tags on, and those objects' references.
-TAGGED_TEST_CAPTURES, TEST_OBJECTS = "test-captures-tagged", "test-objects"
+#: The twin's test captures shot again with the new objects' tags on (and :data:`TEST_OBJECTS`, their references).
+TAGGED_TEST_CAPTURES = CAPTURE_FOLDERS["test-tagged"]
 
 
 #: The folder of the twin's reference shots: ``reference-shots/<object>/{rgb,registered,depth}/0``.

@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 
 from handoverlib.rgbd.segmentation import SegmentationConfig
 from handoverlib.rgbd.capture import read_capture
+from handoverlib.study.layout import CAPTURE_FOLDERS, TEST_OBJECTS
 from handoverlib.errors import HandoverError
 from handoverlib.transfer.estimators import angular_difference
 from handoverlib.transfer.learn import SettingsModel
@@ -40,8 +41,6 @@ ERROR_COLUMNS: tuple[str, ...] = ("object", "method", "rotation_error_deg", "gra
                                   "frame", "axis_error_deg", "axis_grasp_error_diag", "end_said", "end_right")
 #: The twin's splits of new-object captures, and where each finds its frame.
 SPLITS = {"test": "shape", "test-tagged": "tag"}
-#: Where a twin keeps the new objects' references (their tags' poses give the tagged captures' frames).
-TEST_OBJECTS = "test-objects"
 #: What a capture that gave no setting scores, for every method.
 MISS = {"rotation_error_deg": 180.0, "grasp_error_diag": 1.0, "grasp_iou": 0.0, "axis_error_deg": 90.0,
         "axis_grasp_error_diag": 1.0, "end_said": False, "end_right": False}
@@ -270,7 +269,7 @@ def evaluate_settings(saved, settings: SettingsModel, study, *, splits: Sequence
     objects = load_objects(folder, {int(t): v[0] for t, v in (study.description.get("test_objects") or {}).items()}) \
         if (folder / "objects.db").is_file() else None
     for split in splits:
-        if split != "test" and not (study.root / "test-captures-tagged").is_dir():
+        if split != "test" and not (study.root / CAPTURE_FOLDERS[split]).is_dir():
             continue
         truths.append(read_setting_truth(study, split))
         captures += [read_capture(colour, depth, name=capture_name(obj, k, split)) for obj, k, colour, depth in
