@@ -215,12 +215,12 @@ def _holes(mask: np.ndarray, min_area: float = 4.0) -> list[np.ndarray]:
     return out
 
 
-def candidate_frames(mask: np.ndarray) -> list[ObjectFrame]:
+def candidate_frames(mask: np.ndarray, axis: np.ndarray | None = None) -> list[ObjectFrame]:
     """The four frames a silhouette allows: its principal axis and the one across it, either way
-    up; for a squat object with a handle (:func:`handle_axis`) the axis across the handle and
-    the handle's own."""
+    up; for a squat object with a handle (:func:`handle_axis`, or ``axis`` when the caller has
+    it already) the axis across the handle and the handle's own."""
     base = principal_frame(mask)
-    axis = handle_axis(mask)
+    axis = handle_axis(mask) if axis is None else axis
     if axis is not None:
         base = frame_along(base.centre, axis, base.points, base.area)
     return [base.turned(k) for k in range(4)]
@@ -294,13 +294,14 @@ def align_frame(mask: np.ndarray, templates: Mapping[str, np.ndarray], *, rule: 
     """
     if not templates:
         raise FrameError("no templates to align the object's frame with")
-    candidates = candidate_frames(mask)
+    handle = handle_axis(mask)
+    candidates = candidate_frames(mask, handle)
     seen = [frame_template(f) for f in candidates]
     table = np.array([[similarity(v, t) for t in templates.values()] for v in seen])   # candidate x template
     names = list(templates)
     scores = {k: float(table[k].max()) for k in range(4)}
     # a handled object's axis is across its handle (candidates 0 and 2): only its end is left to choose
-    best = {k: v for k, v in scores.items() if handle_axis(mask) is None or k % 2 == 0}
+    best = {k: v for k, v in scores.items() if handle is None or k % 2 == 0}
     if rule == "best":
         chosen = max(best, key=best.get)
         others = max(v for k, v in best.items() if k != chosen)
