@@ -40,11 +40,25 @@
 ``python benchmarks/bench.py fastpath [--profile ci] [--repeats 2]``
     The study extraction (both passes, filter; 2 local processes) of the profile's twin with the
     whole-ROI search on whole decoded frames (the default) against the fast paths
-    (``decode="partial"``, ``tag_search="tracked"``, and both), run alternately in this
-    invocation, next to the decode-only ceiling (every frame decoded whole by ``cv2.imread`` in 2
-    warm processes); and each one's accuracy against the twin's truth side by side: rotation
+    (``decode="partial"``, ``tag_search="tracked"``, both, and ``decode="partial"`` with
+    ``tag_search="coarse"``), run alternately in this invocation with the decode-only ceiling
+    (every frame decoded whole by ``cv2.imread`` in 2 warm processes); and each one's accuracy
+    against the twin's truth side by side (``synth.evaluate.compare_extractions``): rotation
     error of the samples (median, p90, max), the handover-moment precision and recall, the
-    samples and rejections counts, and the frames whose row differs from the default's.
+    samples and rejections counts, the clustering's k and adjusted Rand against the true
+    classes, and the frames whose status or reason differs from the default's.
+
+``python benchmarks/bench.py realframes [--rounds 5]``
+    Milliseconds a frame, on the thesis's real 1920x1080 Kinect frames (``captures/rgb`` and
+    ``figure-frames`` of ``../shared/thesis-data``, tag found or not), of ``cv2.imread`` (the
+    decode-only ceiling), the default chain (whole frame decoded, whole ROI searched) and the fast
+    path (``decode="partial"``, ``tag_search="coarse"``; every frame a new scene, so never
+    tracked), interleaved frame by frame in one process, with how many frames both chains agree on.
+
+``python benchmarks/bench.py tagless [--profile default] [--repeats 2]``
+    The study extraction (both passes, filter; 2 local processes) of the profile's tag-free twin
+    without tags (``observation="tagless"``; the twin generated when missing) against the tag
+    path on the twin with its tags, alternated run by run: frames/s of each and the ratio.
 
 ``python benchmarks/bench.py explorer [--samples 3500] [--repeats 5]``
     The cluster explorer on a study of the thesis's size (the 5 clustered features of 15 objects,
@@ -498,6 +512,85 @@ def bench_decode(profile: str = "default", n_frames: int = 50) -> dict:
     return results
 
 
+def bench_tagless(profile: str = "default", repeats: int = 2, workers: int = 2) -> dict:
+    """Frames/s of the study extraction without tags (the tag-free twin, ``observation="tagless"``)
+    against the tag path (the twin with its tags), the two alternated run by run."""
+    from handoverlib.study import Study
+    from handoverlib.study.extraction import extract_study
+    from handoverlib.study.settings import StudyExtractionConfig
+    from handoverlib.workflow.profiles import load_profile, prepare_study, prepare_tagfree_twin
+
+    loaded = load_profile(profile, WORKSPACE)
+    prepare_study(loaded)
+    twins = {"tag": (Study.open(loaded.twin_dir), StudyExtractionConfig()),
+             "tagless": (Study.open(prepare_tagfree_twin(loaded)), StudyExtractionConfig(observation="tagless"))}
+    seconds = {way: [] for way in twins}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(repeats):
+            for way, (study, settings) in twins.items():
+                start = time.perf_counter()
+                extract_study(study, Path(tmp) / f"{way}-{r}", settings, workers=workers, progress=False)
+                seconds[way].append(time.perf_counter() - start)
+    frames = len([f for s in twins["tag"][0].sessions for f in s.frames()])
+    rates = {way: frames / float(np.median(s)) for way, s in seconds.items()}
+    print(f"study extraction of the {profile} twin ({frames} frames), {workers} local processes, median of {repeats} "
+          f"runs each, alternated: the tag path (the twin with its tags) {rates['tag']:.1f} frames/s; without tags "
+          f"(the tag-free twin) {rates['tagless']:.1f} frames/s = {rates['tagless'] / rates['tag']:.2f}x the tag path")
+    return rates
+
+
+def bench_real_frames(rounds: int = 5) -> dict:
+    """Per-frame milliseconds, on the thesis's real 1080p Kinect frames, of the decode-only
+    ceiling, the default chain and the fast path, interleaved frame by frame in one process."""
+    from handoverlib.frames.extract import analyse_frame
+    from handoverlib.frames.objects import load_objects
+    from handoverlib.frames.tags import COARSE_DECIMATE
+    from handoverlib.frames.tracking import analyse_frame_files
+
+    root = WORKSPACE.thesis_data
+    if root is None or not (root / "objects").is_dir():
+        raise SystemExit("../shared/thesis-data is absent: no real frames to measure")
+    cv2.setNumThreads(1)
+    keep_frame_buffers()                  # as in the extraction's workers
+    frames = sorted((root / "captures" / "rgb").glob("*.jpg")) + sorted((root / "figure-frames").glob("*_frame.jpg"))
+    objects = load_objects(root / "objects")
+    ways = ("cv2.imread (the ceiling)", "whole frame, whole ROI (default)", "partial decode, coarse search")
+    seconds, results = dict.fromkeys(ways, 0.0), {}
+    folders = {}
+    for path in frames:
+        folders.setdefault(path.parent, []).append(path.name)
+    with TagDetector() as detector, TagDetector(quad_decimate=COARSE_DECIMATE) as coarse:
+        for _ in range(rounds):           # the ways alternated folder by folder: machine noise hits each alike
+            for folder, names in folders.items():
+                start = time.perf_counter()
+                for name in names:
+                    cv2.imread(str(folder / name))
+                seconds[ways[0]] += time.perf_counter() - start
+                start = time.perf_counter()
+                for name in names:        # as the default extraction reads them: decoded whole, flipped as a view
+                    data = (folder / name).read_bytes()
+                    results[folder / name] = [analyse_frame(decode_image(data)[:, ::-1], objects, detector)]
+                seconds[ways[1]] += time.perf_counter() - start
+                start = time.perf_counter()        # as the fast extraction reads a folder: in order, tracked
+                outcomes = list(analyse_frame_files(folder, names, objects, detector, decode="partial",
+                                                    tag_search="coarse", coarse_detector=coarse))
+                seconds[ways[2]] += time.perf_counter() - start
+                for name, outcome in zip(names, outcomes):
+                    results[folder / name].append(outcome.analysis)
+    tags = sum(default.pose is not None for default, _ in results.values())
+    same = sum(getattr(d.result, "reason", None) == getattr(f.result, "reason", None)
+               and (d.pose is None or abs(np.degrees(d.pose.rotation - f.pose.rotation)) < 0.05)
+               for d, f in results.values())
+    print(f"the thesis's real Kinect frames ({len(frames)}: captures/rgb and figure-frames, 1920x1080), {rounds} "
+          f"rounds, one process: a tag located on {tags} of them; the same result (reason, rotation within "
+          f"0.05 deg) from both chains on {same}")
+    n = rounds * len(frames)
+    ceiling = seconds[ways[0]] / n
+    for way in ways:
+        print(f"  {way:36s} {seconds[way] / n * 1000:7.2f} ms a frame   {ceiling / (seconds[way] / n):5.2f}x the ceiling's frames/s")
+    return {way: seconds[way] / n for way in ways}
+
+
 def _baseline_in_process(subset: Path, tmp: Path) -> tuple[float, float]:
     """Seconds of the extraction in this process with the object images kept, and with the
     second pass decoding its frames again (the previous behaviour), run one after the other."""
@@ -608,65 +701,79 @@ def bench_scaling(profile: str = "default", sessions: int = 4, repeats: int = 2,
 FAST_PATHS = {"whole frame, whole ROI (default)": {},
               "partial decode": {"decode": "partial"},
               "tracked search": {"tag_search": "tracked"},
-              "partial + tracked": {"decode": "partial", "tag_search": "tracked"}}
+              "partial + tracked": {"decode": "partial", "tag_search": "tracked"},
+              "partial + coarse": {"decode": "partial", "tag_search": "coarse"}}
 
 
 def bench_fastpath(profile: str = "ci", repeats: int = 2, workers: int = 2) -> dict:
     """Extraction frames/s and accuracy against the twin's truth of the default and the fast paths."""
     import pandas as pd
 
+    from handoverlib.classification.classes import true_classes
     from handoverlib.study import Study
     from handoverlib.study.extraction import extract_study
     from handoverlib.study.settings import StudyExtractionConfig
-    from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
+    from handoverlib.synth.evaluate import compare_extractions
     from handoverlib.workflow.profiles import load_profile
 
-    root = load_profile(profile, WORKSPACE).twin_dir          # as it is: never regenerated here
+    loaded = load_profile(profile, WORKSPACE)
+    root = loaded.twin_dir                                    # as it is: never regenerated here
     if root is None or not (root / "truth" / "frames.csv").is_file():
         raise SystemExit(f"no twin with its truth for the profile {profile!r} (make it: handover synth --profile {profile})")
     study = Study.open(root)
     frames = [f for s in study.sessions for f in s.frames()]
     truth = pd.read_csv(root / "truth" / "frames.csv")
-    ceiling = _decode_ceiling(frames, workers)
-    seconds = {name: [] for name in FAST_PATHS}
-    results = {}
+    ceilings, seconds, results = [], {name: [] for name in FAST_PATHS}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(repeats):                 # alternately: machine noise hits every way alike
+            ceilings.append(_decode_ceiling(frames, workers))
             for i, (name, options) in enumerate(FAST_PATHS.items()):
                 start = time.perf_counter()
                 results[name] = extract_study(study, Path(tmp) / f"{r}-{i}", StudyExtractionConfig(**options),
                                               workers=workers, progress=False)
                 seconds[name].append(time.perf_counter() - start)
-    base = results["whole frame, whole ROI (default)"].frames.set_index(["session", "frame"])
-    rows = {}
-    for name, result in results.items():
-        errors = evaluate_samples(result.samples, truth)["rotation_error_deg"]
-        _, found = evaluate_filter(result.frames, truth)
-        mine = result.frames.set_index(["session", "frame"]).loc[base.index]
-        differ = int((mine["status"] != base["status"]).sum()
-                     + ((mine["status"] == base["status"]) & (mine["reason"].fillna("") != base["reason"].fillna(""))).sum())
-        fps = len(frames) / float(np.median(seconds[name]))
-        rows[name] = {"frames/s": fps, "/ ceiling": fps / ceiling,
-                      "rotation error median (deg)": float(errors.median()),
-                      "rotation error p90 (deg)": float(errors.quantile(0.9)),
-                      "rotation error max (deg)": float(errors.max()),
-                      "handover found: precision": found["precision"], "handover found: recall": found["recall"],
-                      "samples": len(result.samples), "rejections": len(result.rejections),
-                      "frames whose status or reason differs from the default's": differ}
+    ceiling = float(np.median(ceilings))
+    table = compare_extractions(results, truth, loaded.settings.clustering, true_classes(study)).T
+    fps = {name: len(frames) / float(np.median(s)) for name, s in seconds.items()}
+    table.loc["frames/s"] = list(fps.values())
+    table.loc["/ ceiling"] = [f / ceiling for f in fps.values()]
     chain = _chain_rates(study, repeats)
-    for name in rows:
-        rows[name]["one process, the chain alone: frames/s"] = chain[name]
-    table = pd.DataFrame(rows)
-    default = rows["whole frame, whole ROI (default)"]["frames/s"]
-    table.loc["x the default"] = [r["frames/s"] / default for r in rows.values()]
-    table.loc["one process: x the default"] = [c / chain["whole frame, whole ROI (default)"] for c in chain.values()]
+    default = next(iter(FAST_PATHS))
+    table.loc["x the default"] = [f / fps[default] for f in fps.values()]
+    table.loc["one process, the chain alone: frames/s"] = [chain[n] for n in FAST_PATHS]
+    table.loc["one process: x the default"] = [chain[n] / chain[default] for n in FAST_PATHS]
+    command = _command_rates(root, frames, workers, repeats)
     print(f"study extraction of {len(frames)} frames ({len(study.sessions)} sessions of the {profile} twin, "
           f"1920x1080 JPEG), both passes and the filter, {workers} local processes, median of {repeats} runs each, "
-          f"alternated:")
-    print(f"  decode-only ceiling (cv2.imread of every whole frame, {workers} warm processes): {ceiling:.1f} frames/s")
-    with pd.option_context("display.width", 200, "display.max_colwidth", 30, "display.float_format", "{:.4g}".format):
+          f"alternated with the ceiling:")
+    print(f"  decode-only ceiling (cv2.imread of every whole frame, {workers} warm processes): {ceiling:.1f} frames/s "
+          f"(runs: {', '.join(f'{c:.1f}' for c in ceilings)})")
+    with pd.option_context("display.width", 220, "display.max_colwidth", 30, "display.float_format", "{:.4g}".format):
         print(table.to_string())
-    return {"ceiling": ceiling, "table": rows}
+    print(f"`handover extract {root} --decode partial --tag-search coarse --workers {workers}`, the command as a user "
+          f"runs it (its interpreter's start-up and imports included), {repeats} runs alternated with the ceiling:")
+    for (fps, ceiling_fps) in command:
+        print(f"  {fps:.1f} frames/s against a ceiling of {ceiling_fps:.1f} frames/s measured just before: "
+              f"{fps / ceiling_fps:.3f}")
+    return {"ceiling": ceiling, "table": table.to_dict(), "command": command}
+
+
+def _command_rates(root: Path, frames: list[Path], workers: int, repeats: int) -> list[tuple[float, float]]:
+    """``(frames/s of the handover extract command with the fast path, the ceiling's frames/s
+    just before it)`` of each of ``repeats`` runs."""
+    import subprocess
+    import sys
+
+    handover = Path(sys.executable).with_name("handover")
+    rates = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(repeats):
+            ceiling = _decode_ceiling(frames, workers)
+            start = time.perf_counter()
+            subprocess.run([str(handover), "extract", str(root), "--out", str(Path(tmp) / str(r)), "--decode", "partial",
+                            "--tag-search", "coarse", "--workers", str(workers)], check=True, capture_output=True)
+            rates.append((len(frames) / (time.perf_counter() - start), ceiling))
+    return rates
 
 
 def _chain_rates(study, repeats: int) -> dict[str, float]:
@@ -720,6 +827,12 @@ def main(argv: list[str] | None = None) -> int:
                                         "frames/s and accuracy against the twin's truth")
     p.add_argument("--profile", default="ci")
     p.add_argument("--repeats", type=int, default=2)
+    p = sub.add_parser("realframes", help="the default chain and the fast path vs the decode-only ceiling on the "
+                                          "thesis's real Kinect frames")
+    p.add_argument("--rounds", type=int, default=5)
+    p = sub.add_parser("tagless", help="the study extraction without tags (tag-free twin) vs the tag path, frames/s")
+    p.add_argument("--profile", default="default")
+    p.add_argument("--repeats", type=int, default=2)
     p = sub.add_parser("explorer", help="cluster explorer: a new k from the cached sweep vs recomputed")
     p.add_argument("--samples", type=int, default=3500)
     p.add_argument("--repeats", type=int, default=5)
@@ -741,6 +854,10 @@ def main(argv: list[str] | None = None) -> int:
         bench_decode(args.profile, args.frames)
     elif args.which == "fastpath":
         bench_fastpath(args.profile, args.repeats)
+    elif args.which == "realframes":
+        bench_real_frames(args.rounds)
+    elif args.which == "tagless":
+        bench_tagless(args.profile, args.repeats)
     elif args.which == "scaling":
         bench_scaling(args.profile, args.sessions, args.repeats)
     else:

@@ -28,6 +28,7 @@ import ctypes
 import ctypes.util
 import functools
 import hashlib
+import importlib
 import logging
 import multiprocessing as mp
 import os
@@ -134,11 +135,14 @@ def keep_frame_buffers() -> bool:
     return bool(mallopt(_M_MMAP_THRESHOLD, 64 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, 256 << 20))
 
 
-def _ignore_interrupts() -> None:
-    """A pool process leaves Ctrl-C to its parent, which stops the pool: no traceback of each worker."""
+def _start_pool_process(preload: tuple[str, ...] = ()) -> None:
+    """A pool process leaves Ctrl-C to its parent, which stops the pool (no traceback of each
+    worker), and imports ``preload`` while the parent is still listing its tasks."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for module in preload:
+        importlib.import_module(module)
 
 
 def _run_in_worker(task: Any, fn: Callable, init: Callable, init_args: tuple, init_key: str,
@@ -161,7 +165,10 @@ class Engine:
     pool of processes, one Dask client (and ``LocalCluster``), started once.
 
     Use it as a context manager; :meth:`map` runs a round. ``workers`` and ``scheduler`` are
-    :func:`map_tasks`'s.
+    :func:`map_tasks`'s. ``preload``: modules the pool's processes import as they start (the
+    modules of the tasks' functions), so that the pool is started on entering and its processes'
+    imports overlap the caller's own work before the first round (the extraction's hashing of
+    every frame).
 
     Raises
     ------
@@ -169,11 +176,11 @@ class Engine:
         On entering: the scheduler cannot be reached.
     """
 
-    def __init__(self, workers: int = 1, scheduler: str | None = None):
+    def __init__(self, workers: int = 1, scheduler: str | None = None, *, preload: tuple[str, ...] = ()):
         check_workers(workers)
         if scheduler is not None:
             check_scheduler(scheduler)
-        self.workers, self.scheduler = workers, scheduler
+        self.workers, self.scheduler, self.preload = workers, scheduler, tuple(preload)
         self._pool = self._client = self._cluster = None
         # a process prepared by another engine (a long-lived Dask worker, this process) prepares
         # itself again: the files behind the same arguments may have changed since
@@ -182,7 +189,20 @@ class Engine:
     def __enter__(self) -> "Engine":
         if self.scheduler is not None:
             self._client, self._cluster = _dask_client(self.scheduler, self.workers)
+        else:
+            self.start_processes()
         return self
+
+    def start_processes(self) -> None:
+        """Start the local pool now, when it has ``preload`` and more than one worker (no Dask
+        scheduler), so that its processes' imports overlap what the caller does next."""
+        if self.scheduler is None and self.workers > 1 and self.preload and self._pool is None:
+            self._start_pool()
+
+    def _start_pool(self) -> None:
+        # spawn, not fork: a forked child can inherit a locked OpenCV thread pool and hang
+        self._pool = mp.get_context("spawn").Pool(self.workers, initializer=_start_pool_process,
+                                                  initargs=(self.preload,))
 
     def __exit__(self, *exc) -> None:
         self.close()
@@ -209,8 +229,8 @@ class Engine:
         if self._client is not None:
             yield from _on_dask(self._client, fn, tasks, init, init_args, key, self.scheduler, ordered)
         elif self.workers > 1:
-            if self._pool is None:       # spawn, not fork: a forked child can inherit a locked OpenCV thread pool and hang
-                self._pool = mp.get_context("spawn").Pool(self.workers, initializer=_ignore_interrupts)
+            if self._pool is None:
+                self._start_pool()
             run = functools.partial(_run_in_worker, fn=fn, init=init, init_args=init_args, init_key=key,
                                     caller=os.getpid())
             yield from (self._pool.imap if ordered else self._pool.imap_unordered)(run, tasks)

@@ -414,11 +414,13 @@ def _check_box(box, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
     return x0, y0, x1, y1
 
 
-def _decode_partial(data: bytes, box: tuple[int, int, int, int], out: np.ndarray | None) -> np.ndarray | None:
+def _decode_partial(data: bytes, box: tuple[int, int, int, int], out: np.ndarray | None,
+                    to_bottom: bool = True) -> np.ndarray | None:
     """The box of a JPEG decoded by libturbojpeg (cropped and skipped scanlines), None where the
     fast path refuses it: no library, a layout :func:`_sequential_layout` does not take, an EXIF
     block, a box outside the header's size, or any error or warning of the decoder (damaged or
-    cut-short data: a premature end is a warning, as every row to the bottom is decoded)."""
+    cut-short data: a premature end is a warning, as every row to the bottom is decoded unless
+    not ``to_bottom``)."""
     turbo = _turbojpeg()
     layout = _sequential_layout(data) if turbo is not None and not _has_exif(data) else None
     if layout is None:
@@ -438,12 +440,13 @@ def _decode_partial(data: bytes, box: tuple[int, int, int, int], out: np.ndarray
     if (lib.tj3Get(handle, _TJPARAM_JPEGWIDTH), lib.tj3Get(handle, _TJPARAM_JPEGHEIGHT)) != (width, height) \
             or lib.tj3Get(handle, _TJPARAM_COLORSPACE) not in (_TJCS_YCbCr, _TJCS_GRAY):
         return None
-    whole = (ax, y0, bx) == (0, 0, width)
-    if lib.tj3SetCroppingRegion(handle, _Region(0, 0, 0, 0) if whole else _Region(ax, y0, bx - ax, height - y0)) != 0:
-        log.debug("tj3SetCroppingRegion refused %s: %s", (ax, y0, bx, height), turbo.error(handle))
+    bottom = height if to_bottom else y1
+    whole = (ax, y0, bx, bottom) == (0, 0, width, height)
+    if lib.tj3SetCroppingRegion(handle, _Region(0, 0, 0, 0) if whole else _Region(ax, y0, bx - ax, bottom - y0)) != 0:
+        log.debug("tj3SetCroppingRegion refused %s: %s", (ax, y0, bx, bottom), turbo.error(handle))
         return None
     if out is None:
-        target = np.empty((height - y0, bx - ax, 3), np.uint8)
+        target = np.empty((bottom - y0, bx - ax, 3), np.uint8)
         address, pitch, view = target.ctypes.data, target.strides[0], target[:y1 - y0, x0 - ax:x1 - ax]
     else:
         address, pitch, view = out.ctypes.data + y0 * out.strides[0] + ax * 3, out.strides[0], out[y0:y1, x0:x1]
@@ -454,7 +457,7 @@ def _decode_partial(data: bytes, box: tuple[int, int, int, int], out: np.ndarray
 
 
 def decode_region(data: bytes, box: tuple[int, int, int, int], *, name: str = "<bytes>",
-                  out: np.ndarray | None = None) -> np.ndarray:
+                  out: np.ndarray | None = None, to_bottom: bool = True) -> np.ndarray:
     """The pixels of :func:`decode_image` (BGR ``uint8``) inside ``box``, decoding little else.
 
     A JPEG is decoded by libturbojpeg with its rows above the box skipped and the columns
@@ -485,6 +488,11 @@ def decode_region(data: bytes, box: tuple[int, int, int, int], *, name: str = "<
         is decoded into its place there (the pixels beside it, up to one iMCU either side and down
         to the bottom, may be overwritten too; the others are left as they were) and the returned
         array is the view ``out[y0:y1, x0:x1]``.
+    to_bottom : bool
+        Decode every row below the box too (default), so that a JPEG cut short or damaged
+        anywhere is refused as :func:`decode_image` refuses it. False stops at the box's last
+        row (0.6x the time for the twin's ROI): the box's pixels are still a full decode's, but
+        damage below the box goes unnoticed.
 
     Returns
     -------
@@ -506,7 +514,7 @@ def decode_region(data: bytes, box: tuple[int, int, int, int], *, name: str = "<
         raise ValueError(f"out must be a writable C-contiguous ({height}, {width}, 3) uint8 array, not "
                          f"{out.dtype} {out.shape}")
     if is_jpeg and not turned:
-        fast = _decode_partial(data, _check_box(box, (height, width)), out)
+        fast = _decode_partial(data, _check_box(box, (height, width)), out, to_bottom)
         if fast is not None:
             return fast
     image = decode_image(data, name=name)

@@ -36,8 +36,10 @@ from handoverlib.study.observation import observation_panel
 from handoverlib.study.settings import StudyExtractionConfig
 from handoverlib.frames.extract import ExtractionConfig
 from handoverlib.study import StudyError
-from handoverlib.synth.evaluate import evaluate_filter, evaluate_samples
+from handoverlib.synth.evaluate import compare_extractions, evaluate_filter, evaluate_samples
 from handoverlib.workflow.notebook import open_section
+from handoverlib.workflow.pipeline import study_extraction
+from handoverlib.classification.classes import true_classes
 
 nb = open_section(profile, "extraction", reports_dir=reports_dir, overrides=overrides)
 study = nb.study
@@ -131,3 +133,20 @@ if truth is not None:
                                                     "grasp_area_ratio": "grasp area, found / true"})
     nb.figure("errors_vs_truth", fig, data=summary)
     display(summary.round(3))
+
+# %% [markdown]
+# ## The fast path against the whole-ROI search, against the truth
+#
+# `handover extract --decode partial --tag-search coarse` decodes only the rows and columns the
+# chain reads and searches for the tag at half resolution first, then at full resolution around
+# what it found (and around the last frame's tag). The corrected convention only: `thesis-code`
+# keeps the author's detection.
+
+# %%
+if truth is not None and nb.settings.convention == "corrected":
+    fast = study_extraction(study, nb.profile.extraction_dir("auto-fast"), "corrected", not nb.quiet,
+                            nb.settings.scheduler, decode="partial", tag_search="coarse")
+    side_by_side = compare_extractions({"whole frames, whole ROI (default)": result, "partial decode, coarse search": fast},
+                                       truth, nb.settings.clustering, true_classes(study))
+    nb.table("fast_path_vs_roi_search", side_by_side)
+    display(side_by_side.round(4))

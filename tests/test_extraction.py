@@ -63,6 +63,19 @@ def test_skin_is_calibrated_per_giver(ci_study, ci_extraction):
         assert row.ycrcb_max[1] - row.ycrcb_min[1] <= 40        # narrower than the thesis's 40-wide Cr box
 
 
+def test_occluder_pixels_of_an_object_seen_as_its_reference_are_none(ci_study, rng):
+    from handoverlib.study.skin import occluder_pixels
+
+    obj = next(iter(ci_study.objects.values()))
+    assert occluder_pixels(obj.image, obj.image, obj.mask, rng).shape == (0, 3)
+    covered = obj.image.copy()
+    ys, xs = np.nonzero(cv2.erode(obj.mask, np.ones((15, 15), np.uint8)))
+    covered[ys[: len(ys) // 4], xs[: len(xs) // 4]] = (60, 110, 210)          # a hand over a quarter of it
+    pixels = occluder_pixels(covered, obj.image, obj.mask, rng, max_pixels=10 ** 6)
+    expected = cv2.cvtColor(np.array([[[60, 110, 210]]], np.uint8), cv2.COLOR_BGR2YCrCb)[0, 0]
+    assert len(pixels) == len(ys) // 4 and (pixels == expected).all()
+
+
 def test_an_interrupted_run_finishes_with_the_same_tables(ci_study, ci_extraction, tmp_path):
     out = tmp_path / "resumed"
     code = (f"from handoverlib.study.extraction import extract_study\n"
@@ -225,7 +238,7 @@ def test_each_frame_is_decoded_once_and_the_tables_are_the_same(ci_study, ci_ext
     once = extract_study(ci_study, tmp_path / "once", workers=1, progress=False)
     frames = sum(len(s.frames()) for s in ci_study.sessions)
     assert len(decoded) == len(set(decoded)) == frames
-    assert not list((tmp_path / "once" / "cache").glob("*.objects.npz")), "the kept objects outlive the run"
+    assert not list((tmp_path / "once" / "cache").glob("*.objects*.npz")), "the kept objects outlive the run"
     decoded.clear()
     monkeypatch.setattr(extraction, "_read_kept_objects", lambda *args: {})
     twice = extract_study(ci_study, tmp_path / "twice", workers=1, progress=False)
@@ -263,7 +276,8 @@ def test_the_extract_command_passes_the_fast_paths(monkeypatch, tmp_path, capsys
     from handoverlib.workflow.cli import build_parser, main
 
     defaults, study = build_parser().parse_args(["extract", "study"]), StudyExtractionConfig()
-    assert (defaults.decode, defaults.tag_search) == (study.decode, study.tag_search)
+    assert (defaults.decode, defaults.tag_search, defaults.observation) == (study.decode, study.tag_search,
+                                                                            study.observation)
     seen = []
 
     def fake(study, out, settings, **kwargs):
@@ -274,5 +288,36 @@ def test_the_extract_command_passes_the_fast_paths(monkeypatch, tmp_path, capsys
     assert main(["extract", str(tmp_path), "--out", str(tmp_path / "out"), "--decode", "partial",
                  "--tag-search", "tracked"]) == 0
     assert (seen[0].decode, seen[0].tag_search) == ("partial", "tracked")
+    assert main(["extract", str(tmp_path), "--out", str(tmp_path / "out"), "--tag-search", "coarse"]) == 0
+    assert main(["extract", str(tmp_path), "--out", str(tmp_path / "out"), "--observation", "tagless"]) == 0
+    assert seen[1].tag_search == "coarse" and seen[2].observation == "tagless"
     assert main(["extract", str(tmp_path), "--convention", "thesis-code", "--decode", "partial"]) == 2
-    assert len(seen) == 1 and "thesis-code convention" in capsys.readouterr().err
+    assert len(seen) == 3 and "thesis-code convention" in capsys.readouterr().err
+    assert main(["extract", str(tmp_path), "--observation", "tagless", "--tag-search", "coarse"]) == 2
+    assert len(seen) == 3 and "tagless" in capsys.readouterr().err
+
+
+def test_extractions_compared_against_the_truth(ci_study, ci_extraction):
+    from handoverlib.classification.classes import true_classes
+    from handoverlib.clustering.settings import ClusteringConfig
+    from handoverlib.synth.evaluate import compare_extractions
+
+    fewer = extraction_with_fewer_samples(ci_extraction)
+    table = compare_extractions({"all": ci_extraction, "fewer": fewer}, ci_study.truth("frames"), ClusteringConfig(),
+                                true_classes(ci_study))
+    assert list(table.index) == ["all", "fewer"]
+    assert table.loc["all", "samples"] == len(ci_extraction.samples) == table.loc["fewer", "samples"] + 1
+    assert table.loc["all", "frames_differing_from_first"] == 0 == table.loc["fewer", "frames_differing_from_first"] - 1
+    assert 0 < table.loc["all", "rotation_error_median_deg"] < 1 and table.loc["all", "k"] >= 2
+    assert 0 <= table.loc["all", "ari"] <= 1 and 0 < table.loc["all", "recall"] <= 1
+
+
+def extraction_with_fewer_samples(run):
+    """``run`` with its first sample rejected (as the filter would)."""
+    from dataclasses import replace
+
+    first = run.samples.iloc[0]
+    frames = run.frames.copy()
+    hit = (frames["session"] == first["session"]) & (frames["frame"] == first["frame"])
+    frames.loc[hit, ["status", "reason"]] = ["rejected", "object-moving"]
+    return replace(run, frames=frames, samples=run.samples.iloc[1:].reset_index(drop=True))

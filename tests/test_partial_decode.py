@@ -62,6 +62,31 @@ def test_every_kind_opencv_writes_gives_a_full_decodes_pixels(kind, rng):
         _assert_region(data, box, full, fast=True)
 
 
+@pytest.mark.parametrize("kind", ["4:2:0", "4:2:2", "4:4:4", "grey"])
+def test_stopping_at_the_boxs_last_row_gives_the_same_pixels(kind, rng):
+    picture = _picture(rng, (190, 157))
+    if kind == "grey":
+        data = cv2.imencode(".jpg", cv2.cvtColor(picture, cv2.COLOR_BGR2GRAY))[1].tobytes()
+    else:
+        data = cv2.imencode(".jpg", picture, JPEG_KINDS[kind])[1].tobytes()
+    full = decode_image(data)
+    for box in _boxes(rng, full.shape[1], full.shape[0]):
+        x0, y0, x1, y1 = box
+        assert np.array_equal(decode_region(data, box, to_bottom=False), full[y0:y1, x0:x1]), box
+        assert _decode_partial(data, box, None, to_bottom=False) is not None, box
+
+
+def test_a_jpeg_cut_short_below_the_box_is_refused_only_when_decoded_to_the_bottom(rng):
+    data = cv2.imencode(".jpg", _picture(rng, (480, 320)))[1].tobytes()
+    full = decode_image(data)
+    cut = data[:len(data) * 3 // 4] + b"\xff\xd9"           # the last quarter of the scan lost
+    box = (40, 16, 200, 120)                                 # well above the cut
+    with pytest.raises(UnreadableImageError):
+        decode_region(cut, box)
+    region = decode_region(cut, box, to_bottom=False)        # damage below the box goes unnoticed
+    assert np.array_equal(region, full[16:120, 40:200])
+
+
 def test_the_region_lands_in_its_place_in_out(rng):
     data = cv2.imencode(".jpg", _picture(rng, (200, 300)))[1].tobytes()
     full = decode_image(data)

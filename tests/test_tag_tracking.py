@@ -10,7 +10,8 @@ import pytest
 
 from handoverlib.errors import SettingsError
 from handoverlib.frames.extract import ExtractionConfig, Observation, analyse_frame, locate_object
-from handoverlib.frames.tags import THRESHOLD_TILE, Roi, detect_in_roi, detect_in_window, search_window
+from handoverlib.frames.tags import (COARSE_DECIMATE, THRESHOLD_TILE, Roi, TagDetector, detect_coarse_then_fine,
+                                      detect_in_roi, detect_in_window, search_window)
 from handoverlib.frames.tracking import analyse_frame_files
 from handoverlib.imageio import read_image
 from handoverlib.study.settings import StudyExtractionConfig
@@ -67,6 +68,21 @@ def test_a_tag_in_the_window_is_found_where_the_roi_search_finds_it(ci_study, de
     assert compared >= 20, f"only {compared} frames of the ci twin showed one tag"
 
 
+def test_the_coarse_search_finds_what_the_roi_search_finds(ci_study, detector):
+    folder, names = _ci_frames(ci_study, 2)
+    found = 0
+    with TagDetector(quad_decimate=COARSE_DECIMATE) as coarse:
+        for name in names:
+            frame = read_image(folder / name, mirrored=True)
+            expected = detect_in_roi(detector, frame, Roi())
+            tags = detect_coarse_then_fine(coarse, detector, frame, ROI_BOX)
+            assert [t.tag_id for t in tags] == [t.tag_id for t in expected], name
+            for a, b in zip(tags, expected):
+                assert np.abs(a.corners - b.corners).max() < 0.2, name
+            found += len(tags)
+    assert found >= 20, f"only {found} tags in a session of the ci twin"
+
+
 def _same_analysis(a, b) -> bool:
     if type(a.result) is not type(b.result) or getattr(a.result, "reason", None) != getattr(b.result, "reason", None):
         return False
@@ -89,11 +105,11 @@ def test_the_partial_decode_changes_no_frames_analysis(ci_study, detector):
         assert _same_analysis(o.analysis, expected), o.name
 
 
-@pytest.mark.parametrize("decode", ["partial", "full"])
-def test_the_tracked_search_finds_what_the_roi_search_finds(ci_study, detector, decode):
+@pytest.mark.parametrize("decode, tag_search", [("partial", "tracked"), ("full", "tracked"), ("partial", "coarse")])
+def test_the_tracked_search_finds_what_the_roi_search_finds(ci_study, detector, decode, tag_search):
     objects = ci_study.objects
     folder, names = _ci_frames(ci_study)
-    outcomes = list(analyse_frame_files(folder, names, objects, detector, decode=decode, tag_search="tracked",
+    outcomes = list(analyse_frame_files(folder, names, objects, detector, decode=decode, tag_search=tag_search,
                                         reanchor_every=3))
     searches = [o.search for o in outcomes]
     assert searches[0] == "roi" and "window" in searches, searches
@@ -123,6 +139,22 @@ def test_an_unreadable_frame_is_an_outcome_and_restarts_the_search(ci_study, det
     assert outcomes[2].search == "roi"
 
 
+def test_a_frame_cut_short_below_its_roi_after_one_without_a_tag_is_read_from_its_roi(ci_study, detector, tmp_path):
+    from handoverlib.frames.extract import RejectionReason
+
+    folder, names = _ci_frames(ci_study)
+    first = [n for n in names if not detect_in_roi(detector, read_image(folder / n, mirrored=True), Roi())][:2]
+    assert len(first) == 2, "the ci twin's first session has frames without a tag"
+    data = (folder / first[1]).read_bytes()
+    (tmp_path / first[0]).write_bytes((folder / first[0]).read_bytes())
+    (tmp_path / first[1]).write_bytes(data[:len(data) * 15 // 16] + b"\xff\xd9")   # the bottom rows lost
+    with pytest.raises(Exception):
+        read_image(tmp_path / first[1], mirrored=True)
+    outcomes = list(analyse_frame_files(tmp_path, first, ci_study.objects, detector, tag_search="coarse"))
+    # rejected either way; from its ROI alone, the reason is the ROI's
+    assert outcomes[1].error is None and outcomes[1].analysis.result.reason == RejectionReason.NO_TAG_IN_ROI
+
+
 def test_the_partial_decode_gives_the_default_extractions_tables(ci_study, ci_extraction, tmp_path):
     from handoverlib.study.extraction import extract_study
 
@@ -132,10 +164,11 @@ def test_the_partial_decode_gives_the_default_extractions_tables(ci_study, ci_ex
         pd.testing.assert_frame_equal(getattr(fast, name), getattr(ci_extraction, name), check_exact=True)
 
 
-def test_the_tracked_extraction_keeps_every_frames_status(ci_study, ci_extraction, tmp_path):
+@pytest.mark.parametrize("tag_search", ["tracked", "coarse"])
+def test_the_tracked_extraction_keeps_every_frames_status(ci_study, ci_extraction, tmp_path, tag_search):
     from handoverlib.study.extraction import extract_study
 
-    tracked = extract_study(ci_study, tmp_path / "tracked", StudyExtractionConfig(decode="partial", tag_search="tracked"),
+    tracked = extract_study(ci_study, tmp_path / "tracked", StudyExtractionConfig(decode="partial", tag_search=tag_search),
                             workers=2, progress=False)
     keys = ["session", "frame"]
     merged = ci_extraction.frames.merge(tracked.frames, on=keys, suffixes=("", "_tracked"))
@@ -147,7 +180,7 @@ def test_the_tracked_extraction_keeps_every_frames_status(ci_study, ci_extractio
 
 def test_the_thesis_code_convention_refuses_the_fast_paths(ci_study, detector):
     thesis = ExtractionConfig(convention="thesis-code")
-    for options in ({"decode": "partial"}, {"tag_search": "tracked"}):
+    for options in ({"decode": "partial"}, {"tag_search": "tracked"}, {"tag_search": "coarse"}):
         with pytest.raises(SettingsError, match="thesis-code"):
             StudyExtractionConfig(frame=thesis, **options)
     StudyExtractionConfig(frame=thesis)                       # the defaults stay its own

@@ -223,3 +223,75 @@ def test_template_method_is_a_setting():
     assert TaglessConfig().method == "colour"
     with pytest.raises(SettingsError):
         TaglessConfig(method="edges")
+
+
+# ----------------------------------------------------------------------------- into the extraction
+def test_a_located_object_runs_the_tag_paths_chain_with_its_pose(library, locator, detector):
+    from handoverlib.frames.extract import Observation, Rejection, RejectionReason, locate_object
+    from handoverlib.frames.tagless import observe_tagless, pose_as_tag
+
+    objects = library[0]
+    frame, H = frame_with(library, 3, 37, scale=0.62)
+    pose = locator.locate(frame)
+    assert isinstance(pose, TaglessPose), pose
+    tag = pose_as_tag(pose, objects[3])
+    assert tag.tag_id == 3 and np.allclose(tag.corners, cv2.perspectiveTransform(
+        objects[3].tag_corners.reshape(-1, 1, 2), pose.homography).reshape(4, 2))
+    located = locate_object(frame, objects, detector, tags=[tag])
+    assert abs(np.degrees(located.rotation - pose.rotation)) < 1e-4          # the pose's rotation
+    assert np.allclose(located.homography, pose.homography / pose.homography[2, 2], rtol=1e-5, atol=1e-4)
+    analysis, tracked = observe_tagless(frame, locator, objects, detector)
+    assert tracked is not None and tracked.tag_id == 3
+    # the chain's own result (an observation, or no-skin), from the pose located
+    assert isinstance(analysis.result, Observation) or analysis.result.reason == RejectionReason.NO_SKIN
+    assert analysis.pose is not None and abs(analysis.pose.rotation - pose.rotation) < 1e-6
+    empty = np.full((1080, 1920, 3), WALL, np.uint8)
+    missed, none = observe_tagless(empty, locator, objects, detector)
+    assert none is None and missed.result.reason == RejectionReason.NO_OBJECT_FOUND and missed.pose is None
+
+
+def test_the_tagless_observation_refuses_what_reads_tags():
+    from handoverlib.errors import SettingsError
+    from handoverlib.frames.extract import ExtractionConfig
+    from handoverlib.study.settings import StudyExtractionConfig
+
+    StudyExtractionConfig(observation="tagless")
+    for options in ({"decode": "partial"}, {"tag_search": "coarse"},
+                    {"frame": ExtractionConfig(convention="thesis-code")}):
+        with pytest.raises(SettingsError, match="tagless"):
+            StudyExtractionConfig(observation="tagless", **options)
+
+
+def test_a_tagless_profile_takes_the_corrected_convention(tmp_path):
+    from handoverlib.errors import SettingsError
+    from handoverlib.workflow.profiles import ProfileConfig
+
+    assert ProfileConfig(observation="tagless").observation == "tagless"
+    with pytest.raises(SettingsError, match="tagless"):
+        ProfileConfig(observation="tagless", convention="thesis-code")
+
+
+@pytest.mark.slow
+def test_the_tag_free_twin_extracted_without_tags(tagfree_study, tmp_path):
+    """``observation="tagless"`` end to end: every frame a row, misses named, the samples the
+    tag path's columns, the same tables with one worker and two."""
+    import pandas as pd
+
+    from handoverlib.frames.extract import RejectionReason
+    from handoverlib.study.extraction import extract_study
+    from handoverlib.study.settings import StudyExtractionConfig
+
+    settings = StudyExtractionConfig(observation="tagless")
+    sessions = tagfree_study.sessions[:1]
+    one = extract_study(tagfree_study, tmp_path / "one", settings, workers=1, progress=False)
+    two = extract_study(tagfree_study, tmp_path / "two", settings, workers=2, progress=False)
+    pd.testing.assert_frame_equal(one.frames, two.frames)
+    frames = sum(len(s.frames()) for s in tagfree_study.sessions)
+    assert len(one.frames) == frames and sessions
+    reasons = set(one.frames["reason"].dropna()) - {""}
+    assert reasons <= {r.value for r in RejectionReason}
+    assert {RejectionReason.NO_OBJECT_FOUND.value, RejectionReason.AMBIGUOUS_POSE.value} & reasons
+    assert len(one.samples) > 0 and {"object", "rotation_deg", "grasp_cx", "tag_x0"} <= set(one.samples.columns)
+    truth = tagfree_study.truth("frames").set_index(["session", "frame"])
+    named = truth.loc[list(zip(one.samples["session"], one.samples["frame"])), "object"].to_numpy()
+    assert (one.samples["object"].to_numpy() == named).mean() >= 0.8      # the object it names is mostly right

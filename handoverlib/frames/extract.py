@@ -38,6 +38,8 @@ class RejectionReason(str, enum.Enum):
     NO_SKIN = "no-skin"
     CROP_OUTSIDE_FRAME = "crop-outside-frame"          # thesis-code: the author's crop cannot pad
     NO_TAG_IN_CROP = "no-tag-in-crop"                  # thesis-code: the second detection failed
+    NO_OBJECT_FOUND = "no-object-found"                # tag-free observation: no known object held in the ROI
+    AMBIGUOUS_POSE = "ambiguous-pose"                  # tag-free: another pose (a half turn) fits about as well
 
 
 @dataclass(frozen=True)

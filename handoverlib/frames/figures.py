@@ -65,14 +65,6 @@ def plot_masks(objects: Iterable[ReferenceObject], ncols: int = 5) -> plt.Figure
     return fig
 
 
-def draw_grasp(object_image: np.ndarray, grasp, colour=(0, 0, 255)) -> np.ndarray:
-    """A copy of a masked object (reference pose) with the grasp's rotated rectangle and centre."""
-    out = object_image.copy()
-    cv2.drawContours(out, [np.round(grasp.box_points()).astype(np.int32)], 0, colour, 2)
-    cv2.circle(out, tuple(int(v) for v in grasp.centre), 4, colour, -1)
-    return out
-
-
 def plot_observations(rows: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]) -> plt.Figure:
     """Fig 3.5-3.7: per row a title, the frame (BGR), the tag centre (x, y) to zoom on, and the
     masked object in reference pose with its grasp drawn."""

@@ -164,3 +164,12 @@ def find_grasp(object_image: np.ndarray, skin: SkinRange = SkinRange(),
     """
     regions = skin_regions(object_image, skin, min_area, convention)
     return grasp_from_contour(regions[0]) if regions else None
+
+
+def draw_grasp(object_image: np.ndarray, grasp, colour=(0, 0, 255)) -> np.ndarray:
+    """A copy of a masked object (reference pose) with the grasp's rotated rectangle and centre
+    (BGR ``colour``, OpenCV drawing: no matplotlib)."""
+    out = object_image.copy()
+    cv2.drawContours(out, [np.round(grasp.box_points()).astype(np.int32)], 0, colour, 2)
+    cv2.circle(out, tuple(int(v) for v in grasp.centre), 4, colour, -1)
+    return out

@@ -88,13 +88,14 @@ import numpy as np
 
 from handoverlib.config import Validated, bounded
 from handoverlib.errors import SettingsError
+from handoverlib.frames.extract import Detector, ExtractionConfig, FrameAnalysis, Rejection, RejectionReason, analyse_frame
 from handoverlib.frames.geometry import object_rotation
 from handoverlib.frames.objects import ReferenceObject, label_region, untagged_silhouette
-from handoverlib.frames.tags import Roi
+from handoverlib.frames.tags import Roi, TagDetection
 
-NO_OBJECT_FOUND = "no-object-found"
-AMBIGUOUS_POSE = "ambiguous-pose"
-FRAME_TOO_SMALL = "frame-too-small"
+NO_OBJECT_FOUND = RejectionReason.NO_OBJECT_FOUND.value
+AMBIGUOUS_POSE = RejectionReason.AMBIGUOUS_POSE.value
+FRAME_TOO_SMALL = RejectionReason.FRAME_TOO_SMALL.value
 
 
 @dataclass(frozen=True)
@@ -916,3 +917,44 @@ def _turn_degrees(a: float, b: float) -> float:
 def _template_distinct(a: _Candidate, b: _Candidate, degrees: float, px: float) -> bool:
     return (a.tag_id != b.tag_id or _turn_degrees(a.theta, b.theta) > degrees
             or np.hypot(a.x - b.x, a.y - b.y) > px)
+
+
+# ----------------------------------------------------------------------------- into the chain
+def pose_as_tag(pose: TaglessPose, obj: ReferenceObject) -> TagDetection:
+    """The tag a located object would show: its reference's tag corners and centre carried into
+    the frame by the pose's homography (``decision_margin``: the pose's score).
+
+    Given to :func:`~handoverlib.frames.extract.analyse_frame` as the frame's tags, it makes the
+    tag path's chain (crop, homography, rotation, grasp, features) run unchanged: the homography
+    it fits to these corners is the pose's, and so is the rotation.
+    """
+    corners = cv2.perspectiveTransform(np.asarray(obj.tag_corners, np.float64).reshape(-1, 1, 2), pose.homography)
+    centre = cv2.perspectiveTransform(np.asarray(obj.tag_centre, np.float64).reshape(1, 1, 2), pose.homography)
+    return TagDetection(obj.tag_id, corners.reshape(4, 2), centre.reshape(2), float(pose.score), 0)
+
+
+def observe_tagless(frame: np.ndarray, locator: TaglessLocator, objects: Mapping[int, ReferenceObject],
+                    detector: Detector, settings: ExtractionConfig = ExtractionConfig(),
+                    previous: TaglessPose | None = None) -> tuple[FrameAnalysis, TaglessPose | None]:
+    """The extraction chain on one unmirrored frame with the object found without its tag.
+
+    The locator's pose becomes the frame's tag (:func:`pose_as_tag`) and
+    :func:`~handoverlib.frames.extract.analyse_frame` does the rest, as for a tag. A miss is a
+    rejection with its reason (``no-object-found``, ``ambiguous-pose``, ``frame-too-small``), and
+    so is a pose whose tag place (the reference tag's centre, carried) lies outside the ROI, as a
+    tag outside it is not seen (``no-object-found``).
+
+    Returns
+    -------
+    FrameAnalysis, TaglessPose or None
+        The analysis, and the pose to track from in the next frame (None after a miss).
+    """
+    found = locator.locate(frame, previous)
+    if isinstance(found, TaglessMiss):
+        return FrameAnalysis(Rejection(RejectionReason(found.reason), found.detail)), None
+    tag = pose_as_tag(found, objects[found.tag_id])
+    x0, y0, x1, y1 = settings.roi.bounds(frame.shape)
+    if not (x0 <= tag.centre[0] < x1 and y0 <= tag.centre[1] < y1):
+        return FrameAnalysis(Rejection(RejectionReason.NO_OBJECT_FOUND,
+                                       f"object {found.tag_id} found with its tag place outside the ROI")), found
+    return analyse_frame(frame, objects, detector, settings, tags=[tag]), found

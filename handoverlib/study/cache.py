@@ -5,9 +5,10 @@ A session's cache is data, never code: under ``<out>/cache/``, a parquet table o
 key over the settings and the content of every frame and reference file (:func:`file_digest`), so
 an interrupted run continues where it stopped, a changed setting or file recomputes what it
 affects, and a damaged cache is recomputed. Beside a first-pass session's cache,
-``<session>.<key>.objects.npz`` keeps every located object as seen in reference pose
-(:func:`kept_object`, :func:`restore_object`) for the calibrated pass; the extraction removes it
-when the run ends.
+``<session>.<key>.objects-<chunk>.npz`` keeps every located object of a chunk of its frames as
+seen in reference pose (:func:`kept_object`, :func:`restore_object`; written by the worker that
+located them, so the images never travel through the engine) for the calibrated pass; the
+extraction removes them when the run ends.
 """
 from __future__ import annotations
 
@@ -166,22 +167,32 @@ def _write_kept_objects(path: Path, kept: dict[str, tuple[np.ndarray, np.ndarray
     arrays = {}
     for name, (vector, box) in kept.items():
         arrays[f"pose:{name}"], arrays[f"box:{name}"] = vector, box
+    path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(path) as f:
         np.savez(f, **arrays)
 
 
-def _read_kept_objects(path: str, names: tuple[str, ...], objects: ObjectLibrary) -> dict:
-    """The kept objects of ``names`` found in the file (restored); {} when it cannot be read."""
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            present = set(archive.files)
-            return {name: restore_object(archive[f"pose:{name}"], archive[f"box:{name}"], objects)
-                    for name in names if f"pose:{name}" in present and f"box:{name}" in present}
-    except Exception as exc:      # absent here (another machine's disk) or damaged: decode the frames again
-        log.warning("kept objects %s unusable (%s: %s); decoding those frames again", path, type(exc).__name__, exc)
-        return {}
+def _read_kept_objects(paths: tuple[str, ...], names: tuple[str, ...], objects: ObjectLibrary) -> dict:
+    """The kept objects of ``names`` found in the files (restored); a file that cannot be read
+    gives none (its frames are decoded again)."""
+    restored, wanted = {}, set(names)
+    for path in paths:
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                present = set(archive.files)
+                restored.update({name: restore_object(archive[f"pose:{name}"], archive[f"box:{name}"], objects)
+                                 for name in wanted if f"pose:{name}" in present and f"box:{name}" in present})
+        except Exception as exc:      # absent here (another machine's disk) or damaged: decode the frames again
+            log.warning("kept objects %s unusable (%s: %s); decoding those frames again", path, type(exc).__name__, exc)
+    return restored
 
 
-def _kept_path(cache: Path) -> Path:
-    """The located objects a first-pass session cache keeps for the second pass."""
-    return cache.with_suffix(".objects.npz")
+def _kept_path(cache: Path, chunk: int) -> Path:
+    """The located objects of the chunk of frames from ``chunk`` a first-pass session cache keeps
+    for the second pass."""
+    return cache.with_suffix(f".objects-{chunk}.npz")
+
+
+def _kept_paths(cache: Path) -> list[Path]:
+    """Every chunk's kept objects of a first-pass session cache found on disk."""
+    return sorted(cache.parent.glob(cache.with_suffix("").name + ".objects-*.npz"))

@@ -22,7 +22,8 @@ frames again, with a log line; the tables are the same either way.
 Two options, off by default, make it faster on a JPEG folder
 (:mod:`handoverlib.frames.tracking`): ``decode="partial"`` decodes only the rows and columns the
 chain reads (the same pixels, so the same tables), ``tag_search="tracked"`` searches a window
-around the tag of the frame before first (within a chunk; part of the cache key).
+around the tag of the frame before first (within a chunk; part of the cache key), and
+``tag_search="coarse"`` also searches the whole ROI at half resolution first.
 
 Work runs on an :class:`~handoverlib.engine.Engine` (one for both passes) over chunks of frames
 with a progress bar. Each session's result is cached under ``<out>/cache/``
@@ -54,7 +55,7 @@ from handoverlib.frames.grasp import Grasp, SkinRange
 from handoverlib.frames.objects import ObjectLibrary
 from handoverlib.engine import Engine
 from handoverlib.files import LOCK_NAME, atomic_writes, check_writable, output_lock
-from handoverlib.study.cache import (_digest, _kept_path, _objects_key, _read_cache, _read_kept_objects,
+from handoverlib.study.cache import (_digest, _kept_path, _kept_paths, _objects_key, _read_cache, _read_kept_objects,
                                      _session_key, _source_listing, _write_atomically, _write_kept_objects,
                                      kept_object)
 from handoverlib.study.observation import frame_row, located_row
@@ -65,7 +66,8 @@ from handoverlib.study.check import check_study
 from handoverlib.study.rosbag import is_bag
 from handoverlib.study.sources import frame_names, frames_mirrored, read_frames, session_frame_size, session_source
 from handoverlib.study.layout import Session, Study, StudyError
-from handoverlib.frames.tags import TagDetector
+from handoverlib.frames.tagless import TaglessLocator, observe_tagless
+from handoverlib.frames.tags import COARSE_DECIMATE, TagDetector
 from handoverlib.frames.tracking import analyse_frame_files
 
 log = logging.getLogger(__name__)
@@ -76,8 +78,8 @@ log = logging.getLogger(__name__)
 class Chunk:
     """Frames of one session for one task.
 
-    ``keep_objects``: the first pass, which returns the located objects for the second;
-    ``kept_objects``: the second pass's file of them (frames not in it are decoded again).
+    ``keep_objects``: the first pass's file to write the chunk's located objects into, for the
+    second; ``kept_objects``: the second pass's files of them (frames in none are decoded again).
     """
 
     session: str
@@ -86,8 +88,8 @@ class Chunk:
     skin: SkinRange
     index: int
     receiver_skin: SkinRange | None = None
-    keep_objects: bool = False
-    kept_objects: str | None = None
+    keep_objects: str | None = None
+    kept_objects: tuple[str, ...] = ()
     mirrored: bool = True
     frame_size: tuple[int, int] | None = None     # (width, height) of the session's frames; others are rejected
 
@@ -97,6 +99,8 @@ class _Worker(threading.local):
 
     objects: ObjectLibrary
     detector: TagDetector
+    coarse: TagDetector | None          # tag_search="coarse"'s decimated detector
+    tagless: TaglessLocator | None      # observation="tagless"'s locator
     settings: StudyExtractionConfig
 
 
@@ -107,9 +111,12 @@ def _init(objects_dir: str, names: dict, settings: StudyExtractionConfig) -> Non
     from handoverlib.frames.objects import load_objects
     cv2.setNumThreads(1)
     _W.objects, _W.detector, _W.settings = load_objects(objects_dir, names), TagDetector(), settings
+    _W.coarse = TagDetector(quad_decimate=COARSE_DECIMATE) if settings.tag_search == "coarse" else None
+    _W.tagless = (TaglessLocator(_W.objects, settings.tagless, settings.frame.roi)
+                  if settings.observation == "tagless" else None)
 
 
-def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, dict]:
+def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, str | None]:
     settings = replace(_W.settings.frame, skin=chunk.skin)
     rng = np.random.default_rng([zlib.crc32(chunk.session.encode()), chunk.index])   # same in every process
     rows, pools, kept = {}, [], {}
@@ -141,24 +148,30 @@ def _run_chunk(chunk: Chunk) -> tuple[Chunk, list[dict], np.ndarray, dict]:
         extra.append({"session": chunk.session, "frame": "", "status": "rejected",
                       "reason": RejectionReason.UNREADABLE_IMAGE.value, "detail": str(exc)})
     ordered = [rows[n] for n in chunk.names if n in rows] if chunk.names is not None else list(rows.values())
-    return chunk, ordered + extra, np.concatenate(pools) if pools else np.zeros((0, 3), np.uint8), kept
+    if kept:
+        _write_kept_objects(Path(chunk.keep_objects), kept)
+    return chunk, ordered + extra, np.concatenate(pools) if pools else np.zeros((0, 3), np.uint8), \
+        chunk.keep_objects if kept else None
 
 
 def _analysed_frames(chunk: Chunk, todo: list[str] | None, settings: ExtractionConfig
                      ) -> Iterator[tuple[str, FrameAnalysis | UnreadableImageError | tuple[int, int]]]:
     """``(name, outcome)`` of each frame to do, in order: its analysis, the error that kept it
     from being read, or the ``(width, height)`` of a frame of another size than the session's
-    (not analysed). A JPEG folder with ``decode="partial"`` or ``tag_search="tracked"`` goes
+    (not analysed). A JPEG folder with ``decode="partial"`` or another ``tag_search`` goes
     through :func:`~handoverlib.frames.tracking.analyse_frame_files`; anything else is decoded
     whole and searched in the whole ROI."""
     study = _W.settings
     if todo == []:
         return
+    if study.observation == "tagless":
+        yield from _observed_without_tags(chunk, todo, settings)
+        return
     if (study.decode, study.tag_search) != ("full", "roi") and todo is not None and Path(chunk.source).is_dir():
         for o in analyse_frame_files(Path(chunk.source), todo, _W.objects, _W.detector, settings,
                                      mirrored=chunk.mirrored, decode=study.decode, tag_search=study.tag_search,
                                      track_margin=study.track_margin, reanchor_every=study.reanchor_every,
-                                     frame_size=chunk.frame_size):
+                                     frame_size=chunk.frame_size, coarse_detector=_W.coarse):
             yield o.name, o.error if o.error is not None else (o.analysis if o.analysis is not None else o.size)
         return
     for name, frame in read_frames(Path(chunk.source), todo, mirrored=chunk.mirrored, flip_view=True):
@@ -170,19 +183,38 @@ def _analysed_frames(chunk: Chunk, todo: list[str] | None, settings: ExtractionC
             yield name, analyse_frame(frame, _W.objects, _W.detector, settings)
 
 
+def _observed_without_tags(chunk: Chunk, todo: list[str] | None, settings: ExtractionConfig
+                           ) -> Iterator[tuple[str, FrameAnalysis | UnreadableImageError | tuple[int, int]]]:
+    """:func:`_analysed_frames` with ``observation="tagless"``: each frame decoded whole, its
+    object found from the references (:func:`~handoverlib.frames.tagless.observe_tagless`), the
+    pose tracked from the frame before (a frame that cannot be read, or a miss, ends the track)."""
+    previous = None
+    for name, frame in read_frames(Path(chunk.source), todo, mirrored=chunk.mirrored, flip_view=True):
+        if isinstance(frame, Exception):
+            previous = None
+            yield name, frame
+        elif chunk.frame_size is not None and (frame.shape[1], frame.shape[0]) != chunk.frame_size:
+            previous = None
+            yield name, (frame.shape[1], frame.shape[0])
+        else:
+            analysis, previous = observe_tagless(frame, _W.tagless, _W.objects, _W.detector, settings, previous)
+            yield name, analysis
+
+
 # ----------------------------------------------------------------------------- passes
 def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]], study: Study, out: Path,
           settings: StudyExtractionConfig, engine: Engine, label: str, progress: bool,
           only: dict[str, list[str]] | None = None,
-          listings: dict[str, list] | None = None, keep_objects: bool = False,
-          kept: dict[str, Path] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
+          listings: dict[str, tuple] | None = None, keep_objects: bool = False,
+          kept: dict[str, list[Path]] | None = None) -> dict[str, tuple[pd.DataFrame, np.ndarray]]:
     """Analyse the sessions' frames (``only``: just these frames of a session) with each
     session's skin range; cached per session. ``listings`` keeps each session's hashed file
-    listing between the passes (each frame is hashed once a run).
+    listing and frame size between the passes (each frame is hashed once a run).
 
-    ``keep_objects`` (the first pass): each computed session's located objects are written next
-    to its cache and their files put in ``kept`` (session -> path; a cached session's file too,
-    when it is still there); the second pass, given ``kept``, measures those frames from them.
+    ``keep_objects`` (the first pass): each computed chunk's located objects are written next
+    to its session's cache by its worker and the files put in ``kept`` (session -> paths; a cached
+    session's files too, when they are still there); the second pass, given ``kept``, measures
+    those frames from them.
     """
     listings = {} if listings is None else listings
     objects_key = _objects_key(study)
@@ -190,14 +222,17 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
     for s in sessions:
         source = session_source(s.folder)
         mirrored = frames_mirrored(s.mirrored, source, settings.mirrored)
-        if s.name not in listings:
-            listings[s.name] = _source_listing(source)
-        key = _session_key(s, listings[s.name], skins[s.name][0], settings, objects_key, mirrored)
-        size = session_frame_size(source, frame_names(source)) if source.is_dir() or is_bag(source) else None
+        if s.name not in listings:               # once a run: the files' content hashes and the frames' size
+            listings[s.name] = (_source_listing(source), session_frame_size(source, frame_names(source))
+                                if source.is_dir() or is_bag(source) else None)
+        listing, size = listings[s.name]
+        key = _session_key(s, listing, skins[s.name][0], settings, objects_key, mirrored)
         if size is not None:                     # a session of mixed sizes: the others are rejections
             key = _digest(key, "frame-size", size)
         if skins[s.name][1] != skins[s.name][0]:
             key = _digest(key, asdict(skins[s.name][1]))
+        if settings.observation != "tag":        # the tag-free pose is tracked through a chunk's frames too
+            key = _digest(key, "observation", settings.observation, asdict(settings.tagless), settings.chunk_size)
         if settings.tag_search != "roi":         # a track runs through a chunk's frames (decode="partial": same pixels)
             key = _digest(key, "tag-search", settings.tag_search, settings.track_margin, settings.reanchor_every,
                           settings.chunk_size)
@@ -205,38 +240,38 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
             key = _digest(key, only.get(s.name, []))
         keys[s.name] = out / "cache" / f"{s.name}.{key}.parquet"
         cached = _read_cache(keys[s.name])
-        if keep_objects and kept is not None and _kept_path(keys[s.name]).is_file():
-            kept[s.name] = _kept_path(keys[s.name])
+        if keep_objects and kept is not None and _kept_paths(keys[s.name]):
+            kept[s.name] = _kept_paths(keys[s.name])
         if cached is not None:
             results[s.name] = cached
             continue
         names = frame_names(source) if is_bag(source) or source.is_dir() or not source.exists() else None
         if only is not None and names is not None:
             names = [n for n in names if n in set(only.get(s.name, []))]
-        kept_file = str(kept[s.name]) if not keep_objects and kept and s.name in kept else None
+        kept_files = tuple(str(p) for p in kept.get(s.name, ())) if not keep_objects and kept else ()
         if names is None:
-            chunks.append(Chunk(s.name, str(source), None, skins[s.name][0], 0, skins[s.name][1], keep_objects,
-                                mirrored=mirrored))
+            chunks.append(Chunk(s.name, str(source), None, skins[s.name][0], 0, skins[s.name][1],
+                                str(_kept_path(keys[s.name], 0)) if keep_objects else None, mirrored=mirrored))
         else:
             for i in range(0, max(len(names), 1), settings.chunk_size):
-                chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]),
-                                    skins[s.name][0], i, skins[s.name][1], keep_objects, kept_file, mirrored, size))
+                chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]), skins[s.name][0], i,
+                                    skins[s.name][1], str(_kept_path(keys[s.name], i)) if keep_objects else None,
+                                    kept_files, mirrored, size))
     expected = {s.name: sum(c.session == s.name for c in chunks) for s in sessions}
     pending: dict[str, list] = {name: [] for name in expected}
     total = sum(len(c.names) if c.names is not None else 1 for c in chunks)
     bar = tqdm(total=total, desc=label, unit="frame", disable=not progress or not chunks)
     args = (str(study.root / "objects"), {o.tag_id: o.name for o in study.objects.values()}, settings)
 
-    def collect(chunk, rows, pixels, objects):
-        pending[chunk.session].append((chunk.index, rows, pixels, objects))
+    def collect(chunk, rows, pixels, kept_file):
+        pending[chunk.session].append((chunk.index, rows, pixels, kept_file))
         bar.update(len(rows) if chunk.names is not None else 1)
         if len(pending[chunk.session]) == expected[chunk.session]:
             parts = sorted(pending.pop(chunk.session), key=lambda p: p[0])
             table = pd.DataFrame([r for part in parts for r in part[1]])
             pool = np.concatenate([part[2] for part in parts]) if parts else np.zeros((0, 3), np.uint8)
             if keep_objects and kept is not None:
-                kept[chunk.session] = _kept_path(keys[chunk.session])
-                _write_kept_objects(kept[chunk.session], {n: o for part in parts for n, o in part[3].items()})
+                kept[chunk.session] = [Path(part[3]) for part in parts if part[3] is not None]
             _write_atomically(keys[chunk.session], table, pool)
             results[chunk.session] = (table, pool)
 
@@ -249,7 +284,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
 
 
 def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Path, settings: StudyExtractionConfig,
-                     engine: Engine, progress: bool, listings: dict, kept: dict[str, Path]) -> tuple[dict, list[dict]]:
+                     engine: Engine, progress: bool, listings: dict, kept: dict[str, list[Path]]) -> tuple[dict, list[dict]]:
     """Each giver's skin range from the first pass's occluder pixels, and the located frames
     measured again with it (from the kept objects): the sessions' tables and the skin rows."""
     fixed = settings.frame.skin
@@ -267,7 +302,7 @@ def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Pa
                if "rotation_deg" in first[s.name][0] else [] for s in sessions}
     again = _pass(sessions, skins, study, out, settings, engine, "frames (calibrated skin)", progress,
                   only=located, listings=listings, kept=kept)
-    for path in kept.values():                  # the second pass is cached now
+    for path in (p for paths in kept.values() for p in paths):       # the second pass is cached now
         path.unlink(missing_ok=True)
     second = {}
     for s in sessions:
@@ -365,30 +400,33 @@ def extract_study(study: Study | str | Path, out: str | Path,
     """
     study = study if isinstance(study, Study) else Study.open(study)
     out = check_output_folder(out, HandoverError)
-    blocking = [p for p in check_study(study.root, sample_frames=0, captures=False) if p.blocking]
-    if blocking:                                    # named before any work, every one (handover study check)
-        raise StudyError(f"{study.root}: {len(blocking)} problem(s) to fix before extraction (handover study check "
-                         f"lists them all): " + "; ".join(str(p) for p in blocking[:5]))
-    study.objects                                   # noqa: B018 - a bad objects folder is named before any work
-    workers = workers or os.cpu_count() or 1
-    check_writable(out)                             # a read-only or forbidden output, named before any work
-    with output_lock(out / LOCK_NAME, f"the extraction {out}"):
-        return _extract(study, out, settings, workers, progress, scheduler)
+    engine = Engine(workers or os.cpu_count() or 1, scheduler, preload=(__name__,))
+    engine.start_processes()                        # a local pool's processes import while the study is checked
+    try:
+        blocking = [p for p in check_study(study.root, sample_frames=0, captures=False) if p.blocking]
+        if blocking:                                # named before any work, every one (handover study check)
+            raise StudyError(f"{study.root}: {len(blocking)} problem(s) to fix before extraction (handover study "
+                             f"check lists them all): " + "; ".join(str(p) for p in blocking[:5]))
+        study.objects                               # noqa: B018 - a bad objects folder is named before any work
+        check_writable(out)                         # a read-only or forbidden output, named before any work
+        with output_lock(out / LOCK_NAME, f"the extraction {out}"), engine:
+            return _extract(study, out, settings, engine, progress)
+    finally:
+        engine.close()
 
 
-def _extract(study: Study, out: Path, settings: StudyExtractionConfig, workers: int, progress: bool,
-             scheduler: str | None) -> StudyExtraction:
-    """:func:`extract_study`'s work, in a checked output folder whose lock it holds."""
+def _extract(study: Study, out: Path, settings: StudyExtractionConfig, engine: Engine, progress: bool
+             ) -> StudyExtraction:
+    """:func:`extract_study`'s work, in a checked output folder whose lock it holds, on an entered engine."""
     sessions = study.sessions
     fixed = settings.frame.skin
-    listings: dict[str, list] = {}
-    kept: dict[str, Path] = {}
+    listings: dict[str, tuple] = {}
+    kept: dict[str, list[Path]] = {}
     per_giver = settings.calibration == "per-giver"
-    with Engine(workers, scheduler) as engine:
-        first = _pass(sessions, {s.name: (fixed, fixed) for s in sessions}, study, out, settings, engine,
-                      "frames (fixed skin range)", progress, listings=listings, keep_objects=per_giver, kept=kept)
-        second, skin_rows = (_calibrated_pass(first, sessions, study, out, settings, engine, progress, listings, kept)
-                             if per_giver else (first, []))
+    first = _pass(sessions, {s.name: (fixed, fixed) for s in sessions}, study, out, settings, engine,
+                  "frames (fixed skin range)", progress, listings=listings, keep_objects=per_giver, kept=kept)
+    second, skin_rows = (_calibrated_pass(first, sessions, study, out, settings, engine, progress, listings, kept)
+                         if per_giver else (first, []))
     tables = [second[s.name][0].assign(giver=s.giver, receiver=s.receiver) for s in sessions if len(second[s.name][0])]
     frames = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(
         columns=["session", "frame", "status", "reason", "giver", "receiver"])

@@ -15,9 +15,8 @@ import numpy as np
 
 from handoverlib.frames.extract import (Detector, ExtractionConfig, FrameAnalysis, FrameResult, GraspMeasurement,
                                         Observation, RejectionReason, extract_frame, measure_grasp)
-from handoverlib.frames.figures import draw_grasp
 from handoverlib.frames.features import RAW_FEATURES
-from handoverlib.frames.grasp import SkinRange, mask_regions, segment_skin
+from handoverlib.frames.grasp import SkinRange, draw_grasp, mask_regions, segment_skin
 from handoverlib.frames.objects import ReferenceObject
 from handoverlib.frames.tags import TagDetection
 from handoverlib.study.layout import Study, StudyError

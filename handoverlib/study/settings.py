@@ -11,6 +11,7 @@ from typing import Literal
 from handoverlib.config import Validated, bounded
 from handoverlib.errors import SettingsError
 from handoverlib.frames.extract import ExtractionConfig
+from handoverlib.frames.tagless import TaglessConfig
 
 
 @dataclass(frozen=True)
@@ -38,19 +39,31 @@ class StudyExtractionConfig(Validated):
         columns the extraction reads (the ROI, or the tracked window, and the crop around the
         tag), :func:`~handoverlib.imageio.decode_region`: the same pixels, so the same tables.
         JPEG folders only; videos and ROS bags are decoded whole.
-    tag_search : {"roi", "tracked"}
+    tag_search : {"roi", "tracked", "coarse"}
         ``"roi"`` (default) searches the whole ROI of every frame; ``"tracked"`` first searches a
         window around the tag's corners in the frame before (:mod:`handoverlib.frames.tracking`),
         the whole ROI when that finds nothing, on a chunk's first frame and every
         ``reanchor_every`` frames. It can differ from ``"roi"`` where a second tag enters the
-        ROI outside the window (seen at the next whole-ROI search).
+        ROI outside the window (seen at the next whole-ROI search). ``"coarse"`` tracks so and
+        searches the whole ROI at half resolution first, at full resolution only around what it
+        found (:func:`~handoverlib.frames.tags.detect_coarse_then_fine`); a tag under ~16 px a
+        side may be missed.
     track_margin : int
         Px the window reaches beyond the tag's corners of the frame before, each side.
     reanchor_every : int
         Frames between whole-ROI searches while the tag is tracked (1: every frame).
 
+    observation : {"tag", "tagless"}
+        How each frame's object is found: by its AprilTag (default, the thesis's way), or without
+        a tag, from the reference objects' photographs (:mod:`handoverlib.frames.tagless`; whole
+        frames decoded, the pose tracked from frame to frame within a chunk; a frame where no
+        known object is found is a ``no-object-found`` or ``ambiguous-pose`` rejection).
+    tagless : TaglessConfig
+        The tag-free observation's settings (``observation="tagless"``).
+
     ``decode`` and ``tag_search`` other than the defaults need the ``"corrected"`` convention:
-    ``"thesis-code"`` keeps the author's detection exactly.
+    ``"thesis-code"`` keeps the author's detection exactly. ``observation="tagless"`` needs the
+    ``"corrected"`` convention and the defaults of ``decode`` and ``tag_search`` (it reads no tag).
     """
 
     frame: ExtractionConfig = field(default_factory=ExtractionConfig)
@@ -61,12 +74,19 @@ class StudyExtractionConfig(Validated):
     mirrored: bool = True
     chunk_size: int = bounded(48, min=1, max=100_000)
     decode: Literal["full", "partial"] = "full"
-    tag_search: Literal["roi", "tracked"] = "roi"
+    tag_search: Literal["roi", "tracked", "coarse"] = "roi"
     track_margin: int = bounded(48, min=8, max=4096)
     reanchor_every: int = bounded(10, min=1, max=100_000)
+    observation: Literal["tag", "tagless"] = "tag"
+    tagless: TaglessConfig = field(default_factory=TaglessConfig)
 
     def check(self):
         if self.frame.convention == "thesis-code" and (self.decode, self.tag_search) != ("full", "roi"):
             raise SettingsError(f"extraction.decode={self.decode!r} / tag_search={self.tag_search!r}: the "
                                 "thesis-code convention keeps the author's detection exactly; use decode='full' "
                                 "and tag_search='roi' with it, or the corrected convention")
+        if self.observation == "tagless" and (self.frame.convention, self.decode, self.tag_search) != (
+                "corrected", "full", "roi"):
+            raise SettingsError(f"extraction.observation='tagless' finds the object without a tag: it takes the "
+                                f"corrected convention, decode='full' and tag_search='roi', not "
+                                f"{self.frame.convention!r}, {self.decode!r}, {self.tag_search!r}")

@@ -2,15 +2,21 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from handoverlib.clustering.comparison import class_agreement
+from handoverlib.clustering.settings import ClusteringConfig, cluster_samples
 from handoverlib.frames.extract import ExtractionConfig, Observation, analyse_frame
 from handoverlib.frames.tags import TagDetector
 from handoverlib.study.observation import read_study_frame
 from handoverlib.study.layout import Study
+
+if TYPE_CHECKING:
+    from handoverlib.study.extraction import StudyExtraction
 
 
 def truth_homography(row: pd.Series) -> np.ndarray:
@@ -114,3 +120,48 @@ def errors_by_convention(samples: Mapping[str, pd.DataFrame], truth: pd.DataFram
                                for name in ("rotation_error_deg", "grasp_centre_error_px")
                                for label, q in (("median", 0.5), ("p90", 0.9))}
     return pd.DataFrame(columns)
+
+
+def compare_extractions(runs: Mapping[str, "StudyExtraction"], truth: pd.DataFrame | Mapping[str, pd.DataFrame],
+                        clustering: ClusteringConfig, true_classes: Mapping[str, str] | None = None) -> pd.DataFrame:
+    """Extractions of the same twin side by side against its truth, one row per run.
+
+    Columns: ``rotation_error_median_deg``, ``rotation_error_p90_deg``, ``rotation_error_max_deg``
+    (samples against the truth, degrees), ``grasp_centre_error_median_px`` (reference px), the
+    handover moments' ``precision`` and ``recall``
+    (:func:`evaluate_filter`), ``samples``, ``rejections``, the clustering's chosen ``k`` (the
+    ``clustering`` settings, the same for every run) and ``ari`` (adjusted Rand index of the
+    objects' clusters against ``true_classes``; NaN without them), and
+    ``frames_differing_from_first``: frames whose status or reason differs from the first run's.
+
+    Parameters
+    ----------
+    runs : mapping
+        Name -> :class:`~handoverlib.study.extraction.StudyExtraction` of the same study.
+    truth : DataFrame or mapping
+        The twin's ``truth/frames.csv``, or one per run (name -> table: twins of the same scenes,
+        such as the tagged and the tag-free twin).
+    clustering : ClusteringConfig
+    true_classes : mapping, optional
+        Object -> true class.
+    """
+    rows, first = {}, None
+    for name, run in runs.items():
+        own = truth[name] if isinstance(truth, Mapping) else truth
+        measured = evaluate_samples(run.samples, own)
+        errors = measured["rotation_error_deg"]
+        _, found = evaluate_filter(run.frames, own)
+        clustered = cluster_samples(run.samples, clustering)
+        statuses = run.frames.set_index(["session", "frame"])[["status", "reason"]].fillna("")
+        first = statuses if first is None else first
+        mine = statuses.reindex(first.index)
+        rows[name] = {"rotation_error_median_deg": float(errors.median()),
+                      "rotation_error_p90_deg": float(errors.quantile(0.9)),
+                      "rotation_error_max_deg": float(errors.max()),
+                      "grasp_centre_error_median_px": float(measured["grasp_centre_error_px"].median()),
+                      "precision": found["precision"], "recall": found["recall"],
+                      "samples": len(run.samples), "rejections": len(run.rejections),
+                      "k": int(clustered.model.k_),
+                      "ari": class_agreement(clustered.assignment, true_classes) if true_classes else float("nan"),
+                      "frames_differing_from_first": int((mine != first).any(axis=1).sum())}
+    return pd.DataFrame.from_dict(rows, orient="index")

@@ -91,3 +91,35 @@ def plot_true_handovers(handovers, classes: dict[str, str]) -> plt.Figure:
     fig.suptitle("The twin's true handover styles, one point per handover", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def plot_outline_panels(panels, beside: list | None = None, half: int = 260, ncols: int = 3) -> plt.Figure:
+    """Frames with outlines drawn on them (:class:`~handoverlib.synth.tagless.OutlinePanel`),
+    each zoomed on its centre (``half`` px each way), a legend of the outlines' labels; with
+    ``beside`` (one BGR image or None per panel: the author's drawn output), each panel with
+    that image to its right."""
+    columns = 2 if beside is not None else ncols
+    rows = -(-len(panels) // (1 if beside is not None else columns)) if panels else 1
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.6 * rows), squeeze=False)
+    flat = list(axes.ravel())
+    for ax in flat:
+        ax.axis("off")
+    for i, panel in enumerate(panels):
+        ax = flat[i * 2] if beside is not None else flat[i]
+        ax.imshow(cv2.cvtColor(np.ascontiguousarray(panel.image), cv2.COLOR_BGR2RGB))
+        for label, outline, colour in panel.outlines:
+            closed = np.vstack([outline, outline[:1]])
+            ax.plot(closed[:, 0], closed[:, 1], color=colour, linewidth=1.6, label=label)
+        cx, cy = panel.centre
+        ax.set_xlim(cx - half, cx + half)
+        ax.set_ylim(cy + half, cy - half)
+        ax.set_title(panel.title, fontsize=8)
+        if panel.outlines:
+            ax.legend(loc="lower right", fontsize=7)
+        if beside is not None:
+            other = flat[i * 2 + 1]
+            if beside[i] is not None:
+                other.imshow(cv2.cvtColor(beside[i], cv2.COLOR_BGR2RGB))
+                other.set_title("the thesis author's extraction output", fontsize=8)
+    fig.tight_layout()
+    return fig

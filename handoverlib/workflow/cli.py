@@ -9,7 +9,7 @@
     A reference object (``<tag>.jpg``, ``<tag>_mask.jpg``, its ``objects.db`` line, its name in
     ``study.yaml``) made from a photograph of the object with its tag (or, with ``--mask``, from a
     reference made by hand); a shot it cannot use is a named rejection, exit status 1.
-``handover extract STUDY [--out DIR] [--decode {full,partial}] [--tag-search {roi,tracked}]``
+``handover extract STUDY [--out DIR] [--decode {full,partial}] [--tag-search {roi,tracked,coarse}] [--observation {tag,tagless}]``
     Every frame of every session -> ``samples.parquet`` and ``rejections.parquet`` (and
     ``frames.parquet`` with every frame's cues, ``skin.csv`` with each giver's skin range).
     ``--decode partial`` and ``--tag-search tracked`` are the faster ways on JPEG folders
@@ -166,7 +166,11 @@ def build_parser() -> argparse.ArgumentParser:
                         f"the same pixels (JPEG folders; default {STUDY_DEFAULTS.decode})")
     p.add_argument("--tag-search", choices=get_args(study_hints["tag_search"]), default=STUDY_DEFAULTS.tag_search,
                    help=f"roi: search every frame's whole ROI; tracked: a window around the last frame's tag first, "
-                        f"the ROI when that finds nothing and every few frames (default {STUDY_DEFAULTS.tag_search})")
+                        f"the ROI when that finds nothing and every few frames; coarse: tracked, the ROI searched at half "
+                        f"resolution first (default {STUDY_DEFAULTS.tag_search})")
+    p.add_argument("--observation", choices=get_args(study_hints["observation"]), default=STUDY_DEFAULTS.observation,
+                   help=f"tag: find each frame's object by its AprilTag; tagless: from the reference objects' "
+                        f"photographs, no tag needed (default {STUDY_DEFAULTS.observation})")
     p.add_argument("--workers", type=options.workers, help="processes (default: every core)")
     p.add_argument("--scheduler", type=options.scheduler, help=SCHEDULER_HELP)
     p.set_defaults(run=extract_command)

@@ -165,7 +165,7 @@ def extract_command(args: argparse.Namespace) -> int:
 
     settings = StudyExtractionConfig(frame=ExtractionConfig(convention=args.convention),
                                        filter=args.filter, calibration=args.calibration,
-                                       decode=args.decode, tag_search=args.tag_search)
+                                       decode=args.decode, tag_search=args.tag_search, observation=args.observation)
     out = args.out or args.study / "extracted"
     result = extract_study(args.study, out, settings, workers=args.workers, scheduler=args.scheduler)
     print(f"{len(result.samples)} samples, {len(result.rejections)} rejections -> {out}")

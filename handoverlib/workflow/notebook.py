@@ -97,11 +97,10 @@ class Section:
         """The study's filtered, calibrated extraction (cached per session in the profile's
         ``data/extracted/<profile>/auto``, shared by every notebook and the command line); a
         progress bar unless ``progress`` is False (None: unless the section is quiet)."""
-        from handoverlib.workflow.pipeline import study_extraction
+        from handoverlib.workflow.pipeline import profile_extraction
 
         progress = not self.quiet if progress is None else progress
-        return study_extraction(self.study, self.profile.extraction_dir(), self.settings.convention, progress,
-                                self.settings.scheduler)
+        return profile_extraction(self.study, self.profile, progress)
 
     @cached_property
     def reference(self) -> dict | None:

@@ -19,16 +19,43 @@ log = logging.getLogger(__name__)
 
 
 def study_extraction(study: Study, cache_dir: Path, convention: str = "corrected", progress: bool = True,
-                     scheduler: str | None = None):
+                     scheduler: str | None = None, *, decode: str = "full", tag_search: str = "roi",
+                     observation: str = "tag"):
     """The filtered, calibrated extraction of a study (:class:`~handoverlib.study.extraction.StudyExtraction`),
     cached per session in ``cache_dir`` (a profile's :meth:`~handoverlib.workflow.profiles.Profile.extraction_dir`),
-    run on the Dask cluster at ``scheduler`` when given (a profile's ``scheduler``)."""
+    run on the Dask cluster at ``scheduler`` when given (a profile's ``scheduler``); ``decode``,
+    ``tag_search`` and ``observation`` are :class:`~handoverlib.study.settings.StudyExtractionConfig`'s."""
     from handoverlib.frames.extract import ExtractionConfig
     from handoverlib.study.extraction import extract_study
     from handoverlib.study.settings import StudyExtractionConfig
 
-    settings = StudyExtractionConfig(frame=ExtractionConfig(convention=convention))
+    settings = StudyExtractionConfig(frame=ExtractionConfig(convention=convention), decode=decode,
+                                     tag_search=tag_search, observation=observation)
     return extract_study(study, cache_dir, settings, progress=progress, scheduler=scheduler)
+
+
+def profile_extraction(study: Study, profile, progress: bool = True):
+    """:func:`study_extraction` of a study with a profile's settings (its convention, scheduler and
+    observation), cached in its :meth:`~handoverlib.workflow.profiles.Profile.extraction_dir`."""
+    settings = profile.settings
+    return study_extraction(study, profile.extraction_dir(), settings.convention, progress, settings.scheduler,
+                            observation=settings.observation)
+
+
+def tag_and_tagless(profile, progress: bool = True) -> dict:
+    """The profile's twin extracted with its tags and its tag-free twin extracted without them:
+    ``{"tag": (twin, extraction), "tagless": (tag-free twin, extraction)}`` (the corrected
+    convention; cached in ``extraction_dir("twin-tag")`` and ``extraction_dir("twin-tagless")``);
+    {} when the profile has no twin."""
+    from handoverlib.workflow.profiles import prepare_study, prepare_tagfree_twin
+
+    if profile.twin_dir is None:
+        return {}
+    prepare_study(profile, progress)
+    twins = {"tag": Study.open(profile.twin_dir), "tagless": Study.open(prepare_tagfree_twin(profile, progress))}
+    return {way: (twin, study_extraction(twin, profile.extraction_dir(f"twin-{way}"), "corrected", progress,
+                                         profile.settings.scheduler, observation=way))
+            for way, twin in twins.items()}
 
 
 def extractions_by_convention(study: Study, profile, progress: bool = True) -> dict:
@@ -54,8 +81,7 @@ def classes_for_profile(study: Study, profile, progress: bool = True) -> Trainin
     if settings.classification.classes == "thesis":
         classes = classes_from_thesis(study, reference)
     else:
-        samples = study_extraction(study, profile.extraction_dir(), settings.convention, progress,
-                                   settings.scheduler).samples
+        samples = profile_extraction(study, profile, progress).samples
         classes = classes_from_clustering(study, cluster_samples(samples, settings.clustering).assignment, reference)
     return replace(classes, prepared_test=profile.prepared_test)
 
@@ -110,8 +136,7 @@ def learn_profile_settings(study: Study, profile, class_objects, progress: bool 
     if not study.sessions:
         log.warning("%s has no recordings: no handover settings learned", study.root)
         return None
-    samples = study_extraction(study, profile.extraction_dir(), profile.settings.convention, progress,
-                               profile.settings.scheduler).samples
+    samples = profile_extraction(study, profile, progress).samples
     masks = silhouettes(study.objects.values())
     object_class = {o: c for c, objects in class_objects.items() for o in objects}
     return learn_settings(samples, masks, object_class, **{**profile.settings.new_objects.learn_params(), **learn})

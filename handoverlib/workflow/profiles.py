@@ -57,6 +57,9 @@ class ProfileConfig(Validated):
         "doc": "seed of every random choice (the twin's and the classifier's too, unless their section sets one)"})
     convention: Literal["corrected", "thesis-code"] = field(default="corrected", metadata={
         "doc": "feature definitions: corrected (the thesis's text) or thesis-code (its author's code)"})
+    observation: Literal["tag", "tagless"] = field(default="tag", metadata={
+        "doc": "how the extraction finds each frame's object: tag (its AprilTag, the thesis's way) or tagless "
+               "(from the reference objects' photographs, no tag needed: handoverlib.frames.tagless)"})
     study_dir: str | None = field(default=None, metadata={
         "doc": "the study to run on; null: data/synthetic/<profile>, generated from `study` when missing"})
     assets_dir: str | None = field(default=None, metadata={
@@ -80,6 +83,9 @@ class ProfileConfig(Validated):
     def check(self):
         from handoverlib.engine import EngineError, check_scheduler
 
+        if self.observation == "tagless" and self.convention != "corrected":
+            raise SettingsError("observation: tagless takes the corrected convention (thesis-code is the author's "
+                                "tag detection)")
         if self.assets_dir is not None and self.study_dir is not None:
             raise SettingsError("assets_dir and study_dir: set one (assets_dir assembles the study)")
         if self.scheduler is not None:
@@ -122,6 +128,12 @@ class Profile:
         """The profile's synthetic twin (None when it has none)."""
         twin = self.settings.study is not None and (self.settings.study_dir is None or self.settings.assets_dir)
         return self.workspace.twin_dir(self.name) if twin else None
+
+    @property
+    def tagfree_twin_dir(self) -> Path | None:
+        """The profile's twin rendered without tags (``study.tagged_objects`` false: the same
+        sessions, poses and truth; :func:`prepare_tagfree_twin`); None when it has no twin."""
+        return self.workspace.twin_dir(f"{self.name}-tagfree") if self.twin_dir is not None else None
 
     @property
     def study_dir(self) -> Path:
@@ -314,6 +326,20 @@ def prepare_study(profile: Profile, progress: bool = True) -> Path:
         from handoverlib.study.assets import assemble_study
         return assemble_study(profile.assets_dir, profile.study_dir, twin, name=profile.name)
     return profile.study_dir
+
+
+def prepare_tagfree_twin(profile: Profile, progress: bool = True) -> Path | None:
+    """The profile's tag-free twin (:attr:`Profile.tagfree_twin_dir`), generated when missing or
+    stale; None when the profile has no twin."""
+    from dataclasses import replace
+
+    from handoverlib.synth.study import ensure_study
+
+    if profile.tagfree_twin_dir is None:
+        return None
+    return ensure_study(replace(profile.settings.study, tagged_objects=False), profile.tagfree_twin_dir,
+                        name=f"synthetic-{profile.name}-tagfree", progress=progress,
+                        real_objects=profile.workspace.thesis_data / "objects", scheduler=profile.settings.scheduler)
 
 
 # ----------------------------------------------------------------------------- documentation

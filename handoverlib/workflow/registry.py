@@ -69,6 +69,8 @@ ITEMS: tuple[ReportItem, ...] = (
     ReportItem("extraction", "filter_precision_recall", "The handover-frame filter against the truth, next to "
                "the thesis-style extraction", "table"),
     ReportItem("extraction", "errors_vs_truth", "Per-stage error against the truth"),
+    ReportItem("extraction", "fast_path_vs_roi_search", "The fast path (partial decode, coarse tag search) "
+               "against the whole-ROI search of whole frames, against the truth", "table"),
     ReportItem("extraction", "skin_ranges", "Skin range calibrated per giver (thesis: Cr 133-173, Cb 77-127)", "table"),
     ReportItem("clustering", "table4_1_principal_axes", "Table 4.1: principal axes", "table"),
     ReportItem("clustering", "fig4_1_pca_variance", "Fig 4.1: variance kept by each principal component"),
@@ -154,6 +156,20 @@ ITEMS: tuple[ReportItem, ...] = (
                "every twin test capture shot with its tag on (the frame from the tag)"),
     ReportItem("new_object_settings", "real_images", "New objects: how each real picture's frame was found and "
                "its end decision", "table"),
+    ReportItem("tagless", "tag_vs_tagless", "Without tags: the twin observed by its tags and the tag-free twin "
+               "without them, side by side against the truth", "table"),
+    ReportItem("tagless", "samples_per_object", "Without tags: samples kept per object, each way", "table"),
+    ReportItem("tagless", "tagless_rejections_by_reason", "Without tags: why frames were rejected, each way", "table"),
+    ReportItem("tagless", "worst_tagless_frames", "Without tags: the tag-free samples furthest from the truth "
+               "(found: orange, true: blue)"),
+    ReportItem("tagless", "real_shots", "Without tags: the thesis's real Kinect shots, the tag painted over, "
+               "against the tag's rotation", "table"),
+    ReportItem("tagless", "real_shots_per_object", "Without tags: the real shots per object", "table"),
+    ReportItem("tagless", "real_shots_tagless", "Without tags: real shots located with the tag painted over "
+               "(tag-free: orange, the tag's pose: blue)"),
+    ReportItem("tagless", "real_frames", "Without tags: the thesis's five published handover frames", "table"),
+    ReportItem("tagless", "real_frames_tagless", "Without tags: the five published handover frames, the object "
+               "found without a tag beside the author's drawn output"),
 )
 
 
