@@ -37,12 +37,12 @@ def _boxes(rng, width: int, height: int, n: int = 12) -> list[tuple[int, int, in
     return boxes
 
 
-def _assert_region(data: bytes, box, full: np.ndarray, fast: bool) -> None:
+def _assert_region(data: bytes, box, full: np.ndarray, fast: bool, to_bottom: bool = True) -> None:
     x0, y0, x1, y1 = box
-    region = decode_region(data, box)
+    region = decode_region(data, box, to_bottom=to_bottom)
     assert region.shape == (y1 - y0, x1 - x0, 3)
     assert np.array_equal(region, full[y0:y1, x0:x1]), box
-    taken = _decode_partial(data, box, None)
+    taken = _decode_partial(data, box, None, to_bottom)
     assert (taken is not None) == fast, f"the fast path {'refused' if fast else 'took'} {box}"
 
 
@@ -50,8 +50,9 @@ def test_the_bundled_library_loads():
     assert partial_decode_available(), "libturbojpeg of the pinned turbojpeg wheel did not load"
 
 
+@pytest.mark.parametrize("to_bottom", [True, False])       # False: the decode stops at the box's last row
 @pytest.mark.parametrize("kind", [*JPEG_KINDS, "grey"])
-def test_every_kind_opencv_writes_gives_a_full_decodes_pixels(kind, rng):
+def test_every_kind_opencv_writes_gives_a_full_decodes_pixels(kind, to_bottom, rng):
     picture = _picture(rng)                       # a size that is not whole blocks
     if kind == "grey":
         data = cv2.imencode(".jpg", cv2.cvtColor(picture, cv2.COLOR_BGR2GRAY))[1].tobytes()
@@ -59,21 +60,7 @@ def test_every_kind_opencv_writes_gives_a_full_decodes_pixels(kind, rng):
         data = cv2.imencode(".jpg", picture, JPEG_KINDS[kind])[1].tobytes()
     full = decode_image(data)
     for box in _boxes(rng, full.shape[1], full.shape[0]):
-        _assert_region(data, box, full, fast=True)
-
-
-@pytest.mark.parametrize("kind", ["4:2:0", "4:2:2", "4:4:4", "grey"])
-def test_stopping_at_the_boxs_last_row_gives_the_same_pixels(kind, rng):
-    picture = _picture(rng, (190, 157))
-    if kind == "grey":
-        data = cv2.imencode(".jpg", cv2.cvtColor(picture, cv2.COLOR_BGR2GRAY))[1].tobytes()
-    else:
-        data = cv2.imencode(".jpg", picture, JPEG_KINDS[kind])[1].tobytes()
-    full = decode_image(data)
-    for box in _boxes(rng, full.shape[1], full.shape[0]):
-        x0, y0, x1, y1 = box
-        assert np.array_equal(decode_region(data, box, to_bottom=False), full[y0:y1, x0:x1]), box
-        assert _decode_partial(data, box, None, to_bottom=False) is not None, box
+        _assert_region(data, box, full, fast=True, to_bottom=to_bottom)
 
 
 def test_a_jpeg_cut_short_below_the_box_is_refused_only_when_decoded_to_the_bottom(rng):

@@ -3,10 +3,13 @@ where it was: the study extraction's ``decode="partial"`` and ``tag_search="trac
 
 The ``corrected`` chain reads two parts of a frame: the ROI (searched for the tag) and the
 ``crop_size`` square around the tag found there (warped to the reference pose). So a frame's
-JPEG is decoded only in the box of the search, grown by half a crop on each side
+JPEG is decoded only in the ROI grown by half a crop on each side, every row below included
 (:func:`~handoverlib.imageio.decode_region`: the pixels of a full decode), into a frame-sized
 buffer kept from frame to frame; every pixel the chain reads lies in that box (checked for the
-crop, decoded further where it would not).
+crop, decoded further where it would not). With a tracked search, a frame after one without a
+tag (which seldom shows one) is decoded in its ROI only, down to the ROI's last row, and its crop
+(with every row below) only where a tag is found: such a frame damaged below its ROI, showing no
+tag there, is a ``no-tag-in-roi`` rejection, not an ``unreadable-image`` one.
 
 With ``tag_search="tracked"``, a frame whose frame before showed one tag is first searched in a
 window around that tag's corners (:func:`~handoverlib.frames.tags.search_window`, aligned to the
