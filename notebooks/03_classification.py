@@ -5,6 +5,7 @@
 #     - classification
 #     - clustering
 #     - convention
+#     - observation
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     notebook_metadata_filter: handover,kernelspec,jupytext,-all

@@ -1,5 +1,8 @@
 # ---
 # jupyter:
+#   handover:
+#     reads:
+#     - observation
 #   jupytext:
 #     cell_metadata_filter: tags,-all
 #     notebook_metadata_filter: handover,kernelspec,jupytext,-all

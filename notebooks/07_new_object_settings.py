@@ -6,6 +6,7 @@
 #     - clustering
 #     - convention
 #     - new_objects
+#     - observation
 #     - scheduler
 #     uses:
 #     - classification

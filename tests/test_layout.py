@@ -81,7 +81,7 @@ NOTEBOOKS = notebook_files(REPO / "notebooks")
 def test_each_notebook_has_one_source():
     folder = REPO / "notebooks"
     assert [p.name for p in NOTEBOOKS] == sorted(p.name for p in folder.iterdir() if p.suffix in (".py", ".ipynb"))
-    assert len(NOTEBOOKS) == 9 and not list(folder.glob("*.ipynb"))
+    assert len(NOTEBOOKS) == 10 and not list(folder.glob("*.ipynb"))
     assert not (REPO / "tools" / "make_notebooks.py").exists()
 
 
@@ -179,7 +179,11 @@ def test_a_notebook_reruns_for_the_profile_keys_it_reads_and_no_others():
     assert {stem for stem, keys in reads.items() if "classification" in keys} == {
         "03_classification", "04_object_impact", "07_new_object_settings"}
     assert {stem for stem, keys in reads.items() if "clustering" in keys} == {
-        "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters", "06_text_vs_code",
+        "01_extraction", "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters",
+        "06_text_vs_code", "07_new_object_settings", "08_tagless"}
+    # every notebook whose samples come from the profile's extraction (its observation: tag or tagless)
+    assert {stem for stem, keys in reads.items() if "observation" in keys} == {
+        "01_extraction", "02_clustering", "03_classification", "04_object_impact", "05_explore_clusters",
         "07_new_object_settings"}
     # notebook 03 trains the final model and learns its settings; 07 reads them, and learns the
     # settings again when new_objects changed (pipeline.final_model)

@@ -135,18 +135,14 @@ def test_label_pixels_never_in_the_colour_model(library):
 
 
 @pytest.fixture(scope="session")
-def tagfree_study(tmp_path_factory):
-    """The ci profile's tag-free twin, generated once for the session."""
-    from dataclasses import replace
-
+def tagfree_study():
+    """The ci profile's tag-free twin: the one notebook 08 made (the runner's test runs first),
+    generated here when missing or stale."""
     from conftest import WORKSPACE
     from handoverlib.study import Study
-    from handoverlib.synth import generate_study
-    from handoverlib.workflow.profiles import load_profile
+    from handoverlib.workflow.profiles import load_profile, prepare_tagfree_twin
 
-    out = tmp_path_factory.mktemp("study") / "ci-tagfree"
-    generate_study(replace(load_profile("ci", WORKSPACE).settings.study, tagged_objects=False), out, progress=False)
-    return Study.open(out)
+    return Study.open(prepare_tagfree_twin(load_profile("ci", WORKSPACE), progress=False))
 
 
 @pytest.mark.slow
