@@ -24,6 +24,8 @@ Two options, off by default, make it faster on a JPEG folder
 chain reads (the same pixels, so the same tables), ``tag_search="tracked"`` searches a window
 around the tag of the frame before first (within a chunk; part of the cache key), and
 ``tag_search="coarse"`` also searches the whole ROI at half resolution first.
+``observation="tagless"`` finds each frame's object without its tag, from the reference objects'
+photographs (:func:`~handoverlib.frames.tagless.observe_tagless`, the pose tracked within a chunk).
 
 Work runs on an :class:`~handoverlib.engine.Engine` (one for both passes) over chunks of frames
 with a progress bar. Each session's result is cached under ``<out>/cache/``
