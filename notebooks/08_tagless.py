@@ -19,8 +19,10 @@
 #
 # The thesis needs an AprilTag on every object to find and track it, and the tag leads to awkward
 # grips (Fig 5.1). `observation: tagless` finds a known object from its reference photograph
-# alone (`handoverlib.frames.tagless`): colour evidence, silhouette moments and an ECC alignment,
-# tracked from frame to frame. Here the same study is observed both ways: the twin with its tags,
+# alone (`handoverlib.frames.tagless`): in a recording, what stands out of the session's
+# background less the hands and arms, matched with each reference's silhouette and colours and
+# tracked from frame to frame; in a single shot, without a background, colour evidence and
+# silhouette moments. Here the same study is observed both ways: the twin with its tags,
 # and the tag-free twin (the same sessions, poses and truth, no label on the objects, the hands
 # free of its pull) without them; then the thesis's real frames, where no tag detector can help.
 

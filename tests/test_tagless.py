@@ -47,7 +47,7 @@ def library():
 
 @pytest.fixture(scope="module")
 def locator(library):
-    return TaglessLocator(library[0])
+    return TaglessLocator(library[0], TaglessConfig(method="colour"))
 
 
 def frame_with(library, tag_id: int, deg: float, scale: float = 0.58, at=(960, 600), rng=None):
@@ -216,9 +216,142 @@ def test_template_tracking_from_previous_pose(library, template_locator):
 
 def test_template_method_is_a_setting():
     from handoverlib.errors import SettingsError
-    assert TaglessConfig().method == "colour"
+    assert TaglessConfig().method == "segment"
     with pytest.raises(SettingsError):
         TaglessConfig(method="edges")
+
+
+# ----------------------------------------------------------------------------- segment method
+SLEEVE = (120, 60, 90)          # BGR purple
+HAND = (120, 160, 205)          # BGR skin, inside the thesis's YCrCb range
+
+
+def wall_frame(rng) -> np.ndarray:
+    frame = np.empty((1080, 1920, 3), np.uint8)
+    frame[:] = WALL
+    return np.clip(frame + rng.normal(0, 2, frame.shape), 0, 255).astype(np.uint8)
+
+
+def held_frame(library, tag_id: int, deg: float, *, scale: float = 0.6, at=(960, 640), seed: int = 0,
+               opacity: float = 1.0):
+    """A frame of the wall with the untagged object pasted (``opacity`` < 1: see-through), an arm
+    reaching it from the left edge of the frame and a hand over one end; and the wall alone."""
+    rng = np.random.default_rng(seed)
+    objects, plain = library
+    obj = objects[tag_id]
+    room = wall_frame(rng)
+    H = similarity_homography(np.radians(deg), scale, obj.tag_centre, at)
+    end = cv2.perspectiveTransform(np.array([[[250.0, 420.0]]]), H)[0, 0]
+    frame = room.copy()
+    cv2.line(frame, (0, int(end[1]) + 40), (int(end[0]), int(end[1])), SLEEVE, 34, cv2.LINE_AA)
+    frame = paste_warped(frame, plain[tag_id], (obj.mask * opacity).astype(np.uint8), H)
+    cv2.ellipse(frame, (int(end[0]), int(end[1])), (16, 26), deg, 0, 360, HAND, cv2.FILLED, cv2.LINE_AA)
+    return frame, H, room
+
+
+@pytest.fixture(scope="module")
+def segment_locator(library):
+    return TaglessLocator(library[0], TaglessConfig())
+
+
+def test_foreground_parts_split_object_hand_and_arm(library, segment_locator):
+    from handoverlib.frames.background import foreground_parts
+    frame, H, room = held_frame(library, 2, 25)
+    window, background = segment_locator.search_window(frame), segment_locator.search_window(room)
+    parts = foreground_parts(window, background)
+    x0, y0 = segment_locator._window(frame)[:2]
+    true = cv2.warpPerspective(library[0][2].mask, np.array([[1, 0, -x0], [0, 1, -y0], [0, 0, 1.0]]) @ H,
+                               (window.shape[1], window.shape[0])) > 127
+    visible = true & ~parts.skin
+    iou = (parts.object & visible).sum() / (parts.object | visible).sum()
+    assert iou > 0.85, iou
+    assert parts.arms[:, :10].any() and not (parts.arms & true & ~parts.skin).sum() > 0.02 * true.sum()
+    assert parts.skin.any()
+
+
+def test_median_background_is_the_room(library):
+    from handoverlib.frames.background import median_background
+    rng = np.random.default_rng(3)
+    room = wall_frame(rng)[:200, :300]
+    frames = []
+    for i in range(5):
+        f = room.copy()
+        cv2.rectangle(f, (20 + 50 * i, 50), (60 + 50 * i, 120), (30, 30, 200), cv2.FILLED)
+        frames.append(f)
+    assert np.abs(median_background(frames).astype(int) - room).max() <= 1
+    with pytest.raises(ValueError):
+        median_background([])
+    with pytest.raises(ValueError):
+        median_background([room, room[:100]])
+
+
+@pytest.mark.parametrize("deg", [0, 37, -100, 160])
+@pytest.mark.parametrize("tag_id", [2, 3])
+def test_segment_finds_a_held_object_at_its_pose(library, segment_locator, tag_id, deg):
+    frame, H, room = held_frame(library, tag_id, deg)
+    pose = segment_locator.locate(frame, background=segment_locator.search_window(room))
+    assert isinstance(pose, TaglessPose), pose
+    assert pose.tag_id == tag_id
+    assert angle_error(pose.rotation, deg) < 2.0
+    centre = np.array([250.0, 250.0, 1.0])
+    found, true = pose.homography @ centre, H @ centre
+    # a thin shaft whose handle is under the hand is held in place along its axis only by its
+    # tip: the screwdriver's tag place comes out up to 14 px along it
+    assert np.hypot(*(found[:2] / found[2] - true[:2] / true[2])) < (4.0 if tag_id == 2 else 16.0)
+
+
+def test_segment_finds_a_see_through_object(library, segment_locator):
+    frame, _, room = held_frame(library, 4, 50, opacity=0.45)          # a green glass bar
+    background = segment_locator.search_window(room)
+    pose = segment_locator.locate(frame, background=background)
+    assert isinstance(pose, TaglessPose) and pose.tag_id == 4, pose
+    assert angle_error(pose.rotation, 50) < 2.0
+    opaque = TaglessLocator(library[0], TaglessConfig(segment_min_opacity=1.0))
+    assert isinstance(opaque.locate(frame, background=background), TaglessMiss)
+
+
+@pytest.mark.parametrize("deg", [20, -65, 130])
+def test_segment_gives_a_symmetric_object_its_upright_turn(library, segment_locator, deg):
+    assert segment_locator.templates[4].symmetric and not segment_locator.templates[2].symmetric
+    frame, _, room = held_frame(library, 4, deg)
+    pose = segment_locator.locate(frame, background=segment_locator.search_window(room))
+    assert isinstance(pose, TaglessPose) and pose.tag_id == 4, pose
+    upright = (deg + 90) % 180 - 90           # the turn within +-90 deg of the reference's
+    assert abs(np.degrees(pose.rotation)) <= 90.0
+    assert angle_error(pose.rotation, upright) < 2.0
+
+
+def test_segment_misses_are_named(library, segment_locator):
+    room = wall_frame(np.random.default_rng(5))
+    background = segment_locator.search_window(room)
+    result = segment_locator.locate(room, background=background)
+    assert isinstance(result, TaglessMiss) and result.reason == NO_OBJECT_FOUND
+    unknown = room.copy()
+    cv2.circle(unknown, (960, 640), 60, (200, 60, 200), cv2.FILLED)         # a round thing of no known colour
+    result = segment_locator.locate(unknown, background=background)
+    assert isinstance(result, TaglessMiss) and result.reason == NO_OBJECT_FOUND, result
+    with pytest.raises(ValueError, match="differ in size"):
+        segment_locator.locate(room, background=background[:50])
+
+
+def test_segment_without_a_background_is_the_colour_method(library, segment_locator, locator):
+    frame, _ = frame_with(library, 2, 37, scale=0.55)
+    a, b = segment_locator.locate(frame), locator.locate(frame)
+    assert isinstance(a, TaglessPose) and a.tag_id == b.tag_id and a.rotation == b.rotation
+
+
+def test_segment_tracks_the_previous_pose(library, segment_locator):
+    frame, _, room = held_frame(library, 2, 30)
+    background = segment_locator.search_window(room)
+    pose = segment_locator.locate(frame, background=background)
+    second, _, _ = held_frame(library, 2, 33, at=(966, 644), seed=1)
+    tracked = segment_locator.locate(second, previous=pose, background=background)
+    assert isinstance(tracked, TaglessPose) and tracked.tag_id == 2
+    assert angle_error(tracked.rotation, 33) < 2.0
+    other, _, _ = held_frame(library, 3, -50, seed=2)
+    result = segment_locator.locate(other, previous=tracked, background=background)
+    assert isinstance(result, TaglessPose) and result.tag_id == 3
+    assert angle_error(result.rotation, -50) < 2.0
 
 
 # ----------------------------------------------------------------------------- into the extraction
@@ -289,5 +422,27 @@ def test_the_tag_free_twin_extracted_without_tags(tagfree_study, tmp_path):
     assert {RejectionReason.NO_OBJECT_FOUND.value, RejectionReason.AMBIGUOUS_POSE.value} & reasons
     assert len(one.samples) > 0 and {"object", "rotation_deg", "grasp_cx", "tag_x0"} <= set(one.samples.columns)
     truth = tagfree_study.truth("frames").set_index(["session", "frame"])
-    named = truth.loc[list(zip(one.samples["session"], one.samples["frame"])), "object"].to_numpy()
-    assert (one.samples["object"].to_numpy() == named).mean() >= 0.8      # the object it names is mostly right
+    true = truth.loc[list(zip(one.samples["session"], one.samples["frame"]))]
+    # the "segment" method with each session's background (the colour method, which runs without
+    # one, names 0.8 of them right and observes under half the moments)
+    assert (one.samples["object"].to_numpy() == true["object"].to_numpy()).mean() >= 0.95
+    error = np.abs((one.samples["rotation_deg"].to_numpy() - true["rotation_deg"].to_numpy() + 180) % 360 - 180)
+    assert np.median(error) < 3.0
+    moments = truth.index[truth["phase"] == "moment"]
+    observed = one.frames.set_index(["session", "frame"]).loc[moments, "status"] == "observation"
+    assert observed.mean() >= 0.65, observed.mean()
+
+
+def test_a_sessions_background_frames_are_spread_over_it():
+    from handoverlib.study.extraction import _background_names
+    from handoverlib.study.settings import StudyExtractionConfig
+
+    names = [f"{i:05d}.jpg" for i in range(200)]
+    picked = _background_names(names, StudyExtractionConfig(observation="tagless"))
+    assert len(picked) == 25 and picked[0] == names[0] and picked[-1] == names[-1]
+    gaps = np.diff([names.index(n) for n in picked])
+    assert gaps.min() >= 8 and gaps.max() <= 9
+    assert _background_names(names[:10], StudyExtractionConfig(observation="tagless")) == tuple(names[:10])
+    assert _background_names(names, StudyExtractionConfig()) == ()               # the tag path has none
+    colour = StudyExtractionConfig(observation="tagless", tagless=TaglessConfig(method="colour"))
+    assert _background_names(names, colour) == ()

@@ -11,7 +11,7 @@ a rotation within 10 degrees), per object, and frames/s (one process).
 Usage::
 
     .venv/bin/python tools/tagless_eval.py [--tagfree /tmp/tagless/ci-tagfree] [--tagged data/synthetic/ci]
-        [--method colour|template|both] [--no-tracking] [--label dont-care|untagged] [--limit N]
+        [--method segment|colour|template|both] [--no-tracking] [--label dont-care|untagged] [--limit N]
         [--no-tag-path] [--csv out.csv]
 
 The tag-free twin is generated when its folder does not exist (``tagged_objects=False`` of the
@@ -54,6 +54,15 @@ def untagged_silhouettes(objects) -> dict[int, np.ndarray]:
             for k, o in objects.items()}
 
 
+def session_background(study: Study, locator: TaglessLocator, session: str, frames: int = 25) -> np.ndarray:
+    """The session's background over the search window, as the study extraction makes it."""
+    from handoverlib.frames.background import median_background
+    names = list(study.truth("frames").query("session == @session")["frame"])
+    picks = sorted(set(np.linspace(0, len(names) - 1, min(frames, len(names))).round().astype(int)))
+    return median_background([np.array(locator.search_window(read_study_frame(study, session, names[i])))
+                              for i in picks])
+
+
 def run_tagless(study: Study, config: TaglessConfig = TaglessConfig(), tracking: bool = True,
                 label: str = "dont-care", limit: int | None = None) -> tuple[pd.DataFrame, float]:
     """One row per frame, and the frames per second of the locator (decoding excluded)."""
@@ -63,13 +72,14 @@ def run_tagless(study: Study, config: TaglessConfig = TaglessConfig(), tracking:
     silhouettes = untagged_silhouettes(study.objects) if label == "untagged" else None
     locator = TaglessLocator(study.objects, config, silhouettes=silhouettes)
     rows, spent = [], 0.0
-    previous, session = None, None
+    previous, session, background = None, None, None
     for _, t in truth.iterrows():
         if t["session"] != session:
             previous, session = None, t["session"]
+            background = session_background(study, locator, session) if config.method == "segment" else None
         frame = read_study_frame(study, t["session"], t["frame"])
         start = time.perf_counter()
-        result = locator.locate(frame, previous if tracking else None)
+        result = locator.locate(frame, previous if tracking else None, background)
         spent += time.perf_counter() - start
         located = isinstance(result, TaglessPose)
         previous = result if located else None
@@ -103,8 +113,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tagfree", type=Path, default=Path("/tmp/tagless/ci-tagfree"))
     parser.add_argument("--tagged", type=Path, default=REPO / "data" / "synthetic" / "ci")
-    parser.add_argument("--method", choices=("colour", "template", "both"), default="both",
-                        help="TaglessConfig.method; both: the two side by side")
+    parser.add_argument("--method", choices=("segment", "colour", "template", "both"), default="segment",
+                        help="TaglessConfig.method; both: colour and template side by side")
     parser.add_argument("--no-tracking", action="store_true")
     parser.add_argument("--label", choices=("dont-care", "untagged"), default="dont-care")
     parser.add_argument("--limit", type=int, default=None, help="first N frames of each session")

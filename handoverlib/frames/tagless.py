@@ -9,8 +9,40 @@ with the label taken off by :func:`handoverlib.frames.objects.untagged_silhouett
 default, the label's area is "don't care" in the alignment and the score: neither object nor
 background.
 
-Colour method (``TaglessConfig.method = "colour"``, the default)
---------------------------------------------------------------
+Segment method (``TaglessConfig.method = "segment"``, the default)
+----------------------------------------------------------------
+A recording's camera does not move, so the study extraction gives each session's background
+(:func:`~handoverlib.frames.background.median_background` of frames spread over it) and the
+object is looked for in what stands out of it:
+
+1. **Segmentation** (:func:`~handoverlib.frames.background.foreground_parts`): the foreground
+   less the hands (skin colour) and the arms (the colours the foreground shows on
+   the search window's border: the arms reach the handover from outside it) is the object's mask.
+2. **Starts.** Every object at the mask's principal axis (both ends; a round object every
+   ``360 / round_turns`` deg), its centroid at the mask's or moved along the axis
+   (``SEGMENT_SHIFTS``: a hand over one end moves the mask's centroid), at the middle of
+   ``segment_scales``; the best two starts of the ``segment_objects`` best objects go on.
+3. **Score and refinement.** A pose scores ``sqrt(precision x coverage)``: ``precision`` the
+   share of the reference's sample points (the label left out) that land on the mask in the
+   reference's colour (a hand over a point neither counts for nor against it), ``coverage`` the
+   share of the mask the silhouette covers. The colours are also compared as the reference
+   blended with the background by the opacity that fits them best (at least
+   ``segment_min_opacity``): glass shows the room through it. Each start is refined by a pattern
+   search over position, rotation and scale (within ``segment_scales``).
+4. **Decision.** Below ``segment_min_score``: ``no-object-found``; another object within
+   ``segment_object_margin``, or the best pose turned by a half turn within
+   ``segment_turn_margin``: ``ambiguous-pose``. An object that looks the same turned by a half
+   turn on its own reference photograph (the box) has no end to tell: it is given the turn
+   within +-90 deg of its reference's (a convention, counted in the research log).
+5. **Tracking.** The previous frame's object refined from its pose is kept at
+   ``segment_track_score``, with its end unless the half turn scores better by more than
+   ``segment_turn_margin`` (an end does not flip between frames; hands over both ends hide what
+   tells them apart).
+
+Without a background (a single shot: the real shots, the figure frames) the colour method runs.
+
+Colour method (``TaglessConfig.method = "colour"``)
+-------------------------------------------------
 1. **Colour evidence.** Each reference's object colours (CIE Lab, 8x16x16 bins, spread by one bin
    for lighting) give, in a window round the ROI, the Swain-Ballard ratio map
    ``P(object | colour) = min(1, p_obj(c) * expected_area / window_count(c))``: the share of the
@@ -58,8 +90,7 @@ weighted Lab (``L * lightness_weight``, a, b) on its untagged silhouette
 5. **Tracking.** With ``previous``, its object alone is matched within ``template_track_deg`` and
    ``template_track_px`` of it and refined; kept at ``template_track_score``, else a full search.
 
-Neither method yet reaches the issue's targets; what each measured, and why "colour" is the
-default (the faster), is in the research log (``docs/research-log.md``, 2026-12-24, issue 41).
+What each method measured is in the research log (``docs/research-log.md``, issue 41).
 
 Hard cases
 ----------
@@ -67,9 +98,12 @@ Hard cases
   map keeps thin structures (no erosion), the blob search window is sized from the object's own
   width, and the axis from moments is precise for them (long and thin); metal blades that look
   like the wall are found by their handle's colour, the blade then adds little.
-* Glass: nearly invisible; it is located only where its rim/tint differs from the background in
-  Lab; otherwise the frame is a ``no-object-found`` miss, never a guess.
-* Symmetric objects (the box is symmetric under a half turn): ``ambiguous-pose``.
+* Glass: the segment method compares it as its reference blended with the background behind
+  it (its opacity fitted per pose); where it does not stand out of the background at all the
+  frame is a ``no-object-found`` miss, never a guess. The colour method locates it only where its
+  rim/tint differs from the background in Lab.
+* Symmetric objects (the box is symmetric under a half turn): ``ambiguous-pose`` by the colour
+  and template methods; the segment method gives them the turn nearest their reference's.
 
 Conventions
 -----------
@@ -79,8 +113,8 @@ radians, exactly the quantity the tag path reports.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from collections.abc import Mapping, Sequence
 from typing import Literal
 
 import cv2
@@ -88,7 +122,9 @@ import numpy as np
 
 from handoverlib.config import Validated, bounded
 from handoverlib.errors import SettingsError
+from handoverlib.frames.background import ForegroundParts, foreground_parts, weighted_lab
 from handoverlib.frames.extract import Detector, ExtractionConfig, FrameAnalysis, Rejection, RejectionReason, analyse_frame
+from handoverlib.frames.grasp import SkinRange
 from handoverlib.frames.geometry import object_rotation
 from handoverlib.frames.objects import ReferenceObject, label_region, untagged_silhouette
 from handoverlib.frames.tags import Roi, TagDetection
@@ -96,6 +132,9 @@ from handoverlib.frames.tags import Roi, TagDetection
 NO_OBJECT_FOUND = RejectionReason.NO_OBJECT_FOUND.value
 AMBIGUOUS_POSE = RejectionReason.AMBIGUOUS_POSE.value
 FRAME_TOO_SMALL = RejectionReason.FRAME_TOO_SMALL.value
+#: Where the segment method starts an object's centroid: the mask's, and moved along its axis by
+#: these fractions of the object's half length (what of it a hand hides shifts the mask's centroid).
+SEGMENT_SHIFTS = (0.0, -0.25, 0.25, -0.5, 0.5)
 
 
 @dataclass(frozen=True)
@@ -148,10 +187,12 @@ class TaglessConfig(Validated):
         Run the ECC silhouette alignment (stage 3). Default False: it drifts onto arms and hands
         (the research log); the pose is then the coarse one (moments, the prior scale), scored
         as in stage 4.
-    method : {"colour", "template"}
-        ``"colour"`` (default): the method above. ``"template"``: masked appearance matching of
-        the reference image (see "Template method" in the module docstring): more precise on the
-        twin, but under 1 frame/s.
+    method : {"segment", "colour", "template"}
+        ``"segment"`` (default): the object is what stands out of the recording's background,
+        less the hands and arms (see "Segment method" in the module docstring); without a
+        background (a single shot) the colour method runs instead. ``"colour"``: the method
+        above. ``"template"``: masked appearance matching of the reference image (see
+        "Template method"): more precise on the twin than colour, but under 1 frame/s.
     template_scales : tuple of float
         Reference px -> frame px scales of the coarse template pyramid (default 0.56, 0.615, 0.67:
         the twin's tag_px 31-38 over the references' 56 px tag side).
@@ -184,6 +225,42 @@ class TaglessConfig(Validated):
         Score at which a pose tracked from the previous one is kept without a search (default 0.55).
     template_track_deg, template_track_px : float, int
         Rotation (deg) and position (frame px) searched round the previous pose (default 15, 60).
+    segment_threshold : float
+        ``"segment"``: weighted-Lab distance from the background above which a pixel stands out
+        (default 15; the twin's sensor noise is about 3).
+    segment_border : int
+        Width (px) of the search window's border whose foreground colours are the arms' (default 6).
+    segment_min_area : int
+        Smallest part (px) of the object's mask kept (default 40).
+    segment_objects : int
+        Objects whose poses are refined, the best by the colours of the mask (default 3).
+    segment_points : int
+        Mask pixels sampled for the coverage, and about as many of each reference's sample
+        points for the colour precision (default 600).
+    segment_tolerance : float
+        Weighted-Lab distance at which a point's colour agreement falls to exp(-1/2) (default 10).
+    segment_scales : tuple of float
+        Reference px -> frame px scales a pose may take (default 0.52-0.72: the twin's 0.56-0.67
+        and some slack).
+    segment_min_score : float
+        Smallest score accepted (default 0.65: on in-ROI frames of the ci and default twins it
+        kept 0.97 or more of the poses within 10 deg of the truth and half of the others); below it
+        ``no-object-found``.
+    segment_object_margin : float
+        Another object scoring within this of the best makes the frame ``ambiguous-pose`` (default 0.02).
+    segment_turn_margin : float
+        The best pose turned by a half turn (refined) scoring within this of it makes the frame
+        ``ambiguous-pose`` (default 0.01).
+    segment_track_score : float
+        Score at which the previous frame's object, refined from its pose, is kept without a
+        search (default 0.6).
+    segment_min_opacity : float
+        Least opacity a see-through object (glass) is fitted with: a pose's colours are also
+        compared as the reference blended with the background by the opacity that fits them
+        best (default 0.3; 1: every object opaque).
+    segment_background_frames : int
+        Frames of a session, evenly spread, whose median is its background in the study
+        extraction (default 25).
     """
 
     search_margin: int = bounded(110, min=0, max=2000)
@@ -206,7 +283,7 @@ class TaglessConfig(Validated):
     colour_tolerance: float = bounded(22.0, above=0, max=500)
     refine: bool = False
     lightness_weight: float = bounded(0.5, min=0, max=10)
-    method: Literal["colour", "template"] = "colour"
+    method: Literal["colour", "template", "segment"] = "segment"
     template_scales: tuple[float, ...] = bounded((0.56, 0.615, 0.67), above=0, max=10)
     template_step_deg: float = bounded(10.0, above=0, max=90)
     template_objects: int = bounded(100, min=1, max=100)
@@ -221,10 +298,25 @@ class TaglessConfig(Validated):
     template_track_score: float = bounded(0.55, min=0, max=1)
     template_track_deg: float = bounded(15.0, min=0, max=180)
     template_track_px: int = bounded(60, min=0, max=2000)
+    segment_threshold: float = bounded(15.0, above=0, max=500)
+    segment_border: int = bounded(6, min=1, max=200)
+    segment_min_area: int = bounded(40, min=1, max=1_000_000)
+    segment_objects: int = bounded(3, min=1, max=100)
+    segment_points: int = bounded(600, min=10, max=100_000)
+    segment_tolerance: float = bounded(10.0, above=0, max=500)
+    segment_scales: tuple[float, float] = bounded((0.52, 0.72), above=0, max=10)
+    segment_min_score: float = bounded(0.65, min=0, max=1)
+    segment_object_margin: float = bounded(0.02, min=0, max=1)
+    segment_turn_margin: float = bounded(0.01, min=0, max=1)
+    segment_track_score: float = bounded(0.6, min=0, max=1)
+    segment_min_opacity: float = bounded(0.3, above=0, max=1)
+    segment_background_frames: int = bounded(25, min=3, max=10_000)
 
     def check(self):
-        if self.scale_range[0] > self.scale_range[1]:
-            raise SettingsError(f"tagless scale_range {self.scale_range} runs backwards")
+        for name in ("scale_range", "segment_scales"):
+            low, high = getattr(self, name)
+            if low > high:
+                raise SettingsError(f"tagless {name} {(low, high)} runs backwards")
 
 
 @dataclass(frozen=True)
@@ -348,7 +440,7 @@ class TaglessLocator:
         if not self.references:
             raise ValueError("no reference object with a usable silhouette")
         self.templates: dict[int, _Template] = {}
-        if config.method == "template":
+        if config.method in ("template", "segment"):
             for tag_id, obj in objects.items():
                 if int(tag_id) not in self.references:
                     continue
@@ -356,6 +448,10 @@ class TaglessLocator:
                 tpl = self._prepare_template(int(tag_id), obj, given)
                 if tpl is not None:
                     self.templates[int(tag_id)] = tpl
+        if config.method == "segment":
+            self.templates = {t: _sparse(replace(tpl, symmetric=self._half_turn_symmetric(tpl, objects[t].image)),
+                                         config.segment_points)
+                              for t, tpl in self.templates.items()}
 
     # ------------------------------------------------------------------ references
     def _prepare(self, tag_id: int, obj: ReferenceObject, given: np.ndarray | None) -> _Reference | None:
@@ -544,7 +640,28 @@ class TaglessLocator:
         return out
 
     # ------------------------------------------------------------------ public
-    def locate(self, frame: np.ndarray, previous: TaglessPose | None = None) -> TaglessPose | TaglessMiss:
+    def _searched(self, frame: np.ndarray) -> tuple[tuple[int, int, int, int], np.ndarray] | TaglessMiss:
+        """The search window's bounds and a contiguous copy of it, or the frame-too-small miss."""
+        try:
+            x0, y0, x1, y1 = self._window(frame)
+        except ValueError as exc:
+            return TaglessMiss(FRAME_TOO_SMALL, str(exc))
+        return (x0, y0, x1, y1), np.ascontiguousarray(frame[y0:y1, x0:x1])
+
+    def search_window(self, frame: np.ndarray) -> np.ndarray:
+        """The part of ``frame`` searched (the ROI and ``search_margin`` round it): what a
+        background (:func:`~handoverlib.frames.background.median_background`) is made of.
+
+        Raises
+        ------
+        ValueError
+            The frame is too small for the ROI.
+        """
+        x0, y0, x1, y1 = self._window(frame)
+        return frame[y0:y1, x0:x1]
+
+    def locate(self, frame: np.ndarray, previous: TaglessPose | None = None, background: np.ndarray | None = None,
+               skins: Sequence[SkinRange] = (SkinRange(),)) -> TaglessPose | TaglessMiss:
         """The object held in the ROI of one unmirrored BGR frame, or why there is none.
 
         Parameters
@@ -554,22 +671,167 @@ class TaglessLocator:
         previous : TaglessPose, optional
             The previous frame's pose in the same session: its object is aligned from it first
             (tracking); a poor fit falls back to a full search.
+        background : ndarray, optional
+            ``"segment"``: the recording's background over the search window
+            (:meth:`search_window` of its frames, their
+            :func:`~handoverlib.frames.background.median_background`). Without it the colour
+            method runs.
+        skins : sequence of SkinRange
+            ``"segment"``: the hands' colour ranges (a pixel in any is a hand's; default the
+            thesis's fixed range).
 
         Returns
         -------
         TaglessPose or TaglessMiss
+
+        Raises
+        ------
+        ValueError
+            ``background`` is not the size of the frame's search window.
         """
         if self.config.method == "template":
             return self._locate_template(frame, previous)
+        if self.config.method == "segment" and background is not None:
+            return self._locate_segment(frame, previous, background, skins)
         return self._locate_colour(frame, previous)
+
+    # ------------------------------------------------------------------ segment method
+    def _locate_segment(self, frame: np.ndarray, previous: TaglessPose | None, background: np.ndarray,
+                        skins: Sequence[SkinRange]) -> TaglessPose | TaglessMiss:
+        cfg = self.config
+        found = self._searched(frame)
+        if isinstance(found, TaglessMiss):
+            return found
+        (x0, y0, _, _), window = found
+        parts = foreground_parts(window, background, skins, threshold=cfg.segment_threshold,
+                                 border=cfg.segment_border, min_area=cfg.segment_min_area,
+                                 lightness=cfg.template_lightness)
+        view = _SegmentView.of(window, background, parts, (x0, y0), cfg)
+        if view is None:
+            return TaglessMiss(NO_OBJECT_FOUND, "nothing but the room, hands and arms stands out in the search window")
+        if previous is not None and previous.tag_id in self.templates:
+            tpl = self.templates[previous.tag_id]
+            tracked = self._segment_refine(tpl, self._template_from_pose(tpl, previous), view)
+            if tracked.score >= cfg.segment_track_score and tpl.symmetric:
+                return self._upright_pose(tpl, tracked)
+            if tracked.score >= cfg.segment_track_score:
+                # an end does not flip from one frame to the next: only a clearly better half turn
+                # overrides the previous frame's (hands over both ends hide what tells them apart)
+                turned = self._segment_refine(tpl, _turned(tracked), view)
+                return self._template_pose(tpl, turned if turned.score > tracked.score + cfg.segment_turn_margin
+                                           else tracked)
+        refined = sorted((self._segment_refine(self.templates[c.tag_id], c, view) for c in self._segment_starts(view)),
+                         key=lambda c: -c.score)
+        if not refined or refined[0].score < cfg.segment_min_score:
+            score = refined[0].score if refined else 0.0
+            return TaglessMiss(NO_OBJECT_FOUND, f"best score {score:.3f} < {cfg.segment_min_score}")
+        best = refined[0]
+        rival = next((c for c in refined[1:] if c.tag_id != best.tag_id), None)
+        if rival is not None and rival.score >= best.score - cfg.segment_object_margin:
+            return TaglessMiss(AMBIGUOUS_POSE, f"object {best.tag_id} ({best.score:.3f}) or {rival.tag_id} "
+                                               f"({rival.score:.3f})")
+        tpl = self.templates[best.tag_id]
+        if tpl.symmetric:
+            return self._upright_pose(tpl, best)
+        turned = self._segment_refine(tpl, _turned(best), view)
+        if turned.score > best.score:           # refined from the other end, it found the better pose
+            best, turned = turned, best
+        if turned.score >= best.score - cfg.segment_turn_margin:
+            return TaglessMiss(AMBIGUOUS_POSE, f"object {best.tag_id}: its half turn scores {turned.score:.3f} "
+                                               f"against {best.score:.3f}")
+        return self._template_pose(tpl, best)
+
+    def _upright_pose(self, tpl: _Template, cand: _Candidate) -> TaglessPose:
+        """A half-turn symmetric object's pose: of the two that look the same, the one turned
+        less from its reference (a rotation within +-90 deg)."""
+        pose = self._template_pose(tpl, cand)
+        if abs(pose.rotation) <= np.pi / 2:
+            return pose
+        turned = self._template_pose(tpl, _turned(cand))
+        return TaglessPose(turned.tag_id, turned.homography, turned.rotation, pose.score)
+
+    def _half_turn_symmetric(self, tpl: _Template, image: np.ndarray) -> bool:
+        """Whether the reference scores as well turned by a half turn as in place, on its own
+        photograph on its black background (within 0.95 of it)."""
+        mask = tpl.silhouette > 0
+        none = np.zeros_like(mask)
+        view = _SegmentView.of(image, np.zeros_like(image), ForegroundParts(mask, none, none, mask), (0, 0),
+                               replace(self.config, segment_min_opacity=1.0))
+        if view is None:
+            return False
+        in_place = _Candidate(tpl.tag_id, float(tpl.centre[0]), float(tpl.centre[1]), 0.0, 1.0)
+        own = self._segment_score(tpl, in_place, view)
+        return own > 0 and self._segment_score(tpl, _turned(in_place), view) >= 0.95 * own
+
+    def _segment_starts(self, view: _SegmentView) -> list[_Candidate]:
+        """Starting poses: every object at the mask's centroid and axis (both ends, or
+        ``round_turns`` turns of a round object), the best two of each; of those, the
+        ``segment_objects`` objects' whose best scores most."""
+        cfg = self.config
+        scale = float(np.mean(cfg.segment_scales))
+        per_object = []
+        for tag_id, tpl in self.templates.items():
+            ref = self.references[tag_id]
+            turns = [0.0, np.pi] if ref.elongated else [2 * np.pi * i / cfg.round_turns for i in range(cfg.round_turns)]
+            own = []
+            along = np.array([np.cos(view.axis), np.sin(view.axis)])
+            for shift in SEGMENT_SHIFTS:        # a hand over one end moves the mask's centroid along its axis
+                x, y = view.centroid + shift * tpl.half_length * scale * along
+                for turn in turns:
+                    cand = _Candidate(tag_id, float(x), float(y), view.axis - ref.axis + turn, scale)
+                    cand.score = self._segment_score(tpl, cand, view)
+                    own.append(cand)
+            per_object.append(sorted(own, key=lambda c: -c.score)[:2])
+        per_object.sort(key=lambda own: -own[0].score)
+        return [cand for own in per_object[:cfg.segment_objects] for cand in own]
+
+    def _segment_score(self, tpl: _Template, cand: _Candidate, view: _SegmentView) -> float:
+        """sqrt(colour precision x coverage), 0-1: the silhouette's points that land on the
+        object's mask in the reference's colour (a hand over them neither counts for nor against
+        the pose), and the share of the mask the silhouette covers."""
+        cfg = self.config
+        k = -0.5 / cfg.segment_tolerance ** 2
+        c, s = np.cos(cand.theta) * cand.scale, np.sin(cand.theta) * cand.scale
+        R = np.array([[c, -s], [s, c]], np.float32)
+        shift = np.array([cand.x, cand.y], np.float32) - view.origin
+        p = tpl.inside @ R.T + shift
+        seen = cv2.remap(view.features, p[:, 0].reshape(-1, 1), p[:, 1].reshape(-1, 1), cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=0).reshape(len(p), -1)
+        lab, mask, hands, room = seen[:, :3], seen[:, 3], seen[:, 4], seen[:, 5:8]
+        d = lab - tpl.inside_lab
+        agree = np.exp(k * np.einsum("ij,ij->i", d, d))
+        towards = tpl.inside_lab - room
+        reach = np.einsum("ij,ij->i", towards, towards)
+        if cfg.segment_min_opacity < 1:
+            # see-through (glass): the frame shows the object blended with the room behind it
+            in_room = lab - room
+            opacity = min(max(float(np.einsum("ij,ij->", in_room, towards)) / max(float(reach.sum()), 1e-6),
+                              cfg.segment_min_opacity), 1.0)
+            d = in_room - opacity * towards
+            agree = np.maximum(agree, np.exp(k * np.einsum("ij,ij->i", d, d)))
+        # a hand over a point: don't care, unless it has the object's colour; a part that looks like
+        # the room behind it (a steel blade, a ring's hole) cannot be seen
+        care = (1.0 - hands * (1.0 - agree)) * (reach > cfg.segment_threshold ** 2)
+        precision = float(np.dot(agree * np.maximum(mask, hands), care)) / max(float(care.sum()), 1.0)
+        back = (view.points - shift) @ (R / cand.scale ** 2) + tpl.centre.astype(np.float32)   # inverse similarity
+        covered = cv2.remap(tpl.silhouette, back[:, 0].reshape(-1, 1), back[:, 1].reshape(-1, 1), cv2.INTER_NEAREST,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        return float(np.sqrt(max(precision, 0.0) * np.count_nonzero(covered) / len(back)))
+
+    def _segment_refine(self, tpl: _Template, cand: _Candidate, view: _SegmentView) -> _Candidate:
+        """Pattern search over position, rotation and scale (steps halved down to 0.25 px, 0.25 deg),
+        the scale kept within ``segment_scales``."""
+        lo, hi = self.config.segment_scales
+        start = _Candidate(cand.tag_id, cand.x, cand.y, cand.theta, float(np.clip(cand.scale, lo, hi)))
+        return _pattern_search(start, lambda c: self._segment_score(tpl, c, view), (lo, hi),
+                               {"x": 4.0, "y": 4.0, "theta": np.radians(6.0), "scale": 0.05}, 80)
 
     def _locate_colour(self, frame: np.ndarray, previous: TaglessPose | None) -> TaglessPose | TaglessMiss:
         cfg = self.config
-        try:
-            x0, y0, x1, y1 = self._window(frame)
-        except ValueError as exc:
-            return TaglessMiss(FRAME_TOO_SMALL, str(exc))
-        window = np.ascontiguousarray(frame[y0:y1, x0:x1])
+        found = self._searched(frame)
+        if isinstance(found, TaglessMiss):
+            return found
+        (x0, y0, x1, y1), window = found
         origin = (x0, y0)
         fine_img = cv2.resize(window, ((x1 - x0) // cfg.fine_step, (y1 - y0) // cfg.fine_step),
                               interpolation=cv2.INTER_AREA)
@@ -646,7 +908,7 @@ class TaglessLocator:
         centre = np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
         ys, xs = np.nonzero(silhouette)
         half_length = float(np.sqrt(((xs - centre[0]) ** 2 + (ys - centre[1]) ** 2).max()))
-        feat = _weighted_lab(obj.image, cfg.template_lightness)
+        feat = weighted_lab(obj.image, cfg.template_lightness)
         prior = float(np.mean(cfg.template_scales))
         # sample points: a grid of about 1.5 frame px at the prior scale
         spacing = max(1, int(round(1.5 / prior)))
@@ -671,7 +933,7 @@ class TaglessLocator:
         blurred = cv2.GaussianBlur(feat, (0, 0), 0.5 * step / prior)
         care_f = care.astype(np.float32)
         coarse = []
-        for s in cfg.template_scales:
+        for s in (cfg.template_scales if cfg.method == "template" else ()):
             k = s / step
             radius = int(np.ceil(half_length * k)) + 2
             size = (2 * radius + 1, 2 * radius + 1)
@@ -685,7 +947,7 @@ class TaglessLocator:
                     M = (cv2.warpAffine(care_f, A, size, flags=cv2.INTER_LINEAR) > 0.3).astype(np.float32)
                 coarse.append((float(s), float(theta), T, M, float(radius)))
         return _Template(tag_id, centre, np.asarray(obj.tag_centre, np.float64), half_length, inside,
-                         inside_lab.astype(np.float32), ring, ring_lab.astype(np.float32), tuple(coarse))
+                         inside_lab.astype(np.float32), ring, ring_lab.astype(np.float32), tuple(coarse), silhouette)
 
     def _template_score(self, tpl: _Template, cand: _Candidate, image: np.ndarray, origin) -> float:
         """Robust masked agreement of a pose with the window's weighted Lab ``image`` (full res)."""
@@ -708,29 +970,10 @@ class TaglessLocator:
 
     def _template_refine(self, tpl: _Template, cand: _Candidate, image: np.ndarray, origin) -> _Candidate:
         """Pattern search over position, rotation and scale (steps halved down to 0.25 px, 0.25 deg)."""
-        best = _Candidate(cand.tag_id, cand.x, cand.y, cand.theta, cand.scale)
-        best.score = self._template_score(tpl, best, image, origin)
-        steps = {"x": 2.0, "y": 2.0, "theta": np.radians(3.0), "scale": 0.03}
-        floor = {"x": 0.25, "y": 0.25, "theta": np.radians(0.25), "scale": 0.004}
-        lo, hi = 0.8 * min(self.config.template_scales), 1.2 * max(self.config.template_scales)
-        for _ in range(60):
-            moved = False
-            for name in ("x", "y", "theta", "scale"):
-                for sign in (1.0, -1.0):
-                    trial = _Candidate(best.tag_id, best.x, best.y, best.theta, best.scale)
-                    value = getattr(trial, name) + sign * (steps[name] * (best.scale if name == "scale" else 1.0))
-                    if name == "scale" and not lo <= value <= hi:
-                        continue
-                    setattr(trial, name, value)
-                    trial.score = self._template_score(tpl, trial, image, origin)
-                    if trial.score > best.score:
-                        best, moved = trial, True
-                        break
-            if not moved:
-                if all(steps[n] <= floor[n] for n in steps):
-                    break
-                steps = {n: max(v / 2, floor[n]) for n, v in steps.items()}
-        return best
+        scales = (0.8 * min(self.config.template_scales), 1.2 * max(self.config.template_scales))
+        return _pattern_search(_Candidate(cand.tag_id, cand.x, cand.y, cand.theta, cand.scale),
+                               lambda c: self._template_score(tpl, c, image, origin), scales,
+                               {"x": 2.0, "y": 2.0, "theta": np.radians(3.0), "scale": 0.03}, 60)
 
     def _template_coarse(self, tpl: _Template, small: np.ndarray, pad: int, origin, box, *,
                          near: _Candidate | None = None) -> list[_Candidate]:
@@ -788,9 +1031,9 @@ class TaglessLocator:
             return TaglessMiss(NO_OBJECT_FOUND, "no reference object with a usable template")
         window = np.ascontiguousarray(frame[y0:y1, x0:x1])
         origin = (x0, y0)
-        image = cv2.GaussianBlur(_weighted_lab(window, cfg.template_lightness), (0, 0), 1.0)
+        image = cv2.GaussianBlur(weighted_lab(window, cfg.template_lightness), (0, 0), 1.0)
         step = cfg.coarse_step
-        small = _weighted_lab(cv2.resize(window, ((x1 - x0) // step, (y1 - y0) // step), interpolation=cv2.INTER_AREA),
+        small = weighted_lab(cv2.resize(window, ((x1 - x0) // step, (y1 - y0) // step), interpolation=cv2.INTER_AREA),
                               cfg.template_lightness)
         pad = max(int(max(c[4] for c in t.coarse)) for t in self.templates.values())
         small = cv2.copyMakeBorder(small, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=(-500.0, -500.0, -500.0))
@@ -892,6 +1135,8 @@ class _Template:
     ring: np.ndarray = field(repr=False)          # (M, 2) float32 points just outside the silhouette
     ring_lab: np.ndarray = field(repr=False)      # (M, 3) the object's colour nearest them
     coarse: tuple = field(repr=False)             # [(scale, theta, template, mask, offset)] at coarse_step
+    silhouette: np.ndarray = field(repr=False, default=None)   # uint8 untagged silhouette, reference px
+    symmetric: bool = False       # the reference looks the same turned by a half turn (segment method)
 
 
 @dataclass
@@ -904,10 +1149,75 @@ class _Candidate:
     score: float = 0.0
 
 
-def _weighted_lab(bgr: np.ndarray, lightness: float) -> np.ndarray:
-    lab = cv2.cvtColor(bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    lab[..., 0] *= lightness
-    return lab
+def _pattern_search(start: _Candidate, score, scales: tuple[float, float], steps: dict[str, float],
+                    iterations: int) -> _Candidate:
+    """The best pose found from ``start`` by a pattern search: each of x, y (frame px), theta
+    (radians) and the scale (relative, kept within ``scales``) moved by its step either way, the
+    first gain taken; with none, the steps halved down to 0.25 px, 0.25 deg and 0.4 %."""
+    floor = {"x": 0.25, "y": 0.25, "theta": np.radians(0.25), "scale": 0.004}
+    best = _Candidate(start.tag_id, start.x, start.y, start.theta, start.scale)
+    best.score = score(best)
+    for _ in range(iterations):
+        moved = False
+        for name in ("x", "y", "theta", "scale"):
+            for sign in (1.0, -1.0):
+                trial = _Candidate(best.tag_id, best.x, best.y, best.theta, best.scale)
+                value = getattr(trial, name) + sign * steps[name] * (best.scale if name == "scale" else 1.0)
+                if name == "scale" and not scales[0] <= value <= scales[1]:
+                    continue
+                setattr(trial, name, value)
+                trial.score = score(trial)
+                if trial.score > best.score:
+                    best, moved = trial, True
+                    break
+        if not moved:
+            if all(steps[n] <= floor[n] for n in steps):
+                break
+            steps = {n: max(v / 2, floor[n]) for n, v in steps.items()}
+    return best
+
+
+def _sparse(tpl: _Template, points: int) -> _Template:
+    """``tpl`` with at most about ``points`` of its sample points, evenly taken (the segment
+    method scores a pose many times; a few hundred points tell its colours and place)."""
+    step = max(1, len(tpl.inside) // points)
+    return replace(tpl, inside=np.ascontiguousarray(tpl.inside[::step]),
+                   inside_lab=np.ascontiguousarray(tpl.inside_lab[::step]))
+
+
+def _turned(cand: _Candidate) -> _Candidate:
+    """The same pose turned by a half turn about the silhouette's centroid."""
+    return _Candidate(cand.tag_id, cand.x, cand.y, cand.theta + np.pi, cand.scale)
+
+
+@dataclass(frozen=True)
+class _SegmentView:
+    """What the ``"segment"`` method scores poses on, for one search window."""
+
+    origin: np.ndarray            # window's top-left, frame px
+    features: np.ndarray          # (h, w, 8) float32: weighted Lab, object mask, hands, the background's weighted Lab
+    points: np.ndarray            # (N, 2) float32 object-mask pixels sampled, window px
+    centroid: np.ndarray          # the mask's centroid, frame px
+    axis: float                   # the mask's principal axis, radians
+
+    @classmethod
+    def of(cls, window: np.ndarray, background: np.ndarray, parts, origin: tuple[int, int], cfg: TaglessConfig
+           ) -> _SegmentView | None:
+        """The view of ``parts`` (:class:`~handoverlib.frames.background.ForegroundParts`), or
+        None when the object's mask is too small to hold a known object."""
+        mask = parts.object
+        ys, xs = np.nonzero(mask)
+        if len(xs) < 1.5 * cfg.segment_min_area:
+            return None
+        lab = cv2.GaussianBlur(weighted_lab(window, cfg.template_lightness), (0, 0), 1.0)
+        room = cv2.GaussianBlur(weighted_lab(background, cfg.template_lightness), (0, 0), 1.0)
+        features = np.dstack([lab, mask.astype(np.float32), parts.skin.astype(np.float32), room])
+        step = max(1, len(xs) // cfg.segment_points)
+        points = np.column_stack([xs[::step], ys[::step]]).astype(np.float32)
+        m = cv2.moments(mask.astype(np.uint8), binaryImage=True)
+        centroid = np.array([m["m10"] / m["m00"] + origin[0], m["m01"] / m["m00"] + origin[1]])
+        axis = 0.5 * float(np.arctan2(2 * m["mu11"], m["mu20"] - m["mu02"]))
+        return cls(np.asarray(origin, np.float32), features, points, centroid, axis)
 
 
 def _turn_degrees(a: float, b: float) -> float:
@@ -935,8 +1245,15 @@ def pose_as_tag(pose: TaglessPose, obj: ReferenceObject) -> TagDetection:
 
 def observe_tagless(frame: np.ndarray, locator: TaglessLocator, objects: Mapping[int, ReferenceObject],
                     detector: Detector, settings: ExtractionConfig = ExtractionConfig(),
-                    previous: TaglessPose | None = None) -> tuple[FrameAnalysis, TaglessPose | None]:
+                    previous: TaglessPose | None = None, background: np.ndarray | None = None,
+                    hands: Sequence[SkinRange] = ()) -> tuple[FrameAnalysis, TaglessPose | None]:
     """The extraction chain on one unmirrored frame with the object found without its tag.
+
+    ``background``: the recording's background over the locator's search window (the
+    ``"segment"`` method's; :meth:`TaglessLocator.locate`). Its hands are what lies in the
+    thesis's fixed skin range or in any of ``hands`` (the giver's and the receiver's calibrated
+    ranges, once known: the fixed range misses a dark hand, and a calibrated one alone a part of
+    a light hand the calibration did not see).
 
     The locator's pose becomes the frame's tag (:func:`pose_as_tag`) and
     :func:`~handoverlib.frames.extract.analyse_frame` does the rest, as for a tag. A miss is a
@@ -949,7 +1266,7 @@ def observe_tagless(frame: np.ndarray, locator: TaglessLocator, objects: Mapping
     FrameAnalysis, TaglessPose or None
         The analysis, and the pose to track from in the next frame (None after a miss).
     """
-    found = locator.locate(frame, previous)
+    found = locator.locate(frame, previous, background, (SkinRange(), *hands))
     if isinstance(found, TaglessMiss):
         return FrameAnalysis(Rejection(RejectionReason(found.reason), found.detail)), None
     tag = pose_as_tag(found, objects[found.tag_id])

@@ -68,6 +68,7 @@ from handoverlib.study.check import check_study
 from handoverlib.study.rosbag import is_bag
 from handoverlib.study.sources import frame_names, frames_mirrored, read_frames, session_frame_size, session_source
 from handoverlib.study.layout import Session, Study, StudyError
+from handoverlib.frames.background import median_background
 from handoverlib.frames.tagless import TaglessLocator, observe_tagless
 from handoverlib.frames.tags import COARSE_DECIMATE, TagDetector
 from handoverlib.frames.tracking import analyse_frame_files
@@ -94,6 +95,7 @@ class Chunk:
     kept_objects: tuple[str, ...] = ()
     mirrored: bool = True
     frame_size: tuple[int, int] | None = None     # (width, height) of the session's frames; others are rejected
+    background_frames: tuple[str, ...] = ()       # tag-free "segment": the session's frames its background is made of
 
 
 class _Worker(threading.local):
@@ -104,6 +106,7 @@ class _Worker(threading.local):
     coarse: TagDetector | None          # tag_search="coarse"'s decimated detector
     tagless: TaglessLocator | None      # observation="tagless"'s locator
     settings: StudyExtractionConfig
+    background: tuple[tuple, np.ndarray | None] = ((), None)     # the last session's (key, background)
 
 
 _W = _Worker()
@@ -190,7 +193,8 @@ def _observed_without_tags(chunk: Chunk, todo: list[str] | None, settings: Extra
     """:func:`_analysed_frames` with ``observation="tagless"``: each frame decoded whole, its
     object found from the references (:func:`~handoverlib.frames.tagless.observe_tagless`), the
     pose tracked from the frame before (a frame that cannot be read, or a miss, ends the track)."""
-    previous = None
+    previous, background = None, _session_background(chunk)
+    hands = tuple(r for r in (settings.skin, chunk.receiver_skin) if r is not None)
     for name, frame in read_frames(Path(chunk.source), todo, mirrored=chunk.mirrored, flip_view=True):
         if isinstance(frame, Exception):
             previous = None
@@ -199,8 +203,46 @@ def _observed_without_tags(chunk: Chunk, todo: list[str] | None, settings: Extra
             previous = None
             yield name, (frame.shape[1], frame.shape[0])
         else:
-            analysis, previous = observe_tagless(frame, _W.tagless, _W.objects, _W.detector, settings, previous)
+            analysis, previous = observe_tagless(frame, _W.tagless, _W.objects, _W.detector, settings, previous,
+                                                 background, hands)
             yield name, analysis
+
+
+def _session_background(chunk: Chunk) -> np.ndarray | None:
+    """The background of the chunk's session over the locator's search window: the median of
+    its ``background_frames`` (:func:`~handoverlib.frames.background.median_background`); None
+    without them or with fewer than 3 readable of the session's size (the colour method runs).
+    Kept for the worker's next chunk of the same session."""
+    key = (chunk.source, chunk.background_frames)
+    if not chunk.background_frames or _W.background[0] == key:
+        return _W.background[1] if chunk.background_frames else None
+    windows = []
+    for _, frame in read_frames(Path(chunk.source), list(chunk.background_frames), mirrored=chunk.mirrored,
+                                flip_view=True):
+        if isinstance(frame, Exception) or (chunk.frame_size is not None
+                                            and (frame.shape[1], frame.shape[0]) != chunk.frame_size):
+            continue
+        try:
+            windows.append(np.array(_W.tagless.search_window(frame)))
+        except ValueError:              # too small for the ROI: each frame is a frame-too-small rejection
+            continue
+    sizes = {w.shape for w in windows}
+    background = median_background(windows) if len(windows) >= 3 and len(sizes) == 1 else None
+    if background is None:
+        log.warning("%s: %d of %d background frames usable; its frames are searched by colour",
+                    chunk.session, len(windows), len(chunk.background_frames))
+    _W.background = (key, background)
+    return background
+
+
+def _background_names(names: list[str], settings: StudyExtractionConfig) -> tuple[str, ...]:
+    """Up to ``segment_background_frames`` of a session's frames, evenly spread (the tag-free
+    ``"segment"`` method's background); none for the other observations and methods."""
+    tagless = settings.tagless
+    if settings.observation != "tagless" or tagless.method != "segment" or not names:
+        return ()
+    picks = np.linspace(0, len(names) - 1, min(tagless.segment_background_frames, len(names))).round().astype(int)
+    return tuple(names[i] for i in sorted(set(picks)))
 
 
 # ----------------------------------------------------------------------------- passes
@@ -248,6 +290,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
             results[s.name] = cached
             continue
         names = frame_names(source) if is_bag(source) or source.is_dir() or not source.exists() else None
+        backdrop = _background_names(names, settings) if names is not None else ()
         if only is not None and names is not None:
             names = [n for n in names if n in set(only.get(s.name, []))]
         kept_files = tuple(str(p) for p in kept.get(s.name, ())) if not keep_objects and kept else ()
@@ -258,7 +301,7 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
             for i in range(0, max(len(names), 1), settings.chunk_size):
                 chunks.append(Chunk(s.name, str(source), tuple(names[i:i + settings.chunk_size]), skins[s.name][0], i,
                                     skins[s.name][1], str(_kept_path(keys[s.name], i)) if keep_objects else None,
-                                    kept_files, mirrored, size))
+                                    kept_files, mirrored, size, backdrop))
     expected = {s.name: sum(c.session == s.name for c in chunks) for s in sessions}
     pending: dict[str, list] = {name: [] for name in expected}
     total = sum(len(c.names) if c.names is not None else 1 for c in chunks)
