@@ -54,13 +54,15 @@ def untagged_silhouettes(objects) -> dict[int, np.ndarray]:
             for k, o in objects.items()}
 
 
-def session_background(study: Study, locator: TaglessLocator, session: str, frames: int = 25) -> np.ndarray:
+def session_background(study: Study, locator: TaglessLocator, session: str) -> np.ndarray:
     """The session's background over the search window, as the study extraction makes it."""
     from handoverlib.frames.background import median_background
+    from handoverlib.study.extraction import _background_names
+    from handoverlib.study.settings import StudyExtractionConfig
     names = list(study.truth("frames").query("session == @session")["frame"])
-    picks = sorted(set(np.linspace(0, len(names) - 1, min(frames, len(names))).round().astype(int)))
-    return median_background([np.array(locator.search_window(read_study_frame(study, session, names[i])))
-                              for i in picks])
+    settings = StudyExtractionConfig(observation="tagless", tagless=locator.config)
+    return median_background([np.array(locator.search_window(read_study_frame(study, session, name)))
+                              for name in _background_names(names, settings)])
 
 
 def run_tagless(study: Study, config: TaglessConfig = TaglessConfig(), tracking: bool = True,

@@ -43,12 +43,17 @@ class ForegroundParts:
         Foreground pixels of a colour the foreground shows on the window's border (the sleeves).
     object : ndarray of bool
         The rest of the foreground, in parts of at least ``min_area`` px: the held object.
+    lab, room : ndarray
+        The window's and the background's weighted Lab, lightly blurred (:func:`blurred_lab`):
+        what the foreground was told by, kept for whoever compares colours next.
     """
 
     foreground: np.ndarray
     skin: np.ndarray
     arms: np.ndarray
     object: np.ndarray
+    lab: np.ndarray
+    room: np.ndarray
 
 
 def weighted_lab(bgr: np.ndarray, lightness: float) -> np.ndarray:
@@ -74,13 +79,9 @@ def median_background(images: Sequence[np.ndarray]) -> np.ndarray:
     return np.median(np.stack(images), axis=0).astype(np.uint8)
 
 
-def colour_distance(window: np.ndarray, background: np.ndarray, lightness: float) -> np.ndarray:
-    """Per-pixel weighted-Lab distance of ``window`` from ``background`` (both lightly blurred: sensor noise)."""
-    if window.shape != background.shape:
-        raise ValueError(f"window {window.shape} and background {background.shape} differ in size")
-    lab = cv2.GaussianBlur(weighted_lab(window, lightness), (0, 0), 1.0)
-    room = cv2.GaussianBlur(weighted_lab(background, lightness), (0, 0), 1.0)
-    return np.sqrt(((lab - room) ** 2).sum(axis=2))
+def blurred_lab(bgr: np.ndarray, lightness: float) -> np.ndarray:
+    """:func:`weighted_lab` blurred by a 1-px Gaussian (sensor noise)."""
+    return cv2.GaussianBlur(weighted_lab(bgr, lightness), (0, 0), 1.0)
 
 
 def foreground_parts(window: np.ndarray, background: np.ndarray, skins: Sequence[SkinRange] = (SkinRange(),), *,
@@ -103,7 +104,10 @@ def foreground_parts(window: np.ndarray, background: np.ndarray, skins: Sequence
     lightness : float
         Weight of L in the colour distance.
     """
-    distance = colour_distance(window, background, lightness)
+    if window.shape != background.shape:
+        raise ValueError(f"window {window.shape} and background {background.shape} differ in size")
+    lab, room = blurred_lab(window, lightness), blurred_lab(background, lightness)
+    distance = np.sqrt(((lab - room) ** 2).sum(axis=2))
     foreground = cv2.morphologyEx((distance > threshold).astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     in_skin = np.zeros(window.shape[:2], bool)
     for skin in dict.fromkeys(skins):
@@ -117,7 +121,7 @@ def foreground_parts(window: np.ndarray, background: np.ndarray, skins: Sequence
     n, labels, stats, _ = cv2.connectedComponentsWithStats(rest, connectivity=8)
     large = np.zeros(n, bool)
     large[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area
-    return ForegroundParts(foreground, hands, arms, large[labels])
+    return ForegroundParts(foreground, hands, arms, large[labels], lab, room)
 
 
 def _arm_colours(window: np.ndarray, foreground: np.ndarray, border: int, lightness: float) -> np.ndarray:

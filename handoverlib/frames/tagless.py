@@ -122,7 +122,7 @@ import numpy as np
 
 from handoverlib.config import Validated, bounded
 from handoverlib.errors import SettingsError
-from handoverlib.frames.background import ForegroundParts, foreground_parts, weighted_lab
+from handoverlib.frames.background import ForegroundParts, blurred_lab, foreground_parts, weighted_lab
 from handoverlib.frames.extract import Detector, ExtractionConfig, FrameAnalysis, Rejection, RejectionReason, analyse_frame
 from handoverlib.frames.grasp import SkinRange
 from handoverlib.frames.geometry import object_rotation
@@ -233,7 +233,7 @@ class TaglessConfig(Validated):
     segment_min_area : int
         Smallest part (px) of the object's mask kept (default 40).
     segment_objects : int
-        Objects whose poses are refined, the best by the colours of the mask (default 3).
+        Objects whose poses are refined, those whose best start scores most (default 3).
     segment_points : int
         Mask pixels sampled for the coverage, and about as many of each reference's sample
         points for the colour precision (default 600).
@@ -706,15 +706,15 @@ class TaglessLocator:
         parts = foreground_parts(window, background, skins, threshold=cfg.segment_threshold,
                                  border=cfg.segment_border, min_area=cfg.segment_min_area,
                                  lightness=cfg.template_lightness)
-        view = _SegmentView.of(window, background, parts, (x0, y0), cfg)
+        view = _SegmentView.of(parts, (x0, y0), cfg)
         if view is None:
             return TaglessMiss(NO_OBJECT_FOUND, "nothing but the room, hands and arms stands out in the search window")
         if previous is not None and previous.tag_id in self.templates:
             tpl = self.templates[previous.tag_id]
             tracked = self._segment_refine(tpl, self._template_from_pose(tpl, previous), view)
-            if tracked.score >= cfg.segment_track_score and tpl.symmetric:
-                return self._upright_pose(tpl, tracked)
             if tracked.score >= cfg.segment_track_score:
+                if tpl.symmetric:
+                    return self._upright_pose(tpl, tracked)
                 # an end does not flip from one frame to the next: only a clearly better half turn
                 # overrides the previous frame's (hands over both ends hide what tells them apart)
                 turned = self._segment_refine(tpl, _turned(tracked), view)
@@ -755,8 +755,10 @@ class TaglessLocator:
         photograph on its black background (within 0.95 of it)."""
         mask = tpl.silhouette > 0
         none = np.zeros_like(mask)
-        view = _SegmentView.of(image, np.zeros_like(image), ForegroundParts(mask, none, none, mask), (0, 0),
-                               replace(self.config, segment_min_opacity=1.0))
+        lightness = self.config.template_lightness
+        parts = ForegroundParts(mask, none, none, mask, blurred_lab(image, lightness),
+                                blurred_lab(np.zeros_like(image), lightness))
+        view = _SegmentView.of(parts, (0, 0), replace(self.config, segment_min_opacity=1.0))
         if view is None:
             return False
         in_place = _Candidate(tpl.tag_id, float(tpl.centre[0]), float(tpl.centre[1]), 0.0, 1.0)
@@ -764,17 +766,17 @@ class TaglessLocator:
         return own > 0 and self._segment_score(tpl, _turned(in_place), view) >= 0.95 * own
 
     def _segment_starts(self, view: _SegmentView) -> list[_Candidate]:
-        """Starting poses: every object at the mask's centroid and axis (both ends, or
-        ``round_turns`` turns of a round object), the best two of each; of those, the
-        ``segment_objects`` objects' whose best scores most."""
+        """Starting poses: every object on the mask's axis (both ends, or ``round_turns`` turns of
+        a round object), its centroid at the mask's or moved along the axis (``SEGMENT_SHIFTS``),
+        the best two of each; of those, the ``segment_objects`` objects' whose best scores most."""
         cfg = self.config
         scale = float(np.mean(cfg.segment_scales))
+        along = np.array([np.cos(view.axis), np.sin(view.axis)])
         per_object = []
         for tag_id, tpl in self.templates.items():
             ref = self.references[tag_id]
             turns = [0.0, np.pi] if ref.elongated else [2 * np.pi * i / cfg.round_turns for i in range(cfg.round_turns)]
             own = []
-            along = np.array([np.cos(view.axis), np.sin(view.axis)])
             for shift in SEGMENT_SHIFTS:        # a hand over one end moves the mask's centroid along its axis
                 x, y = view.centroid + shift * tpl.half_length * scale * along
                 for turn in turns:
@@ -787,8 +789,9 @@ class TaglessLocator:
 
     def _segment_score(self, tpl: _Template, cand: _Candidate, view: _SegmentView) -> float:
         """sqrt(colour precision x coverage), 0-1: the silhouette's points that land on the
-        object's mask in the reference's colour (a hand over them neither counts for nor against
-        the pose), and the share of the mask the silhouette covers."""
+        object's mask in the reference's colour, or in it blended with the room (glass; a hand
+        over a point, or a part the room's colour, counts neither for nor against the pose), and
+        the share of the mask the silhouette covers."""
         cfg = self.config
         k = -0.5 / cfg.segment_tolerance ** 2
         c, s = np.cos(cand.theta) * cand.scale, np.sin(cand.theta) * cand.scale
@@ -1201,17 +1204,14 @@ class _SegmentView:
     axis: float                   # the mask's principal axis, radians
 
     @classmethod
-    def of(cls, window: np.ndarray, background: np.ndarray, parts, origin: tuple[int, int], cfg: TaglessConfig
-           ) -> _SegmentView | None:
+    def of(cls, parts: ForegroundParts, origin: tuple[int, int], cfg: TaglessConfig) -> _SegmentView | None:
         """The view of ``parts`` (:class:`~handoverlib.frames.background.ForegroundParts`), or
         None when the object's mask is too small to hold a known object."""
         mask = parts.object
         ys, xs = np.nonzero(mask)
         if len(xs) < 1.5 * cfg.segment_min_area:
             return None
-        lab = cv2.GaussianBlur(weighted_lab(window, cfg.template_lightness), (0, 0), 1.0)
-        room = cv2.GaussianBlur(weighted_lab(background, cfg.template_lightness), (0, 0), 1.0)
-        features = np.dstack([lab, mask.astype(np.float32), parts.skin.astype(np.float32), room])
+        features = np.dstack([parts.lab, mask.astype(np.float32), parts.skin.astype(np.float32), parts.room])
         step = max(1, len(xs) // cfg.segment_points)
         points = np.column_stack([xs[::step], ys[::step]]).astype(np.float32)
         m = cv2.moments(mask.astype(np.uint8), binaryImage=True)

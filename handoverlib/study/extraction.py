@@ -213,9 +213,11 @@ def _session_background(chunk: Chunk) -> np.ndarray | None:
     its ``background_frames`` (:func:`~handoverlib.frames.background.median_background`); None
     without them or with fewer than 3 readable of the session's size (the colour method runs).
     Kept for the worker's next chunk of the same session."""
+    if not chunk.background_frames:
+        return None
     key = (chunk.source, chunk.background_frames)
-    if not chunk.background_frames or _W.background[0] == key:
-        return _W.background[1] if chunk.background_frames else None
+    if _W.background[0] == key:
+        return _W.background[1]
     windows = []
     for _, frame in read_frames(Path(chunk.source), list(chunk.background_frames), mirrored=chunk.mirrored,
                                 flip_view=True):
