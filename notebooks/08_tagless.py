@@ -101,8 +101,8 @@ if (data / "captures" / "captures.csv").is_file():
     thesis_objects = load_objects(data / "objects")
     shots, shot_panels = real_shots_without_tags(data / "captures", thesis_objects)
     nb.table("real_shots", shots[["capture", "object", "rotation_diff_deg", "found_object", "located", "tag_found",
-                                  "rotation_tag_deg", "rotation_tagless_deg", "reason"]], index=False)
-    compared = shots[shots["tag_found"]].assign(right_object=lambda t: t["found_object"] == t["object"])
+                                  "in_library", "rotation_tag_deg", "rotation_tagless_deg", "reason"]], index=False)
+    compared = shots[shots["tag_found"] & shots["in_library"]].assign(right_object=lambda t: t["found_object"] == t["object"])
     summary = compared.groupby("object").agg(shots=("capture", "size"), located=("located", "sum"),
                                              right_object=("right_object", "sum"),
                                              rotation_diff_median_deg=("rotation_diff_deg", "median"))

@@ -334,10 +334,80 @@ def test_segment_misses_are_named(library, segment_locator):
         segment_locator.locate(room, background=background[:50])
 
 
-def test_segment_without_a_background_is_the_colour_method(library, segment_locator, locator):
-    frame, _ = frame_with(library, 2, 37, scale=0.55)
-    a, b = segment_locator.locate(frame), locator.locate(frame)
-    assert isinstance(a, TaglessPose) and a.tag_id == b.tag_id and a.rotation == b.rotation
+def test_a_single_shot_is_searched_in_the_room_it_shows(library, segment_locator):
+    # no background: the room is estimated from the frame itself (its median over a square twice
+    # the largest object's size), the arm and hand taken off as with a recording's background
+    for tag_id, deg in ((2, 37), (3, -100)):
+        frame, H, _ = held_frame(library, tag_id, deg, seed=4)
+        pose = segment_locator.locate(frame)
+        assert isinstance(pose, TaglessPose) and pose.tag_id == tag_id, pose
+        assert angle_error(pose.rotation, deg) < 2.0
+    empty = wall_frame(np.random.default_rng(6))
+    assert segment_locator.locate(empty).reason == NO_OBJECT_FOUND
+
+
+def test_occluded_pixels_count_as_a_hand(library, segment_locator):
+    frame, H, room = held_frame(library, 2, 37)
+    label = label_region(frame.shape, cv2.perspectiveTransform(library[0][2].tag_corners.reshape(-1, 1, 2), H)
+                         .reshape(4, 2)) > 0
+    painted = frame.copy()
+    painted[label] = (255, 0, 255)                  # something over the object, of no known colour
+    assert isinstance(segment_locator.locate(painted), TaglessPose)
+    pose = segment_locator.locate(painted, occluded=label)
+    assert isinstance(pose, TaglessPose) and pose.tag_id == 2 and angle_error(pose.rotation, 37) < 2.0
+    with pytest.raises(ValueError, match="occluded"):
+        segment_locator.locate(painted, occluded=label[:100])
+
+
+def test_room_background_is_the_room_behind_the_object():
+    from handoverlib.frames.background import room_background
+    rows, cols = 240, 320
+    gradient = np.linspace(90, 170, cols)[None, :, None] * np.ones((rows, 1, 3))
+    room = np.clip(gradient + [0, 10, 20], 0, 255).astype(np.uint8)
+    shot = room.copy()
+    cv2.rectangle(shot, (150, 60), (170, 180), (30, 30, 220), cv2.FILLED)          # 21 x 121 px
+    estimate = room_background(shot, largest_object=40 * 40.0)
+    inside = np.abs(estimate[60:181, 150:171].astype(int) - room[60:181, 150:171]).max()
+    assert inside <= 12, inside
+    assert np.abs(room_background(room, 40 * 40.0)[40:200, 40:280].astype(int) - room[40:200, 40:280]).max() <= 3
+
+
+def test_largest_groups_joins_the_parts_a_hand_splits():
+    from handoverlib.frames.background import largest_groups
+    mask = np.zeros((100, 200), bool)
+    mask[40:60, 10:50] = mask[40:60, 70:120] = True          # an object split by a hand
+    mask[5:8, 180:190] = True                                # a speck of the room
+    hand = np.zeros_like(mask)
+    hand[35:65, 50:70] = True
+    apart = largest_groups(mask, 2, 3)
+    assert [g.sum() for g in apart] == [1000, 800, 30]
+    joined = largest_groups(mask, 2, 3, hidden=hand)
+    assert [g.sum() for g in joined] == [1800, 30]
+    assert largest_groups(np.zeros_like(mask), 2, 3) == []
+
+
+def test_an_arm_coloured_part_beyond_the_hand_is_the_objects():
+    from handoverlib.frames.background import foreground_parts
+    room = np.full((200, 300, 3), WALL, np.uint8)
+    window = room.copy()
+    cv2.rectangle(window, (0, 90), (120, 110), SLEEVE, cv2.FILLED)           # the arm, from the edge
+    cv2.ellipse(window, (135, 100), (15, 22), 0, 0, 360, HAND, cv2.FILLED)   # its hand
+    cv2.rectangle(window, (160, 95), (230, 105), SLEEVE, cv2.FILLED)        # a blade the sleeve's colour
+    parts = foreground_parts(window, room)
+    assert parts.arms[100, 5] and parts.arms[100, 100]
+    assert parts.object[100, 200] and not parts.arms[100, 200]
+
+
+def test_a_shadow_is_not_the_object():
+    from handoverlib.frames.background import foreground_parts
+    room = np.full((120, 160, 3), (60, 70, 55), np.uint8)                   # a dark green mat
+    window = room.copy()
+    cv2.rectangle(window, (40, 30), (80, 90), (40, 120, 230), cv2.FILLED)   # an orange object
+    window[30:90, 30:40] = (30, 36, 28)                                     # its shadow
+    plain = foreground_parts(window, room, (), border=0)
+    shaded = foreground_parts(window, room, (), border=0, shadow_chroma=10.0)
+    assert plain.object[60, 35] and not shaded.object[60, 35] and not shaded.foreground[60, 35]
+    assert shaded.object[60, 60]
 
 
 def test_segment_tracks_the_previous_pose(library, segment_locator):
@@ -446,3 +516,49 @@ def test_a_sessions_background_frames_are_spread_over_it():
     assert _background_names(names, StudyExtractionConfig()) == ()               # the tag path has none
     colour = StudyExtractionConfig(observation="tagless", tagless=TaglessConfig(method="colour"))
     assert _background_names(names, colour) == ()
+
+
+# ----------------------------------------------------------------------------- the thesis's real frames
+def test_drawn_tag_outline_is_found():
+    from handoverlib.synth.tagless import drawn_tag_corners
+    frame = np.full((300, 400, 3), WALL, np.uint8)
+    corners = np.array([[180.0, 120.0], [220.0, 124.0], [216.0, 164.0], [176.0, 160.0]])
+    p = [tuple(int(v) for v in c) for c in corners]
+    # the author's draw_detections: sides in green, red and blue, the id in (255, 153, 0)
+    cv2.line(frame, p[0], p[1], (0, 255, 0), 2)
+    cv2.line(frame, p[0], p[3], (0, 0, 255), 2)
+    cv2.line(frame, p[1], p[2], (255, 0, 0), 2)
+    cv2.line(frame, p[2], p[3], (255, 0, 0), 2)
+    cv2.putText(frame, "7", (192, 150), cv2.FONT_HERSHEY_SCRIPT_SIMPLEX, 1.0, (255, 153, 0), 2)
+    found = drawn_tag_corners(frame)
+    assert found is not None
+    nearest = [np.min(np.linalg.norm(found - c, axis=1)) for c in corners]
+    assert max(nearest) < 3.0, found
+    assert drawn_tag_corners(np.full((300, 400, 3), WALL, np.uint8)) is None
+
+
+@pytest.mark.thesis_data
+@pytest.mark.slow
+def test_real_shots_found_without_their_tags(thesis_data, thesis_objects):
+    """The thesis's Kinect shots, their labels painted over: the objects found are the right
+    ones, at the tag's rotation (what was measured when the single-shot search came in: 16 of
+    the 25 shots with a readable tag, each within 0.7 deg)."""
+    from handoverlib.synth.tagless import real_shots_without_tags
+    shots, panels = real_shots_without_tags(thesis_data / "captures", thesis_objects)
+    compared = shots[shots["tag_found"] & shots["in_library"]]
+    assert len(compared) == 25 and not shots["in_library"].all()
+    located = compared[compared["located"]]
+    assert len(located) >= 14 and len(panels) == len(located)
+    assert (located["found_object"] == located["object"]).all()
+    assert located["rotation_diff_deg"].max() < 5.0
+    assert set(compared.loc[~compared["located"], "reason"].str.split(":").str[0]) <= {NO_OBJECT_FOUND, AMBIGUOUS_POSE}
+
+
+@pytest.mark.thesis_data
+def test_the_bottle_found_in_its_figure_frame(thesis_data, thesis_objects):
+    from handoverlib.synth.tagless import figure_frames_without_tags
+    found, panels = figure_frames_without_tags(thesis_data / "figure-frames", thesis_objects)
+    assert list(found["frame"]) == ["3", "4", "5", "8", "9"] and len(panels) == 5
+    bottle = found.set_index("frame").loc["3"]
+    assert bottle["located"] and bottle["found_object"] == "bottle"
+    assert all(p.outlines for p, _ in panels[:1])

@@ -11,8 +11,11 @@ a rotation within 10 degrees), per object, and frames/s (one process).
 Usage::
 
     .venv/bin/python tools/tagless_eval.py [--tagfree /tmp/tagless/ci-tagfree] [--tagged data/synthetic/ci]
-        [--method segment|colour|template|both] [--no-tracking] [--label dont-care|untagged] [--limit N]
-        [--no-tag-path] [--csv out.csv]
+        [--method segment|colour|template|both] [--no-tracking] [--single-shot] [--min-score S]
+        [--label dont-care|untagged] [--limit N] [--no-tag-path] [--csv out.csv]
+
+``--single-shot`` searches each frame as the real shots are searched: no session background
+(the room estimated from the frame itself) and no tracking.
 
 The tag-free twin is generated when its folder does not exist (``tagged_objects=False`` of the
 ci profile's study settings).
@@ -66,7 +69,8 @@ def session_background(study: Study, locator: TaglessLocator, session: str) -> n
 
 
 def run_tagless(study: Study, config: TaglessConfig = TaglessConfig(), tracking: bool = True,
-                label: str = "dont-care", limit: int | None = None) -> tuple[pd.DataFrame, float]:
+                label: str = "dont-care", limit: int | None = None, single_shot: bool = False
+                ) -> tuple[pd.DataFrame, float]:
     """One row per frame, and the frames per second of the locator (decoding excluded)."""
     truth = study.truth("frames")
     if limit:
@@ -78,10 +82,11 @@ def run_tagless(study: Study, config: TaglessConfig = TaglessConfig(), tracking:
     for _, t in truth.iterrows():
         if t["session"] != session:
             previous, session = None, t["session"]
-            background = session_background(study, locator, session) if config.method == "segment" else None
+            background = (session_background(study, locator, session)
+                          if config.method == "segment" and not single_shot else None)
         frame = read_study_frame(study, t["session"], t["frame"])
         start = time.perf_counter()
-        result = locator.locate(frame, previous if tracking else None, background)
+        result = locator.locate(frame, previous if tracking and not single_shot else None, background)
         spent += time.perf_counter() - start
         located = isinstance(result, TaglessPose)
         previous = result if located else None
@@ -118,6 +123,9 @@ def main(argv=None) -> int:
     parser.add_argument("--method", choices=("segment", "colour", "template", "both"), default="segment",
                         help="TaglessConfig.method; both: colour and template side by side")
     parser.add_argument("--no-tracking", action="store_true")
+    parser.add_argument("--single-shot", action="store_true", help="no background, no tracking")
+    parser.add_argument("--min-score", type=float, default=None, help="TaglessConfig.segment_min_score")
+    parser.add_argument("--shadow-chroma", type=float, default=None, help="TaglessConfig.segment_shadow_chroma")
     parser.add_argument("--label", choices=("dont-care", "untagged"), default="dont-care")
     parser.add_argument("--limit", type=int, default=None, help="first N frames of each session")
     parser.add_argument("--no-tag-path", action="store_true")
@@ -127,8 +135,13 @@ def main(argv=None) -> int:
     study = ensure_tagfree(args.tagfree)
     columns, per_object, tables = {}, {}, {}
     for method in (("colour", "template") if args.method == "both" else (args.method,)):
-        tagless, fps = run_tagless(study, TaglessConfig(method=method), tracking=not args.no_tracking,
-                                   label=args.label, limit=args.limit)
+        config = TaglessConfig(method=method)
+        if args.min_score is not None:
+            config = replace(config, segment_min_score=args.min_score)
+        if args.shadow_chroma is not None:
+            config = replace(config, segment_shadow_chroma=args.shadow_chroma)
+        tagless, fps = run_tagless(study, config, tracking=not args.no_tracking, label=args.label, limit=args.limit,
+                                   single_shot=args.single_shot)
         name = f"tag-free {method}"
         columns[name] = summary(tagless, tagless["found_id"] == tagless["tag_id"])
         columns[name]["fps"] = fps

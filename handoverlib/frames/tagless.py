@@ -39,7 +39,10 @@ object is looked for in what stands out of it:
    ``segment_turn_margin`` (an end does not flip between frames; hands over both ends hide what
    tells them apart).
 
-Without a background (a single shot: the real shots, the figure frames) the colour method runs.
+A single shot (the real shots, the figure frames) has no other frames to make a background of:
+its room is estimated from the shot itself (:func:`~handoverlib.frames.background.room_background`:
+the colours that cover more of the search window than the largest known object could, the rest
+filled in from them), and the steps above run on that.
 
 Colour method (``TaglessConfig.method = "colour"``)
 -------------------------------------------------
@@ -122,7 +125,8 @@ import numpy as np
 
 from handoverlib.config import Validated, bounded
 from handoverlib.errors import SettingsError
-from handoverlib.frames.background import ForegroundParts, blurred_lab, foreground_parts, weighted_lab
+from handoverlib.frames.background import (ForegroundParts, blurred_lab, foreground_parts, largest_groups,
+                                          room_background, weighted_lab)
 from handoverlib.frames.extract import Detector, ExtractionConfig, FrameAnalysis, Rejection, RejectionReason, analyse_frame
 from handoverlib.frames.grasp import SkinRange
 from handoverlib.frames.geometry import object_rotation
@@ -135,6 +139,20 @@ FRAME_TOO_SMALL = RejectionReason.FRAME_TOO_SMALL.value
 #: Where the segment method starts an object's centroid: the mask's, and moved along its axis by
 #: these fractions of the object's half length (what of it a hand hides shifts the mask's centroid).
 SEGMENT_SHIFTS = (0.0, -0.25, 0.25, -0.5, 0.5)
+#: The same in a single shot, which is not tracked and may hide more of an object (a part the
+#: room's colour, seen nowhere else to tell it).
+SHOT_SHIFTS = SEGMENT_SHIFTS + (-0.75, 0.75)
+#: Frame px round a silhouette that count as covered by it (a mask's edge is blurred by the
+#: camera and its JPEG: a thin tool's mask is wider than the tool).
+SEGMENT_RIM = 1.5
+#: In a single shot, the object's parts are those within this fraction of the largest object's
+#: half length of one another (a part the room's colour splits it; specks of the room lie farther).
+SHOT_LINK = 0.02
+#: Groups of what stands out of a single shot's room searched, the largest first.
+SHOT_GROUPS = 4
+#: Turns every object is started at in a single shot (a thin or two-part object's pose is found
+#: from within about 10 deg of it).
+SHOT_TURNS = 16
 
 
 @dataclass(frozen=True)
@@ -190,7 +208,7 @@ class TaglessConfig(Validated):
     method : {"segment", "colour", "template"}
         ``"segment"`` (default): the object is what stands out of the recording's background,
         less the hands and arms (see "Segment method" in the module docstring); without a
-        background (a single shot) the colour method runs instead. ``"colour"``: the method
+        background (a single shot) the room is estimated from the shot itself. ``"colour"``: the method
         above. ``"template"``: masked appearance matching of the reference image (see
         "Template method"): more precise on the twin than colour, but under 1 frame/s.
     template_scales : tuple of float
@@ -229,7 +247,16 @@ class TaglessConfig(Validated):
         ``"segment"``: weighted-Lab distance from the background above which a pixel stands out
         (default 15; the twin's sensor noise is about 3).
     segment_border : int
-        Width (px) of the search window's border whose foreground colours are the arms' (default 6).
+        Width (px) of the search window's border whose foreground colours are the arms' (default
+        6; 0: no arms, as in a shot of an object on its own).
+    segment_shadow_chroma : float
+        A pixel darker than the background whose a and b lie within this of the background's
+        is a shadow on it, not the object (8-bit Lab units; default 0: no shadows). For an object
+        lying on a surface under a lamp, whose shadow falls beside it (the real shots: 10, a
+        shadow moving a surface's a and b towards grey by up to its own chroma, about 13 for the
+        thesis's dark mat). A held object's shadow falls on the wall, away from it, and on the
+        twin 10 took dark objects on the beige wall for shadows (recall 0.77 -> 0.62, the
+        research log).
     segment_min_area : int
         Smallest part (px) of the object's mask kept (default 40).
     segment_objects : int
@@ -254,6 +281,12 @@ class TaglessConfig(Validated):
     segment_track_score : float
         Score at which the previous frame's object, refined from its pose, is kept without a
         search (default 0.6).
+    segment_colour_shift : float
+        Largest shift of each weighted-Lab channel fitted per pose between the frame's colours
+        on the mask and the reference's (their median difference): a frame lit otherwise than
+        the reference was photographed (default 0: none, the twin's references are in its own
+        light; the thesis's figure frames: 30, their hammer 26 darker in weighted L than its
+        reference on the lamp-lit mat).
     segment_min_opacity : float
         Least opacity a see-through object (glass) is fitted with: a pose's colours are also
         compared as the reference blended with the background by the opacity that fits them
@@ -299,7 +332,8 @@ class TaglessConfig(Validated):
     template_track_deg: float = bounded(15.0, min=0, max=180)
     template_track_px: int = bounded(60, min=0, max=2000)
     segment_threshold: float = bounded(15.0, above=0, max=500)
-    segment_border: int = bounded(6, min=1, max=200)
+    segment_border: int = bounded(6, min=0, max=200)
+    segment_shadow_chroma: float = bounded(0.0, min=0, max=100)
     segment_min_area: int = bounded(40, min=1, max=1_000_000)
     segment_objects: int = bounded(3, min=1, max=100)
     segment_points: int = bounded(600, min=10, max=100_000)
@@ -309,6 +343,7 @@ class TaglessConfig(Validated):
     segment_object_margin: float = bounded(0.02, min=0, max=1)
     segment_turn_margin: float = bounded(0.01, min=0, max=1)
     segment_track_score: float = bounded(0.6, min=0, max=1)
+    segment_colour_shift: float = bounded(0.0, min=0, max=255)
     segment_min_opacity: float = bounded(0.3, above=0, max=1)
     segment_background_frames: int = bounded(25, min=3, max=10_000)
 
@@ -449,8 +484,10 @@ class TaglessLocator:
                 if tpl is not None:
                     self.templates[int(tag_id)] = tpl
         if config.method == "segment":
-            self.templates = {t: _sparse(replace(tpl, symmetric=self._half_turn_symmetric(tpl, objects[t].image)),
-                                         config.segment_points)
+            rim = max(0, int(round(SEGMENT_RIM / float(np.mean(config.segment_scales)))))
+            grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rim + 1, 2 * rim + 1))
+            self.templates = {t: _sparse(replace(tpl, symmetric=self._half_turn_symmetric(tpl, objects[t].image),
+                                                 cover=cv2.dilate(tpl.silhouette, grow)), config.segment_points)
                               for t, tpl in self.templates.items()}
 
     # ------------------------------------------------------------------ references
@@ -661,7 +698,8 @@ class TaglessLocator:
         return frame[y0:y1, x0:x1]
 
     def locate(self, frame: np.ndarray, previous: TaglessPose | None = None, background: np.ndarray | None = None,
-               skins: Sequence[SkinRange] = (SkinRange(),)) -> TaglessPose | TaglessMiss:
+               skins: Sequence[SkinRange] = (SkinRange(),), occluded: np.ndarray | None = None
+               ) -> TaglessPose | TaglessMiss:
         """The object held in the ROI of one unmirrored BGR frame, or why there is none.
 
         Parameters
@@ -674,11 +712,15 @@ class TaglessLocator:
         background : ndarray, optional
             ``"segment"``: the recording's background over the search window
             (:meth:`search_window` of its frames, their
-            :func:`~handoverlib.frames.background.median_background`). Without it the colour
-            method runs.
+            :func:`~handoverlib.frames.background.median_background`). Without it (a single
+            shot) the room is estimated from the window itself
+            (:func:`~handoverlib.frames.background.room_background`).
         skins : sequence of SkinRange
             ``"segment"``: the hands' colour ranges (a pixel in any is a hand's; default the
-            thesis's fixed range).
+            thesis's fixed range; none where no hand is in the picture).
+        occluded : ndarray of bool, optional
+            ``"segment"``: frame pixels known to hide the object (a label painted over),
+            treated as a hand over it: neither for nor against a pose.
 
         Returns
         -------
@@ -687,26 +729,31 @@ class TaglessLocator:
         Raises
         ------
         ValueError
-            ``background`` is not the size of the frame's search window.
+            ``background`` is not the size of the frame's search window, or ``occluded`` not
+            the frame's size.
         """
         if self.config.method == "template":
             return self._locate_template(frame, previous)
-        if self.config.method == "segment" and background is not None:
-            return self._locate_segment(frame, previous, background, skins)
+        if self.config.method == "segment":
+            return self._locate_segment(frame, previous, background, skins, occluded)
         return self._locate_colour(frame, previous)
 
     # ------------------------------------------------------------------ segment method
-    def _locate_segment(self, frame: np.ndarray, previous: TaglessPose | None, background: np.ndarray,
-                        skins: Sequence[SkinRange]) -> TaglessPose | TaglessMiss:
+    def _locate_segment(self, frame: np.ndarray, previous: TaglessPose | None, background: np.ndarray | None,
+                        skins: Sequence[SkinRange], occluded: np.ndarray | None) -> TaglessPose | TaglessMiss:
         cfg = self.config
         found = self._searched(frame)
         if isinstance(found, TaglessMiss):
             return found
-        (x0, y0, _, _), window = found
-        parts = foreground_parts(window, background, skins, threshold=cfg.segment_threshold,
-                                 border=cfg.segment_border, min_area=cfg.segment_min_area,
-                                 lightness=cfg.template_lightness)
-        view = _SegmentView.of(parts, (x0, y0), cfg)
+        (x0, y0, x1, y1), window = found
+        hidden = None
+        if occluded is not None:
+            if occluded.shape != frame.shape[:2]:
+                raise ValueError(f"occluded {occluded.shape} is not the frame's size {frame.shape[:2]}")
+            hidden = np.asarray(occluded[y0:y1, x0:x1], bool)
+        if background is None:
+            return self._locate_single_shot(window, (x0, y0), skins, hidden)
+        view = _SegmentView.of(self._foreground(window, background, skins, hidden), (x0, y0), cfg)
         if view is None:
             return TaglessMiss(NO_OBJECT_FOUND, "nothing but the room, hands and arms stands out in the search window")
         if previous is not None and previous.tag_id in self.templates:
@@ -720,8 +767,50 @@ class TaglessLocator:
                 turned = self._segment_refine(tpl, _turned(tracked), view)
                 return self._template_pose(tpl, turned if turned.score > tracked.score + cfg.segment_turn_margin
                                            else tracked)
-        refined = sorted((self._segment_refine(self.templates[c.tag_id], c, view) for c in self._segment_starts(view)),
-                         key=lambda c: -c.score)
+        return self._segment_decision(view, self._segment_search(view, SEGMENT_SHIFTS))
+
+    def _foreground(self, window: np.ndarray, background: np.ndarray, skins: Sequence[SkinRange],
+                    hidden: np.ndarray | None) -> ForegroundParts:
+        """:func:`~handoverlib.frames.background.foreground_parts` with this locator's settings,
+        the ``hidden`` pixels (window px) counted as a hand's."""
+        cfg = self.config
+        parts = foreground_parts(window, background, skins, threshold=cfg.segment_threshold,
+                                 border=cfg.segment_border, min_area=cfg.segment_min_area,
+                                 lightness=cfg.template_lightness, shadow_chroma=cfg.segment_shadow_chroma)
+        if hidden is None:
+            return parts
+        return replace(parts, skin=parts.skin | hidden, object=parts.object & ~hidden)
+
+    def _locate_single_shot(self, window: np.ndarray, origin: tuple[int, int], skins: Sequence[SkinRange],
+                            hidden: np.ndarray | None) -> TaglessPose | TaglessMiss:
+        """The segment method on a shot with no background: what stands out of the room
+        estimated from the shot (:func:`~handoverlib.frames.background.room_background`), in
+        each of its ``SHOT_GROUPS`` largest groups (the room's texture and edges, or other things
+        lying about, stand out too); the group whose best pose scores most decides."""
+        cfg = self.config
+        largest = max(np.count_nonzero(t.silhouette) for t in self.templates.values()) * cfg.segment_scales[1] ** 2
+        parts = self._foreground(window, room_background(window, largest), skins, hidden)
+        reach = max(t.half_length for t in self.templates.values()) * cfg.segment_scales[1]
+        groups = largest_groups(parts.object, max(1, int(round(SHOT_LINK * reach))), SHOT_GROUPS, parts.skin)
+        views = [v for v in (_SegmentView.of(replace(parts, object=g), origin, cfg) for g in groups) if v is not None]
+        if not views:
+            return TaglessMiss(NO_OBJECT_FOUND, "nothing but the room stands out in the search window")
+        # no track to start from, and the mask's axis is not the object's where a part of it is
+        # hidden or looks like the room: every object is started at SHOT_TURNS turns
+        searched = [(view, self._segment_search(view, SHOT_SHIFTS, SHOT_TURNS)) for view in views]
+        view, refined = max(searched, key=lambda vr: vr[1][0].score if vr[1] else 0.0)
+        return self._segment_decision(view, refined)
+
+    def _segment_search(self, view: _SegmentView, shifts: tuple[float, ...], turns: int | None = None
+                        ) -> list[_Candidate]:
+        """Every start (:meth:`_segment_starts`) refined, the best first."""
+        return sorted((self._segment_refine(self.templates[c.tag_id], c, view)
+                       for c in self._segment_starts(view, shifts, turns)), key=lambda c: -c.score)
+
+    def _segment_decision(self, view: _SegmentView, refined: list[_Candidate]) -> TaglessPose | TaglessMiss:
+        """The pose of the best refined candidate, or why there is none: too low a score, a rival
+        object or its own half turn too close (a symmetric object given its upright turn)."""
+        cfg = self.config
         if not refined or refined[0].score < cfg.segment_min_score:
             score = refined[0].score if refined else 0.0
             return TaglessMiss(NO_OBJECT_FOUND, f"best score {score:.3f} < {cfg.segment_min_score}")
@@ -765,22 +854,29 @@ class TaglessLocator:
         own = self._segment_score(tpl, in_place, view)
         return own > 0 and self._segment_score(tpl, _turned(in_place), view) >= 0.95 * own
 
-    def _segment_starts(self, view: _SegmentView) -> list[_Candidate]:
+    def _segment_starts(self, view: _SegmentView, shifts: tuple[float, ...] = SEGMENT_SHIFTS,
+                        turns: int | None = None) -> list[_Candidate]:
         """Starting poses: every object on the mask's axis (both ends, or ``round_turns`` turns of
-        a round object), its centroid at the mask's or moved along the axis (``SEGMENT_SHIFTS``),
-        the best two of each; of those, the ``segment_objects`` objects' whose best scores most."""
+        a round object or in a round mask; with ``turns``, that many of any), its centroid at the
+        mask's or moved along its own axis by ``shifts``, the best two of each; of those, the
+        ``segment_objects`` objects' whose best scores most."""
         cfg = self.config
         scale = float(np.mean(cfg.segment_scales))
-        along = np.array([np.cos(view.axis), np.sin(view.axis)])
         per_object = []
         for tag_id, tpl in self.templates.items():
             ref = self.references[tag_id]
-            turns = [0.0, np.pi] if ref.elongated else [2 * np.pi * i / cfg.round_turns for i in range(cfg.round_turns)]
+            # the mask's axis is the object's only where the mask is elongated too (not a
+            # scissors' rings, the rest of it hidden or the room's colour)
+            n = turns or (2 if ref.elongated and view.elongated else cfg.round_turns)
             own = []
-            for shift in SEGMENT_SHIFTS:        # a hand over one end moves the mask's centroid along its axis
-                x, y = view.centroid + shift * tpl.half_length * scale * along
-                for turn in turns:
-                    cand = _Candidate(tag_id, float(x), float(y), view.axis - ref.axis + turn, scale)
+            for turn in (2 * np.pi * i / n for i in range(n)):
+                theta = view.axis - ref.axis + turn
+                # what a hand, or the room's colour, hides of one end moves the mask's centroid
+                # along the object's axis
+                along = tpl.half_length * scale * np.array([np.cos(theta + ref.axis), np.sin(theta + ref.axis)])
+                for shift in shifts:
+                    x, y = view.centroid + shift * along
+                    cand = _Candidate(tag_id, float(x), float(y), theta, scale)
                     cand.score = self._segment_score(tpl, cand, view)
                     own.append(cand)
             per_object.append(sorted(own, key=lambda c: -c.score)[:2])
@@ -801,6 +897,12 @@ class TaglessLocator:
         seen = cv2.remap(view.features, p[:, 0].reshape(-1, 1), p[:, 1].reshape(-1, 1), cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_CONSTANT, borderValue=0).reshape(len(p), -1)
         lab, mask, hands, room = seen[:, :3], seen[:, 3], seen[:, 4], seen[:, 5:8]
+        if cfg.segment_colour_shift > 0:
+            # another light than the reference's: its shift of each channel, fitted on the mask
+            on = (mask > 0.5) & (hands < 0.5)
+            if on.any():
+                lab = lab - np.clip(np.median(lab[on] - tpl.inside_lab[on], axis=0),
+                                    -cfg.segment_colour_shift, cfg.segment_colour_shift)
         d = lab - tpl.inside_lab
         agree = np.exp(k * np.einsum("ij,ij->i", d, d))
         towards = tpl.inside_lab - room
@@ -817,7 +919,7 @@ class TaglessLocator:
         care = (1.0 - hands * (1.0 - agree)) * (reach > cfg.segment_threshold ** 2)
         precision = float(np.dot(agree * np.maximum(mask, hands), care)) / max(float(care.sum()), 1.0)
         back = (view.points - shift) @ (R / cand.scale ** 2) + tpl.centre.astype(np.float32)   # inverse similarity
-        covered = cv2.remap(tpl.silhouette, back[:, 0].reshape(-1, 1), back[:, 1].reshape(-1, 1), cv2.INTER_NEAREST,
+        covered = cv2.remap(tpl.silhouette if tpl.cover is None else tpl.cover, back[:, 0].reshape(-1, 1), back[:, 1].reshape(-1, 1), cv2.INTER_NEAREST,
                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         return float(np.sqrt(max(precision, 0.0) * np.count_nonzero(covered) / len(back)))
 
@@ -1140,6 +1242,7 @@ class _Template:
     coarse: tuple = field(repr=False)             # [(scale, theta, template, mask, offset)] at coarse_step
     silhouette: np.ndarray = field(repr=False, default=None)   # uint8 untagged silhouette, reference px
     symmetric: bool = False       # the reference looks the same turned by a half turn (segment method)
+    cover: np.ndarray = field(repr=False, default=None)       # silhouette grown by the rim (segment method)
 
 
 @dataclass
@@ -1202,6 +1305,7 @@ class _SegmentView:
     points: np.ndarray            # (N, 2) float32 object-mask pixels sampled, window px
     centroid: np.ndarray          # the mask's centroid, frame px
     axis: float                   # the mask's principal axis, radians
+    elongated: bool = True        # the mask's principal axes differ by more than TaglessConfig.elongation
 
     @classmethod
     def of(cls, parts: ForegroundParts, origin: tuple[int, int], cfg: TaglessConfig) -> _SegmentView | None:
@@ -1217,7 +1321,10 @@ class _SegmentView:
         m = cv2.moments(mask.astype(np.uint8), binaryImage=True)
         centroid = np.array([m["m10"] / m["m00"] + origin[0], m["m01"] / m["m00"] + origin[1]])
         axis = 0.5 * float(np.arctan2(2 * m["mu11"], m["mu20"] - m["mu02"]))
-        return cls(np.asarray(origin, np.float32), features, points, centroid, axis)
+        common = np.sqrt(((m["mu20"] - m["mu02"]) / 2) ** 2 + m["mu11"] ** 2)
+        major, minor = (m["mu20"] + m["mu02"]) / 2 + common, max((m["mu20"] + m["mu02"]) / 2 - common, 1e-9)
+        return cls(np.asarray(origin, np.float32), features, points, centroid, axis,
+                   bool(np.sqrt(major / minor) > cfg.elongation))
 
 
 def _turn_degrees(a: float, b: float) -> float:

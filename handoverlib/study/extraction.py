@@ -211,7 +211,8 @@ def _observed_without_tags(chunk: Chunk, todo: list[str] | None, settings: Extra
 def _session_background(chunk: Chunk) -> np.ndarray | None:
     """The background of the chunk's session over the locator's search window: the median of
     its ``background_frames`` (:func:`~handoverlib.frames.background.median_background`); None
-    without them or with fewer than 3 readable of the session's size (the colour method runs).
+    without them or with fewer than 3 readable of the session's size (each frame's room is then
+    estimated from the frame itself).
     Kept for the worker's next chunk of the same session."""
     if not chunk.background_frames:
         return None
@@ -231,7 +232,7 @@ def _session_background(chunk: Chunk) -> np.ndarray | None:
     sizes = {w.shape for w in windows}
     background = median_background(windows) if len(windows) >= 3 and len(sizes) == 1 else None
     if background is None:
-        log.warning("%s: %d of %d background frames usable; its frames are searched by colour",
+        log.warning("%s: %d of %d background frames usable; each frame's room is estimated from itself",
                     chunk.session, len(windows), len(chunk.background_frames))
     _W.background = (key, background)
     return background

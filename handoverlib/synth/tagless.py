@@ -85,6 +85,11 @@ def paint_over_label(image: np.ndarray, tag_corners: np.ndarray) -> np.ndarray:
     return cv2.inpaint(np.ascontiguousarray(image), region, 5, cv2.INPAINT_TELEA)
 
 
+#: The shots' objects lie on a mat under a lamp and cast a shadow beside them: a pixel darker
+#: than the mat within this of its a and b is a shadow (:class:`TaglessConfig` ``segment_shadow_chroma``).
+SHOT_SHADOW_CHROMA = 10.0
+
+
 def shots_roi(shape: tuple[int, ...]) -> Roi:
     """The search region of a capture shot: the middle two-thirds of the frame (the mat the
     objects lie on), not the handover ROI."""
@@ -108,13 +113,19 @@ def real_shots_without_tags(captures: Path, objects: ObjectLibrary, config: Tagl
         The locator's settings; None: the defaults with the scale of this rig (the shots are
         taken from above, nearer than a handover): ``prior_scale`` the median of the tags' scale
         against their references over all the shots, one number for the rig, and
-        ``scale_range`` 0.8-1.25 of it.
+        ``scale_range`` and ``segment_scales`` 0.8-1.25 of it; searched in :func:`shots_roi`
+        alone, with no arms (``segment_border`` 0) and the shadows beside the objects
+        (:data:`SHOT_SHADOW_CHROMA`).
+
+    Each shot is a single shot (no background: the room is estimated from it), with no hands in
+    it and its label, painted over, hidden (``locate``'s ``skins=()`` and ``occluded``).
 
     Returns
     -------
     DataFrame
         One row per shot: ``capture``, ``object``, ``tag_found`` (the tag read on the unpainted
-        shot), ``located`` (the object found without it), ``found_object``,
+        shot), ``in_library`` (its object among ``objects``; the thesis's tag 13 never was),
+        ``located`` (the object found without it), ``found_object``,
         ``rotation_tag_deg``, ``rotation_tagless_deg`` and ``rotation_diff_deg`` (degrees,
         the smaller angle between them; NaN where either is missing), ``reason`` (why not located).
     list of OutlinePanel
@@ -132,15 +143,18 @@ def real_shots_without_tags(captures: Path, objects: ObjectLibrary, config: Tagl
                                                                                - objects[t.tag_id].tag_corners[2])
                   for t in tags.values() if t is not None and t.tag_id in objects]
         scale = float(np.median(scales)) if scales else TaglessConfig().prior_scale
-        config = TaglessConfig(prior_scale=scale, scale_range=(0.8 * scale, 1.25 * scale))
+        config = TaglessConfig(prior_scale=scale, scale_range=(0.8 * scale, 1.25 * scale),
+                               segment_scales=(0.8 * scale, 1.25 * scale), search_margin=0, segment_border=0,
+                               segment_shadow_chroma=SHOT_SHADOW_CHROMA)
     rows, panels, locators = [], [], {}
     for row in table.itertuples():
         image, tag = shots[row.capture], tags[row.capture]
-        out = {"capture": row.capture, "object": row.object, "tag_found": tag is not None, "located": False,
-               "found_object": "", "rotation_tag_deg": np.nan, "rotation_tagless_deg": np.nan,
-               "rotation_diff_deg": np.nan, "reason": ""}
-        if tag is None or tag.tag_id not in objects:
-            out["reason"] = "the tag is not read on the shot: nothing to compare with"
+        out = {"capture": row.capture, "object": row.object, "tag_found": tag is not None,
+               "in_library": int(row.tag_id) in objects, "located": False, "found_object": "",
+               "rotation_tag_deg": np.nan, "rotation_tagless_deg": np.nan, "rotation_diff_deg": np.nan, "reason": ""}
+        if tag is None or not out["in_library"]:
+            out["reason"] = ("the tag is not read on the shot: nothing to compare with" if tag is None else
+                             f"tag {row.tag_id}'s object has no reference: nothing to find")
             rows.append(out)
             continue
         obj = objects[tag.tag_id]
@@ -149,7 +163,8 @@ def real_shots_without_tags(captures: Path, objects: ObjectLibrary, config: Tagl
         roi = shots_roi(image.shape)
         locator = locators.setdefault(image.shape, TaglessLocator(objects, config, roi))
         painted = paint_over_label(image, tag.corners)
-        pose = locator.locate(painted)
+        # no hands on the shots (no colour is a hand's); the label painted over hides the object
+        pose = locator.locate(painted, skins=(), occluded=label_region(image.shape, tag.corners) > 0)
         if not isinstance(pose, TaglessPose):
             out["reason"] = f"{pose.reason}: {pose.detail}"
             rows.append(out)
@@ -165,9 +180,45 @@ def real_shots_without_tags(captures: Path, objects: ObjectLibrary, config: Tagl
     return pd.DataFrame(rows), panels
 
 
-def figure_frames_without_tags(folder: Path, objects: ObjectLibrary, config: TaglessConfig = TaglessConfig()
+#: The square the thesis's figure frames carry round the handover region (frame px, flipped
+#: frame: 500 x 500 about the middle, drawn 2 px wide), and the region searched: inside its lines.
+FIGURE_ROI = Roi(492, 492, -246, -246)
+
+
+#: The locator's settings for the figure frames: searched inside :data:`FIGURE_ROI` only; the
+#: references' scale in them spans both rigs they were cut on (the tools' above the mat, the
+#: containers' farther off on the table: the hammer's drawn tag measures 0.58 of its reference's,
+#: the bottle's 0.90); and their light is not the references' (:class:`TaglessConfig`
+#: ``segment_colour_shift``).
+FIGURE_CONFIG = TaglessConfig(search_margin=0, segment_scales=(0.5, 1.0), segment_colour_shift=30.0)
+
+
+def drawn_tag_corners(image: np.ndarray) -> np.ndarray | None:
+    """The corners (4, 2 px) of the tag outline the author's extractor drew on a frame, or None.
+
+    ``draw_detections`` (the author's ``handover.cpp``) draws a detected tag's sides in pure
+    green, red and blue (BGR (0, 255, 0), (0, 0, 255), (255, 0, 0)) and its id in (255, 153, 0);
+    the green, blue and id pixels (the figures' region square is red too) give the outline's
+    smallest enclosing rectangle.
+    """
+    b, g, r = (image[..., i].astype(np.int16) for i in range(3))
+    drawn = (((b > 150) & (g < 90) & (r < 90)) | ((g > 150) & (b < 100) & (r < 100))
+             | ((b > 170) & (g > 100) & (g < 200) & (r < 90)))
+    ys, xs = np.nonzero(drawn)
+    if len(xs) < 20:
+        return None
+    return cv2.boxPoints(cv2.minAreaRect(np.column_stack([xs, ys]).astype(np.float32))).astype(np.float64)
+
+
+def figure_frames_without_tags(folder: Path, objects: ObjectLibrary,
+                               config: TaglessConfig = FIGURE_CONFIG
                                ) -> tuple[pd.DataFrame, list[tuple[OutlinePanel, np.ndarray | None]]]:
     """The object of each of the thesis's published handover frames found without a tag.
+
+    The tag outline drawn over each (:func:`drawn_tag_corners`) is painted over like a shot's
+    label (:func:`paint_over_label`) and counts as hidden; the object is searched inside the
+    region square drawn on them (:data:`FIGURE_ROI`) as a single shot, with the thesis's skin
+    range for the hands.
 
     Parameters
     ----------
@@ -176,6 +227,8 @@ def figure_frames_without_tags(folder: Path, objects: ObjectLibrary, config: Tag
         drawn over) and the author's extraction output ``<n>_obj.jpg``.
     objects : ObjectLibrary
         The thesis's reference objects.
+    config : TaglessConfig
+        The locator's settings (default: the defaults, searched inside the region square only).
 
     Returns
     -------
@@ -189,11 +242,16 @@ def figure_frames_without_tags(folder: Path, objects: ObjectLibrary, config: Tag
     for path in sorted(folder.glob("*_frame.jpg")):
         number = path.name.split("_", 1)[0]
         image = read_image(path, mirrored=True)
-        locator = locator or TaglessLocator(objects, config, Roi())
-        pose = locator.locate(image)
+        locator = locator or TaglessLocator(objects, config, FIGURE_ROI)
+        corners = drawn_tag_corners(image)
+        hidden = None
+        if corners is not None:
+            image = paint_over_label(image, corners)
+            hidden = label_region(image.shape, corners) > 0
+        pose = locator.locate(image, occluded=hidden)
         author = folder / f"{number}_obj.jpg"
         author_image = read_image(author) if author.is_file() else None
-        x0, y0, x1, y1 = Roi().bounds(image.shape)
+        x0, y0, x1, y1 = FIGURE_ROI.bounds(image.shape)
         if isinstance(pose, TaglessPose):
             obj = objects[pose.tag_id]
             outline = object_outline(obj, pose.homography)
