@@ -21,8 +21,8 @@
 # grips (Fig 5.1). `observation: tagless` finds a known object from its reference photograph
 # alone (`handoverlib.frames.tagless`): in a recording, what stands out of the session's
 # background less the hands and arms, matched with each reference's silhouette and colours and
-# tracked from frame to frame; in a single shot, without a background, colour evidence and
-# silhouette moments. Here the same study is observed both ways: the twin with its tags,
+# tracked from frame to frame; in a single shot, without a background, what stands out of the
+# room estimated from the shot itself. Here the same study is observed both ways: the twin with its tags,
 # and the tag-free twin (the same sessions, poses and truth, no label on the objects, the hands
 # free of its pull) without them; then the thesis's real frames, where no tag detector can help.
 
@@ -93,7 +93,8 @@ if runs:
 # ## The thesis's real Kinect shots, their tag painted over
 #
 # Each shot of a training object (`thesis-data/captures`) with its tag's label painted over from
-# its surroundings; the object found without it, its rotation against the one the tag gives.
+# its surroundings (and counted as hidden); the object found without it, its rotation against the
+# one the tag gives.
 
 # %%
 data = nb.workspace.thesis_data
@@ -119,7 +120,8 @@ else:
 # ## The thesis's five published handover frames, no tag readable
 #
 # Their tags are drawn over (`thesis-data/figure-frames`), so no tag detector reads them; the
-# author's drawn extraction output (`<n>_obj.jpg`) is beside each.
+# drawing is painted over like a shot's label and the object searched inside the region square
+# drawn on them. The author's drawn extraction output (`<n>_obj.jpg`) is beside each.
 
 # %%
 if (data / "figure-frames").is_dir():

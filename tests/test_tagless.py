@@ -562,3 +562,23 @@ def test_the_bottle_found_in_its_figure_frame(thesis_data, thesis_objects):
     bottle = found.set_index("frame").loc["3"]
     assert bottle["located"] and bottle["found_object"] == "bottle"
     assert all(p.outlines for p, _ in panels[:1])
+
+
+def test_touching_hands_are_two_hands_without_a_tag():
+    import pandas as pd
+
+    from handoverlib.study.extraction import handover_moments
+    from handoverlib.study.settings import StudyExtractionConfig
+
+    # one session, one object held still: a one-hand grasp of about 1000 px, then two hands
+    # touching in one region of 2600 px (no second region), then the receiver's grasp
+    areas = [1000, 980, 1020, 1010, 2600, 2500, 990]
+    frames = pd.DataFrame({"session": "s", "frame": [f"{i:05d}.jpg" for i in range(len(areas))],
+                           "status": "observation", "tag_id": 3, "tag_cx": 500.0, "tag_cy": 400.0,
+                           "second_region_ratio": 0.0, "grasp_area": [float(a) for a in areas]})
+    tag = handover_moments(frames, StudyExtractionConfig())
+    assert (tag == "").all()                         # the tag path's filter cannot see them
+    tagless = handover_moments(frames, StudyExtractionConfig(observation="tagless"))
+    assert list(tagless) == ["", "", "", "", "two-hands", "two-hands", "receiver-grasp"]
+    off = handover_moments(frames, StudyExtractionConfig(observation="tagless", merged_hands_ratio=0))
+    assert (off == "").all()

@@ -4,11 +4,13 @@ The tag-free observation's ``"segment"`` method (:mod:`handoverlib.frames.tagles
 held object as what differs from the room: a recording's camera does not move, so the per-pixel
 median of frames spread over a session is the room without the people's arms and the objects,
 which are somewhere else in most of them (:func:`median_background`). A single shot has no
-other frames: its room is estimated from the shot itself (:func:`room_background`), the colours
-covering more of it than any known object could. What stands out of it in a
-frame (:func:`foreground_parts`) is the object, the hands and the arms; the hands are taken off
-by their skin colour and the arms, which reach the handover region from outside it, by the
-colours the foreground shows on the search window's border.
+other frames: its room is estimated from the shot itself (:func:`room_background`), and what
+stands out of it falls in groups (:func:`largest_groups`), the object one of them. What stands
+out in a frame (:func:`foreground_parts`) is the object, the hands and the arms, and the
+shadows an object lying under a lamp casts; the hands are taken off by their skin colour, the
+arms, which reach the handover region from outside it, by the colours the foreground shows on
+the search window's border in the parts that reach it, and shadows by their darkness with the
+room's colour.
 
 Conventions
 -----------
@@ -23,7 +25,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import maximum_filter, uniform_filter
+from scipy.ndimage import maximum_filter
 
 from handoverlib.frames.grasp import SkinRange, segment_skin
 

@@ -16,16 +16,18 @@ A recording's camera does not move, so the study extraction gives each session's
 object is looked for in what stands out of it:
 
 1. **Segmentation** (:func:`~handoverlib.frames.background.foreground_parts`): the foreground
-   less the hands (skin colour) and the arms (the colours the foreground shows on
-   the search window's border: the arms reach the handover from outside it) is the object's mask.
-2. **Starts.** Every object at the mask's principal axis (both ends; a round object every
-   ``360 / round_turns`` deg), its centroid at the mask's or moved along the axis
+   less the hands (skin colour) and the arms (the colours the foreground shows on the search
+   window's border, in parts that reach it: the arms come into the handover from outside it,
+   a blade of a sleeve's colour beyond the hand does not) is the object's mask.
+2. **Starts.** Every object at the mask's principal axis (both ends; a round object, or any
+   object in a round mask, every ``360 / round_turns`` deg: the scissors' rings say nothing of
+   its blade's direction), its centroid at the mask's or moved along the object's own axis
    (``SEGMENT_SHIFTS``: a hand over one end moves the mask's centroid), at the middle of
    ``segment_scales``; the best two starts of the ``segment_objects`` best objects go on.
 3. **Score and refinement.** A pose scores ``sqrt(precision x coverage)``: ``precision`` the
    share of the reference's sample points (the label left out) that land on the mask in the
    reference's colour (a hand over a point neither counts for nor against it), ``coverage`` the
-   share of the mask the silhouette covers. The colours are also compared as the reference
+   share of the mask the silhouette, grown by ``SEGMENT_RIM`` px, covers. The colours are also compared as the reference
    blended with the background by the opacity that fits them best (at least
    ``segment_min_opacity``): glass shows the room through it. Each start is refined by a pattern
    search over position, rotation and scale (within ``segment_scales``).
@@ -34,15 +36,23 @@ object is looked for in what stands out of it:
    ``segment_turn_margin``: ``ambiguous-pose``. An object that looks the same turned by a half
    turn on its own reference photograph (the box) has no end to tell: it is given the turn
    within +-90 deg of its reference's (a convention, counted in the research log).
-5. **Tracking.** The previous frame's object refined from its pose is kept at
-   ``segment_track_score``, with its end unless the half turn scores better by more than
-   ``segment_turn_margin`` (an end does not flip between frames; hands over both ends hide what
-   tells them apart).
+5. **Tracking.** The previous frame's object refined from its pose (its scale moved by
+   ``TRACK_SCALE_STEP`` at most: a thin tool with a hand over one end holds its scale poorly,
+   and a track's scale drifted by up to 15 %) is kept at ``segment_track_score``, with its end
+   unless the half turn scores better by more than ``segment_turn_margin`` (an end does not flip
+   between frames; hands over both ends hide what tells them apart).
 
 A single shot (the real shots, the figure frames) has no other frames to make a background of:
-its room is estimated from the shot itself (:func:`~handoverlib.frames.background.room_background`:
-the colours that cover more of the search window than the largest known object could, the rest
-filled in from them), and the steps above run on that.
+its room is estimated from the shot itself
+(:func:`~handoverlib.frames.background.room_background`: the median over a square twice as
+wide as the largest known object, which an object covers less than half of), and
+``occluded`` pixels (a label painted over) count as a hand's. What stands out of that room holds
+more than the object (the room's texture and edges, things lying about), so each of its
+``SHOT_GROUPS`` largest groups (parts within ``SHOT_LINK`` of the largest half length of one
+another, or joined by a hand: :func:`~handoverlib.frames.background.largest_groups`) is searched
+as above, every object started at ``SHOT_TURNS`` turns and shifted along its axis by
+``SHOT_SHIFTS`` (no track, and its mask's axis need not be its own); the group whose best pose
+scores most decides.
 
 Colour method (``TaglessConfig.method = "colour"``)
 -------------------------------------------------
@@ -97,10 +107,13 @@ What each method measured is in the research log (``docs/research-log.md``, issu
 
 Hard cases
 ----------
-* Thin textureless tools (pen, scalpel, knife): only their colour and outline exist. The colour
-  map keeps thin structures (no erosion), the blob search window is sized from the object's own
-  width, and the axis from moments is precise for them (long and thin); metal blades that look
-  like the wall are found by their handle's colour, the blade then adds little.
+* Thin textureless tools (pen, scalpel, knife): only their colour and outline exist. The segment
+  method's coverage counts a rim round the silhouette (a thin tool's mask is wider than the tool:
+  the camera's blur), a metal blade of the room's colour counts neither for nor against a pose,
+  a part of a sleeve's colour beyond the hand stays the object's (the arms are the parts that
+  reach the window's border) and a track holds its scale. The colour map keeps thin structures
+  (no erosion), the blob search window is sized from the object's own width, and the axis from
+  moments is precise for them (long and thin).
 * Glass: the segment method compares it as its reference blended with the background behind
   it (its opacity fitted per pose); where it does not stand out of the background at all the
   frame is a ``no-object-found`` miss, never a guess. The colour method locates it only where its
@@ -142,6 +155,8 @@ SEGMENT_SHIFTS = (0.0, -0.25, 0.25, -0.5, 0.5)
 #: The same in a single shot, which is not tracked and may hide more of an object (a part the
 #: room's colour, seen nowhere else to tell it).
 SHOT_SHIFTS = SEGMENT_SHIFTS + (-0.75, 0.75)
+#: Most a tracked pose's scale moves from the previous frame's, as a share of it.
+TRACK_SCALE_STEP = 0.02
 #: Frame px round a silhouette that count as covered by it (a mask's edge is blurred by the
 #: camera and its JPEG: a thin tool's mask is wider than the tool).
 SEGMENT_RIM = 1.5
@@ -758,13 +773,19 @@ class TaglessLocator:
             return TaglessMiss(NO_OBJECT_FOUND, "nothing but the room, hands and arms stands out in the search window")
         if previous is not None and previous.tag_id in self.templates:
             tpl = self.templates[previous.tag_id]
-            tracked = self._segment_refine(tpl, self._template_from_pose(tpl, previous), view)
+            start = self._template_from_pose(tpl, previous)
+            # the object's distance from the camera hardly changes from one frame to the next, and
+            # a thin tool with a hand over one end holds its scale poorly: a track's scale moves
+            # by TRACK_SCALE_STEP at most
+            lo, hi = cfg.segment_scales
+            kept = (max(lo, start.scale / (1 + TRACK_SCALE_STEP)), min(hi, start.scale * (1 + TRACK_SCALE_STEP)))
+            tracked = self._segment_refine(tpl, start, view, kept)
             if tracked.score >= cfg.segment_track_score:
                 if tpl.symmetric:
                     return self._upright_pose(tpl, tracked)
                 # an end does not flip from one frame to the next: only a clearly better half turn
                 # overrides the previous frame's (hands over both ends hide what tells them apart)
-                turned = self._segment_refine(tpl, _turned(tracked), view)
+                turned = self._segment_refine(tpl, _turned(tracked), view, kept)
                 return self._template_pose(tpl, turned if turned.score > tracked.score + cfg.segment_turn_margin
                                            else tracked)
         return self._segment_decision(view, self._segment_search(view, SEGMENT_SHIFTS))
@@ -923,10 +944,11 @@ class TaglessLocator:
                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         return float(np.sqrt(max(precision, 0.0) * np.count_nonzero(covered) / len(back)))
 
-    def _segment_refine(self, tpl: _Template, cand: _Candidate, view: _SegmentView) -> _Candidate:
+    def _segment_refine(self, tpl: _Template, cand: _Candidate, view: _SegmentView,
+                        scales: tuple[float, float] | None = None) -> _Candidate:
         """Pattern search over position, rotation and scale (steps halved down to 0.25 px, 0.25 deg),
-        the scale kept within ``segment_scales``."""
-        lo, hi = self.config.segment_scales
+        the scale kept within ``scales`` (default ``segment_scales``)."""
+        lo, hi = scales or self.config.segment_scales
         start = _Candidate(cand.tag_id, cand.x, cand.y, cand.theta, float(np.clip(cand.scale, lo, hi)))
         return _pattern_search(start, lambda c: self._segment_score(tpl, c, view), (lo, hi),
                                {"x": 4.0, "y": 4.0, "theta": np.radians(6.0), "scale": 0.05}, 80)

@@ -10,8 +10,11 @@ Here that is automatic and measurable:
   when the object is held still (its tag moved at most ``max_still_px`` to its stiller
   neighbour frame), one hand is on it (no second skin region of at least ``two_hands_ratio`` of
   the first), and the object has not yet changed hands (no two-hands frame earlier in the run
-  of frames showing that tag: later ones show the receiver's grasp, Fig 3.7). ``"thesis"``
-  keeps every flagged frame, like the thesis before its manual pass.
+  of frames showing that tag: later ones show the receiver's grasp, Fig 3.7). Without a tag
+  (``observation="tagless"``) a grasp region larger than ``merged_hands_ratio`` times the
+  object's median in the session is two hands too: with no label between them the hands of an
+  exchange often touch and form one region. ``"thesis"`` keeps every flagged frame, like the
+  thesis before its manual pass.
 
 Each frame is decoded, and searched for its tag, once: the first pass keeps every located object
 as seen in reference pose (its non-black box and its pose, ``<session>.<key>.objects.npz`` beside
@@ -25,7 +28,9 @@ chain reads (the same pixels, so the same tables), ``tag_search="tracked"`` sear
 around the tag of the frame before first (within a chunk; part of the cache key), and
 ``tag_search="coarse"`` also searches the whole ROI at half resolution first.
 ``observation="tagless"`` finds each frame's object without its tag, from the reference objects'
-photographs (:func:`~handoverlib.frames.tagless.observe_tagless`, the pose tracked within a chunk).
+photographs (:func:`~handoverlib.frames.tagless.observe_tagless`, the pose tracked within a chunk);
+its calibrated pass searches every frame again, not only the located ones, since the hands' range
+also shapes the object's mask (a dark hand outside the thesis's range is taken for the object).
 
 Work runs on an :class:`~handoverlib.engine.Engine` (one for both passes) over chunks of frames
 with a progress bar. Each session's result is cached under ``<out>/cache/``
@@ -345,9 +350,14 @@ def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Pa
                           "ycrcb_min": list(skin.ycrcb_min), "ycrcb_max": list(skin.ycrcb_max)})
         person_skin[giver] = skin
     skins = {s.name: (person_skin[s.giver], person_skin.get(s.receiver, fixed)) for s in sessions}
-    # only frames whose object was located can change with the skin range
-    located = {s.name: first[s.name][0].loc[first[s.name][0]["rotation_deg"].notna(), "frame"].tolist()
-               if "rotation_deg" in first[s.name][0] else [] for s in sessions}
+    # with a tag, only frames whose object was located can change with the skin range; without
+    # one, the hands' range also shapes the object's mask (a dark hand outside the thesis's range
+    # is taken for part of the object), so every frame is searched again
+    if settings.observation == "tagless":
+        located = {s.name: first[s.name][0]["frame"].tolist() for s in sessions}
+    else:
+        located = {s.name: first[s.name][0].loc[first[s.name][0]["rotation_deg"].notna(), "frame"].tolist()
+                   if "rotation_deg" in first[s.name][0] else [] for s in sessions}
     again = _pass(sessions, skins, study, out, settings, engine, "frames (calibrated skin)", progress,
                   only=located, listings=listings, kept=kept)
     for path in (p for paths in kept.values() for p in paths):       # the second pass is cached now
@@ -378,6 +388,10 @@ def handover_moments(frames: pd.DataFrame, settings: StudyExtractionConfig) -> p
         step_next = np.hypot(g["tag_cx"].diff(-1), g["tag_cy"].diff(-1)).where(same_next, np.inf)
         still = np.minimum(step_prev.fillna(np.inf), step_next.fillna(np.inf)) <= settings.max_still_px
         two_hands = (g["second_region_ratio"].fillna(0) >= settings.two_hands_ratio) & observed.loc[g.index]
+        if settings.observation == "tagless" and settings.merged_hands_ratio > 0 and "grasp_area" in g:
+            # no tag between them: the hands of an exchange may touch and form one large region
+            typical = g["grasp_area"].groupby(g["tag_id"]).transform("median")
+            two_hands |= (g["grasp_area"] > settings.merged_hands_ratio * typical) & observed.loc[g.index]
         # the object changes hands once per handover: within a run of frames showing the same
         # tag, every frame after the first two-hands frame shows the receiver's grasp
         run = (~same_prev).cumsum()

@@ -30,6 +30,13 @@ class StudyExtractionConfig(Validated):
         Most a held-still tag moves to its stiller neighbour frame, px.
     two_hands_ratio : float
         Smallest second skin region, as a share of the first, taken as a second hand.
+    merged_hands_ratio : float
+        ``observation="tagless"``: a grasp region larger than this many times the median of the
+        object's in its session is two hands touching (default 1.5; 0: off). With a tag the two
+        hands of an exchange are held apart by it and its label; without one they often touch
+        and form one skin region, which the second-region cue cannot see (on the default tag-free
+        twin the exchanges it let through had a median grasp region of 1.8 times the session's,
+        the moments' 90th percentile 1.04).
     mirrored : bool
         The frames are stored mirrored (sessions that do not say).
     chunk_size : int
@@ -71,6 +78,7 @@ class StudyExtractionConfig(Validated):
     calibration: Literal["per-giver", "fixed"] = "per-giver"
     max_still_px: float = bounded(8.0, min=0, max=1000)
     two_hands_ratio: float = bounded(0.3, min=0, max=1)
+    merged_hands_ratio: float = bounded(1.5, min=0, max=100)
     mirrored: bool = True
     chunk_size: int = bounded(48, min=1, max=100_000)
     decode: Literal["full", "partial"] = "full"
