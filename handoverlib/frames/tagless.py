@@ -27,10 +27,10 @@ object is looked for in what stands out of it:
 3. **Score and refinement.** A pose scores ``sqrt(precision x coverage)``: ``precision`` the
    share of the reference's sample points (the label left out) that land on the mask in the
    reference's colour (a hand over a point neither counts for nor against it), ``coverage`` the
-   share of the mask the silhouette, grown by ``SEGMENT_RIM`` px, covers. The colours are also compared as the reference
-   blended with the background by the opacity that fits them best (at least
-   ``segment_min_opacity``): glass shows the room through it. Each start is refined by a pattern
-   search over position, rotation and scale (within ``segment_scales``).
+   share of the mask the silhouette, grown by ``SEGMENT_RIM`` px, covers. The colours are also
+   compared as the reference blended with the background by the opacity that fits them best
+   (at least ``segment_min_opacity``): glass shows the room through it. Each start is refined by
+   a pattern search over position, rotation and scale (within ``segment_scales``).
 4. **Decision.** Below ``segment_min_score``: ``no-object-found``; another object within
    ``segment_object_margin``, or the best pose turned by a half turn within
    ``segment_turn_margin``: ``ambiguous-pose``. An object that looks the same turned by a half
@@ -723,7 +723,8 @@ class TaglessLocator:
             BGR ``uint8`` frame, unmirrored (flipped), px.
         previous : TaglessPose, optional
             The previous frame's pose in the same session: its object is aligned from it first
-            (tracking); a poor fit falls back to a full search.
+            (tracking); a poor fit falls back to a full search. The ``"segment"`` method tracks
+            only with a ``background``: a single shot is searched whole.
         background : ndarray, optional
             ``"segment"``: the recording's background over the search window
             (:meth:`search_window` of its frames, their
@@ -940,7 +941,8 @@ class TaglessLocator:
         care = (1.0 - hands * (1.0 - agree)) * (reach > cfg.segment_threshold ** 2)
         precision = float(np.dot(agree * np.maximum(mask, hands), care)) / max(float(care.sum()), 1.0)
         back = (view.points - shift) @ (R / cand.scale ** 2) + tpl.centre.astype(np.float32)   # inverse similarity
-        covered = cv2.remap(tpl.silhouette if tpl.cover is None else tpl.cover, back[:, 0].reshape(-1, 1), back[:, 1].reshape(-1, 1), cv2.INTER_NEAREST,
+        shape = tpl.silhouette if tpl.cover is None else tpl.cover
+        covered = cv2.remap(shape, back[:, 0].reshape(-1, 1), back[:, 1].reshape(-1, 1), cv2.INTER_NEAREST,
                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         return float(np.sqrt(max(precision, 0.0) * np.count_nonzero(covered) / len(back)))
 

@@ -228,7 +228,7 @@ def figure_frames_without_tags(folder: Path, objects: ObjectLibrary,
     objects : ObjectLibrary
         The thesis's reference objects.
     config : TaglessConfig
-        The locator's settings (default: the defaults, searched inside the region square only).
+        The locator's settings (default :data:`FIGURE_CONFIG`).
 
     Returns
     -------
