@@ -339,7 +339,8 @@ def _pass(sessions: list[Session], skins: dict[str, tuple[SkinRange, SkinRange]]
 def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Path, settings: StudyExtractionConfig,
                      engine: Engine, progress: bool, listings: dict, kept: dict[str, list[Path]]) -> tuple[dict, list[dict]]:
     """Each giver's skin range from the first pass's occluder pixels, and the located frames
-    measured again with it (from the kept objects): the sessions' tables and the skin rows."""
+    (without tags, every frame) measured again with it (from the kept objects): the sessions'
+    tables and the skin rows."""
     fixed = settings.frame.skin
     person_skin, skin_rows = {}, []
     for giver in sorted({s.giver for s in sessions}):
@@ -354,12 +355,12 @@ def _calibrated_pass(first: dict, sessions: list[Session], study: Study, out: Pa
     # one, the hands' range also shapes the object's mask (a dark hand outside the thesis's range
     # is taken for part of the object), so every frame is searched again
     if settings.observation == "tagless":
-        located = {s.name: first[s.name][0]["frame"].tolist() for s in sessions}
+        redo = {s.name: first[s.name][0]["frame"].tolist() for s in sessions}
     else:
-        located = {s.name: first[s.name][0].loc[first[s.name][0]["rotation_deg"].notna(), "frame"].tolist()
-                   if "rotation_deg" in first[s.name][0] else [] for s in sessions}
+        redo = {s.name: first[s.name][0].loc[first[s.name][0]["rotation_deg"].notna(), "frame"].tolist()
+                if "rotation_deg" in first[s.name][0] else [] for s in sessions}
     again = _pass(sessions, skins, study, out, settings, engine, "frames (calibrated skin)", progress,
-                  only=located, listings=listings, kept=kept)
+                  only=redo, listings=listings, kept=kept)
     for path in (p for paths in kept.values() for p in paths):       # the second pass is cached now
         path.unlink(missing_ok=True)
     second = {}
