@@ -269,6 +269,40 @@ def test_foreground_parts_split_object_hand_and_arm(library, segment_locator):
     assert parts.skin.any()
 
 
+def test_foreground_grows_from_edges_into_a_faint_object():
+    """Hysteresis: a faint object (about 10 from the room) stands out where it is joined to its
+    strong edge, faint specks on their own do not; without growing only the edge stands out."""
+    from handoverlib.frames.background import blurred_lab, foreground_parts
+    rng = np.random.default_rng(5)
+    room = wall_frame(rng)[:200, :300]
+    window = room.copy()
+    lab_room = blurred_lab(room, 0.5)[100, 150]
+    cv2.rectangle(window, (100, 60), (180, 140), (158, 176, 186), cv2.FILLED)    # faint body
+    cv2.rectangle(window, (100, 60), (180, 140), (60, 60, 60), 3)                # strong edge
+    cv2.circle(window, (40, 40), 6, (158, 176, 186), cv2.FILLED)                 # a faint speck alone
+    body = blurred_lab(window, 0.5)[100, 140]
+    assert 8 < np.linalg.norm(body - lab_room) < 15
+    plain = foreground_parts(window, room, (), border=0)
+    grown = foreground_parts(window, room, (), border=0, grow_threshold=7.0)
+    assert not plain.object[90:110, 130:150].any()
+    assert grown.object[70:130, 110:170].all()
+    assert not grown.object[30:50, 30:50].any()
+
+
+def test_an_arms_grown_rim_goes_with_the_arm():
+    """Growing takes an arm's anti-aliased rim too; it goes with the arm, not the object."""
+    from handoverlib.frames.background import foreground_parts
+    rng = np.random.default_rng(6)
+    room = wall_frame(rng)[:200, :300]
+    window = room.copy()
+    cv2.line(window, (0, 100), (200, 104), (60, 40, 30), 14, cv2.LINE_AA)       # an arm from the border
+    window = cv2.GaussianBlur(window, (0, 0), 1.0)                                # the camera's blur
+    parts = foreground_parts(window, room, (), border=6, grow_threshold=6.0)
+    assert parts.arms[100, 100]
+    # a rim a px wide (the arms' own) left a 176-px line of 354 px along this arm
+    assert parts.object.sum() < 100, np.argwhere(parts.object)[:5]
+
+
 def test_median_background_is_the_room(library):
     from handoverlib.frames.background import median_background
     rng = np.random.default_rng(3)

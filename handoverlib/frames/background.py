@@ -34,6 +34,8 @@ _ARM_BIN = 8
 _SIDES = int(np.ceil(256 / _ARM_BIN))
 #: The darkest a shadow leaves the background, as a share of its lightness.
 SHADOW_FLOOR = 0.25
+#: Px of an arm's rim that go with it where growing (``grow_threshold``) took the rim.
+RIM_GROWN = 3
 
 
 @dataclass(frozen=True)
@@ -137,7 +139,8 @@ def blurred_lab(bgr: np.ndarray, lightness: float) -> np.ndarray:
 
 def foreground_parts(window: np.ndarray, background: np.ndarray, skins: Sequence[SkinRange] = (SkinRange(),), *,
                      threshold: float = 15.0, border: int = 6, min_area: int = 40,
-                     lightness: float = 0.5, shadow_chroma: float = 0.0) -> ForegroundParts:
+                     lightness: float = 0.5, shadow_chroma: float = 0.0,
+                     grow_threshold: float | None = None) -> ForegroundParts:
     """Split what stands out of ``background`` in ``window`` into skin, arms and the object.
 
     Parameters
@@ -158,12 +161,17 @@ def foreground_parts(window: np.ndarray, background: np.ndarray, skins: Sequence
         A pixel darker than the background (down to ``SHADOW_FLOOR`` of its lightness) whose a
         and b lie within this of the background's is a shadow on it, not foreground (8-bit Lab
         units; 0: no shadows).
+    grow_threshold : float, optional
+        Hysteresis: a pixel above this distance (and under ``threshold``) stands out too where
+        it is joined to one above ``threshold`` (8-connected); glass on a wall of nearly its
+        colour stands out at its edges only. Default: ``threshold`` (no growing).
     """
     if window.shape != background.shape:
         raise ValueError(f"window {window.shape} and background {background.shape} differ in size")
     lab, room = blurred_lab(window, lightness), blurred_lab(background, lightness)
     distance = np.sqrt(((lab - room) ** 2).sum(axis=2))
-    stands_out = distance > threshold
+    strong = distance > threshold
+    stands_out = _hysteresis(distance, strong, threshold if grow_threshold is None else grow_threshold)
     if shadow_chroma > 0:
         chroma = np.sqrt(((lab[..., 1:] - room[..., 1:]) ** 2).sum(axis=2))
         stands_out &= ~((lab[..., 0] < room[..., 0]) & (lab[..., 0] >= SHADOW_FLOOR * room[..., 0])
@@ -176,13 +184,29 @@ def foreground_parts(window: np.ndarray, background: np.ndarray, skins: Sequence
     hands &= foreground
     arms = _arm_colours(window, foreground & ~hands, border, lightness) & foreground & ~hands
     arms = _reaching_in(arms, border)
-    # the arms' anti-aliased rims (their colour blended with the room's) go with them
-    arms = cv2.dilate(arms.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & foreground & ~hands
-    rest = (foreground & ~hands & ~arms).astype(np.uint8)
+    # the arms' anti-aliased rims (their colour blended with the room's) go with them: a px wide
+    # above the threshold, RIM_GROWN px where only growing took them
+    rims = cv2.dilate(arms.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    wide = 2 * RIM_GROWN + 1
+    rims |= cv2.dilate(arms.astype(np.uint8), np.ones((wide, wide), np.uint8)).astype(bool) & ~strong
+    arms = rims & foreground & ~hands
+    # what is left of a rim is a line a px thin
+    rest = cv2.morphologyEx((foreground & ~hands & ~arms).astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(rest, connectivity=8)
     large = np.zeros(n, bool)
     large[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area
     return ForegroundParts(foreground, hands, arms, large[labels], lab, room)
+
+
+def _hysteresis(distance: np.ndarray, strong: np.ndarray, low: float) -> np.ndarray:
+    """The pixels of ``distance`` above ``low`` joined (8-connected) to one of ``strong``."""
+    if not strong.any() or not (distance[~strong] > low).any():
+        return strong
+    n, labels = cv2.connectedComponents((distance > low).astype(np.uint8), connectivity=8)
+    seeded = np.zeros(n, bool)
+    seeded[np.unique(labels[strong])] = True
+    seeded[0] = False
+    return seeded[labels]
 
 
 def _colour_bins(lab: np.ndarray) -> np.ndarray:

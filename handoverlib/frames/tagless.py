@@ -18,7 +18,9 @@ object is looked for in what stands out of it:
 1. **Segmentation** (:func:`~handoverlib.frames.background.foreground_parts`): the foreground
    less the hands (skin colour) and the arms (the colours the foreground shows on the search
    window's border, in parts that reach it: the arms come into the handover from outside it,
-   a blade of a sleeve's colour beyond the hand does not) is the object's mask.
+   a blade of a sleeve's colour beyond the hand does not) is the object's mask. The foreground
+   is grown from ``segment_threshold`` down to ``segment_grow_threshold`` (hysteresis: glass on
+   a wall of nearly its colour stands out at its edges only).
 2. **Starts.** Every object at the mask's principal axis (both ends; a round object, or any
    object in a round mask, every ``360 / round_turns`` deg: the scissors' rings say nothing of
    its blade's direction), its centroid at the mask's or moved along the object's own axis
@@ -30,7 +32,9 @@ object is looked for in what stands out of it:
    share of the mask the silhouette, grown by ``SEGMENT_RIM`` px, covers. The colours are also
    compared as the reference blended with the background by the opacity that fits them best
    (at least ``segment_min_opacity``): glass shows the room through it. Each start is refined by
-   a pattern search over position, rotation and scale (within ``segment_scales``).
+   a pattern search over position, rotation and scale (within ``segment_scales``); the best is
+   moved along its axis by ``POLISH_SHIFTS`` and refined again (the starts lie a quarter of a
+   half length apart, and a thin tool's refinement stops where its wide part meets a hand).
 4. **Decision.** Below ``segment_min_score``: ``no-object-found``; another object within
    ``segment_object_margin``, or the best pose turned by a half turn within
    ``segment_turn_margin``: ``ambiguous-pose``. An object that looks the same turned by a half
@@ -45,7 +49,8 @@ object is looked for in what stands out of it:
 A single shot (the real shots, the figure frames) has no other frames to make a background of:
 its room is estimated from the shot itself
 (:func:`~handoverlib.frames.background.room_background`: the median over a square twice as
-wide as the largest known object, which an object covers less than half of), and
+wide as the largest known object, which an object covers less than half of; too rough to grow
+the foreground into), and
 ``occluded`` pixels (a label painted over) count as a hand's. What stands out of that room holds
 more than the object (the room's texture and edges, things lying about), so each of its
 ``SHOT_GROUPS`` largest groups (parts within ``SHOT_LINK`` of the largest half length of one
@@ -157,6 +162,8 @@ SEGMENT_SHIFTS = (0.0, -0.25, 0.25, -0.5, 0.5)
 SHOT_SHIFTS = SEGMENT_SHIFTS + (-0.75, 0.75)
 #: Most a tracked pose's scale moves from the previous frame's, as a share of it.
 TRACK_SCALE_STEP = 0.02
+#: Shifts of a search's best pose along its axis (shares of the object's half length) refined again.
+POLISH_SHIFTS = (-0.15, 0.15)
 #: Frame px round a silhouette that count as covered by it (a mask's edge is blurred by the
 #: camera and its JPEG: a thin tool's mask is wider than the tool).
 SEGMENT_RIM = 1.5
@@ -261,6 +268,12 @@ class TaglessConfig(Validated):
     segment_threshold : float
         ``"segment"``: weighted-Lab distance from the background above which a pixel stands out
         (default 15; the twin's sensor noise is about 3).
+    segment_grow_threshold : float
+        With a recording's background, a pixel above this distance joined to one above
+        ``segment_threshold`` stands out too (hysteresis; default 8; at or above it: no
+        growing). Glass on a wall of nearly its colour stands out at its edges only: on the
+        default tag-free twin's greenish and grey walls the glass was 9-11 from the room. A single
+        shot, whose room is estimated from itself, is not grown.
     segment_border : int
         Width (px) of the search window's border whose foreground colours are the arms' (default
         6; 0: no arms, as in a shot of an object on its own).
@@ -347,6 +360,7 @@ class TaglessConfig(Validated):
     template_track_deg: float = bounded(15.0, min=0, max=180)
     template_track_px: int = bounded(60, min=0, max=2000)
     segment_threshold: float = bounded(15.0, above=0, max=500)
+    segment_grow_threshold: float = bounded(8.0, above=0, max=500)
     segment_border: int = bounded(6, min=0, max=200)
     segment_shadow_chroma: float = bounded(0.0, min=0, max=100)
     segment_min_area: int = bounded(40, min=1, max=1_000_000)
@@ -782,23 +796,30 @@ class TaglessLocator:
             kept = (max(lo, start.scale / (1 + TRACK_SCALE_STEP)), min(hi, start.scale * (1 + TRACK_SCALE_STEP)))
             tracked = self._segment_refine(tpl, start, view, kept)
             if tracked.score >= cfg.segment_track_score:
-                if tpl.symmetric:
-                    return self._upright_pose(tpl, tracked)
-                # an end does not flip from one frame to the next: only a clearly better half turn
-                # overrides the previous frame's (hands over both ends hide what tells them apart)
-                turned = self._segment_refine(tpl, _turned(tracked), view, kept)
-                return self._template_pose(tpl, turned if turned.score > tracked.score + cfg.segment_turn_margin
-                                           else tracked)
+                return self._tracked_pose(tpl, tracked, view, kept)
         return self._segment_decision(view, self._segment_search(view, SEGMENT_SHIFTS))
 
+    def _tracked_pose(self, tpl: _Template, tracked: _Candidate, view: _SegmentView,
+                      scales: tuple[float, float]) -> TaglessPose:
+        """The pose of a track refined from the previous frame's: an end does not flip from one
+        frame to the next, so only a clearly better half turn overrides it (hands over both ends
+        hide what tells them apart); a symmetric object's upright turn."""
+        if tpl.symmetric:
+            return self._upright_pose(tpl, tracked)
+        turned = self._segment_refine(tpl, _turned(tracked), view, scales)
+        return self._template_pose(tpl, turned if turned.score > tracked.score + self.config.segment_turn_margin
+                                   else tracked)
+
     def _foreground(self, window: np.ndarray, background: np.ndarray, skins: Sequence[SkinRange],
-                    hidden: np.ndarray | None) -> ForegroundParts:
+                    hidden: np.ndarray | None, grow: bool = True) -> ForegroundParts:
         """:func:`~handoverlib.frames.background.foreground_parts` with this locator's settings,
-        the ``hidden`` pixels (window px) counted as a hand's."""
+        grown down to ``segment_grow_threshold`` where ``grow``, the ``hidden`` pixels (window px)
+        counted as a hand's."""
         cfg = self.config
         parts = foreground_parts(window, background, skins, threshold=cfg.segment_threshold,
                                  border=cfg.segment_border, min_area=cfg.segment_min_area,
-                                 lightness=cfg.template_lightness, shadow_chroma=cfg.segment_shadow_chroma)
+                                 lightness=cfg.template_lightness, shadow_chroma=cfg.segment_shadow_chroma,
+                                 grow_threshold=cfg.segment_grow_threshold if grow else None)
         if hidden is None:
             return parts
         return replace(parts, skin=parts.skin | hidden, object=parts.object & ~hidden)
@@ -811,7 +832,8 @@ class TaglessLocator:
         lying about, stand out too); the group whose best pose scores most decides."""
         cfg = self.config
         largest = max(np.count_nonzero(t.silhouette) for t in self.templates.values()) * cfg.segment_scales[1] ** 2
-        parts = self._foreground(window, room_background(window, largest), skins, hidden)
+        # a room estimated from the shot itself is too rough to grow the foreground into
+        parts = self._foreground(window, room_background(window, largest), skins, hidden, grow=False)
         reach = max(t.half_length for t in self.templates.values()) * cfg.segment_scales[1]
         groups = largest_groups(parts.object, max(1, int(round(SHOT_LINK * reach))), SHOT_GROUPS, parts.skin)
         views = [v for v in (_SegmentView.of(replace(parts, object=g), origin, cfg) for g in groups) if v is not None]
@@ -825,9 +847,20 @@ class TaglessLocator:
 
     def _segment_search(self, view: _SegmentView, shifts: tuple[float, ...], turns: int | None = None
                         ) -> list[_Candidate]:
-        """Every start (:meth:`_segment_starts`) refined, the best first."""
-        return sorted((self._segment_refine(self.templates[c.tag_id], c, view)
-                       for c in self._segment_starts(view, shifts, turns)), key=lambda c: -c.score)
+        """Every start (:meth:`_segment_starts`) refined, and the best moved along its own axis by
+        ``POLISH_SHIFTS`` and refined again, the best first: the starts are a quarter of a half
+        length apart, and a thin tool's refinement stops where its wide part meets a hand."""
+        refined = sorted((self._segment_refine(self.templates[c.tag_id], c, view)
+                          for c in self._segment_starts(view, shifts, turns)), key=lambda c: -c.score)
+        if not refined:
+            return refined
+        best = refined[0]
+        tpl, ref = self.templates[best.tag_id], self.references[best.tag_id]
+        along = tpl.half_length * best.scale * np.array([np.cos(best.theta + ref.axis), np.sin(best.theta + ref.axis)])
+        polished = [self._segment_refine(tpl, _Candidate(best.tag_id, float(best.x + shift * along[0]),
+                                                         float(best.y + shift * along[1]), best.theta, best.scale),
+                                         view) for shift in POLISH_SHIFTS]
+        return sorted(refined + polished, key=lambda c: -c.score)
 
     def _segment_decision(self, view: _SegmentView, refined: list[_Candidate]) -> TaglessPose | TaglessMiss:
         """The pose of the best refined candidate, or why there is none: too low a score, a rival
