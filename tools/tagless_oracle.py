@@ -1,11 +1,12 @@
-"""The tag-free twin observed with its true poses: the ceiling of any tag-free locator (issue 41).
+"""The tag-free twin observed with its true poses: what a locator that makes no error gives (issue 41).
 
 Runs the study extraction on a profile's tag-free twin with every frame's object "located" at
 its true pose (the twin's ``truth/frames.csv`` homography, where its tag place is in the ROI):
 the tag path's chain, the calibration and the moment filter run unchanged on these poses. The
-result, next to the profile's cached tag and tag-free extractions (``handover figures --only
-tagless`` makes them), is what the tag-free twin's own grasps give at best: the clustering's k and
-adjusted Rand, and the filter's precision, with a locator that makes no error.
+result is printed next to the profile's tag and tag-free extractions (cached; generated, with
+the twins, when missing, as ``handover figures --only tagless`` makes them): the clustering's k
+and adjusted Rand, and the filter's precision, that the tag-free twin's own grasps give with
+correct observations.
 
 Usage::
 
@@ -31,10 +32,9 @@ from handoverlib.classification.classes import true_classes  # noqa: E402
 from handoverlib.frames.extract import (ExtractionConfig, FrameAnalysis, Rejection, RejectionReason,  # noqa: E402
                                         analyse_frame)
 from handoverlib.frames.tagless import TaglessPose, pose_as_tag  # noqa: E402
-from handoverlib.study import Study  # noqa: E402
 from handoverlib.study.settings import StudyExtractionConfig  # noqa: E402
 from handoverlib.synth.evaluate import compare_extractions, truth_homography  # noqa: E402
-from handoverlib.workflow.pipeline import study_extraction  # noqa: E402
+from handoverlib.workflow.pipeline import tag_and_tagless  # noqa: E402
 from handoverlib.workflow.profiles import load_profile  # noqa: E402
 
 
@@ -63,13 +63,18 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("/tmp/tagless-oracle"))
     args = parser.parse_args(argv)
     profile = load_profile(args.profile)
-    tagged, tagfree = Study.open(profile.twin_dir), Study.open(profile.tagfree_twin_dir)
-    runs = {way: study_extraction(twin, profile.extraction_dir(f"twin-{way}"), "corrected", False,
-                                  observation=way) for way, twin in (("tag", tagged), ("tagless", tagfree))}
-    shutil.rmtree(args.out, ignore_errors=True)
+    out = args.out.resolve()
+    if REPO in (out, *out.parents):
+        parser.error(f"--out {out} is inside the repository: give a scratch folder (it is emptied)")
+    twins = tag_and_tagless(profile, progress=True)
+    if not twins:
+        parser.error(f"the profile {profile.name} has no twin")
+    (tagged, tag_run), (tagfree, tagless_run) = twins["tag"], twins["tagless"]
+    runs = {"tag": tag_run, "tagless": tagless_run}
+    shutil.rmtree(out, ignore_errors=True)
     extraction._observed_without_tags = truth_observer(tagfree.truth("frames"))
     settings = StudyExtractionConfig(frame=ExtractionConfig(convention="corrected"), observation="tagless")
-    runs["tagless, true poses"] = extraction.extract_study(tagfree, args.out, settings, workers=1, progress=False)
+    runs["tagless, true poses"] = extraction.extract_study(tagfree, out, settings, workers=1, progress=False)
     truth = {"tag": tagged.truth("frames"), "tagless": tagfree.truth("frames"),
              "tagless, true poses": tagfree.truth("frames")}
     table = compare_extractions(runs, truth, profile.settings.clustering, true_classes(tagged))

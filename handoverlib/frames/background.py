@@ -45,14 +45,16 @@ class ForegroundParts:
     Attributes
     ----------
     foreground : ndarray of bool
-        Pixels farther than the threshold from the background.
+        Pixels farther than the threshold from the background, or farther than the grow
+        threshold and joined to such a pixel (opened by 3 x 3).
     skin : ndarray of bool
         Foreground pixels of skin colour (the hands), grown by 2 px.
     arms : ndarray of bool
         Foreground pixels of a colour the foreground shows on the window's border, in parts
         that reach the border (the sleeves).
     object : ndarray of bool
-        The rest of the foreground, in parts of at least ``min_area`` px: the held object.
+        The rest of the foreground, opened by 3 x 3 (what is left of a rim) and in parts of at
+        least ``min_area`` px: the held object.
     lab, room : ndarray
         The window's and the background's weighted Lab, lightly blurred (:func:`blurred_lab`):
         what the foreground was told by, kept for whoever compares colours next.
@@ -162,9 +164,16 @@ def foreground_parts(window: np.ndarray, background: np.ndarray, skins: Sequence
         and b lie within this of the background's is a shadow on it, not foreground (8-bit Lab
         units; 0: no shadows).
     grow_threshold : float, optional
-        Hysteresis: a pixel above this distance (and under ``threshold``) stands out too where
-        it is joined to one above ``threshold`` (8-connected); glass on a wall of nearly its
-        colour stands out at its edges only. Default: ``threshold`` (no growing).
+        Hysteresis: a pixel above this distance (and at most ``threshold``) stands out too
+        where it is joined through such pixels to one above ``threshold`` (8-connected); glass
+        on a wall of nearly its colour stands out at its edges only. Default: ``threshold`` (no
+        growing). The arms' rims go with them: 1 px wide, ``RIM_GROWN`` px where only growing
+        took them.
+
+    What is left of the foreground less the hands and the arms is opened by 3 x 3 (with or
+    without growing) before its parts are counted: a rim beside an arm or a hand leaves lines
+    thinner than 3 px. A blurred arm's strong rim, further than 1 px from its colour, can still
+    leave a part 3 px thick beside it.
     """
     if window.shape != background.shape:
         raise ValueError(f"window {window.shape} and background {background.shape} differ in size")
@@ -190,7 +199,7 @@ def foreground_parts(window: np.ndarray, background: np.ndarray, skins: Sequence
     wide = 2 * RIM_GROWN + 1
     rims |= cv2.dilate(arms.astype(np.uint8), np.ones((wide, wide), np.uint8)).astype(bool) & ~strong
     arms = rims & foreground & ~hands
-    # what is left of a rim is a line a px thin
+    # what is left of a rim is mostly thinner than 3 px
     rest = cv2.morphologyEx((foreground & ~hands & ~arms).astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(rest, connectivity=8)
     large = np.zeros(n, bool)

@@ -18,9 +18,10 @@ object is looked for in what stands out of it:
 1. **Segmentation** (:func:`~handoverlib.frames.background.foreground_parts`): the foreground
    less the hands (skin colour) and the arms (the colours the foreground shows on the search
    window's border, in parts that reach it: the arms come into the handover from outside it,
-   a blade of a sleeve's colour beyond the hand does not) is the object's mask. The foreground
-   is grown from ``segment_threshold`` down to ``segment_grow_threshold`` (hysteresis: glass on
-   a wall of nearly its colour stands out at its edges only).
+   a blade of a sleeve's colour beyond the hand does not), opened by 3 x 3, is the object's
+   mask. A recording's foreground is grown from ``segment_threshold`` down to
+   ``segment_grow_threshold`` (hysteresis: glass on a wall of nearly its colour stands out at
+   its edges only).
 2. **Starts.** Every object at the mask's principal axis (both ends; a round object, or any
    object in a round mask, every ``360 / round_turns`` deg: the scissors' rings say nothing of
    its blade's direction), its centroid at the mask's or moved along the object's own axis
@@ -849,7 +850,9 @@ class TaglessLocator:
                         ) -> list[_Candidate]:
         """Every start (:meth:`_segment_starts`) refined, and the best moved along its own axis by
         ``POLISH_SHIFTS`` and refined again, the best first: the starts are a quarter of a half
-        length apart, and a thin tool's refinement stops where its wide part meets a hand."""
+        length apart, and a thin tool's refinement stops where its wide part meets a hand. Only
+        the best is polished (for speed): a rival object must beat a polished pose to make the
+        frame ambiguous."""
         refined = sorted((self._segment_refine(self.templates[c.tag_id], c, view)
                           for c in self._segment_starts(view, shifts, turns)), key=lambda c: -c.score)
         if not refined:
