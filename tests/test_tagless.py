@@ -299,7 +299,7 @@ def test_an_arms_grown_rim_goes_with_the_arm():
     window = cv2.GaussianBlur(window, (0, 0), 1.0)                                # the camera's blur
     parts = foreground_parts(window, room, (), border=6, grow_threshold=6.0)
     assert parts.arms[100, 100]
-    # a rim a px wide (the arms' own) left a 176-px line of 354 px along this arm
+    # with only the 1-px rim of the threshold, 354 px along this arm were left to the object
     assert parts.object.sum() < 100, np.argwhere(parts.object)[:5]
 
 

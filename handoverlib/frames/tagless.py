@@ -858,8 +858,8 @@ class TaglessLocator:
         if not refined:
             return refined
         best = refined[0]
-        tpl, ref = self.templates[best.tag_id], self.references[best.tag_id]
-        along = tpl.half_length * best.scale * np.array([np.cos(best.theta + ref.axis), np.sin(best.theta + ref.axis)])
+        tpl = self.templates[best.tag_id]
+        along = self._half_axis(best.tag_id, best.theta, best.scale)
         polished = [self._segment_refine(tpl, _Candidate(best.tag_id, float(best.x + shift * along[0]),
                                                          float(best.y + shift * along[1]), best.theta, best.scale),
                                          view) for shift in POLISH_SHIFTS]
@@ -931,7 +931,7 @@ class TaglessLocator:
                 theta = view.axis - ref.axis + turn
                 # what a hand, or the room's colour, hides of one end moves the mask's centroid
                 # along the object's axis
-                along = tpl.half_length * scale * np.array([np.cos(theta + ref.axis), np.sin(theta + ref.axis)])
+                along = self._half_axis(tag_id, theta, scale)
                 for shift in shifts:
                     x, y = view.centroid + shift * along
                     cand = _Candidate(tag_id, float(x), float(y), theta, scale)
@@ -940,6 +940,11 @@ class TaglessLocator:
             per_object.append(sorted(own, key=lambda c: -c.score)[:2])
         per_object.sort(key=lambda own: -own[0].score)
         return [cand for own in per_object[:cfg.segment_objects] for cand in own]
+
+    def _half_axis(self, tag_id: int, theta: float, scale: float) -> np.ndarray:
+        """Frame px from an object's centre to the end of its axis, at a pose's turn and scale."""
+        axis = theta + self.references[tag_id].axis
+        return self.templates[tag_id].half_length * scale * np.array([np.cos(axis), np.sin(axis)])
 
     def _segment_score(self, tpl: _Template, cand: _Candidate, view: _SegmentView) -> float:
         """sqrt(colour precision x coverage), 0-1: the silhouette's points that land on the
